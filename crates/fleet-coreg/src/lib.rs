@@ -1,0 +1,1 @@
+//! fleet-coreg: filled by its own issue.

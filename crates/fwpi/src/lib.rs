@@ -1,0 +1,1 @@
+//! fwpi: filled by its own issue.

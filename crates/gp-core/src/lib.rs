@@ -1,0 +1,75 @@
+//! # gp-core: exact Gaussian-process regression for fwpi
+//!
+//! The foundation of fwpi: a squared-exponential ARD kernel, exact GP regression through a
+//! Cholesky factorisation (faer), the log marginal likelihood with its analytic gradient, and
+//! robust hyperparameter fitting by evidence maximisation (argmin's L-BFGS with a More–Thuente
+//! line search, seeded multi-start, a Cholesky jitter policy). The optimiser is generic
+//! ([`Objective`], [`ParameterSpace`], [`maximise`]) so that the fleet kernel of `fleet-coreg`
+//! fits its own parameters with the same machinery.
+//!
+//! ## The maths in brief
+//!
+//! ```text
+//! k(x, x')     = s² exp(−½ Σ_d (x_d − x'_d)² / l_d²)
+//! C            = K(X, X) + σ² I = L Lᵀ,      α = C⁻¹ y
+//! mean(x*)     = k(x*, X) α
+//! var(x*)      = s² − k(x*, X) C⁻¹ k(X, x*)        (latent; + σ² for a noisy y*)
+//! log p(y)     = −½ yᵀα − Σ_i log L_ii − (N/2) log 2π
+//! ∂log p/∂θ    = ½ tr((ααᵀ − C⁻¹) ∂C/∂θ)
+//! ```
+//!
+//! When C is numerically singular (tiny noise on deterministic data), the [`JitterPolicy`] adds
+//! ε·mean(diag C) to the diagonal, ε = 1e-10, 1e-9, … up to a bound, and reports what it used;
+//! beyond the bound you get [`GpError::CholeskyFailed`], never a panic or a silent NaN.
+//!
+//! ## Example
+//!
+//! ```
+//! use gp_core::{GpFitConfig, ParamSetting, fit_hyperparameters, matrix_from_rows};
+//! use rand::SeedableRng;
+//! use rand_chacha::ChaCha8Rng;
+//!
+//! // Noise-free samples of sin(x) on [0, 5].
+//! let xs: Vec<Vec<f64>> = (0..15).map(|i| vec![i as f64 / 3.0]).collect();
+//! let ys: Vec<f64> = xs.iter().map(|x| x[0].sin()).collect();
+//! let x = matrix_from_rows(&xs)?;
+//!
+//! let config = GpFitConfig { noise_variance: ParamSetting::Fixed(1e-8), ..Default::default() };
+//! let mut rng = ChaCha8Rng::seed_from_u64(0);
+//! let fitted = fit_hyperparameters(x.as_ref(), &ys, &config, &mut rng)?;
+//!
+//! let test = matrix_from_rows(&[vec![2.5]])?;
+//! let p = fitted.gp.predict(test.as_ref())?;
+//! assert!((p.mean[0] - 2.5f64.sin()).abs() < 1e-3);
+//! assert!(p.variance[0] >= 0.0);
+//! # Ok::<(), gp_core::GpError>(())
+//! ```
+//!
+//! ## Conventions
+//! - Inputs are `faer` matrices with one sample per row and one input dimension per column.
+//! - Every random draw comes from a generator the caller passes in (`rand_chacha` in fwpi).
+//! - faer is built without its rayon feature: results never depend on the thread count.
+
+#![warn(missing_docs)]
+
+pub mod cholesky;
+pub mod error;
+pub mod fit;
+pub mod kernel;
+pub mod optimise;
+pub mod regression;
+pub mod transform;
+
+pub use cholesky::{CholeskyFactor, JitterPolicy};
+pub use error::{GpError, Result};
+pub use fit::{FittedGp, GpFitConfig, ParamSetting, fit_hyperparameters};
+pub use kernel::{SquaredExponential, matrix_from_rows};
+pub use optimise::{
+    Objective, OptimisationResult, OptimiserConfig, StartOutcome, log_uniform, maximise,
+    standard_normal,
+};
+pub use regression::{ExactGp, LmlGradient, Prediction, log_marginal_likelihood_and_gradient};
+pub use transform::{ParameterSpace, Transform};
+
+/// Re-export of faer, whose matrices are the inputs of every function here.
+pub use faer;

@@ -1,0 +1,1 @@
+//! gprl: filled by its own issue.
