@@ -1,1 +1,85 @@
-//! envs: filled by its own issue.
+//! # envs: the benchmark fleets of fwpi
+//!
+//! The three systems of "Fleet Control using Coregionalized Gaussian Process Policy
+//! Iteration", each as a fleet whose members differ in one physical parameter:
+//!
+//! | fleet | environment | member parameter | members (target first) | samples |
+//! |---|---|---|---|---|
+//! | `mountain-car` | [`MountainCar`] (gym's continuous mountain car, observation `(x, v/0.07)`) | engine power | 1.5e−3, 1e−3, 1e−4 | 20, 100, 100 |
+//! | `cart-pole` | [`CartPole`] (gym's cart-pole, explicit Euler) | pole mass | 0.1, 0.2, 0.5 | 5, 50, 50 |
+//! | `wind-farm` | [`TurbineRow`] (two NREL 5-MW turbines, Gaussian wake, [`wake`]) | downstream generator efficiency | 1.0, 0.9 ×3, 0.8 ×4 | 50 each |
+//!
+//! Everything a learner needs to know about an environment is on the [`Env`] trait: the state
+//! dimensions and, per dimension, whether it is a transition-model input and whether the model
+//! predicts its change or its next value ([`StateDim`]); the sampling and support bounds; the
+//! discrete action grid; the true `step`; rollout start and termination, and what termination
+//! means for planning ([`Termination`]); the reward ([`RewardSpec`]). No GP code lives here.
+//!
+//! ## Tutorial
+//!
+//! Sample the paper's transition batches, fit something to them elsewhere, and roll out on the
+//! target's true dynamics:
+//!
+//! ```
+//! use envs::{Env, mountain_car_fleet};
+//! use rand::SeedableRng;
+//! use rand_chacha::ChaCha8Rng;
+//!
+//! let fleet = mountain_car_fleet();
+//! let mut rng = ChaCha8Rng::seed_from_u64(7);
+//!
+//! // One batch per member, member 0 (the target) first: 20, 100 and 100 transitions.
+//! let batches = fleet.sample(&mut rng)?;
+//! assert_eq!(batches.iter().map(Vec::len).collect::<Vec<_>>(), [20, 100, 100]);
+//! let t = &batches[0][0];
+//! assert_eq!(fleet.target().step(&t.state, &t.action)?, t.next_state);
+//!
+//! // A rollout with a bang-bang policy that pushes in the direction of motion.
+//! let car = fleet.target();
+//! let mut state = car.reset(&mut rng);
+//! let mut steps = 0;
+//! while !car.is_terminal(&state) && steps < car.max_steps() {
+//!     let push = if state[1] < 0.0 { -1.0 } else { 1.0 };
+//!     state = car.step(&state, &[push])?;
+//!     steps += 1;
+//! }
+//! assert!(car.is_terminal(&state), "this policy reaches the goal in {steps} steps");
+//!
+//! // The turbine row: state (yaw_up/45, yaw_down/45, power/10 kW), actions in degrees.
+//! let row = envs::TurbineRow::new(1.0)?;
+//! let start = row.reset(&mut rng);
+//! assert!((start[2] - 102.73711775273052).abs() < 1e-9); // 1.027 MW, both yaws 0
+//! let next = row.step(&start, &[1.0, 0.0])?;            // upstream yaw to 1°
+//! assert_eq!(next[0], 1.0 / 45.0);
+//! # Ok::<(), envs::EnvError>(())
+//! ```
+//!
+//! ## Conventions
+//! - States and actions are `&[f64]`; every `step` checks dimensions and finiteness and
+//!   returns an [`EnvError`] instead of panicking.
+//! - Random draws come from the generator the caller passes (`&mut dyn rand::Rng`); the order
+//!   of draws is documented on [`sample_batch`], [`Env::sample_state`] and each `reset`.
+//! - The dynamics are deterministic: the same state and action give the same bits.
+//! - [`cli::step_json_lines`] exposes `step` as a JSON-lines filter, to hold the dynamics
+//!   against other simulators.
+
+#![warn(missing_docs)]
+
+pub mod cart_pole;
+pub mod cli;
+pub mod env;
+pub mod error;
+pub mod fleet;
+pub mod mountain_car;
+pub mod turbine_row;
+pub mod wake;
+
+pub use cart_pole::CartPole;
+pub use env::{Bounds, Env, RewardSpec, StateDim, TargetKind, Termination, uniform};
+pub use error::{EnvError, Result};
+pub use fleet::{
+    Fleet, Transition, cart_pole_fleet, fleet_by_name, mountain_car_fleet,
+    mountain_car_sensitivity_fleet, sample_batch, wind_farm_fleet,
+};
+pub use mountain_car::MountainCar;
+pub use turbine_row::{TurbineRow, TurbineRowConfig};

@@ -80,10 +80,10 @@ impl CholeskyFactor {
                 found: a.ncols(),
             });
         }
-        if let Ok(llt) = a.llt(Side::Lower) {
-            if factor_is_finite(llt.L()) {
-                return Ok(Self { llt, jitter: 0.0 });
-            }
+        if let Ok(llt) = a.llt(Side::Lower)
+            && factor_is_finite(llt.L())
+        {
+            return Ok(Self { llt, jitter: 0.0 });
         }
         let mean_diag = (0..n).map(|i| a[(i, i)]).sum::<f64>() / n.max(1) as f64;
         let fail = |last| GpError::CholeskyFailed {
@@ -103,10 +103,10 @@ impl CholeskyFactor {
                 work[(i, i)] = a[(i, i)] + jitter;
             }
             last = jitter;
-            if let Ok(llt) = work.llt(Side::Lower) {
-                if factor_is_finite(llt.L()) {
-                    return Ok(Self { llt, jitter });
-                }
+            if let Ok(llt) = work.llt(Side::Lower)
+                && factor_is_finite(llt.L())
+            {
+                return Ok(Self { llt, jitter });
             }
             eps *= policy.factor;
         }

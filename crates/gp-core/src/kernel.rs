@@ -74,7 +74,26 @@ impl SquaredExponential {
     /// The Gram matrix K(X, X).
     pub fn gram(&self, x: MatRef<'_, f64>) -> Result<Mat<f64>> {
         self.check_inputs("inputs", x)?;
-        Ok(self.cross_unchecked(x, x))
+        Ok(self.gram_unchecked(x))
+    }
+
+    /// K(X, X) without validation. Only the lower triangle is evaluated and then mirrored, so the
+    /// result is exactly symmetric.
+    pub fn gram_unchecked(&self, x: MatRef<'_, f64>) -> Mat<f64> {
+        let mut k = scaled_sq_dist_lower(x, &self.lengthscales);
+        let s2 = self.variance;
+        let n = k.nrows();
+        for j in 0..n {
+            for v in &mut k.col_as_slice_mut(j)[j..] {
+                *v = s2 * (-0.5 * *v).exp();
+            }
+        }
+        for j in 0..n {
+            for i in 0..j {
+                k[(i, j)] = k[(j, i)];
+            }
+        }
+        k
     }
 
     /// The cross-covariance K(A, B): `a.nrows() × b.nrows()`.
@@ -135,6 +154,27 @@ pub fn scaled_sq_dist(a: MatRef<'_, f64>, b: MatRef<'_, f64>, lengthscales: &[f6
             let bj = b[(j, d)] * inv_l;
             for (o, &ai) in out.col_as_slice_mut(j).iter_mut().zip(&col_a) {
                 let r = ai - bj;
+                *o += r * r;
+            }
+        }
+    }
+    out
+}
+
+/// The lower triangle (diagonal included) of [`scaled_sq_dist`]`(x, x)`; the upper part is zero.
+pub fn scaled_sq_dist_lower(x: MatRef<'_, f64>, lengthscales: &[f64]) -> Mat<f64> {
+    let n = x.nrows();
+    let mut out = Mat::<f64>::zeros(n, n);
+    let mut col = vec![0.0; n];
+    for (d, &l) in lengthscales.iter().enumerate() {
+        let inv_l = 1.0 / l;
+        for (i, c) in col.iter_mut().enumerate() {
+            *c = x[(i, d)] * inv_l;
+        }
+        for j in 0..n {
+            let xj = col[j];
+            for (o, &xi) in out.col_as_slice_mut(j)[j..].iter_mut().zip(&col[j..]) {
+                let r = xi - xj;
                 *o += r * r;
             }
         }

@@ -57,7 +57,8 @@ impl Default for OptimiserConfig {
 
 impl OptimiserConfig {
     fn validate(&self) -> Result<()> {
-        if self.memory == 0 || !(self.grad_tol >= 0.0) || !(self.cost_tol >= 0.0) {
+        let tolerances_ok = self.grad_tol >= 0.0 && self.cost_tol >= 0.0;
+        if self.memory == 0 || !tolerances_ok {
             return Err(GpError::InvalidConfig(format!(
                 "optimiser needs memory ≥ 1 and non-negative tolerances: {self:?}"
             )));
@@ -114,10 +115,10 @@ struct Problem<'a, O: Objective> {
 
 impl<O: Objective> Problem<'_, O> {
     fn eval(&self, u: &[f64]) -> std::result::Result<(f64, Vec<f64>), argmin::core::Error> {
-        if let Some(e) = self.last.borrow().as_ref() {
-            if e.u == u {
-                return Ok((e.cost, e.grad_u.clone()));
-            }
+        if let Some(e) = self.last.borrow().as_ref()
+            && e.u == u
+        {
+            return Ok((e.cost, e.grad_u.clone()));
         }
         if u.iter().any(|v| !v.is_finite()) {
             return Err(argmin::core::Error::msg(

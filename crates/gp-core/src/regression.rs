@@ -101,7 +101,7 @@ impl ExactGp {
         validate_training_set(x, y, &kernel)?;
         ensure_non_negative("noise variance", noise_variance)?;
         let x = x.to_owned();
-        let gram = kernel.cross_unchecked(x.as_ref(), x.as_ref());
+        let gram = kernel.gram_unchecked(x.as_ref());
         let mut c = gram.clone();
         for i in 0..c.nrows() {
             c[(i, i)] += noise_variance;

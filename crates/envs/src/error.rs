@@ -1,0 +1,165 @@
+//! The error type of every fallible operation in this crate.
+
+/// What went wrong in an environment, a fleet, a wake model or the JSON-lines driver.
+///
+/// Every variant names the offending quantity, so a message such as
+/// `state has dimension 3, mountain-car expects 2` is enough to find the mistake.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum EnvError {
+    /// A state vector of the wrong length.
+    #[error("state has dimension {got}, {env} expects {expected}")]
+    StateDimension {
+        /// The environment's name.
+        env: String,
+        /// The environment's state dimension.
+        expected: usize,
+        /// The length that was passed.
+        got: usize,
+    },
+    /// An action vector of the wrong length.
+    #[error("action has dimension {got}, {env} expects {expected}")]
+    ActionDimension {
+        /// The environment's name.
+        env: String,
+        /// The environment's action dimension.
+        expected: usize,
+        /// The length that was passed.
+        got: usize,
+    },
+    /// A NaN or infinite entry in a state, an action or a yaw vector.
+    #[error("{what}[{index}] = {value} is not finite")]
+    NonFinite {
+        /// Which vector ("state", "action", "yaw").
+        what: &'static str,
+        /// Position of the entry.
+        index: usize,
+        /// The offending value.
+        value: f64,
+    },
+    /// An action that is not an element of the environment's discrete action grid.
+    #[error("action {action:?} is not in the action grid of {env} (allowed: {allowed})")]
+    ActionNotInGrid {
+        /// The environment's name.
+        env: String,
+        /// The action that was passed.
+        action: Vec<f64>,
+        /// A description of the allowed actions.
+        allowed: String,
+    },
+    /// A physical or model parameter outside its valid range.
+    #[error("invalid parameter {name} = {value}: {requirement}")]
+    InvalidParameter {
+        /// The parameter's name.
+        name: String,
+        /// Its value.
+        value: f64,
+        /// What it must satisfy.
+        requirement: &'static str,
+    },
+    /// A malformed power/thrust table.
+    #[error("invalid power curve: {0}")]
+    InvalidPowerCurve(String),
+    /// A yaw vector whose length differs from the number of turbines.
+    #[error("{got} yaw angles for a row of {expected} turbines")]
+    YawCount {
+        /// Number of turbines in the row.
+        expected: usize,
+        /// Number of yaw angles passed.
+        got: usize,
+    },
+    /// A fleet name that is none of `mountain-car`, `cart-pole`, `wind-farm`.
+    #[error("unknown fleet {0:?} (expected mountain-car, cart-pole or wind-farm)")]
+    UnknownFleet(String),
+    /// A member index beyond the fleet's size.
+    #[error("member {member} out of range: fleet {fleet} has {members} members")]
+    MemberOutOfRange {
+        /// The fleet's name.
+        fleet: String,
+        /// The index that was asked for.
+        member: usize,
+        /// Number of members in the fleet.
+        members: usize,
+    },
+    /// A fleet whose per-member sample counts do not match its members.
+    #[error("fleet {fleet} has {members} members but {counts} sample counts")]
+    SampleCounts {
+        /// The fleet's name.
+        fleet: String,
+        /// Number of members.
+        members: usize,
+        /// Number of sample counts.
+        counts: usize,
+    },
+    /// A line of the JSON-lines driver that could not be parsed.
+    #[error("line {line}: invalid JSON input: {message}")]
+    Json {
+        /// 1-based line number.
+        line: usize,
+        /// The parser's message.
+        message: String,
+    },
+    /// An error of the environment on a given line of the JSON-lines driver.
+    #[error("line {line}: {source}")]
+    Line {
+        /// 1-based line number.
+        line: usize,
+        /// The underlying error.
+        source: Box<EnvError>,
+    },
+    /// Reading the input or writing the output of the JSON-lines driver failed.
+    #[error("i/o error: {0}")]
+    Io(#[from] std::io::Error),
+}
+
+/// Shorthand for results of this crate.
+pub type Result<T, E = EnvError> = std::result::Result<T, E>;
+
+/// Checks that `values` has length `expected` and finite entries (used for states).
+pub(crate) fn check_state(env: &str, state: &[f64], expected: usize) -> Result<()> {
+    if state.len() != expected {
+        return Err(EnvError::StateDimension {
+            env: env.to_string(),
+            expected,
+            got: state.len(),
+        });
+    }
+    check_finite("state", state)
+}
+
+/// Checks that `action` has length `expected` and finite entries.
+pub(crate) fn check_action(env: &str, action: &[f64], expected: usize) -> Result<()> {
+    if action.len() != expected {
+        return Err(EnvError::ActionDimension {
+            env: env.to_string(),
+            expected,
+            got: action.len(),
+        });
+    }
+    check_finite("action", action)
+}
+
+/// Checks that every entry of `values` is finite.
+pub(crate) fn check_finite(what: &'static str, values: &[f64]) -> Result<()> {
+    match values.iter().position(|v| !v.is_finite()) {
+        Some(index) => Err(EnvError::NonFinite {
+            what,
+            index,
+            value: values[index],
+        }),
+        None => Ok(()),
+    }
+}
+
+/// Builds an [`EnvError::InvalidParameter`] unless `ok` holds.
+pub(crate) fn require(ok: bool, name: &str, value: f64, requirement: &'static str) -> Result<()> {
+    if ok && value.is_finite() {
+        Ok(())
+    } else {
+        Err(EnvError::InvalidParameter {
+            name: name.to_string(),
+            value,
+            requirement,
+        })
+    }
+}
