@@ -52,7 +52,12 @@ impl MountainCar {
 
     /// Checks the parameters.
     pub fn validate(&self) -> Result<()> {
-        require(self.power >= 0.0, "power", self.power, "must be finite and >= 0")
+        require(
+            self.power >= 0.0,
+            "power",
+            self.power,
+            "must be finite and >= 0",
+        )
     }
 }
 

@@ -99,7 +99,12 @@ impl TurbineRow {
         ] {
             require(eta > 0.0 && eta <= 1.0, name, eta, "must be in (0, 1]")?;
         }
-        require(config.spacing > 0.0, "spacing", config.spacing, "must be finite and > 0")?;
+        require(
+            config.spacing > 0.0,
+            "spacing",
+            config.spacing,
+            "must be finite and > 0",
+        )?;
         let turbines = vec![
             Turbine {
                 x: 0.0,
@@ -167,9 +172,14 @@ impl TurbineRow {
     }
 
     /// Both turbines' operating points at yaws `(up, down)` in degrees.
-    pub fn operating_points(&self, yaw_up_deg: f64, yaw_down_deg: f64) -> Result<[TurbineOutput; 2]> {
+    pub fn operating_points(
+        &self,
+        yaw_up_deg: f64,
+        yaw_down_deg: f64,
+    ) -> Result<[TurbineOutput; 2]> {
         let mut out = [TurbineOutput::default(); 2];
-        self.row.evaluate_into(&[yaw_up_deg, yaw_down_deg], &mut out)?;
+        self.row
+            .evaluate_into(&[yaw_up_deg, yaw_down_deg], &mut out)?;
         Ok(out)
     }
 
@@ -222,7 +232,11 @@ impl Env for TurbineRow {
     /// Yaws in ±0.975 (normalised); the power entry [50, 105] is not drawn but computed
     /// (see [`Env::sample_state`]).
     fn sampling_bounds(&self) -> Bounds {
-        vec![(-SAMPLING_YAW, SAMPLING_YAW), (-SAMPLING_YAW, SAMPLING_YAW), (50.0, 105.0)]
+        vec![
+            (-SAMPLING_YAW, SAMPLING_YAW),
+            (-SAMPLING_YAW, SAMPLING_YAW),
+            (50.0, 105.0),
+        ]
     }
 
     /// [−0.975, 0.975]² × [50, 105].
@@ -245,8 +259,16 @@ impl Env for TurbineRow {
                 allowed: "pairs of -1, 0, 1 (degrees)".to_string(),
             });
         }
-        let up = clip(state[0] * MAX_YAW_DEG + action[0], -MAX_YAW_DEG, MAX_YAW_DEG);
-        let down = clip(state[1] * MAX_YAW_DEG + action[1], -MAX_YAW_DEG, MAX_YAW_DEG);
+        let up = clip(
+            state[0] * MAX_YAW_DEG + action[0],
+            -MAX_YAW_DEG,
+            MAX_YAW_DEG,
+        );
+        let down = clip(
+            state[1] * MAX_YAW_DEG + action[1],
+            -MAX_YAW_DEG,
+            MAX_YAW_DEG,
+        );
         self.state_at(up, down)
     }
 

@@ -122,22 +122,42 @@ pub struct WakeGeometry {
 impl WakeParams {
     /// Checks that the parameters describe a valid site and model.
     pub fn validate(&self) -> Result<()> {
-        require(self.wind_speed > 0.0, "wind_speed", self.wind_speed, "must be finite and > 0")?;
-        require(self.rotor_diameter > 0.0, "rotor_diameter", self.rotor_diameter, "must be finite and > 0")?;
+        require(
+            self.wind_speed > 0.0,
+            "wind_speed",
+            self.wind_speed,
+            "must be finite and > 0",
+        )?;
+        require(
+            self.rotor_diameter > 0.0,
+            "rotor_diameter",
+            self.rotor_diameter,
+            "must be finite and > 0",
+        )?;
         require(
             self.hub_height > self.rotor_diameter / 2.0,
             "hub_height",
             self.hub_height,
             "must be finite and exceed the rotor radius",
         )?;
-        require(self.shear.is_finite(), "shear", self.shear, "must be finite")?;
+        require(
+            self.shear.is_finite(),
+            "shear",
+            self.shear,
+            "must be finite",
+        )?;
         require(
             self.turbulence_intensity >= 0.0,
             "turbulence_intensity",
             self.turbulence_intensity,
             "must be finite and >= 0",
         )?;
-        require(self.air_density > 0.0, "air_density", self.air_density, "must be finite and > 0")?;
+        require(
+            self.air_density > 0.0,
+            "air_density",
+            self.air_density,
+            "must be finite and > 0",
+        )?;
         require(
             self.yaw_power_exponent.is_finite(),
             "yaw_power_exponent",
@@ -148,7 +168,12 @@ impl WakeParams {
         require(self.kb >= 0.0, "kb", self.kb, "must be finite and >= 0")?;
         let k = self.wake_growth();
         require(k > 0.0, "ka*TI + kb", k, "the wake growth rate must be > 0")?;
-        require(self.alpha >= 0.0, "alpha", self.alpha, "must be finite and >= 0")?;
+        require(
+            self.alpha >= 0.0,
+            "alpha",
+            self.alpha,
+            "must be finite and >= 0",
+        )?;
         require(self.beta > 0.0, "beta", self.beta, "must be finite and > 0")?;
         Ok(())
     }
@@ -285,9 +310,8 @@ impl PowerCurve {
                 )));
             }
             let parse = |s: &str| {
-                s.parse::<f64>().map_err(|e| {
-                    EnvError::InvalidPowerCurve(format!("line {}: {s:?}: {e}", n + 1))
-                })
+                s.parse::<f64>()
+                    .map_err(|e| EnvError::InvalidPowerCurve(format!("line {}: {s:?}: {e}", n + 1)))
             };
             speeds.push(parse(fields[0])?);
             cp.push(parse(fields[1])?);
@@ -451,8 +475,18 @@ impl Row {
             });
         }
         for (i, t) in turbines.iter().enumerate() {
-            require(t.x.is_finite(), &format!("turbines[{i}].x"), t.x, "must be finite")?;
-            require(t.y.is_finite(), &format!("turbines[{i}].y"), t.y, "must be finite")?;
+            require(
+                t.x.is_finite(),
+                &format!("turbines[{i}].x"),
+                t.x,
+                "must be finite",
+            )?;
+            require(
+                t.y.is_finite(),
+                &format!("turbines[{i}].y"),
+                t.y,
+                "must be finite",
+            )?;
             require(
                 t.efficiency > 0.0 && t.efficiency <= 1.0,
                 &format!("turbines[{i}].efficiency"),
@@ -544,7 +578,11 @@ impl Row {
                 requirement: "must be in (-90, 90) degrees",
             });
         }
-        assert_eq!(out.len(), n, "output buffer length must equal the number of turbines");
+        assert_eq!(
+            out.len(),
+            n,
+            "output buffer length must equal the number of turbines"
+        );
         let mut total = 0.0;
         for (pos, &i) in self.order.iter().enumerate() {
             let turbine = &self.turbines[i];
@@ -719,7 +757,8 @@ impl Source {
                     let delta = up * self.delta0;
                     let amp = 1.0 - (1.0 - self.ct_c / (8.0 * sy * sz / d2)).max(0.0).sqrt();
                     let dy = y - self.y - delta;
-                    let wt = ul * amp * (-(dy * dy) / (2.0 * sy * sy) - dz2 / (2.0 * sz * sz)).exp();
+                    let wt =
+                        ul * amp * (-(dy * dy) / (2.0 * sy * sy) - dz2 / (2.0 * sz * sz)).exp();
                     w2[h * GRID + l] += wt * wt;
                 }
             }

@@ -77,7 +77,15 @@ fn mountain_car_terminal_only_at_goal_with_non_negative_velocity() {
 #[test]
 fn mountain_car_description() {
     let car = MountainCar::default();
-    assert_eq!((car.name(), car.state_dim(), car.action_dim(), car.max_steps()), ("mountain-car", 2, 1, 200));
+    assert_eq!(
+        (
+            car.name(),
+            car.state_dim(),
+            car.action_dim(),
+            car.max_steps()
+        ),
+        ("mountain-car", 2, 1, 200)
+    );
     let actions = car.actions();
     assert_eq!(actions.len(), 21);
     assert_eq!(actions[0], vec![-1.0]);
@@ -87,9 +95,16 @@ fn mountain_car_description() {
     assert_eq!(car.sampling_bounds(), vec![(-1.1, 0.55), (-1.0, 1.0)]);
     assert_eq!(car.support_bounds(), car.sampling_bounds());
     assert_eq!(car.state_bounds(), Some(vec![(-1.2, 0.6), (-1.0, 1.0)]));
-    assert!(car.state_dims().iter().all(|d| d.model_input && d.target == TargetKind::Delta));
+    assert!(
+        car.state_dims()
+            .iter()
+            .all(|d| d.model_input && d.target == TargetKind::Delta)
+    );
     let r = car.reward();
-    assert_eq!((r.dims, r.goal, r.sigma), (vec![0, 1], vec![0.45, 0.0], vec![0.05, 0.05]));
+    assert_eq!(
+        (r.dims, r.goal, r.sigma),
+        (vec![0, 1], vec![0.45, 0.0], vec![0.05, 0.05])
+    );
     use rand::SeedableRng;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
     for _ in 0..100 {
@@ -101,13 +116,35 @@ fn mountain_car_description() {
 #[test]
 fn mountain_car_errors() {
     let car = MountainCar::default();
-    assert!(matches!(car.step(&[0.0], &[0.0]), Err(EnvError::StateDimension { expected: 2, got: 1, .. })));
-    assert!(matches!(car.step(&[0.0, 0.0], &[0.0, 1.0]), Err(EnvError::ActionDimension { .. })));
-    assert!(matches!(car.step(&[f64::NAN, 0.0], &[0.0]), Err(EnvError::NonFinite { index: 0, .. })));
-    assert!(matches!(car.step(&[0.0, 0.0], &[f64::INFINITY]), Err(EnvError::NonFinite { .. })));
-    assert!(matches!(MountainCar::new(-1e-3), Err(EnvError::InvalidParameter { .. })));
+    assert!(matches!(
+        car.step(&[0.0], &[0.0]),
+        Err(EnvError::StateDimension {
+            expected: 2,
+            got: 1,
+            ..
+        })
+    ));
+    assert!(matches!(
+        car.step(&[0.0, 0.0], &[0.0, 1.0]),
+        Err(EnvError::ActionDimension { .. })
+    ));
+    assert!(matches!(
+        car.step(&[f64::NAN, 0.0], &[0.0]),
+        Err(EnvError::NonFinite { index: 0, .. })
+    ));
+    assert!(matches!(
+        car.step(&[0.0, 0.0], &[f64::INFINITY]),
+        Err(EnvError::NonFinite { .. })
+    ));
+    assert!(matches!(
+        MountainCar::new(-1e-3),
+        Err(EnvError::InvalidParameter { .. })
+    ));
     assert!(MountainCar::new(f64::NAN).is_err());
-    assert!(matches!(MountainCar { power: -1.0 }.step(&[0.0, 0.0], &[0.0]), Err(EnvError::InvalidParameter { .. })));
+    assert!(matches!(
+        MountainCar { power: -1.0 }.step(&[0.0, 0.0], &[0.0]),
+        Err(EnvError::InvalidParameter { .. })
+    ));
     assert!(MountainCar::new(0.0).is_ok());
     let msg = car.step(&[0.0, 0.0, 0.0], &[0.0]).unwrap_err().to_string();
     assert_eq!(msg, "state has dimension 3, mountain-car expects 2");
@@ -121,24 +158,62 @@ fn cart_pole_hand_computed_steps_per_pole_mass() {
     let cases = [
         (
             0.1,
-            [0.10400000000000001, 0.39437493421822034, 0.044000000000000004, -0.5765041484814735],
-            [-0.052000000000000005, -1.292781152458149, -0.134, 1.0419898309354563],
+            [
+                0.10400000000000001,
+                0.39437493421822034,
+                0.044000000000000004,
+                -0.5765041484814735,
+            ],
+            [
+                -0.052000000000000005,
+                -1.292781152458149,
+                -0.134,
+                1.0419898309354563,
+            ],
         ),
         (
             0.2,
-            [0.10400000000000001, 0.38901963972363374, 0.044000000000000004, -0.5684812458250335],
-            [-0.052000000000000005, -1.28592792308149, -0.134, 1.031825418438303],
+            [
+                0.10400000000000001,
+                0.38901963972363374,
+                0.044000000000000004,
+                -0.5684812458250335,
+            ],
+            [
+                -0.052000000000000005,
+                -1.28592792308149,
+                -0.134,
+                1.031825418438303,
+            ],
         ),
         (
             0.5,
-            [0.10400000000000001, 0.37439133945021685, 0.044000000000000004, -0.5465662177642171],
-            [-0.052000000000000005, -1.2673037903823652, -0.134, 1.0042029127914969],
+            [
+                0.10400000000000001,
+                0.37439133945021685,
+                0.044000000000000004,
+                -0.5465662177642171,
+            ],
+            [
+                -0.052000000000000005,
+                -1.2673037903823652,
+                -0.134,
+                1.0042029127914969,
+            ],
         ),
     ];
     for (m, push_right, push_left) in cases {
         let env = CartPole { pole_mass: m };
-        close(&env.step(&[0.1, 0.2, 0.05, -0.3], &[1.0]).unwrap(), &push_right, 1e-14);
-        close(&env.step(&[-0.03, -1.1, -0.15, 0.8], &[-1.0]).unwrap(), &push_left, 1e-14);
+        close(
+            &env.step(&[0.1, 0.2, 0.05, -0.3], &[1.0]).unwrap(),
+            &push_right,
+            1e-14,
+        );
+        close(
+            &env.step(&[-0.03, -1.1, -0.15, 0.8], &[-1.0]).unwrap(),
+            &push_left,
+            1e-14,
+        );
     }
 }
 
@@ -164,7 +239,11 @@ fn cart_pole_members_differ() {
     let fleet = cart_pole_fleet();
     let s = [0.05, -0.4, 0.1, 0.6];
     for a in [[-1.0], [1.0]] {
-        let next: Vec<Vec<f64>> = fleet.members.iter().map(|m| m.step(&s, &a).unwrap()).collect();
+        let next: Vec<Vec<f64>> = fleet
+            .members
+            .iter()
+            .map(|m| m.step(&s, &a).unwrap())
+            .collect();
         for i in 0..3 {
             for j in i + 1..3 {
                 assert_ne!(next[i][1], next[j][1], "members {i} and {j}, ẋ");
@@ -177,14 +256,25 @@ fn cart_pole_members_differ() {
 #[test]
 fn cart_pole_description_and_errors() {
     let env = CartPole::default();
-    assert_eq!((env.name(), env.state_dim(), env.action_dim(), env.max_steps()), ("cart-pole", 4, 1, 200));
+    assert_eq!(
+        (
+            env.name(),
+            env.state_dim(),
+            env.action_dim(),
+            env.max_steps()
+        ),
+        ("cart-pole", 4, 1, 200)
+    );
     assert_eq!(env.actions(), vec![vec![-1.0], vec![1.0]]);
     assert_eq!(env.state_bounds(), None);
     assert_eq!(env.sampling_bounds()[0], (-0.15, 0.15));
     assert_eq!(env.support_bounds()[0], (-4.8, 4.8));
     assert_eq!(env.support_bounds()[2], (-0.42, 0.42));
     let r = env.reward();
-    assert_eq!((r.dims, r.goal, r.sigma), (vec![0, 2], vec![0.0, 0.0], vec![0.2, 0.2]));
+    assert_eq!(
+        (r.dims, r.goal, r.sigma),
+        (vec![0, 2], vec![0.0, 0.0], vec![0.2, 0.2])
+    );
     use rand::SeedableRng;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
     let s = env.reset(&mut rng);
@@ -192,12 +282,27 @@ fn cart_pole_description_and_errors() {
 
     let s = [0.0; 4];
     for a in [0.0, 0.5, -2.0, 10.0] {
-        assert!(matches!(env.step(&s, &[a]), Err(EnvError::ActionNotInGrid { .. })), "{a}");
+        assert!(
+            matches!(env.step(&s, &[a]), Err(EnvError::ActionNotInGrid { .. })),
+            "{a}"
+        );
     }
-    assert!(matches!(env.step(&s[..3], &[1.0]), Err(EnvError::StateDimension { .. })));
-    assert!(matches!(env.step(&[0.0, 0.0, f64::NAN, 0.0], &[1.0]), Err(EnvError::NonFinite { index: 2, .. })));
-    assert!(matches!(CartPole::new(-0.1), Err(EnvError::InvalidParameter { .. })));
-    assert!(matches!(CartPole { pole_mass: -0.1 }.step(&s, &[1.0]), Err(EnvError::InvalidParameter { .. })));
+    assert!(matches!(
+        env.step(&s[..3], &[1.0]),
+        Err(EnvError::StateDimension { .. })
+    ));
+    assert!(matches!(
+        env.step(&[0.0, 0.0, f64::NAN, 0.0], &[1.0]),
+        Err(EnvError::NonFinite { index: 2, .. })
+    ));
+    assert!(matches!(
+        CartPole::new(-0.1),
+        Err(EnvError::InvalidParameter { .. })
+    ));
+    assert!(matches!(
+        CartPole { pole_mass: -0.1 }.step(&s, &[1.0]),
+        Err(EnvError::InvalidParameter { .. })
+    ));
 }
 
 #[test]

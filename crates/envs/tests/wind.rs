@@ -24,10 +24,38 @@ fn row(eta_down: f64) -> TurbineRow {
 fn check_values_to_1e9_relative() {
     // yaw up, yaw down, η down, P up, P down, total (wind-model.md).
     let table = [
-        (0.0, 0.0, 1.0, 704994.6005627943, 322376.5769645110, 1027371.1775273052),
-        (29.0, 0.0, 1.0, 548032.1000056971, 499855.8781750439, 1047887.9781807410),
-        (25.5, 3.25, 1.0, 581438.3833374275, 463943.0072386100, 1045381.3905760376),
-        (0.0, 0.0, 0.9, 704994.6005627943, 290138.9192680598, 995133.5198308541),
+        (
+            0.0,
+            0.0,
+            1.0,
+            704994.6005627943,
+            322376.576964511,
+            1027371.1775273052,
+        ),
+        (
+            29.0,
+            0.0,
+            1.0,
+            548032.1000056971,
+            499855.8781750439,
+            1047887.978180741,
+        ),
+        (
+            25.5,
+            3.25,
+            1.0,
+            581438.3833374275,
+            463943.00723861,
+            1045381.3905760376,
+        ),
+        (
+            0.0,
+            0.0,
+            0.9,
+            704994.6005627943,
+            290138.9192680598,
+            995133.5198308541,
+        ),
     ];
     for (up, down, eta, p_up, p_down, total) in table {
         let r = row(eta);
@@ -35,7 +63,12 @@ fn check_values_to_1e9_relative() {
         let case = format!("yaws ({up}, {down}), eta {eta}");
         assert_rel(ops[0].power, p_up, 1e-9, &format!("P up, {case}"));
         assert_rel(ops[1].power, p_down, 1e-9, &format!("P down, {case}"));
-        assert_rel(r.total_power_w(up, down).unwrap(), total, 1e-9, &format!("total, {case}"));
+        assert_rel(
+            r.total_power_w(up, down).unwrap(),
+            total,
+            1e-9,
+            &format!("total, {case}"),
+        );
         assert_rel(ops[0].power + ops[1].power, total, 1e-9, &case);
     }
 }
@@ -46,9 +79,14 @@ fn upstream_rotor_speed_and_power_law() {
     for yaw in [-45.0, -29.0, -7.5, 0.0, 1.0, 13.0, 29.0, 44.0, 45.0] {
         let ops = r.operating_points(yaw, 3.0).unwrap();
         assert_rel(ops[0].rotor_speed, 5.887988725240845, 1e-12, "upstream V");
-        let cos: f64 = (yaw as f64).to_radians().cos();
+        let cos: f64 = yaw.to_radians().cos();
         let want = 704994.6005627943 * cos.powf(1.88);
-        assert_rel(ops[0].power, want, 1e-9, &format!("upstream power at {yaw}°"));
+        assert_rel(
+            ops[0].power,
+            want,
+            1e-9,
+            &format!("upstream power at {yaw}°"),
+        );
     }
 }
 
@@ -72,11 +110,22 @@ fn near_wake_length_and_initial_widths_at_zero_yaw() {
 #[test]
 fn symmetric_in_each_yaw() {
     let r = row(1.0);
-    for (a, b) in [(29.0, 0.0), (25.5, 3.25), (10.0, -7.0), (41.0, 17.5), (3.0, 44.0)] {
+    for (a, b) in [
+        (29.0, 0.0),
+        (25.5, 3.25),
+        (10.0, -7.0),
+        (41.0, 17.5),
+        (3.0, 44.0),
+    ] {
         let p = r.total_power_w(a, b).unwrap();
         for (sa, sb) in [(-1.0, 1.0), (1.0, -1.0), (-1.0, -1.0)] {
             let q = r.total_power_w(sa * a, sb * b).unwrap();
-            assert_rel(q, p, 1e-12, &format!("P({a}, {b}) against P({}, {})", sa * a, sb * b));
+            assert_rel(
+                q,
+                p,
+                1e-12,
+                &format!("P({a}, {b}) against P({}, {})", sa * a, sb * b),
+            );
         }
     }
 }
@@ -84,7 +133,7 @@ fn symmetric_in_each_yaw() {
 #[test]
 fn integer_yaw_optimum_and_current_practice() {
     let r = row(1.0);
-    let mut best = (f64::NEG_INFINITY, 0, 0);
+    let mut best = (f64::NEG_INFINITY, 0i32, 0i32);
     for up in -45..=45 {
         for down in -45..=45 {
             let p = r.total_power_w(up as f64, down as f64).unwrap();
@@ -93,10 +142,25 @@ fn integer_yaw_optimum_and_current_practice() {
             }
         }
     }
-    assert!(best.1.abs() == 29 && best.2 == 0, "optimum at ({}, {})", best.1, best.2);
+    assert!(
+        best.1.abs() == 29 && best.2 == 0,
+        "optimum at ({}, {})",
+        best.1,
+        best.2
+    );
     assert_rel(best.0, 1047887.978, 1e-9, "optimum");
-    assert_rel(r.total_power_w(-29.0, 0.0).unwrap(), best.0, 1e-12, "mirror optimum");
-    assert_rel(r.total_power_w(0.0, 0.0).unwrap(), 1027371.178, 1e-9, "current practice");
+    assert_rel(
+        r.total_power_w(-29.0, 0.0).unwrap(),
+        best.0,
+        1e-12,
+        "mirror optimum",
+    );
+    assert_rel(
+        r.total_power_w(0.0, 0.0).unwrap(),
+        1027371.178,
+        1e-9,
+        "current practice",
+    );
 }
 
 #[test]
@@ -110,7 +174,10 @@ fn efficiency_scales_downstream_power_only() {
 
 #[test]
 fn embedded_table_matches_the_shared_copy() {
-    let shared = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data/nrel_5mw_power_thrust.csv");
+    let shared = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../../shared/data/nrel_5mw_power_thrust.csv"
+    );
     match std::fs::read_to_string(shared) {
         Ok(text) => assert_eq!(text, NREL_5MW_CSV, "crates/envs/data is out of date"),
         Err(_) => eprintln!("{shared} not found; skipping the comparison"),
@@ -118,7 +185,7 @@ fn embedded_table_matches_the_shared_copy() {
     let curve = PowerCurve::nrel_5mw();
     let (v, cp, ct) = curve.knots();
     assert_eq!((v.len(), cp.len(), ct.len()), (28, 28, 28));
-    assert_eq!(curve.interpolate_cp(2.5), 0.15643578);
+    assert!((curve.interpolate_cp(2.5) - 0.15643578).abs() < 1e-15); // scipy-style: at a knot up to rounding
     assert_eq!(curve.cp(-1.0), 0.0);
     assert_eq!(curve.ct(-1.0), 0.99);
     assert_eq!(curve.ct(1.0), 0.9999); // the table's Ct exceeds 1 at low speeds
@@ -131,11 +198,25 @@ fn embedded_table_matches_the_shared_copy() {
 
 #[test]
 fn rows_of_any_length_and_generic_sites() {
-    let t = |x: f64| Turbine { x, y: 0.0, efficiency: 1.0 };
+    let t = |x: f64| Turbine {
+        x,
+        y: 0.0,
+        efficiency: 1.0,
+    };
     // Order of the turbines in the input does not matter.
     let params = WakeParams::default();
-    let a = Row::new(params, PowerCurve::nrel_5mw(), vec![t(0.0), t(500.0), t(1000.0)]).unwrap();
-    let b = Row::new(params, PowerCurve::nrel_5mw(), vec![t(1000.0), t(0.0), t(500.0)]).unwrap();
+    let a = Row::new(
+        params,
+        PowerCurve::nrel_5mw(),
+        vec![t(0.0), t(500.0), t(1000.0)],
+    )
+    .unwrap();
+    let b = Row::new(
+        params,
+        PowerCurve::nrel_5mw(),
+        vec![t(1000.0), t(0.0), t(500.0)],
+    )
+    .unwrap();
     let pa = a.powers(&[10.0, -5.0, 0.0]).unwrap();
     let pb = b.powers(&[0.0, 10.0, -5.0]).unwrap();
     assert_eq!(pa, vec![pb[1], pb[2], pb[0]]);
@@ -169,16 +250,23 @@ fn rows_of_any_length_and_generic_sites() {
         for (up, down) in [(0.0, 0.0), (25.0, -10.0), (-45.0, 45.0), (7.0, 0.0)] {
             let ops = r.operating_points(up, down).unwrap();
             for op in ops {
-                assert!(op.power.is_finite() && op.power >= 0.0, "{spacing} {wind} {shear}: {op:?}");
+                assert!(
+                    op.power.is_finite() && op.power >= 0.0,
+                    "{spacing} {wind} {shear}: {op:?}"
+                );
                 assert!(op.rotor_speed.is_finite());
             }
             assert!(ops[1].rotor_speed <= ops[0].rotor_speed + 1e-12);
         }
     }
     // At 100 m the downstream rotor is in the near wake: steering has little effect there.
-    let near = TurbineRow::from_config(TurbineRowConfig { spacing: 100.0, ..Default::default() })
-        .unwrap();
-    let g = WakeParams::default().wake_geometry(near.operating_points(0.0, 0.0).unwrap()[0].ct, 0.0);
+    let near = TurbineRow::from_config(TurbineRowConfig {
+        spacing: 100.0,
+        ..Default::default()
+    })
+    .unwrap();
+    let g =
+        WakeParams::default().wake_geometry(near.operating_points(0.0, 0.0).unwrap()[0].ct, 0.0);
     assert!(g.near_wake_length > 100.0);
 }
 
@@ -187,20 +275,35 @@ fn near_and_far_wake_join_continuously() {
     // Moving the downstream turbine across x0 changes its rotor speed continuously.
     let params = WakeParams::default();
     let probe = |x: f64, yaw: f64| {
-        let t = |x: f64| Turbine { x, y: 0.0, efficiency: 1.0 };
+        let t = |x: f64| Turbine {
+            x,
+            y: 0.0,
+            efficiency: 1.0,
+        };
         let r = Row::new(params, PowerCurve::nrel_5mw(), vec![t(0.0), t(x)]).unwrap();
         r.evaluate(&[yaw, 0.0]).unwrap()[1].rotor_speed
     };
     for yaw in [0.0, 20.0] {
-        let ct = Row::new(params, PowerCurve::nrel_5mw(), vec![Turbine { x: 0.0, y: 0.0, efficiency: 1.0 }])
-            .unwrap()
-            .evaluate(&[0.0])
-            .unwrap()[0]
+        let ct = Row::new(
+            params,
+            PowerCurve::nrel_5mw(),
+            vec![Turbine {
+                x: 0.0,
+                y: 0.0,
+                efficiency: 1.0,
+            }],
+        )
+        .unwrap()
+        .evaluate(&[0.0])
+        .unwrap()[0]
             .ct;
         let x0 = params.wake_geometry(ct, yaw).near_wake_length;
         let before = probe(x0 - 1e-7, yaw);
         let after = probe(x0 + 1e-7, yaw);
-        assert!((before - after).abs() < 1e-7, "yaw {yaw}: {before} vs {after}");
+        assert!(
+            (before - after).abs() < 1e-7,
+            "yaw {yaw}: {before} vs {after}"
+        );
     }
 }
 
@@ -224,7 +327,10 @@ fn turbine_row_env() {
     assert_eq!(actions[8], vec![1.0, 1.0]);
     assert_eq!(r.termination(), Termination::Never);
     let reward = r.reward();
-    assert_eq!((reward.dims, reward.goal, reward.sigma), (vec![2], vec![107.0], vec![5.0]));
+    assert_eq!(
+        (reward.dims, reward.goal, reward.sigma),
+        (vec![2], vec![107.0], vec![5.0])
+    );
 
     use rand::SeedableRng;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
@@ -243,36 +349,77 @@ fn turbine_row_env() {
     // The input power entry does not matter.
     let mut other = s.clone();
     other[2] = 55.0;
-    assert_eq!(r.step(&s, &[0.0, 1.0]).unwrap(), r.step(&other, &[0.0, 1.0]).unwrap());
+    assert_eq!(
+        r.step(&s, &[0.0, 1.0]).unwrap(),
+        r.step(&other, &[0.0, 1.0]).unwrap()
+    );
     // Yaws clip at ±45°.
     let edge = r.step(&[1.0, -1.0, 80.0], &[1.0, -1.0]).unwrap();
     assert_eq!(edge[..2], [1.0, -1.0]);
-    assert_rel(edge[2], r.total_power_w(45.0, -45.0).unwrap() / 1e4, 1e-15, "clipped");
+    assert_rel(
+        edge[2],
+        r.total_power_w(45.0, -45.0).unwrap() / 1e4,
+        1e-15,
+        "clipped",
+    );
 }
 
 #[test]
 fn turbine_row_errors() {
     for eta in [0.0, -0.5, 1.1, f64::NAN] {
-        assert!(matches!(TurbineRow::new(eta), Err(EnvError::InvalidParameter { .. })), "{eta}");
+        assert!(
+            matches!(TurbineRow::new(eta), Err(EnvError::InvalidParameter { .. })),
+            "{eta}"
+        );
     }
     for spacing in [0.0, -100.0, f64::INFINITY] {
-        let config = TurbineRowConfig { spacing, ..Default::default() };
-        assert!(matches!(TurbineRow::from_config(config), Err(EnvError::InvalidParameter { .. })));
+        let config = TurbineRowConfig {
+            spacing,
+            ..Default::default()
+        };
+        assert!(matches!(
+            TurbineRow::from_config(config),
+            Err(EnvError::InvalidParameter { .. })
+        ));
     }
     let bad_wind = TurbineRowConfig {
-        wake: WakeParams { wind_speed: -3.0, ..Default::default() },
+        wake: WakeParams {
+            wind_speed: -3.0,
+            ..Default::default()
+        },
         ..Default::default()
     };
     assert!(TurbineRow::from_config(bad_wind).is_err());
     let r = row(1.0);
     let s = [0.0, 0.0, 100.0];
-    assert!(matches!(r.step(&s, &[0.5, 0.0]), Err(EnvError::ActionNotInGrid { .. })));
-    assert!(matches!(r.step(&s, &[2.0, 0.0]), Err(EnvError::ActionNotInGrid { .. })));
-    assert!(matches!(r.step(&s, &[1.0]), Err(EnvError::ActionDimension { .. })));
-    assert!(matches!(r.step(&s[..2], &[1.0, 0.0]), Err(EnvError::StateDimension { .. })));
-    assert!(matches!(r.step(&[f64::NAN, 0.0, 1.0], &[1.0, 0.0]), Err(EnvError::NonFinite { .. })));
-    assert!(matches!(r.row().total_power(&[0.0]), Err(EnvError::YawCount { .. })));
-    assert!(matches!(r.row().total_power(&[90.0, 0.0]), Err(EnvError::InvalidParameter { .. })));
+    assert!(matches!(
+        r.step(&s, &[0.5, 0.0]),
+        Err(EnvError::ActionNotInGrid { .. })
+    ));
+    assert!(matches!(
+        r.step(&s, &[2.0, 0.0]),
+        Err(EnvError::ActionNotInGrid { .. })
+    ));
+    assert!(matches!(
+        r.step(&s, &[1.0]),
+        Err(EnvError::ActionDimension { .. })
+    ));
+    assert!(matches!(
+        r.step(&s[..2], &[1.0, 0.0]),
+        Err(EnvError::StateDimension { .. })
+    ));
+    assert!(matches!(
+        r.step(&[f64::NAN, 0.0, 1.0], &[1.0, 0.0]),
+        Err(EnvError::NonFinite { .. })
+    ));
+    assert!(matches!(
+        r.row().total_power(&[0.0]),
+        Err(EnvError::YawCount { .. })
+    ));
+    assert!(matches!(
+        r.row().total_power(&[90.0, 0.0]),
+        Err(EnvError::InvalidParameter { .. })
+    ));
     assert!(PowerCurve::new(vec![1.0, 1.0], vec![0.0, 0.0], vec![0.0, 0.0]).is_err());
     assert!(PowerCurve::from_csv("v,cp,ct\n1,0.1\n").is_err());
 }
