@@ -51,14 +51,31 @@ impl Default for TurbineRowConfig {
 ///
 /// Build one with [`TurbineRow::new`] (defaults but the downstream efficiency) or
 /// [`TurbineRow::from_config`]; the yaw-independent parts of the wake model are precomputed.
-/// Serialises as its [`TurbineRowConfig`].
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+/// Serialises as its [`TurbineRowConfig`]; its `Debug` output lists the main parameters only
+/// (not the power/thrust table).
+#[derive(Clone, PartialEq, Serialize, Deserialize)]
 #[serde(try_from = "TurbineRowConfig", into = "TurbineRowConfig")]
 pub struct TurbineRow {
     config: TurbineRowConfig,
     row: Row,
     /// Power at yaws (0, 0) in state units.
     reset_power: f64,
+}
+
+impl std::fmt::Debug for TurbineRow {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("TurbineRow")
+            .field("downstream_efficiency", &self.config.downstream_efficiency)
+            .field("upstream_efficiency", &self.config.upstream_efficiency)
+            .field("spacing", &self.config.spacing)
+            .field("wind_speed", &self.config.wake.wind_speed)
+            .field(
+                "turbulence_intensity",
+                &self.config.wake.turbulence_intensity,
+            )
+            .field("shear", &self.config.wake.shear)
+            .finish_non_exhaustive()
+    }
 }
 
 impl TryFrom<TurbineRowConfig> for TurbineRow {

@@ -441,3 +441,12 @@ fn turbine_row_serde_round_trip() {
     assert_eq!(partial.spacing(), 500.0);
     assert!(serde_json::from_str::<TurbineRow>(r#"{"spacing": -1}"#).is_err());
 }
+
+#[test]
+fn turbine_row_debug_is_short() {
+    assert_eq!(
+        format!("{:?}", row(0.9)),
+        "TurbineRow { downstream_efficiency: 0.9, upstream_efficiency: 1.0, spacing: 500.0, \
+         wind_speed: 6.0, turbulence_intensity: 0.1, shear: 0.12, .. }"
+    );
+}
