@@ -1,1 +1,63 @@
-//! fleet-coreg: filled by its own issue.
+//! # fleet-coreg: the fleet kernel of fleet-wide policy iteration
+//!
+//! A multi-output GP library for fleets of near-identical machines. Member m's output at input x
+//! is modelled jointly with every other member's through
+//!
+//! ```text
+//! k([x, m], [x', m']) = k_SE(x, x') · G[m, m']
+//! G = Σ_{s≠t} w_s w_sᵀ + diag(α²),   w_s non-zero only at the target t and the source s
+//! ```
+//!
+//! so the target borrows from each source exactly as much as the fitted correlation
+//! corr(G)[t, s] says, with only 3M − 2 parameters. Because G never couples two sources, the
+//! covariance is an *arrowhead* of blocks and the [`SolverKind::Block`] factorisation (Schur
+//! complement over the target block) costs O(Σ N_m³) instead of O((Σ N_m)³): linear in the
+//! number of members. [`IcmGp`] is the full-rank intrinsic coregionalization baseline.
+//!
+//! ## Example
+//!
+//! ```
+//! use fleet_coreg::{CoregFitConfig, FleetData, FleetGp};
+//! use gp_core::faer::Mat;
+//! use rand::SeedableRng;
+//!
+//! // Target: few samples of sin(3x); source A: a scaled copy with many samples; source B: unrelated.
+//! let grid = |n: usize| Mat::from_fn(n, 1, |i, _| -1.0 + 2.0 * i as f64 / (n - 1) as f64);
+//! let f = |x: &Mat<f64>, g: &dyn Fn(f64) -> f64| (0..x.nrows()).map(|i| g(x[(i, 0)])).collect::<Vec<_>>();
+//! let (xt, xa, xb) = (grid(5), grid(40), grid(40));
+//! let data = FleetData::new(vec![
+//!     (xt.clone(), f(&xt, &|x| (3.0 * x).sin())),
+//!     (xa.clone(), f(&xa, &|x| 1.5 * (3.0 * x).sin())),
+//!     (xb.clone(), f(&xb, &|x| (7.0 * x).cos())),
+//! ])?;
+//! let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+//! let gp = FleetGp::fit(data, 0, &CoregFitConfig::default(), &mut rng)?;
+//! let corr = gp.target_correlation();
+//! assert!(corr[1].abs() > corr[2].abs());
+//! let p = gp.predict(Mat::from_fn(1, 1, |_, _| 0.3).as_ref())?;
+//! assert!((p.mean[0] - 0.9f64.sin()).abs() < 0.05);
+//! # Ok::<(), fleet_coreg::FleetError>(())
+//! ```
+//!
+//! ## Conventions
+//! - Member index = position in [`FleetData`]; any member may be the target.
+//! - `w_target[k]`, `w_source[k]` belong to the k-th source in member order, the target skipped.
+//! - Sources may have no samples; the target must have at least one. With M = 1 the fleet GP is
+//!   a plain GP with signal variance α² (what the reference code uses for its baselines).
+//! - The noise variance is fixed (1e-8) by default: the paper's dynamics are deterministic, the
+//!   covariance is then nearly singular, and the jitter policy of gp-core is applied to the
+//!   whole matrix by both solvers alike.
+
+#![warn(missing_docs)]
+
+pub mod data;
+pub mod error;
+pub mod factor;
+pub mod kernel;
+pub mod model;
+
+pub use data::FleetData;
+pub use error::{FleetError, Result};
+pub use factor::{CoregFactor, GradientParts, SolverKind};
+pub use kernel::{FleetKernel, IcmKernel, correlation};
+pub use model::{CoregFitConfig, CoregGp, CoregGradient, CoregKernel, FleetGp, FleetGradient, IcmGp};

@@ -61,6 +61,40 @@ impl JitterPolicy {
     }
 }
 
+impl JitterPolicy {
+    /// The absolute jitters to try, in order, for a matrix whose mean diagonal is `mean_diag`:
+    /// 0 first, then ε·mean_diag for ε = initial, initial·factor, … ≤ max. Only 0 when the mean
+    /// diagonal is not a positive finite number or the policy allows no jitter.
+    pub fn candidates(&self, mean_diag: f64) -> impl Iterator<Item = f64> + use<> {
+        let usable = mean_diag.is_finite() && mean_diag > 0.0 && self.max > 0.0 && self.initial > 0.0;
+        let (initial, factor, max) = (self.initial, self.factor, self.max * (1.0 + 1e-12));
+        let mut eps = if usable { initial } else { f64::INFINITY };
+        let mut first = true;
+        std::iter::from_fn(move || {
+            if first {
+                first = false;
+                return Some(0.0);
+            }
+            if eps <= max {
+                let j = eps * mean_diag;
+                eps *= factor;
+                Some(j)
+            } else {
+                None
+            }
+        })
+    }
+
+    /// The error for a matrix of size `size` that failed with jitter `last_jitter`.
+    pub fn failure(&self, size: usize, last_jitter: f64) -> GpError {
+        GpError::CholeskyFailed {
+            size,
+            last_jitter,
+            max_relative: self.max,
+        }
+    }
+}
+
 /// A Cholesky factor C + jitter·I = L Lᵀ together with the jitter that made it succeed.
 #[derive(Debug, Clone)]
 pub struct CholeskyFactor {
@@ -80,27 +114,14 @@ impl CholeskyFactor {
                 found: a.ncols(),
             });
         }
-        if let Ok(llt) = a.llt(Side::Lower)
-            && factor_is_finite(llt.L())
-        {
-            return Ok(Self { llt, jitter: 0.0 });
-        }
         let mean_diag = (0..n).map(|i| a[(i, i)]).sum::<f64>() / n.max(1) as f64;
-        let fail = |last| GpError::CholeskyFailed {
-            size: n,
-            last_jitter: last,
-            max_relative: policy.max,
-        };
-        if !(mean_diag.is_finite() && mean_diag > 0.0) || policy.max == 0.0 {
-            return Err(fail(0.0));
-        }
-        let mut eps = policy.initial;
         let mut work = a.to_owned();
         let mut last = 0.0;
-        while eps <= policy.max * (1.0 + 1e-12) {
-            let jitter = eps * mean_diag;
-            for i in 0..n {
-                work[(i, i)] = a[(i, i)] + jitter;
+        for jitter in policy.candidates(mean_diag) {
+            if jitter > 0.0 {
+                for i in 0..n {
+                    work[(i, i)] = a[(i, i)] + jitter;
+                }
             }
             last = jitter;
             if let Ok(llt) = work.llt(Side::Lower)
@@ -108,9 +129,21 @@ impl CholeskyFactor {
             {
                 return Ok(Self { llt, jitter });
             }
-            eps *= policy.factor;
         }
-        Err(fail(last))
+        Err(policy.failure(n, last))
+    }
+
+    /// Factorises `a` exactly as given (no jitter); None when it is not numerically positive
+    /// definite. For solvers that run one jitter loop over several blocks.
+    pub fn try_exact(a: MatRef<'_, f64>) -> Option<Self> {
+        let llt = a.llt(Side::Lower).ok()?;
+        factor_is_finite(llt.L()).then_some(Self { llt, jitter: 0.0 })
+    }
+
+    /// Records the jitter that was added to the matrix before [`CholeskyFactor::try_exact`].
+    pub fn with_jitter(mut self, jitter: f64) -> Self {
+        self.jitter = jitter;
+        self
     }
 
     /// The absolute jitter added to the diagonal (0 when none was needed).
@@ -144,6 +177,15 @@ impl CholeskyFactor {
     /// Solves (L Lᵀ) X = B in place.
     pub fn solve_in_place(&self, b: faer::MatMut<'_, f64>) {
         self.llt.solve_in_place(b);
+    }
+
+    /// Solves Lᵀ X = B in place.
+    pub fn solve_lower_transpose_in_place(&self, b: faer::MatMut<'_, f64>) {
+        faer::linalg::triangular_solve::solve_upper_triangular_in_place(
+            self.llt.L().transpose(),
+            b,
+            faer::Par::Seq,
+        );
     }
 
     /// Solves L X = B in place (half a solve: used for predictive variances).

@@ -1,0 +1,70 @@
+//! Log likelihood + gradient of the fleet GP, dense against block.
+//! M = 3, 8, 32, 128 members with N_t = 20 and N_s = 50 per source, D = 3; and the fixture's
+//! shape, M = 3 with 20/100/100 samples.
+
+use std::sync::Arc;
+
+use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use fleet_coreg::{CoregFactor, FleetData, FleetKernel, SolverKind};
+use gp_core::JitterPolicy;
+use gp_core::faer::Mat;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+fn fleet(sizes: &[usize], seed: u64) -> (Arc<FleetData>, FleetKernel) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let members = sizes
+        .iter()
+        .enumerate()
+        .map(|(m, &n)| {
+            let x = Mat::from_fn(n, 3, |_, _| rng.random::<f64>() * 2.0 - 1.0);
+            let y = (0..n).map(|i| (1.0 + 0.1 * m as f64) * (2.0 * x[(i, 0)]).sin() + x[(i, 1)] * x[(i, 2)]).collect();
+            (x, y)
+        })
+        .collect();
+    let m = sizes.len();
+    let kernel = FleetKernel::new(
+        m,
+        0,
+        (0..m - 1).map(|k| 0.5 + 0.01 * k as f64).collect(),
+        (0..m - 1).map(|k| 0.8 - 0.01 * k as f64).collect(),
+        &vec![0.3; m],
+        vec![0.7, 0.9, 1.3],
+    )
+    .unwrap();
+    (Arc::new(FleetData::new(members).unwrap()), kernel)
+}
+
+fn evaluate(data: &Arc<FleetData>, kernel: &FleetKernel, solver: SolverKind) -> f64 {
+    let f = CoregFactor::new(data.clone(), 0, kernel.g(), kernel.lengthscales(), 1e-2, solver, &JitterPolicy::default()).unwrap();
+    let parts = f.gradient_parts();
+    f.log_marginal_likelihood() + kernel.g_gradient(parts.block_sums.as_ref())[0] + parts.lengthscales[0]
+}
+
+fn bench(c: &mut Criterion) {
+    let mut group = c.benchmark_group("fleet_coreg/lml_and_gradient");
+    group.sample_size(10);
+    let (data, kernel) = fleet(&[20, 100, 100], 1);
+    for solver in [SolverKind::Block, SolverKind::Dense] {
+        group.bench_function(BenchmarkId::new(format!("{solver:?}"), "m3_20_100_100"), |b| {
+            b.iter(|| evaluate(&data, &kernel, solver))
+        });
+    }
+    for m in [3usize, 8, 32, 128] {
+        let sizes: Vec<usize> = std::iter::once(20).chain(std::iter::repeat_n(50, m - 1)).collect();
+        let (data, kernel) = fleet(&sizes, m as u64);
+        for solver in [SolverKind::Block, SolverKind::Dense] {
+            if solver == SolverKind::Dense && m > 32 && std::env::var_os("FLEET_BENCH_DENSE_ALL").is_none() {
+                // 6370 samples dense: about 10 s per evaluation on 2 cores; opt in with the env var.
+                continue;
+            }
+            group.bench_function(BenchmarkId::new(format!("{solver:?}"), format!("m{m}")), |b| {
+                b.iter(|| evaluate(&data, &kernel, solver))
+            });
+        }
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

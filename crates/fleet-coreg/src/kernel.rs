@@ -1,0 +1,440 @@
+//! Coregionalization matrices: the sparse fleet matrix of the paper and the full-rank ICM.
+//!
+//! Both multiply a unit-variance SE-ARD kernel over the inputs:
+//! k([x, m], [x', m']) = k_SE(x, x') · G[m, m'].
+//!
+//! The fleet matrix for target t (paper, eq. "fleet kernel"):
+//!
+//! ```text
+//! G = Σ_{s≠t} w_s w_sᵀ + diag(κ),   w_s non-zero only at t (w_{t,s}) and s (w_{s,s}),  κ = α²
+//! G[t,t] = Σ_s w_{t,s}² + κ_t,  G[s,s] = w_{s,s}² + κ_s,  G[t,s] = w_{t,s} w_{s,s},  G[s,s'] = 0
+//! ```
+//!
+//! 3M − 2 parameters: 2(M − 1) weights and M values κ. The ICM matrix is G = W Wᵀ + diag(κ) with
+//! a full M × M matrix W (M² + M parameters).
+//!
+//! Gradients go through T[a, b] = Σ_{i∈a, j∈b} Q_ij K_ij with Q = ααᵀ − C⁻¹ (all ordered pairs of
+//! member blocks): ∂ log p / ∂θ = ½ Σ_{a,b} T[a,b] ∂G[a,b]/∂θ.
+
+use faer::{Mat, MatRef};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{FleetError, Result, ensure_finite};
+
+fn check_len(what: &str, expected: usize, found: usize) -> Result<()> {
+    if expected == found {
+        Ok(())
+    } else {
+        Err(FleetError::DimensionMismatch {
+            what: what.to_string(),
+            expected,
+            found,
+        })
+    }
+}
+
+fn check_kappa(kappa: &[f64]) -> Result<()> {
+    ensure_finite("kappa", kappa)?;
+    for (m, &k) in kappa.iter().enumerate() {
+        if k < 0.0 {
+            return Err(FleetError::InvalidParameter {
+                name: format!("kappa[{m}]"),
+                value: k,
+                reason: "α² must be non-negative".into(),
+            });
+        }
+    }
+    Ok(())
+}
+
+fn check_lengthscales(ls: &[f64]) -> Result<()> {
+    if ls.is_empty() {
+        return Err(FleetError::DimensionMismatch {
+            what: "length scales (at least one input dimension)".into(),
+            expected: 1,
+            found: 0,
+        });
+    }
+    for (d, &l) in ls.iter().enumerate() {
+        if !(l.is_finite() && l > 0.0) {
+            return Err(FleetError::InvalidParameter {
+                name: format!("lengthscale[{d}]"),
+                value: l,
+                reason: "must be finite and strictly positive".into(),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// corr(G) = diag(G)^−½ G diag(G)^−½ (a member with zero variance gets a unit diagonal and zero
+/// correlations).
+pub fn correlation(g: MatRef<'_, f64>) -> Mat<f64> {
+    let m = g.nrows();
+    let s: Vec<f64> = (0..m)
+        .map(|i| {
+            let d = g[(i, i)];
+            if d > 0.0 { 1.0 / d.sqrt() } else { 0.0 }
+        })
+        .collect();
+    Mat::from_fn(m, m, |i, j| {
+        if i == j {
+            1.0
+        } else {
+            (g[(i, j)] * s[i] * s[j]).clamp(-1.0, 1.0)
+        }
+    })
+}
+
+/// The sparse fleet kernel of one target: weights, κ = α² and the shared SE length scales.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FleetKernel {
+    target: usize,
+    w_target: Vec<f64>,
+    w_source: Vec<f64>,
+    kappa: Vec<f64>,
+    lengthscales: Vec<f64>,
+}
+
+impl FleetKernel {
+    /// A fleet kernel of `members` members with target `target`. `w_target[k]`, `w_source[k]`
+    /// belong to the k-th source in member order (the target skipped); `alpha` has one entry per
+    /// member and G's diagonal term is α².
+    pub fn new(
+        members: usize,
+        target: usize,
+        w_target: Vec<f64>,
+        w_source: Vec<f64>,
+        alpha: &[f64],
+        lengthscales: Vec<f64>,
+    ) -> Result<Self> {
+        ensure_finite("alpha", alpha)?;
+        let kappa = alpha.iter().map(|a| a * a).collect();
+        Self::from_kappa(members, target, w_target, w_source, kappa, lengthscales)
+    }
+
+    /// As [`FleetKernel::new`] with κ = α² given directly (κ ≥ 0).
+    pub fn from_kappa(
+        members: usize,
+        target: usize,
+        w_target: Vec<f64>,
+        w_source: Vec<f64>,
+        kappa: Vec<f64>,
+        lengthscales: Vec<f64>,
+    ) -> Result<Self> {
+        if members == 0 {
+            return Err(FleetError::NoMembers);
+        }
+        if target >= members {
+            return Err(FleetError::TargetOutOfRange { target, members });
+        }
+        check_len("w_target (one per source)", members - 1, w_target.len())?;
+        check_len("w_source (one per source)", members - 1, w_source.len())?;
+        check_len("alpha / kappa (one per member)", members, kappa.len())?;
+        ensure_finite("w_target", &w_target)?;
+        ensure_finite("w_source", &w_source)?;
+        check_kappa(&kappa)?;
+        check_lengthscales(&lengthscales)?;
+        Ok(Self {
+            target,
+            w_target,
+            w_source,
+            kappa,
+            lengthscales,
+        })
+    }
+
+    /// Number of members M.
+    pub fn members(&self) -> usize {
+        self.kappa.len()
+    }
+
+    /// The target index t.
+    pub fn target(&self) -> usize {
+        self.target
+    }
+
+    /// Member index of the k-th source.
+    pub fn source_member(&self, k: usize) -> usize {
+        if k < self.target { k } else { k + 1 }
+    }
+
+    /// Source number of a member (None for the target).
+    pub fn source_index(&self, member: usize) -> Option<usize> {
+        use std::cmp::Ordering::*;
+        match member.cmp(&self.target) {
+            Less => Some(member),
+            Equal => None,
+            Greater => Some(member - 1),
+        }
+    }
+
+    /// w_{t,s} per source.
+    pub fn w_target(&self) -> &[f64] {
+        &self.w_target
+    }
+
+    /// w_{s,s} per source.
+    pub fn w_source(&self) -> &[f64] {
+        &self.w_source
+    }
+
+    /// κ = α² per member.
+    pub fn kappa(&self) -> &[f64] {
+        &self.kappa
+    }
+
+    /// α = √κ per member.
+    pub fn alpha(&self) -> Vec<f64> {
+        self.kappa.iter().map(|k| k.sqrt()).collect()
+    }
+
+    /// The shared SE length scales.
+    pub fn lengthscales(&self) -> &[f64] {
+        &self.lengthscales
+    }
+
+    /// Number of input dimensions.
+    pub fn n_dims(&self) -> usize {
+        self.lengthscales.len()
+    }
+
+    /// The coregionalization matrix G (M × M).
+    pub fn g(&self) -> Mat<f64> {
+        let m = self.members();
+        let t = self.target;
+        let mut g = Mat::<f64>::zeros(m, m);
+        for (i, &k) in self.kappa.iter().enumerate() {
+            g[(i, i)] = k;
+        }
+        for k in 0..m.saturating_sub(1) {
+            let s = self.source_member(k);
+            let (wt, ws) = (self.w_target[k], self.w_source[k]);
+            g[(t, t)] += wt * wt;
+            g[(s, s)] += ws * ws;
+            g[(t, s)] = wt * ws;
+            g[(s, t)] = wt * ws;
+        }
+        g
+    }
+
+    /// corr(G).
+    pub fn correlation(&self) -> Mat<f64> {
+        correlation(self.g().as_ref())
+    }
+
+    /// The target's row of corr(G).
+    pub fn target_correlation(&self) -> Vec<f64> {
+        let c = self.correlation();
+        (0..self.members()).map(|j| c[(self.target, j)]).collect()
+    }
+
+    /// Number of coregionalization parameters: 3M − 2.
+    pub fn n_g_params(&self) -> usize {
+        3 * self.members() - 2
+    }
+
+    /// The coregionalization parameters in the order (w_target, w_source, κ).
+    pub fn g_params(&self) -> Vec<f64> {
+        let mut p = self.w_target.clone();
+        p.extend_from_slice(&self.w_source);
+        p.extend_from_slice(&self.kappa);
+        p
+    }
+
+    /// Names of [`FleetKernel::g_params`].
+    pub fn g_param_names(&self) -> Vec<String> {
+        let n = self.members() - 1;
+        let mut v: Vec<String> = (0..n).map(|k| format!("w_target[{k}]")).collect();
+        v.extend((0..n).map(|k| format!("w_source[{k}]")));
+        v.extend((0..self.members()).map(|m| format!("kappa[{m}]")));
+        v
+    }
+
+    /// A kernel with the same shape from (w_target, w_source, κ) and length scales.
+    pub fn with_params(&self, g_params: &[f64], lengthscales: Vec<f64>) -> Result<Self> {
+        let m = self.members();
+        check_len("fleet parameters (3M − 2)", 3 * m - 2, g_params.len())?;
+        let n = m - 1;
+        Self::from_kappa(
+            m,
+            self.target,
+            g_params[..n].to_vec(),
+            g_params[n..2 * n].to_vec(),
+            g_params[2 * n..].to_vec(),
+            lengthscales,
+        )
+    }
+
+    /// ∂G/∂θ for θ in the order of [`FleetKernel::g_params`] (explicit matrices, for tests and
+    /// users; the likelihood gradient uses [`FleetKernel::g_gradient`]).
+    pub fn g_derivatives(&self) -> Vec<Mat<f64>> {
+        let m = self.members();
+        let t = self.target;
+        let mut out = Vec::with_capacity(self.n_g_params());
+        for k in 0..m - 1 {
+            let s = self.source_member(k);
+            let mut d = Mat::<f64>::zeros(m, m);
+            d[(t, t)] = 2.0 * self.w_target[k];
+            d[(t, s)] = self.w_source[k];
+            d[(s, t)] = self.w_source[k];
+            out.push(d);
+        }
+        for k in 0..m - 1 {
+            let s = self.source_member(k);
+            let mut d = Mat::<f64>::zeros(m, m);
+            d[(s, s)] = 2.0 * self.w_source[k];
+            d[(t, s)] = self.w_target[k];
+            d[(s, t)] = self.w_target[k];
+            out.push(d);
+        }
+        for i in 0..m {
+            let mut d = Mat::<f64>::zeros(m, m);
+            d[(i, i)] = 1.0;
+            out.push(d);
+        }
+        out
+    }
+
+    /// ½ Σ_ab T[a,b] ∂G[a,b]/∂θ for every coregionalization parameter, from the symmetric block
+    /// sums T (see the module docs).
+    pub fn g_gradient(&self, t_sums: MatRef<'_, f64>) -> Vec<f64> {
+        let m = self.members();
+        let t = self.target;
+        let mut g = Vec::with_capacity(self.n_g_params());
+        for k in 0..m - 1 {
+            let s = self.source_member(k);
+            g.push(t_sums[(t, t)] * self.w_target[k] + t_sums[(t, s)] * self.w_source[k]);
+        }
+        for k in 0..m - 1 {
+            let s = self.source_member(k);
+            g.push(t_sums[(s, s)] * self.w_source[k] + t_sums[(t, s)] * self.w_target[k]);
+        }
+        for i in 0..m {
+            g.push(0.5 * t_sums[(i, i)]);
+        }
+        g
+    }
+}
+
+/// The full-rank intrinsic coregionalization model G = W Wᵀ + diag(κ), W of size M × M
+/// (supplement, Appendix D).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct IcmKernel {
+    /// W, row-major (W[i][j] at i·M + j).
+    w: Vec<f64>,
+    kappa: Vec<f64>,
+    lengthscales: Vec<f64>,
+}
+
+impl IcmKernel {
+    /// An ICM kernel from W (row-major, M × M), κ (M) and length scales.
+    pub fn new(members: usize, w: Vec<f64>, kappa: Vec<f64>, lengthscales: Vec<f64>) -> Result<Self> {
+        if members == 0 {
+            return Err(FleetError::NoMembers);
+        }
+        check_len("ICM W (M × M entries)", members * members, w.len())?;
+        check_len("ICM kappa (one per member)", members, kappa.len())?;
+        ensure_finite("ICM W", &w)?;
+        check_kappa(&kappa)?;
+        check_lengthscales(&lengthscales)?;
+        Ok(Self { w, kappa, lengthscales })
+    }
+
+    /// Number of members M.
+    pub fn members(&self) -> usize {
+        self.kappa.len()
+    }
+
+    /// W row-major.
+    pub fn w(&self) -> &[f64] {
+        &self.w
+    }
+
+    /// κ per member.
+    pub fn kappa(&self) -> &[f64] {
+        &self.kappa
+    }
+
+    /// The shared SE length scales.
+    pub fn lengthscales(&self) -> &[f64] {
+        &self.lengthscales
+    }
+
+    /// Number of input dimensions.
+    pub fn n_dims(&self) -> usize {
+        self.lengthscales.len()
+    }
+
+    /// G = W Wᵀ + diag(κ).
+    pub fn g(&self) -> Mat<f64> {
+        let m = self.members();
+        Mat::from_fn(m, m, |a, b| {
+            let ww: f64 = (0..m).map(|k| self.w[a * m + k] * self.w[b * m + k]).sum();
+            ww + if a == b { self.kappa[a] } else { 0.0 }
+        })
+    }
+
+    /// corr(G).
+    pub fn correlation(&self) -> Mat<f64> {
+        correlation(self.g().as_ref())
+    }
+
+    /// Number of coregionalization parameters: M² + M.
+    pub fn n_g_params(&self) -> usize {
+        let m = self.members();
+        m * m + m
+    }
+
+    /// Parameters in the order (W row-major, κ).
+    pub fn g_params(&self) -> Vec<f64> {
+        let mut p = self.w.clone();
+        p.extend_from_slice(&self.kappa);
+        p
+    }
+
+    /// A kernel of the same size from (W, κ) and length scales.
+    pub fn with_params(&self, g_params: &[f64], lengthscales: Vec<f64>) -> Result<Self> {
+        let m = self.members();
+        check_len("ICM parameters (M² + M)", m * m + m, g_params.len())?;
+        Self::new(m, g_params[..m * m].to_vec(), g_params[m * m..].to_vec(), lengthscales)
+    }
+
+    /// ∂G/∂θ for θ in the order of [`IcmKernel::g_params`].
+    pub fn g_derivatives(&self) -> Vec<Mat<f64>> {
+        let m = self.members();
+        let mut out = Vec::with_capacity(self.n_g_params());
+        for i in 0..m {
+            for j in 0..m {
+                // G[a,b] = Σ_k W[a,k] W[b,k]: ∂/∂W[i,j] = δ_ai W[b,j] + δ_bi W[a,j].
+                let mut d = Mat::<f64>::zeros(m, m);
+                for b in 0..m {
+                    d[(i, b)] += self.w[b * m + j];
+                    d[(b, i)] += self.w[b * m + j];
+                }
+                out.push(d);
+            }
+        }
+        for i in 0..m {
+            let mut d = Mat::<f64>::zeros(m, m);
+            d[(i, i)] = 1.0;
+            out.push(d);
+        }
+        out
+    }
+
+    /// ½ Σ_ab T[a,b] ∂G[a,b]/∂θ: (T W)[i,j] for W and ½ T[i,i] for κ.
+    pub fn g_gradient(&self, t_sums: MatRef<'_, f64>) -> Vec<f64> {
+        let m = self.members();
+        let mut g = Vec::with_capacity(self.n_g_params());
+        for i in 0..m {
+            for j in 0..m {
+                g.push((0..m).map(|b| t_sums[(i, b)] * self.w[b * m + j]).sum());
+            }
+        }
+        for i in 0..m {
+            g.push(0.5 * t_sums[(i, i)]);
+        }
+        g
+    }
+}
