@@ -1,1 +1,112 @@
-fn main() {}
+//! `cargo xtask`: fwpi's task runner.
+//!
+//! - `cargo xtask gp eval FILE` / `cargo xtask gp fit FILE`: conformance with other GP libraries
+//!   (JSON in, JSON out; see `docs/architecture.md`).
+//! - `cargo xtask env step NAME --member K`: the true dynamics of a fleet member over JSON lines.
+
+use std::io::{BufReader, Write};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+mod gp;
+
+#[derive(Parser)]
+#[command(name = "cargo xtask", about = "fwpi's task runner", version)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// GP conformance commands (JSON in, JSON out).
+    Gp {
+        #[command(subcommand)]
+        command: GpCommand,
+    },
+    /// Environment commands.
+    Env {
+        #[command(subcommand)]
+        command: EnvCommand,
+    },
+}
+
+#[derive(Subcommand)]
+enum GpCommand {
+    /// Log marginal likelihood, gradient and predictions at the given hyperparameters.
+    Eval {
+        /// Input JSON file (`-` for stdin).
+        file: PathBuf,
+    },
+    /// Fit the hyperparameters by evidence maximisation, then evaluate at the optimum.
+    Fit {
+        /// Input JSON file (`-` for stdin).
+        file: PathBuf,
+        /// Random restarts after the first start (the JSON field `restarts` overrides).
+        #[arg(long, default_value_t = 9)]
+        restarts: usize,
+        /// Seed of the restarts (the JSON field `seed` overrides).
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+    },
+}
+
+#[derive(Subcommand)]
+enum EnvCommand {
+    /// Step a fleet member's true dynamics: JSON lines {"state": [...], "action": [...]} on stdin,
+    /// {"next_state": [...], "terminal": bool} on stdout.
+    Step {
+        /// mountain-car, cart-pole or wind-farm.
+        name: String,
+        /// Member of the fleet (0 is the target).
+        #[arg(long, default_value_t = 0)]
+        member: usize,
+    },
+}
+
+fn read_input(file: &PathBuf) -> Result<String, String> {
+    if file.as_os_str() == "-" {
+        std::io::read_to_string(std::io::stdin()).map_err(|e| format!("reading stdin: {e}"))
+    } else {
+        std::fs::read_to_string(file).map_err(|e| format!("reading {}: {e}", file.display()))
+    }
+}
+
+fn run(cli: Cli) -> Result<(), String> {
+    match cli.command {
+        Command::Gp { command } => {
+            let out = match command {
+                GpCommand::Eval { file } => gp::eval(&read_input(&file)?)?,
+                GpCommand::Fit {
+                    file,
+                    restarts,
+                    seed,
+                } => gp::fit(&read_input(&file)?, restarts, seed)?,
+            };
+            let mut stdout = std::io::stdout().lock();
+            serde_json::to_writer_pretty(&mut stdout, &out).map_err(|e| e.to_string())?;
+            writeln!(stdout).map_err(|e| e.to_string())
+        }
+        Command::Env {
+            command: EnvCommand::Step { name, member },
+        } => envs::cli::step_json_lines(
+            &name,
+            member,
+            BufReader::new(std::io::stdin().lock()),
+            std::io::stdout().lock(),
+        )
+        .map_err(|e| e.to_string()),
+    }
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -18,7 +18,9 @@ fn fleet(sizes: &[usize], seed: u64) -> (Arc<FleetData>, FleetKernel) {
         .enumerate()
         .map(|(m, &n)| {
             let x = Mat::from_fn(n, 3, |_, _| rng.random::<f64>() * 2.0 - 1.0);
-            let y = (0..n).map(|i| (1.0 + 0.1 * m as f64) * (2.0 * x[(i, 0)]).sin() + x[(i, 1)] * x[(i, 2)]).collect();
+            let y = (0..n)
+                .map(|i| (1.0 + 0.1 * m as f64) * (2.0 * x[(i, 0)]).sin() + x[(i, 1)] * x[(i, 2)])
+                .collect();
             (x, y)
         })
         .collect();
@@ -36,9 +38,20 @@ fn fleet(sizes: &[usize], seed: u64) -> (Arc<FleetData>, FleetKernel) {
 }
 
 fn evaluate(data: &Arc<FleetData>, kernel: &FleetKernel, solver: SolverKind) -> f64 {
-    let f = CoregFactor::new(data.clone(), 0, kernel.g(), kernel.lengthscales(), 1e-2, solver, &JitterPolicy::default()).unwrap();
+    let f = CoregFactor::new(
+        data.clone(),
+        0,
+        kernel.g(),
+        kernel.lengthscales(),
+        1e-2,
+        solver,
+        &JitterPolicy::default(),
+    )
+    .unwrap();
     let parts = f.gradient_parts();
-    f.log_marginal_likelihood() + kernel.g_gradient(parts.block_sums.as_ref())[0] + parts.lengthscales[0]
+    f.log_marginal_likelihood()
+        + kernel.g_gradient(parts.block_sums.as_ref())[0]
+        + parts.lengthscales[0]
 }
 
 fn bench(c: &mut Criterion) {
@@ -46,21 +59,28 @@ fn bench(c: &mut Criterion) {
     group.sample_size(10);
     let (data, kernel) = fleet(&[20, 100, 100], 1);
     for solver in [SolverKind::Block, SolverKind::Dense] {
-        group.bench_function(BenchmarkId::new(format!("{solver:?}"), "m3_20_100_100"), |b| {
-            b.iter(|| evaluate(&data, &kernel, solver))
-        });
+        group.bench_function(
+            BenchmarkId::new(format!("{solver:?}"), "m3_20_100_100"),
+            |b| b.iter(|| evaluate(&data, &kernel, solver)),
+        );
     }
     for m in [3usize, 8, 32, 128] {
-        let sizes: Vec<usize> = std::iter::once(20).chain(std::iter::repeat_n(50, m - 1)).collect();
+        let sizes: Vec<usize> = std::iter::once(20)
+            .chain(std::iter::repeat_n(50, m - 1))
+            .collect();
         let (data, kernel) = fleet(&sizes, m as u64);
         for solver in [SolverKind::Block, SolverKind::Dense] {
-            if solver == SolverKind::Dense && m > 32 && std::env::var_os("FLEET_BENCH_DENSE_ALL").is_none() {
+            if solver == SolverKind::Dense
+                && m > 32
+                && std::env::var_os("FLEET_BENCH_DENSE_ALL").is_none()
+            {
                 // 6370 samples dense: about 10 s per evaluation on 2 cores; opt in with the env var.
                 continue;
             }
-            group.bench_function(BenchmarkId::new(format!("{solver:?}"), format!("m{m}")), |b| {
-                b.iter(|| evaluate(&data, &kernel, solver))
-            });
+            group.bench_function(
+                BenchmarkId::new(format!("{solver:?}"), format!("m{m}")),
+                |b| b.iter(|| evaluate(&data, &kernel, solver)),
+            );
         }
     }
     group.finish();

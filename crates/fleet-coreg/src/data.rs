@@ -1,7 +1,7 @@
 //! Training data of a fleet: inputs and one output dimension per member.
 
-use faer::{Mat, MatRef};
 use crate::error::{FleetError, Result, ensure_finite};
+use faer::{Mat, MatRef};
 
 /// Validated training data of every member of a fleet (member index = position).
 ///
@@ -63,7 +63,11 @@ impl FleetData {
                 }
             }
             ensure_finite(&format!("outputs of member {m}"), &y)?;
-            let x = if x.nrows() == 0 { Mat::zeros(0, dims) } else { x };
+            let x = if x.nrows() == 0 {
+                Mat::zeros(0, dims)
+            } else {
+                x
+            };
             xs.push(x);
             ys.push(y);
         }
@@ -82,7 +86,10 @@ impl FleetData {
                     found: rows[bad].len(),
                 });
             }
-            out.push((Mat::from_fn(rows.len(), width, |i, j| rows[i][j]), y.clone()));
+            out.push((
+                Mat::from_fn(rows.len(), width, |i, j| rows[i][j]),
+                y.clone(),
+            ));
         }
         Self::new(out)
     }

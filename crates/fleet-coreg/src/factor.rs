@@ -159,7 +159,11 @@ impl CoregFactor {
                 for a in 0..m {
                     for b in 0..m {
                         if a != b && a != target && b != target && g[(a, b)] != 0.0 {
-                            return Err(FleetError::NotArrowhead { a, b, value: g[(a, b)] });
+                            return Err(FleetError::NotArrowhead {
+                                a,
+                                b,
+                                value: g[(a, b)],
+                            });
                         }
                     }
                 }
@@ -240,24 +244,31 @@ impl CoregFactor {
             last = j;
             let mut d = vec![None; m];
             let mut v = vec![None; m];
-            let mut schur = Mat::from_fn(nt, nt, |a, b| {
-                g[(t, t)] * k_tt[(a, b)] + if a == b { noise + j } else { 0.0 }
-            });
+            let mut schur = k_tt.clone();
+            scale_in_place(&mut schur, g[(t, t)]);
+            add_to_diagonal(&mut schur, noise + j);
             for s in 0..m {
                 let (Some(kst), Some(kss)) = (&k_st[s], &k_ss[s]) else {
                     continue;
                 };
-                let ns = kss.nrows();
                 let (gss, gts) = (g[(s, s)], g[(t, s)]);
-                let ds = Mat::from_fn(ns, ns, |a, b| {
-                    gss * kss[(a, b)] + if a == b { noise + j } else { 0.0 }
-                });
+                let mut ds = kss.clone();
+                scale_in_place(&mut ds, gss);
+                add_to_diagonal(&mut ds, noise + j);
                 let Some(fs) = CholeskyFactor::try_exact(ds.as_ref()) else {
                     continue 'candidates;
                 };
-                let mut vs = Mat::from_fn(ns, nt, |a, b| gts * kst[(a, b)]);
+                let mut vs = kst.clone();
+                scale_in_place(&mut vs, gts);
                 fs.solve_lower_in_place(vs.as_mut());
-                matmul(schur.as_mut(), Accum::Add, vs.transpose(), vs.as_ref(), -1.0, Par::Seq);
+                matmul(
+                    schur.as_mut(),
+                    Accum::Add,
+                    vs.transpose(),
+                    vs.as_ref(),
+                    -1.0,
+                    Par::Seq,
+                );
                 d[s] = Some(fs);
                 v[s] = Some(vs);
             }
@@ -367,21 +378,29 @@ impl CoregFactor {
                 factor,
             } => {
                 let c_inv = factor.inverse();
-                let alpha: Vec<f64> = self.alpha.concat();
-                let q = Mat::from_fn(alpha.len(), alpha.len(), |i, j| {
-                    alpha[i] * alpha[j] - c_inv[(i, j)]
-                });
                 for a in 0..m {
                     for b in 0..=a {
                         let (ra, rb) = (offsets[a]..offsets[a + 1], offsets[b]..offsets[b + 1]);
                         if ra.is_empty() || rb.is_empty() {
                             continue;
                         }
-                        let qb = q.as_ref().subrows(ra.start, ra.len()).subcols(rb.start, rb.len());
-                        let kb = k.as_ref().subrows(ra.start, ra.len()).subcols(rb.start, rb.len());
+                        let cb = c_inv
+                            .as_ref()
+                            .subrows(ra.start, ra.len())
+                            .subcols(rb.start, rb.len());
+                        let kb = k
+                            .as_ref()
+                            .subrows(ra.start, ra.len())
+                            .subcols(rb.start, rb.len());
                         let xa = stacked_x.as_ref().subrows(ra.start, ra.len());
                         let xb = stacked_x.as_ref().subrows(rb.start, rb.len());
-                        acc.add_block(a, b, qb, kb, xa, xb, self.g[(a, b)]);
+                        let q = QBlock {
+                            alpha_a: &self.alpha[a],
+                            alpha_b: &self.alpha[b],
+                            c_inv: cb,
+                            sign: 1.0,
+                        };
+                        acc.add_block(a, b, &q, kb, xa, xb, self.g[(a, b)]);
                     }
                 }
             }
@@ -396,11 +415,17 @@ impl CoregFactor {
         let nt = self.data.n_samples(t);
         let s_inv = p.schur.inverse();
         let at = &self.alpha[t];
-        let q_tt = Mat::from_fn(nt, nt, |a, b| at[a] * at[b] - s_inv[(a, b)]);
         let xt = self.data.x(t);
-        acc.add_block(t, t, q_tt.as_ref(), p.k_tt.as_ref(), xt, xt, self.g[(t, t)]);
+        let q_tt = QBlock {
+            alpha_a: at,
+            alpha_b: at,
+            c_inv: s_inv.as_ref(),
+            sign: 1.0,
+        };
+        acc.add_block(t, t, &q_tt, p.k_tt.as_ref(), xt, xt, self.g[(t, t)]);
         for s in 0..m {
-            let (Some(ds), Some(vs), Some(kst), Some(kss)) = (&p.d[s], &p.v[s], &p.k_st[s], &p.k_ss[s])
+            let (Some(ds), Some(vs), Some(kst), Some(kss)) =
+                (&p.d[s], &p.v[s], &p.k_st[s], &p.k_ss[s])
             else {
                 continue;
             };
@@ -409,16 +434,41 @@ impl CoregFactor {
             let mut e = vs.clone();
             ds.solve_lower_transpose_in_place(e.as_mut());
             let mut f = Mat::<f64>::zeros(ns, nt);
-            matmul(f.as_mut(), Accum::Replace, e.as_ref(), s_inv.as_ref(), 1.0, Par::Seq);
+            matmul(
+                f.as_mut(),
+                Accum::Replace,
+                e.as_ref(),
+                s_inv.as_ref(),
+                1.0,
+                Par::Seq,
+            );
             // [C⁻¹]_ss = D_s⁻¹ + F_s E_sᵀ.
             let mut c_ss = ds.inverse();
-            matmul(c_ss.as_mut(), Accum::Add, f.as_ref(), e.transpose(), 1.0, Par::Seq);
+            matmul(
+                c_ss.as_mut(),
+                Accum::Add,
+                f.as_ref(),
+                e.transpose(),
+                1.0,
+                Par::Seq,
+            );
             let a_s = &self.alpha[s];
-            let q_st = Mat::from_fn(ns, nt, |a, b| a_s[a] * at[b] + f[(a, b)]);
-            let q_ss = Mat::from_fn(ns, ns, |a, b| a_s[a] * a_s[b] - c_ss[(a, b)]);
             let xs = self.data.x(s);
-            acc.add_block(s, t, q_st.as_ref(), kst.as_ref(), xs, xt, self.g[(s, t)]);
-            acc.add_block(s, s, q_ss.as_ref(), kss.as_ref(), xs, xs, self.g[(s, s)]);
+            // [C⁻¹]_st = −F_s.
+            let q_st = QBlock {
+                alpha_a: a_s,
+                alpha_b: at,
+                c_inv: f.as_ref(),
+                sign: -1.0,
+            };
+            acc.add_block(s, t, &q_st, kst.as_ref(), xs, xt, self.g[(s, t)]);
+            let q_ss = QBlock {
+                alpha_a: a_s,
+                alpha_b: a_s,
+                c_inv: c_ss.as_ref(),
+                sign: 1.0,
+            };
+            acc.add_block(s, s, &q_ss, kss.as_ref(), xs, xs, self.g[(s, s)]);
         }
     }
 
@@ -490,7 +540,14 @@ impl CoregFactor {
                         let c = ks.col_as_slice(j);
                         variance[j] -= dot(c, c);
                     }
-                    matmul(u.as_mut(), Accum::Add, vs.transpose(), ks.as_ref(), -1.0, Par::Seq);
+                    matmul(
+                        u.as_mut(),
+                        Accum::Add,
+                        vs.transpose(),
+                        ks.as_ref(),
+                        -1.0,
+                        Par::Seq,
+                    );
                 }
                 p.schur.solve_lower_in_place(u.as_mut());
                 for j in 0..ms {
@@ -504,6 +561,35 @@ impl CoregFactor {
             *v = v.max(0.0);
         }
         Ok(Prediction { mean, variance })
+    }
+}
+
+/// A block of Q = ααᵀ − C⁻¹, given by its α pieces and the block of C⁻¹ (times `sign`).
+struct QBlock<'a> {
+    alpha_a: &'a [f64],
+    alpha_b: &'a [f64],
+    c_inv: MatRef<'a, f64>,
+    sign: f64,
+}
+
+/// A column of a column-major matrix (or column-major view) as a slice.
+fn contiguous(c: faer::ColRef<'_, f64>) -> &[f64] {
+    c.try_as_col_major()
+        .expect("matrices of this crate are column-major")
+        .as_slice()
+}
+
+fn scale_in_place(m: &mut Mat<f64>, factor: f64) {
+    for j in 0..m.ncols() {
+        for v in m.col_as_slice_mut(j) {
+            *v *= factor;
+        }
+    }
+}
+
+fn add_to_diagonal(m: &mut Mat<f64>, value: f64) {
+    for i in 0..m.nrows().min(m.ncols()) {
+        m[(i, i)] += value;
     }
 }
 
@@ -529,42 +615,50 @@ impl Accumulator {
         &mut self,
         a: usize,
         b: usize,
-        q: MatRef<'_, f64>,
+        q: &QBlock<'_>,
         k: MatRef<'_, f64>,
         xa: MatRef<'_, f64>,
         xb: MatRef<'_, f64>,
         g_ab: f64,
     ) {
-        let (na, nb) = (q.nrows(), q.ncols());
+        let (na, nb) = (k.nrows(), k.ncols());
         let dims = self.ls_sums.len();
         let diagonal = a == b;
         let mut t_sum = 0.0;
         let mut r_sum = vec![0.0; dims];
-        let xa_cols: Vec<Vec<f64>> = (0..dims).map(|d| (0..na).map(|i| xa[(i, d)]).collect()).collect();
+        let xa_cols: Vec<Vec<f64>> = (0..dims)
+            .map(|d| (0..na).map(|i| xa[(i, d)]).collect())
+            .collect();
         let mut qk = vec![0.0; na];
+        let sign = q.sign;
         for j in 0..nb {
+            // Diagonal blocks: the lower triangle (i ≥ j) only, off-diagonal entries count twice.
             let start = if diagonal { j } else { 0 };
+            let ab = q.alpha_b[j];
+            let c_col = &contiguous(q.c_inv.col(j))[start..];
+            let k_col = &contiguous(k.col(j))[start..];
+            let alpha_a = &q.alpha_a[start..];
+            let qk = &mut qk[start..];
             let mut col = 0.0;
-            for i in start..na {
-                let v = q[(i, j)] * k[(i, j)];
-                qk[i] = v;
+            for (((o, &aa), &c), &kv) in qk.iter_mut().zip(alpha_a).zip(c_col).zip(k_col) {
+                let v = (aa * ab - sign * c) * kv;
+                *o = v;
                 col += v;
             }
-            if diagonal {
-                let dv = qk[j];
-                t_sum += 2.0 * col - dv;
-                self.trace_q += q[(j, j)];
+            let mult = if diagonal {
+                t_sum += 2.0 * col - qk[0];
+                self.trace_q += alpha_a[0] * ab - sign * c_col[0];
+                2.0
             } else {
                 t_sum += col;
-            }
-            let from = if diagonal { j + 1 } else { 0 };
-            let mult = if diagonal { 2.0 } else { 1.0 };
+                1.0
+            };
             for (d, xcol) in xa_cols.iter().enumerate() {
                 let xj = xb[(j, d)];
                 let mut s = 0.0;
-                for i in from..na {
-                    let r = xcol[i] - xj;
-                    s += qk[i] * r * r;
+                for (&v, &xi) in qk.iter().zip(&xcol[start..]) {
+                    let r = xi - xj;
+                    s += v * r * r;
                 }
                 r_sum[d] += mult * s;
             }

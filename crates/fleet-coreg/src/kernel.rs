@@ -81,7 +81,7 @@ pub fn correlation(g: MatRef<'_, f64>) -> Mat<f64> {
         if i == j {
             1.0
         } else {
-            (g[(i, j)] * s[i] * s[j]).clamp(-1.0, 1.0)
+            (g[(i, j)] * (s[i] * s[j])).clamp(-1.0, 1.0)
         }
     })
 }
@@ -329,7 +329,12 @@ pub struct IcmKernel {
 
 impl IcmKernel {
     /// An ICM kernel from W (row-major, M × M), κ (M) and length scales.
-    pub fn new(members: usize, w: Vec<f64>, kappa: Vec<f64>, lengthscales: Vec<f64>) -> Result<Self> {
+    pub fn new(
+        members: usize,
+        w: Vec<f64>,
+        kappa: Vec<f64>,
+        lengthscales: Vec<f64>,
+    ) -> Result<Self> {
         if members == 0 {
             return Err(FleetError::NoMembers);
         }
@@ -338,7 +343,11 @@ impl IcmKernel {
         ensure_finite("ICM W", &w)?;
         check_kappa(&kappa)?;
         check_lengthscales(&lengthscales)?;
-        Ok(Self { w, kappa, lengthscales })
+        Ok(Self {
+            w,
+            kappa,
+            lengthscales,
+        })
     }
 
     /// Number of members M.
@@ -397,7 +406,12 @@ impl IcmKernel {
     pub fn with_params(&self, g_params: &[f64], lengthscales: Vec<f64>) -> Result<Self> {
         let m = self.members();
         check_len("ICM parameters (M² + M)", m * m + m, g_params.len())?;
-        Self::new(m, g_params[..m * m].to_vec(), g_params[m * m..].to_vec(), lengthscales)
+        Self::new(
+            m,
+            g_params[..m * m].to_vec(),
+            g_params[m * m..].to_vec(),
+            lengthscales,
+        )
     }
 
     /// ∂G/∂θ for θ in the order of [`IcmKernel::g_params`].

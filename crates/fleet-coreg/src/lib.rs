@@ -60,4 +60,6 @@ pub use data::FleetData;
 pub use error::{FleetError, Result};
 pub use factor::{CoregFactor, GradientParts, SolverKind};
 pub use kernel::{FleetKernel, IcmKernel, correlation};
-pub use model::{CoregFitConfig, CoregGp, CoregGradient, CoregKernel, FleetGp, FleetGradient, IcmGp};
+pub use model::{
+    CoregFitConfig, CoregGp, CoregGradient, CoregKernel, FleetGp, FleetGradient, IcmGp,
+};

@@ -68,7 +68,11 @@ impl CoregKernel for FleetKernel {
             .into_iter()
             .enumerate()
             .map(|(i, n)| {
-                let t = if i < 2 * (m - 1) { Transform::Identity } else { Transform::Softplus };
+                let t = if i < 2 * (m - 1) {
+                    Transform::Identity
+                } else {
+                    Transform::Softplus
+                };
                 (n, t)
             })
             .collect()
@@ -294,7 +298,12 @@ impl<K: CoregKernel> CoregGp<K> {
         let dims = data.dims();
         let (lo, hi) = config.lengthscale_bounds;
         let mut names: Vec<(String, Transform)> = (0..dims)
-            .map(|d| (format!("lengthscale[{d}]"), Transform::LogLogistic { lo, hi }))
+            .map(|d| {
+                (
+                    format!("lengthscale[{d}]"),
+                    Transform::LogLogistic { lo, hi },
+                )
+            })
             .collect();
         let g_transforms = initial.g_param_transforms();
         let n_g = g_transforms.len();
@@ -320,7 +329,10 @@ impl<K: CoregKernel> CoregGp<K> {
         let scales = column_scales(data.pooled().0.as_ref());
         let variances = output_variances(&data);
         for _ in 0..config.restarts {
-            let ls: Vec<f64> = scales.iter().map(|s| s * log_uniform(rng, 0.1, 10.0)).collect();
+            let ls: Vec<f64> = scales
+                .iter()
+                .map(|s| s * log_uniform(rng, 0.1, 10.0))
+                .collect();
             let g = initial.random_g_params(&variances, rng);
             let noise = match config.noise_variance {
                 ParamSetting::Fixed(v) => v,
@@ -352,7 +364,14 @@ impl<K: CoregKernel> CoregGp<K> {
         let optimisation = maximise(&objective, &space, &starts, &config.optimiser)?;
         let p = &optimisation.params;
         let kernel = initial.with_params(&p[dims..dims + n_g], p[..dims].to_vec())?;
-        let mut gp = Self::new(data, target, kernel, p[dims + n_g], config.solver, &config.jitter)?;
+        let mut gp = Self::new(
+            data,
+            target,
+            kernel,
+            p[dims + n_g],
+            config.solver,
+            &config.jitter,
+        )?;
         gp.optimisation = Some(optimisation);
         Ok(gp)
     }
@@ -410,7 +429,9 @@ impl<K: CoregKernel> CoregGp<K> {
     /// The target's row of corr(G).
     pub fn target_correlation(&self) -> Vec<f64> {
         let c = self.correlation();
-        (0..self.kernel.members()).map(|j| c[(self.target, j)]).collect()
+        (0..self.kernel.members())
+            .map(|j| c[(self.target, j)])
+            .collect()
     }
 
     /// The shared SE length scales.

@@ -8,12 +8,20 @@ use rand::SeedableRng;
 use serde_json::Value;
 
 fn fixture() -> Value {
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/gpy_fleet_m3.json")).unwrap();
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/data/gpy_fleet_m3.json"
+    ))
+    .unwrap();
     serde_json::from_str(&text).unwrap()
 }
 
 fn floats(v: &Value) -> Vec<f64> {
-    v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect()
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
 }
 
 fn rows(v: &Value) -> Vec<Vec<f64>> {
@@ -57,7 +65,15 @@ fn eval_matches_gpy_at_fixed_hyperparameters() {
     let noise = input["noise_variance"].as_f64().unwrap();
     let test_x = matrix(&rows(&input["test_x"]));
     for solver in [SolverKind::Block, SolverKind::Dense] {
-        let gp = FleetGp::new(data.clone(), 0, kernel.clone(), noise, solver, &JitterPolicy::none()).unwrap();
+        let gp = FleetGp::new(
+            data.clone(),
+            0,
+            kernel.clone(),
+            noise,
+            solver,
+            &JitterPolicy::none(),
+        )
+        .unwrap();
         assert_eq!(gp.jitter(), 0.0);
         let lml = gp.log_marginal_likelihood();
         let want = expected["log_marginal_likelihood"].as_f64().unwrap();
@@ -71,7 +87,10 @@ fn eval_matches_gpy_at_fixed_hyperparameters() {
         ] {
             let want = floats(&expected["gradient"][key]);
             for (a, b) in got.iter().zip(&want) {
-                assert!(rel(*a, *b) < 1e-6, "{solver:?} gradient {key}: {got:?} vs GPy {want:?}");
+                assert!(
+                    rel(*a, *b) < 1e-6,
+                    "{solver:?} gradient {key}: {got:?} vs GPy {want:?}"
+                );
             }
         }
         let pred = gp.predict(test_x.as_ref()).unwrap();
@@ -89,7 +108,9 @@ fn eval_matches_gpy_at_fixed_hyperparameters() {
 fn fit_reaches_gpy_best_log_likelihood() {
     let f = fixture();
     let input = &f["fit"]["input"];
-    let gpy_best = f["fit"]["gpy_best_log_marginal_likelihood"].as_f64().unwrap();
+    let gpy_best = f["fit"]["gpy_best_log_marginal_likelihood"]
+        .as_f64()
+        .unwrap();
     let data = data_of(input);
     let config = CoregFitConfig {
         noise_variance: ParamSetting::Fixed(input["noise_variance"].as_f64().unwrap()),
@@ -99,9 +120,20 @@ fn fit_reaches_gpy_best_log_likelihood() {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
     let gp = FleetGp::fit(data, 0, &config, &mut rng).unwrap();
     let lml = gp.log_marginal_likelihood();
-    eprintln!("fit: lml {lml} (GPy best {gpy_best}), ls {:?}, G {:?}, jitter {}", gp.lengthscales(), gp.g(), gp.jitter());
+    eprintln!(
+        "fit: lml {lml} (GPy best {gpy_best}), ls {:?}, G {:?}, jitter {}",
+        gp.lengthscales(),
+        gp.g(),
+        gp.jitter()
+    );
     for s in &gp.optimisation().unwrap().starts {
-        eprintln!("  start {}: {:?} after {} iterations / {} evaluations: {}", s.start, s.value, s.iterations, s.evaluations, s.termination);
+        eprintln!(
+            "  start {}: {:?} after {} iterations / {} evaluations: {}",
+            s.start, s.value, s.iterations, s.evaluations, s.termination
+        );
     }
-    assert!(lml >= gpy_best - 0.1, "fitted lml {lml} below GPy's best {gpy_best}");
+    assert!(
+        lml >= gpy_best - 0.1,
+        "fitted lml {lml} below GPy's best {gpy_best}"
+    );
 }

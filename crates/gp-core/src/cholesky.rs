@@ -66,7 +66,8 @@ impl JitterPolicy {
     /// 0 first, then ε·mean_diag for ε = initial, initial·factor, … ≤ max. Only 0 when the mean
     /// diagonal is not a positive finite number or the policy allows no jitter.
     pub fn candidates(&self, mean_diag: f64) -> impl Iterator<Item = f64> + use<> {
-        let usable = mean_diag.is_finite() && mean_diag > 0.0 && self.max > 0.0 && self.initial > 0.0;
+        let usable =
+            mean_diag.is_finite() && mean_diag > 0.0 && self.max > 0.0 && self.initial > 0.0;
         let (initial, factor, max) = (self.initial, self.factor, self.max * (1.0 + 1e-12));
         let mut eps = if usable { initial } else { f64::INFINITY };
         let mut first = true;

@@ -10,6 +10,7 @@ use faer::{Mat, MatRef};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{GpError, Result, ensure_finite_matrix, ensure_positive};
+use crate::fastmath::se_from_sq_dist;
 
 /// The squared-exponential kernel with automatic relevance determination (one length scale per
 /// input dimension).
@@ -81,12 +82,9 @@ impl SquaredExponential {
     /// result is exactly symmetric.
     pub fn gram_unchecked(&self, x: MatRef<'_, f64>) -> Mat<f64> {
         let mut k = scaled_sq_dist_lower(x, &self.lengthscales);
-        let s2 = self.variance;
         let n = k.nrows();
         for j in 0..n {
-            for v in &mut k.col_as_slice_mut(j)[j..] {
-                *v = s2 * (-0.5 * *v).exp();
-            }
+            se_from_sq_dist(&mut k.col_as_slice_mut(j)[j..], self.variance);
         }
         for j in 0..n {
             for i in 0..j {
@@ -106,11 +104,8 @@ impl SquaredExponential {
     /// K(A, B) without validation; the caller guarantees matching, finite inputs.
     pub fn cross_unchecked(&self, a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
         let mut k = scaled_sq_dist(a, b, &self.lengthscales);
-        let s2 = self.variance;
         for j in 0..k.ncols() {
-            for v in k.col_as_slice_mut(j) {
-                *v = s2 * (-0.5 * *v).exp();
-            }
+            se_from_sq_dist(k.col_as_slice_mut(j), self.variance);
         }
         k
     }

@@ -54,6 +54,7 @@
 
 pub mod cholesky;
 pub mod error;
+pub mod fastmath;
 pub mod fit;
 pub mod kernel;
 pub mod optimise;

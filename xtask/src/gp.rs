@@ -1,0 +1,308 @@
+//! `cargo xtask gp eval|fit`: the JSON conformance interface of `docs/architecture.md`.
+//!
+//! Models: `fleet` (the sparse fleet kernel, target `target`), `icm` (full-rank W Wᵀ + diag(κ)),
+//! `single` (a plain SE GP on the target's samples) and `joint` (a plain SE GP on all samples
+//! pooled). `noise_variance` is added to the diagonal exactly (and held fixed by `fit`).
+
+use fleet_coreg::{CoregFitConfig, FleetData, FleetGp, FleetKernel, IcmGp, IcmKernel, SolverKind};
+use gp_core::faer::Mat;
+use gp_core::{ExactGp, GpFitConfig, JitterPolicy, ParamSetting, SquaredExponential};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use serde_json::{Value, json};
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Member {
+    x: Vec<Vec<f64>>,
+    y: Vec<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+struct Input {
+    model: String,
+    #[serde(default)]
+    target: usize,
+    members: Vec<Member>,
+    noise_variance: f64,
+    #[serde(default)]
+    params: Option<Value>,
+    #[serde(default)]
+    test_x: Vec<Vec<f64>>,
+    #[serde(default)]
+    restarts: Option<usize>,
+    #[serde(default)]
+    seed: Option<u64>,
+    #[serde(default)]
+    solver: Option<String>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FleetParams {
+    lengthscales: Vec<f64>,
+    w_target: Vec<f64>,
+    w_source: Vec<f64>,
+    alpha: Vec<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PlainParams {
+    lengthscales: Vec<f64>,
+    variance: f64,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct IcmParams {
+    lengthscales: Vec<f64>,
+    /// W as M rows of M entries.
+    w: Vec<Vec<f64>>,
+    kappa: Vec<f64>,
+}
+
+#[derive(Debug, Serialize)]
+pub struct Output {
+    model: String,
+    log_marginal_likelihood: f64,
+    gradient: Value,
+    mean: Vec<f64>,
+    variance: Vec<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    params: Option<Value>,
+    jitter: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    correlation: Option<Vec<Vec<f64>>>,
+}
+
+fn parse(text: &str) -> Result<Input, String> {
+    serde_json::from_str(text).map_err(|e| format!("invalid input JSON: {e}"))
+}
+
+fn rows(m: &Mat<f64>) -> Vec<Vec<f64>> {
+    (0..m.nrows())
+        .map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect())
+        .collect()
+}
+
+fn data_of(input: &Input) -> Result<FleetData, String> {
+    let members: Vec<(Vec<Vec<f64>>, Vec<f64>)> = input
+        .members
+        .iter()
+        .map(|m| (m.x.clone(), m.y.clone()))
+        .collect();
+    FleetData::from_rows(&members).map_err(|e| e.to_string())
+}
+
+fn test_inputs(input: &Input, dims: usize) -> Result<Mat<f64>, String> {
+    if input.test_x.is_empty() {
+        return Ok(Mat::zeros(0, dims));
+    }
+    gp_core::matrix_from_rows(&input.test_x).map_err(|e| format!("test_x: {e}"))
+}
+
+fn solver_of(input: &Input) -> Result<SolverKind, String> {
+    match input.solver.as_deref() {
+        None | Some("block") => Ok(SolverKind::Block),
+        Some("dense") => Ok(SolverKind::Dense),
+        Some(other) => Err(format!("unknown solver {other:?} (block or dense)")),
+    }
+}
+
+/// The plain-GP training set of `single` (the target's samples) or `joint` (all pooled).
+fn plain_training_set(input: &Input, data: &FleetData) -> Result<(Mat<f64>, Vec<f64>), String> {
+    match input.model.as_str() {
+        "single" => {
+            if input.target >= data.members() {
+                return Err(format!(
+                    "target {} out of range for {} members",
+                    input.target,
+                    data.members()
+                ));
+            }
+            Ok((
+                data.x(input.target).to_owned(),
+                data.y(input.target).to_vec(),
+            ))
+        }
+        _ => Ok(data.pooled()),
+    }
+}
+
+fn params<T: for<'de> Deserialize<'de>>(input: &Input) -> Result<T, String> {
+    let p = input.params.clone().ok_or("eval needs \"params\"")?;
+    serde_json::from_value(p).map_err(|e| format!("invalid params for model {}: {e}", input.model))
+}
+
+fn fleet_output(gp: &FleetGp, x_star: &Mat<f64>, with_params: bool) -> Result<Output, String> {
+    let g = gp.fleet_gradient();
+    let p = gp.predict(x_star.as_ref()).map_err(|e| e.to_string())?;
+    let k = gp.kernel();
+    Ok(Output {
+        model: "fleet".into(),
+        log_marginal_likelihood: gp.log_marginal_likelihood(),
+        gradient: json!({
+            "lengthscales": g.lengthscales, "w_target": g.w_target, "w_source": g.w_source, "alpha": g.alpha,
+        }),
+        mean: p.mean,
+        variance: p.variance,
+        params: with_params.then(|| {
+            json!({
+                "lengthscales": k.lengthscales(), "w_target": k.w_target(), "w_source": k.w_source(),
+                "alpha": k.alpha(), "G": rows(&gp.g()),
+            })
+        }),
+        jitter: gp.jitter(),
+        correlation: Some(rows(&gp.correlation())),
+    })
+}
+
+fn icm_output(gp: &IcmGp, x_star: &Mat<f64>, with_params: bool) -> Result<Output, String> {
+    let g = gp.gradient();
+    let m = gp.kernel().members();
+    let p = gp.predict(x_star.as_ref()).map_err(|e| e.to_string())?;
+    let k = gp.kernel();
+    let w_rows = |v: &[f64]| v.chunks(m).map(<[f64]>::to_vec).collect::<Vec<_>>();
+    Ok(Output {
+        model: "icm".into(),
+        log_marginal_likelihood: gp.log_marginal_likelihood(),
+        gradient: json!({
+            "lengthscales": g.lengthscales, "w": w_rows(&g.g_params[..m * m]), "kappa": g.g_params[m * m..],
+        }),
+        mean: p.mean,
+        variance: p.variance,
+        params: with_params.then(|| {
+            json!({ "lengthscales": k.lengthscales(), "w": w_rows(k.w()), "kappa": k.kappa(), "G": rows(&gp.g()) })
+        }),
+        jitter: gp.jitter(),
+        correlation: Some(rows(&gp.correlation())),
+    })
+}
+
+fn plain_output(
+    model: &str,
+    gp: &ExactGp,
+    x_star: &Mat<f64>,
+    with_params: bool,
+) -> Result<Output, String> {
+    let g = gp.gradient();
+    let p = gp.predict(x_star.as_ref()).map_err(|e| e.to_string())?;
+    Ok(Output {
+        model: model.into(),
+        log_marginal_likelihood: gp.log_marginal_likelihood(),
+        gradient: json!({ "lengthscales": g.lengthscales, "variance": g.variance }),
+        mean: p.mean,
+        variance: p.variance,
+        params: with_params.then(|| {
+            json!({ "lengthscales": gp.kernel().lengthscales(), "variance": gp.kernel().variance() })
+        }),
+        jitter: gp.jitter(),
+        correlation: None,
+    })
+}
+
+/// `gp eval`: everything at the given hyperparameters (no jitter is added in eval: the given
+/// noise variance goes onto the diagonal exactly, or the command fails).
+pub fn eval(text: &str) -> Result<Output, String> {
+    let input = parse(text)?;
+    let data = data_of(&input)?;
+    let x_star = test_inputs(&input, data.dims())?;
+    let exact = JitterPolicy::none();
+    match input.model.as_str() {
+        "fleet" => {
+            let p: FleetParams = params(&input)?;
+            let m = data.members();
+            let kernel = FleetKernel::new(
+                m,
+                input.target,
+                p.w_target,
+                p.w_source,
+                &p.alpha,
+                p.lengthscales,
+            )
+            .map_err(|e| e.to_string())?;
+            let gp = FleetGp::new(
+                data,
+                input.target,
+                kernel,
+                input.noise_variance,
+                solver_of(&input)?,
+                &exact,
+            )
+            .map_err(|e| e.to_string())?;
+            fleet_output(&gp, &x_star, false)
+        }
+        "icm" => {
+            let p: IcmParams = params(&input)?;
+            let m = data.members();
+            let kernel = IcmKernel::new(m, p.w.concat(), p.kappa, p.lengthscales)
+                .map_err(|e| e.to_string())?;
+            let gp = IcmGp::new(
+                data,
+                input.target,
+                kernel,
+                input.noise_variance,
+                SolverKind::Dense,
+                &exact,
+            )
+            .map_err(|e| e.to_string())?;
+            icm_output(&gp, &x_star, false)
+        }
+        "single" | "joint" => {
+            let p: PlainParams = params(&input)?;
+            let (x, y) = plain_training_set(&input, &data)?;
+            let kernel =
+                SquaredExponential::new(p.variance, p.lengthscales).map_err(|e| e.to_string())?;
+            let gp = ExactGp::fit(x.as_ref(), &y, kernel, input.noise_variance, &exact)
+                .map_err(|e| e.to_string())?;
+            plain_output(&input.model, &gp, &x_star, false)
+        }
+        other => Err(format!(
+            "unknown model {other:?} (fleet, icm, single or joint)"
+        )),
+    }
+}
+
+/// `gp fit`: evidence maximisation at the fixed noise variance, then `eval` at the optimum.
+pub fn fit(text: &str, restarts: usize, seed: u64) -> Result<Output, String> {
+    let input = parse(text)?;
+    let data = data_of(&input)?;
+    let x_star = test_inputs(&input, data.dims())?;
+    let restarts = input.restarts.unwrap_or(restarts);
+    let mut rng = ChaCha8Rng::seed_from_u64(input.seed.unwrap_or(seed));
+    let config = CoregFitConfig {
+        noise_variance: ParamSetting::Fixed(input.noise_variance),
+        restarts,
+        solver: solver_of(&input)?,
+        ..Default::default()
+    };
+    match input.model.as_str() {
+        "fleet" => {
+            let gp =
+                FleetGp::fit(data, input.target, &config, &mut rng).map_err(|e| e.to_string())?;
+            fleet_output(&gp, &x_star, true)
+        }
+        "icm" => {
+            let gp =
+                IcmGp::fit(data, input.target, &config, &mut rng).map_err(|e| e.to_string())?;
+            icm_output(&gp, &x_star, true)
+        }
+        "single" | "joint" => {
+            let (x, y) = plain_training_set(&input, &data)?;
+            let cfg = GpFitConfig {
+                noise_variance: ParamSetting::Fixed(input.noise_variance),
+                signal_variance: ParamSetting::Free { initial: 0.5 },
+                restarts,
+                ..Default::default()
+            };
+            let fitted = gp_core::fit_hyperparameters(x.as_ref(), &y, &cfg, &mut rng)
+                .map_err(|e| e.to_string())?;
+            plain_output(&input.model, &fitted.gp, &x_star, true)
+        }
+        other => Err(format!(
+            "unknown model {other:?} (fleet, icm, single or joint)"
+        )),
+    }
+}

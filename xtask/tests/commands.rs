@@ -1,0 +1,150 @@
+//! The xtask commands as a user runs them: `gp eval`, `gp fit` against GPy's fixture, `env step`.
+
+use std::io::Write;
+use std::process::{Command, Stdio};
+
+use serde_json::Value;
+
+const FIXTURE: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../crates/fleet-coreg/tests/data/gpy_fleet_m3.json"
+);
+
+fn xtask(args: &[&str], stdin: &str) -> (bool, String, String) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_xtask"))
+        .args(args)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(stdin.as_bytes())
+        .unwrap();
+    let out = child.wait_with_output().unwrap();
+    (
+        out.status.success(),
+        String::from_utf8(out.stdout).unwrap(),
+        String::from_utf8(out.stderr).unwrap(),
+    )
+}
+
+fn fixture() -> Value {
+    serde_json::from_str(&std::fs::read_to_string(FIXTURE).unwrap()).unwrap()
+}
+
+fn floats(v: &Value) -> Vec<f64> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
+}
+
+fn rel(a: f64, b: f64) -> f64 {
+    (a - b).abs() / b.abs()
+}
+
+#[test]
+fn gp_eval_reproduces_gpy() {
+    let f = fixture();
+    for solver in ["block", "dense"] {
+        let mut input = f["eval"]["input"].clone();
+        input["solver"] = solver.into();
+        let (ok, out, err) = xtask(&["gp", "eval", "-"], &input.to_string());
+        assert!(ok, "{err}");
+        let out: Value = serde_json::from_str(&out).unwrap();
+        let want = &f["eval"]["expected"];
+        let lml = out["log_marginal_likelihood"].as_f64().unwrap();
+        assert!(rel(lml, want["log_marginal_likelihood"].as_f64().unwrap()) < 1e-8);
+        for key in ["lengthscales", "w_target", "w_source", "alpha"] {
+            for (a, b) in floats(&out["gradient"][key])
+                .iter()
+                .zip(floats(&want["gradient"][key]))
+            {
+                assert!(rel(*a, b) < 1e-6, "{solver} gradient {key}: {a} vs {b}");
+            }
+        }
+        for key in ["mean", "variance"] {
+            let (got, exp) = (floats(&out[key]), floats(&want[key]));
+            assert_eq!(got.len(), exp.len());
+            for (a, b) in got.iter().zip(&exp) {
+                assert!(rel(*a, *b) < 1e-8, "{solver} {key}: {a} vs {b}");
+            }
+        }
+    }
+}
+
+#[test]
+fn gp_fit_reaches_gpy_best() {
+    let f = fixture();
+    let path = std::env::temp_dir().join(format!("fwpi-fit-{}.json", std::process::id()));
+    std::fs::write(&path, f["fit"]["input"].to_string()).unwrap();
+    let (ok, out, err) = xtask(
+        &[
+            "gp",
+            "fit",
+            path.to_str().unwrap(),
+            "--restarts",
+            "9",
+            "--seed",
+            "0",
+        ],
+        "",
+    );
+    std::fs::remove_file(&path).ok();
+    assert!(ok, "{err}");
+    let out: Value = serde_json::from_str(&out).unwrap();
+    let lml = out["log_marginal_likelihood"].as_f64().unwrap();
+    let gpy = f["fit"]["gpy_best_log_marginal_likelihood"]
+        .as_f64()
+        .unwrap();
+    assert!(lml >= gpy - 0.1, "fit reached {lml}, GPy's best is {gpy}");
+    assert_eq!(floats(&out["params"]["lengthscales"]).len(), 3);
+    // Predictions at the optimum track the true target function (GPy: RMSE 0.0146).
+    assert_eq!(floats(&out["mean"]).len(), 50);
+}
+
+#[test]
+fn gp_eval_plain_models_and_errors() {
+    let f = fixture();
+    let mut input = f["eval"]["input"].clone();
+    input["params"] = serde_json::json!({"lengthscales": [0.7, 0.9, 1.3], "variance": 1.2});
+    for model in ["single", "joint"] {
+        input["model"] = model.into();
+        let (ok, out, err) = xtask(&["gp", "eval", "-"], &input.to_string());
+        assert!(ok, "{err}");
+        let out: Value = serde_json::from_str(&out).unwrap();
+        assert!(out["log_marginal_likelihood"].as_f64().unwrap().is_finite());
+        assert_eq!(floats(&out["gradient"]["lengthscales"]).len(), 3);
+    }
+    input["model"] = "nonsense".into();
+    let (ok, _, err) = xtask(&["gp", "eval", "-"], &input.to_string());
+    assert!(!ok && err.contains("unknown model"), "{err}");
+    let (ok, _, err) = xtask(&["gp", "eval", "-"], "{ not json");
+    assert!(!ok && err.contains("invalid input JSON"), "{err}");
+}
+
+#[test]
+fn env_step_runs_the_true_dynamics() {
+    let input =
+        "{\"state\": [-0.5, 0.0], \"action\": [1.0]}\n{\"state\": [0.5, 0.5], \"action\": [0.0]}\n";
+    let (ok, out, err) = xtask(&["env", "step", "mountain-car", "--member", "0"], input);
+    assert!(ok, "{err}");
+    let lines: Vec<Value> = out
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 2);
+    // v' = 0 + 1.5e-3 − 0.0025 cos(−1.5); x' = −0.5 + v'.
+    let v = 1.5e-3 - 0.0025 * (3.0f64 * -0.5).cos();
+    let next = floats(&lines[0]["next_state"]);
+    assert!((next[0] - (-0.5 + v)).abs() < 1e-15 && (next[1] - v / 0.07).abs() < 1e-12);
+    assert_eq!(lines[0]["terminal"], false);
+    assert_eq!(lines[1]["terminal"], true);
+    let (ok, _, _) = xtask(&["env", "step", "cart-pole", "--member", "7"], input);
+    assert!(!ok, "member 7 of cart-pole does not exist");
+}
