@@ -3,6 +3,7 @@
 //! - `cargo xtask gp eval FILE` / `cargo xtask gp fit FILE`: conformance with other GP libraries
 //!   (JSON in, JSON out; see `docs/architecture.md`).
 //! - `cargo xtask env step NAME --member K`: the true dynamics of a fleet member over JSON lines.
+//! - `cargo xtask bench fleet-scaling`: dense against block fleet likelihoods as the fleet grows.
 
 use std::io::{BufReader, Write};
 use std::path::PathBuf;
@@ -10,6 +11,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod bench;
 mod gp;
 
 #[derive(Parser)]
@@ -30,6 +32,24 @@ enum Command {
     Env {
         #[command(subcommand)]
         command: EnvCommand,
+    },
+    /// Benchmarks that write their results under `results/bench/`.
+    Bench {
+        #[command(subcommand)]
+        command: BenchCommand,
+    },
+}
+
+#[derive(Subcommand)]
+enum BenchCommand {
+    /// Fleet GP likelihood + gradient, dense against block, for growing fleets.
+    FleetScaling {
+        /// Output directory (the JSON goes to OUT/bench/fleet_scaling.json).
+        #[arg(long, default_value = "results")]
+        out: PathBuf,
+        /// Largest fleet to time.
+        #[arg(long, default_value_t = 128)]
+        max_members: usize,
     },
 }
 
@@ -89,6 +109,9 @@ fn run(cli: Cli) -> Result<(), String> {
             serde_json::to_writer_pretty(&mut stdout, &out).map_err(|e| e.to_string())?;
             writeln!(stdout).map_err(|e| e.to_string())
         }
+        Command::Bench {
+            command: BenchCommand::FleetScaling { out, max_members },
+        } => bench::fleet_scaling(&out, max_members),
         Command::Env {
             command: EnvCommand::Step { name, member },
         } => envs::cli::step_json_lines(
