@@ -1,0 +1,85 @@
+//! The normalised Gaussian reward and its expectation under a Gaussian next state.
+//!
+//! R(s') = Π_{d ∈ dims} N(s'_d; g_d, σ_R,d²), so under s' ~ N(μ, diag σ²):
+//! r(μ, σ²) = E[R(s')] = Π_{d ∈ dims} N(g_d; μ_d, σ_d² + σ_R,d²).
+//! (The reference code uses this normalised density, not the paper's 1/√(2πσ_R) prefactor.)
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{GprlError, Result, check_finite};
+
+/// A Gaussian reward centred on a goal, on some state dimensions.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Reward {
+    /// State dimensions that carry the reward.
+    pub dims: Vec<usize>,
+    /// Goal per reward dimension.
+    pub goal: Vec<f64>,
+    /// Width σ_R per reward dimension.
+    pub sigma: Vec<f64>,
+}
+
+impl Reward {
+    /// A validated reward.
+    pub fn new(dims: Vec<usize>, goal: Vec<f64>, sigma: Vec<f64>) -> Result<Self> {
+        let r = Self { dims, goal, sigma };
+        r.validate(None)?;
+        Ok(r)
+    }
+
+    /// Checks lengths, finiteness, σ_R > 0 and (if given) that dims fit the state dimension.
+    pub fn validate(&self, state_dim: Option<usize>) -> Result<()> {
+        if self.dims.is_empty() {
+            return Err(GprlError::InvalidConfig(
+                "a reward needs at least one dimension".into(),
+            ));
+        }
+        for (what, len) in [
+            ("reward goal", self.goal.len()),
+            ("reward sigma", self.sigma.len()),
+        ] {
+            if len != self.dims.len() {
+                return Err(GprlError::DimensionMismatch {
+                    what: format!("{what} against reward dimensions"),
+                    expected: self.dims.len(),
+                    found: len,
+                });
+            }
+        }
+        check_finite("reward goal", &self.goal)?;
+        check_finite("reward sigma", &self.sigma)?;
+        if let Some(&s) = self.sigma.iter().find(|&&s| s <= 0.0) {
+            return Err(GprlError::InvalidConfig(format!(
+                "reward width σ_R = {s} must be positive"
+            )));
+        }
+        if let Some(n) = state_dim
+            && let Some(&d) = self.dims.iter().find(|&&d| d >= n)
+        {
+            return Err(GprlError::DimensionMismatch {
+                what: "reward dimension index against state dimension".into(),
+                expected: n,
+                found: d,
+            });
+        }
+        Ok(())
+    }
+
+    /// E[R(s')] for s' ~ N(mean, diag variance) (slices of the full state dimension).
+    #[inline]
+    pub fn expected(&self, mean: &[f64], variance: &[f64]) -> f64 {
+        let mut r = 1.0;
+        for ((&d, &g), &s) in self.dims.iter().zip(&self.goal).zip(&self.sigma) {
+            let v = variance[d] + s * s;
+            let z = g - mean[d];
+            r *= (-0.5 * z * z / v).exp() / (2.0 * std::f64::consts::PI * v).sqrt();
+        }
+        r
+    }
+
+    /// R(s) at a state (the zero-variance case).
+    pub fn at(&self, state: &[f64]) -> f64 {
+        let zero = vec![0.0; state.len()];
+        self.expected(state, &zero)
+    }
+}

@@ -1,0 +1,278 @@
+//! The value GP over support states and the expectations GPRL needs from it.
+//!
+//! An SE-ARD GP with signal variance c² and length scales λ is fitted by evidence maximisation to
+//! the *standardised* support values (v − mean)/sd with a fixed noise variance (0.1 in those
+//! units). With K_V = k_V(S, S) and K_inv = (K_V + 0.1 I)⁻¹ of that fit, the value model used by
+//! policy iteration is the zero-mean GP on *raw* values, V(s) = k_V(s, S) K_inv v (maths.md §3):
+//! every variance of the standardised fit scaled by var(v), so P = W K_inv is scale-free.
+//!
+//! Expected kernel row under s' ~ N(μ, diag σ²):
+//! W_j(μ, σ²) = c² Π_d λ_d / √(Π_d (λ_d² + σ_d²)) · exp(−½ Σ_d (μ_d − s_jd)² / (λ_d² + σ_d²)).
+
+use faer::{Mat, MatRef};
+use gp_core::fastmath::exp;
+use gp_core::{
+    ExactGp, GpFitConfig, JitterPolicy, OptimiserConfig, ParamSetting, SquaredExponential,
+};
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{GprlError, Result, check_finite};
+use crate::support::SupportSet;
+
+/// How the value GP is fitted.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ValueGpConfig {
+    /// Noise variance in standardised units (the paper: 0.1).
+    pub noise_variance: f64,
+    /// Random restarts after the first start.
+    pub restarts: usize,
+    /// Start each refit from the previous fit's hyperparameters instead of from c² = 1, λ = 1
+    /// as the reference code does (the first fit always starts there). The objective is the
+    /// same; measured on mountain car (200 support points, 20 iterations) it cuts policy
+    /// iteration from 0.25 s to 0.11 s.
+    pub warm_start: bool,
+    /// Bounds of the length scales.
+    pub lengthscale_bounds: (f64, f64),
+    /// L-BFGS settings.
+    pub optimiser: OptimiserConfig,
+    /// Cholesky jitter policy.
+    pub jitter: JitterPolicy,
+}
+
+impl Default for ValueGpConfig {
+    fn default() -> Self {
+        Self {
+            noise_variance: 0.1,
+            restarts: 0,
+            warm_start: true,
+            lengthscale_bounds: (1e-5, 1e5),
+            optimiser: OptimiserConfig::default(),
+            jitter: JitterPolicy::default(),
+        }
+    }
+}
+
+/// The serialisable part of a value GP: enough to evaluate V(s) and rebuild the rest.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ValueFunction {
+    /// Support states, one per row.
+    pub support: Vec<Vec<f64>>,
+    /// Raw support values v.
+    pub values: Vec<f64>,
+    /// c² of the standardised fit.
+    pub signal_variance: f64,
+    /// λ of the standardised fit.
+    pub lengthscales: Vec<f64>,
+    /// Noise variance of the standardised fit.
+    pub noise_variance: f64,
+    /// Mean of the support values used for standardising.
+    pub value_mean: f64,
+    /// Standard deviation (population) used for standardising (1 when the values are constant).
+    pub value_scale: f64,
+    /// β = K_inv v (raw values).
+    pub beta: Vec<f64>,
+}
+
+/// A fitted value GP.
+#[derive(Debug, Clone)]
+pub struct ValueGp {
+    function: ValueFunction,
+    support: Mat<f64>,
+    gp: ExactGp,
+    k_inv: Mat<f64>,
+}
+
+fn standardise(values: &[f64]) -> (f64, f64, Vec<f64>) {
+    let n = values.len() as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
+    let sd = var.sqrt();
+    let sd = if sd > 0.0 && sd.is_finite() { sd } else { 1.0 };
+    (mean, sd, values.iter().map(|v| (v - mean) / sd).collect())
+}
+
+impl ValueGp {
+    /// Fits the value GP to raw support values (standardised inside). `previous` is the
+    /// previous fit, used as the first start when `config.warm_start` is set.
+    pub fn fit<R: Rng + ?Sized>(
+        support: &SupportSet,
+        values: &[f64],
+        config: &ValueGpConfig,
+        previous: Option<&ValueGp>,
+        rng: &mut R,
+    ) -> Result<Self> {
+        if values.len() != support.len() {
+            return Err(GprlError::DimensionMismatch {
+                what: "support values against support points".into(),
+                expected: support.len(),
+                found: values.len(),
+            });
+        }
+        check_finite("support values", values)?;
+        let (mean, sd, z) = standardise(values);
+        let x = support.matrix();
+        let (c2, ls) = match previous {
+            Some(p) if config.warm_start => (
+                p.function.signal_variance,
+                Some(p.function.lengthscales.clone()),
+            ),
+            _ => (1.0, None),
+        };
+        let fit_config = GpFitConfig {
+            signal_variance: ParamSetting::Free { initial: c2 },
+            noise_variance: ParamSetting::Fixed(config.noise_variance),
+            lengthscale_bounds: config.lengthscale_bounds,
+            initial_lengthscales: ls,
+            restarts: config.restarts,
+            optimiser: config.optimiser.clone(),
+            jitter: config.jitter,
+        };
+        let fitted = gp_core::fit_hyperparameters(x.as_ref(), &z, &fit_config, rng)?;
+        Self::from_hyperparameters(
+            support,
+            values,
+            fitted.gp.kernel().variance(),
+            fitted.gp.kernel().lengthscales().to_vec(),
+            config.noise_variance,
+            &config.jitter,
+            (mean, sd),
+        )
+    }
+
+    /// A value GP at given (standardised-fit) hyperparameters.
+    pub fn from_hyperparameters(
+        support: &SupportSet,
+        values: &[f64],
+        signal_variance: f64,
+        lengthscales: Vec<f64>,
+        noise_variance: f64,
+        jitter: &JitterPolicy,
+        standardisation: (f64, f64),
+    ) -> Result<Self> {
+        let x = support.matrix();
+        let kernel = SquaredExponential::new(signal_variance, lengthscales.clone())?;
+        let gp = ExactGp::fit(x.as_ref(), values, kernel, noise_variance, jitter)?;
+        let k_inv = gp.factor().inverse();
+        let beta = gp.alpha().to_vec();
+        Ok(Self {
+            function: ValueFunction {
+                support: support.points().to_vec(),
+                values: values.to_vec(),
+                signal_variance,
+                lengthscales,
+                noise_variance,
+                value_mean: standardisation.0,
+                value_scale: standardisation.1,
+                beta,
+            },
+            support: x,
+            gp,
+            k_inv,
+        })
+    }
+
+    /// Rebuilds the full value GP from its serialisable part.
+    pub fn from_function(function: &ValueFunction, jitter: &JitterPolicy) -> Result<Self> {
+        let support = SupportSet::from_points(function.support.clone())?;
+        Self::from_hyperparameters(
+            &support,
+            &function.values,
+            function.signal_variance,
+            function.lengthscales.clone(),
+            function.noise_variance,
+            jitter,
+            (function.value_mean, function.value_scale),
+        )
+    }
+
+    /// The serialisable part.
+    pub fn function(&self) -> &ValueFunction {
+        &self.function
+    }
+
+    /// c².
+    pub fn signal_variance(&self) -> f64 {
+        self.function.signal_variance
+    }
+
+    /// λ.
+    pub fn lengthscales(&self) -> &[f64] {
+        &self.function.lengthscales
+    }
+
+    /// K_inv = (K_V + σ²_V I)⁻¹ of the standardised fit.
+    pub fn k_inv(&self) -> MatRef<'_, f64> {
+        self.k_inv.as_ref()
+    }
+
+    /// β = K_inv v for the raw support values.
+    pub fn beta(&self) -> &[f64] {
+        &self.function.beta
+    }
+
+    /// The support states as a matrix.
+    pub fn support(&self) -> MatRef<'_, f64> {
+        self.support.as_ref()
+    }
+
+    /// The jitter the factorisation needed.
+    pub fn jitter(&self) -> f64 {
+        self.gp.jitter()
+    }
+
+    /// V(s) = k_V(s, S) β and its predictive variance in raw units, var(v)·(c² − k K_inv kᵀ).
+    pub fn predict(&self, states: MatRef<'_, f64>) -> Result<gp_core::Prediction> {
+        let mut p = self.gp.predict(states)?;
+        let scale2 = self.function.value_scale * self.function.value_scale;
+        for v in &mut p.variance {
+            *v *= scale2;
+        }
+        Ok(p)
+    }
+
+    /// Writes W_j(μ, σ²) for every support point j into `out` (length N).
+    pub fn expected_kernel_row(&self, mean: &[f64], variance: &[f64], out: &mut [f64]) {
+        expected_kernel_row(
+            self.support.as_ref(),
+            self.function.signal_variance,
+            &self.function.lengthscales,
+            mean,
+            variance,
+            out,
+        );
+    }
+}
+
+/// W_j(μ, σ²) = c² Π_d λ_d / √(Π_d (λ_d² + σ_d²)) · exp(−½ Σ_d (μ_d − s_jd)² / (λ_d² + σ_d²)).
+pub fn expected_kernel_row(
+    support: MatRef<'_, f64>,
+    signal_variance: f64,
+    lengthscales: &[f64],
+    mean: &[f64],
+    variance: &[f64],
+    out: &mut [f64],
+) {
+    let mut prefactor = signal_variance;
+    for (d, &l) in lengthscales.iter().enumerate() {
+        let l2 = l * l;
+        prefactor *= (l2 / (l2 + variance[d])).sqrt();
+    }
+    out.fill(0.0);
+    for (d, &l) in lengthscales.iter().enumerate() {
+        let inv = 1.0 / (l * l + variance[d]);
+        let mu = mean[d];
+        let col = support.col(d);
+        let col = col
+            .try_as_col_major()
+            .expect("support matrices are column-major")
+            .as_slice();
+        for (o, &s) in out.iter_mut().zip(col) {
+            let r = mu - s;
+            *o += r * r * inv;
+        }
+    }
+    for o in out.iter_mut() {
+        *o = prefactor * exp(-0.5 * *o);
+    }
+}
