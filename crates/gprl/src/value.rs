@@ -28,9 +28,11 @@ pub struct ValueGpConfig {
     /// Random restarts after the first start.
     pub restarts: usize,
     /// Start each refit from the previous fit's hyperparameters instead of from c² = 1, λ = 1
-    /// as the reference code does (the first fit always starts there). The objective is the
-    /// same; measured on mountain car (200 support points, 20 iterations) it cuts policy
-    /// iteration from 0.25 s to 0.11 s.
+    /// as the reference code does (the first fit always starts there). Faster (mountain car,
+    /// 200 support points, 20 iterations: 0.11 s against 0.25 s), but it can stay in the
+    /// previous fit's basin: after a first fit to a narrow reward peak it kept a length scale
+    /// so short that the value function vanished between support points (the integrator test).
+    /// Off by default.
     pub warm_start: bool,
     /// Bounds of the length scales.
     pub lengthscale_bounds: (f64, f64),
@@ -45,7 +47,7 @@ impl Default for ValueGpConfig {
         Self {
             noise_variance: 0.1,
             restarts: 0,
-            warm_start: true,
+            warm_start: false,
             lengthscale_bounds: (1e-5, 1e5),
             optimiser: OptimiserConfig::default(),
             jitter: JitterPolicy::default(),
