@@ -376,6 +376,11 @@ impl<K: CoregKernel> CoregGp<K> {
         Ok(gp)
     }
 
+    /// Attaches the record of an optimisation (e.g. of a fit on rescaled outputs).
+    pub fn set_optimisation(&mut self, optimisation: Option<OptimisationResult>) {
+        self.optimisation = optimisation;
+    }
+
     /// The kernel (fitted or given).
     pub fn kernel(&self) -> &K {
         &self.kernel

@@ -1,1 +1,54 @@
-//! fwpi: filled by its own issue.
+//! # fwpi: fleet-wide policy iteration
+//!
+//! The method of "Fleet Control using Coregionalized Gaussian Process Policy Iteration"
+//! (Verstraeten, Libin & Nowé) end to end. A fleet member, the *target*, fits a GP model of its
+//! own dynamics that borrows from the other members as much as they are correlated with it (the
+//! sparse fleet kernel of `fleet-coreg`), then finds a policy by GP policy iteration (`gprl`):
+//!
+//! 1. sample a batch of transitions per member ([`envs`]);
+//! 2. fit one transition model per state dimension ([`fit_dimension`], for a [`TargetType`]:
+//!    single, joint, fleet or icm);
+//! 3. run policy iteration on a Latin-hypercube support set ([`learn`], Algorithm 1);
+//! 4. act greedily with the value GP ([`Agent::act`]) and score a rollout ([`rollout`],
+//!    [`Metric`]).
+//!
+//! The paper's experiments are data ([`Experiment`], [`Benchmark`]): change a field to run a
+//! variant. [`run`] performs one seeded run of a case.
+//!
+//! ## Example
+//!
+//! ```no_run
+//! use fwpi::{Benchmark, Case, TargetType, run};
+//!
+//! let mut bench = Benchmark::mountain_car();
+//! bench.samples = Some(vec![20, 100, 100]);
+//! let case = Case { benchmark: bench, level: None };
+//! let out = run("my-study", &case, TargetType::Fleet, 0)?;
+//! println!("metric {:.1}, reached the goal: {:?}", out.record.metric, out.record.success);
+//! println!("corr(target, A) in Δposition: {:.2}", out.record.correlation.unwrap()[0][0][1]);
+//! # Ok::<(), fwpi::FwpiError>(())
+//! ```
+
+#![warn(missing_docs)]
+
+pub mod agent;
+pub mod dynamics;
+pub mod error;
+pub mod experiment;
+pub mod rollout;
+
+pub use agent::{Agent, Diagnostics, LearnConfig, SavedAgent, Timings, learn, reward_of};
+pub use dynamics::{
+    DimModel, ModelConfig, SavedModel, SharedModel, StateLayout, TargetType, fit_dimension,
+    transition_model,
+};
+pub use error::{FwpiError, Result};
+pub use experiment::{
+    Benchmark, Case, Experiment, FleetSpec, RunOutput, RunRecord, RunSpec, run, value_grid,
+};
+pub use rollout::{Metric, Rollout, Success, rollout};
+
+pub use envs;
+pub use fleet_coreg;
+pub use gp_core;
+pub use gprl;

@@ -116,16 +116,21 @@ impl CholeskyFactor {
             });
         }
         let mean_diag = (0..n).map(|i| a[(i, i)]).sum::<f64>() / n.max(1) as f64;
-        let mut work = a.to_owned();
+        // The copy for jittered attempts is made only once the plain attempt has failed.
+        let mut work: Option<Mat<f64>> = None;
         let mut last = 0.0;
         for jitter in policy.candidates(mean_diag) {
-            if jitter > 0.0 {
-                for i in 0..n {
-                    work[(i, i)] = a[(i, i)] + jitter;
-                }
-            }
             last = jitter;
-            if let Ok(llt) = work.llt(Side::Lower)
+            let attempt = if jitter > 0.0 {
+                let w = work.get_or_insert_with(|| a.to_owned());
+                for i in 0..n {
+                    w[(i, i)] = a[(i, i)] + jitter;
+                }
+                w.llt(Side::Lower)
+            } else {
+                a.llt(Side::Lower)
+            };
+            if let Ok(llt) = attempt
                 && factor_is_finite(llt.L())
             {
                 return Ok(Self { llt, jitter });

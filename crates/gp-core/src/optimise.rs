@@ -49,8 +49,8 @@ impl Default for OptimiserConfig {
         Self {
             max_iters: 200,
             memory: 10,
-            grad_tol: 1e-6,
-            cost_tol: 1e-9,
+            grad_tol: 1e-5,
+            cost_tol: 1e-7,
         }
     }
 }
@@ -108,6 +108,8 @@ struct Evaluation {
 struct Problem<'a, O: Objective> {
     objective: &'a O,
     space: &'a ParameterSpace,
+    /// Multiplies the cost and gradient handed to argmin (see [`run_start`]).
+    scale: std::cell::Cell<f64>,
     last: RefCell<Option<Evaluation>>,
     best: RefCell<Option<(f64, Vec<f64>)>>,
     evaluations: RefCell<usize>,
@@ -115,10 +117,11 @@ struct Problem<'a, O: Objective> {
 
 impl<O: Objective> Problem<'_, O> {
     fn eval(&self, u: &[f64]) -> std::result::Result<(f64, Vec<f64>), argmin::core::Error> {
+        let scale = self.scale.get();
         if let Some(e) = self.last.borrow().as_ref()
             && e.u == u
         {
-            return Ok((e.cost, e.grad_u.clone()));
+            return Ok((scale * e.cost, e.grad_u.iter().map(|g| scale * g).collect()));
         }
         if u.iter().any(|v| !v.is_finite()) {
             return Err(argmin::core::Error::msg(
@@ -155,12 +158,13 @@ impl<O: Objective> Problem<'_, O> {
                 *best = Some((value, x));
             }
         }
+        let scaled = (scale * -value, grad_u.iter().map(|g| scale * g).collect());
         *self.last.borrow_mut() = Some(Evaluation {
             u: u.to_vec(),
             cost: -value,
-            grad_u: grad_u.clone(),
+            grad_u,
         });
-        Ok((-value, grad_u))
+        Ok(scaled)
     }
 }
 
@@ -187,12 +191,25 @@ fn run_start<O: Objective>(
     let problem = Problem {
         objective,
         space,
+        scale: std::cell::Cell::new(1.0),
         last: RefCell::new(None),
         best: RefCell::new(None),
         evaluations: RefCell::new(0),
     };
     let initial = match problem.eval(&u0) {
-        Ok((c, _)) => -c,
+        Ok((c, g)) => {
+            // argmin's L-BFGS takes its first step along −g with unit step length. scipy's
+            // L-BFGS-B (GPy's optimiser) scales that step to 1/‖g‖; without it a steep start
+            // (a log likelihood of −870 with gradients in the thousands) jumps straight to a
+            // bound of the length scales. Scaling the objective by 1/‖g₀‖ does the same; L-BFGS
+            // is invariant to it afterwards, and the tolerances are scaled along so that they
+            // keep their meaning on the unscaled objective.
+            let norm = g.iter().map(|v| v * v).sum::<f64>().sqrt();
+            if norm > 1.0 && norm.is_finite() {
+                problem.scale.set(1.0 / norm);
+            }
+            -c
+        }
         Err(e) => {
             let mut f = failed(format!("start could not be evaluated: {e}"));
             f.evaluations = 1;
@@ -203,9 +220,10 @@ fn run_start<O: Objective>(
     let termination = if u0.is_empty() {
         "no free parameters".to_string()
     } else {
+        let scale = problem.scale.get();
         let solver = LBFGS::new(MoreThuenteLineSearch::new(), config.memory)
-            .with_tolerance_grad(config.grad_tol)
-            .and_then(|s| s.with_tolerance_cost(config.cost_tol));
+            .with_tolerance_grad(config.grad_tol * scale)
+            .and_then(|s| s.with_tolerance_cost(config.cost_tol * scale));
         match solver {
             Err(e) => format!("invalid solver settings: {e}"),
             Ok(solver) => {

@@ -75,7 +75,8 @@ pub struct ExactGp {
     noise_variance: f64,
     x: Mat<f64>,
     y: Vec<f64>,
-    gram: Mat<f64>,
+    /// C = K + σ²I (without jitter); the gradient reads K off it.
+    covariance: Mat<f64>,
     factor: CholeskyFactor,
     alpha: Vec<f64>,
 }
@@ -101,8 +102,7 @@ impl ExactGp {
         validate_training_set(x, y, &kernel)?;
         ensure_non_negative("noise variance", noise_variance)?;
         let x = x.to_owned();
-        let gram = kernel.gram_unchecked(x.as_ref());
-        let mut c = gram.clone();
+        let mut c = kernel.gram_unchecked(x.as_ref());
         for i in 0..c.nrows() {
             c[(i, i)] += noise_variance;
         }
@@ -113,7 +113,7 @@ impl ExactGp {
             noise_variance,
             x,
             y: y.to_vec(),
-            gram,
+            covariance: c,
             factor,
             alpha,
         })
@@ -196,14 +196,15 @@ impl ExactGp {
         se_gradient(
             self.x.as_ref(),
             &self.kernel,
-            self.gram.as_ref(),
+            self.covariance.as_ref(),
             &self.alpha,
             c_inv.as_ref(),
         )
     }
 }
 
-/// ½ tr((ααᵀ − C⁻¹) ∂C/∂θ) for the SE-ARD kernel plus white noise, given K, α and C⁻¹.
+/// ½ tr((ααᵀ − C⁻¹) ∂C/∂θ) for the SE-ARD kernel plus white noise, given K (only its strictly
+/// lower triangle is read: the diagonal is s², so C may be passed in its place), α and C⁻¹.
 ///
 /// Only the lower triangle is visited: Q = ααᵀ − C⁻¹ and every ∂C/∂θ are symmetric.
 pub fn se_gradient(
@@ -225,7 +226,7 @@ pub fn se_gradient(
     for j in 0..n {
         let q_jj = alpha[j] * alpha[j] - c_inv[(j, j)];
         g_noise += q_jj;
-        g_var += q_jj * gram[(j, j)];
+        g_var += q_jj * kernel.variance();
         // Off-diagonal entries below the diagonal count twice.
         let mut col_sum = 0.0;
         for i in (j + 1)..n {

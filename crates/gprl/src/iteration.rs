@@ -125,6 +125,9 @@ pub struct IterationRecord {
     pub max_value: f64,
     /// Support states whose greedy action changed.
     pub actions_changed: usize,
+    /// Wall time of the improvement step, of the evaluation (building P, the solve and the
+    /// diagnostics), and of the value-GP refit, in seconds.
+    pub seconds: [f64; 3],
 }
 
 /// What policy iteration produced.
@@ -422,7 +425,9 @@ pub fn policy_iteration<R: Rng + ?Sized>(
     let (mut converged, mut diverged, mut violated) = (false, false, false);
 
     for iteration in 1..=config.max_iterations {
+        let clock = std::time::Instant::now();
         let new_actions = greedy_actions(&table, &value_gp, config.gamma, &absorbing)?;
+        let t_improve = clock.elapsed().as_secs_f64();
         let changed = new_actions
             .iter()
             .zip(&actions)
@@ -484,6 +489,7 @@ pub fn policy_iteration<R: Rng + ?Sized>(
                 min_value: f64::NAN,
                 max_value: f64::NAN,
                 actions_changed: changed,
+                seconds: [t_improve, clock.elapsed().as_secs_f64() - t_improve, 0.0],
             });
             break;
         }
@@ -500,7 +506,9 @@ pub fn policy_iteration<R: Rng + ?Sized>(
             radius = Some(rho);
         }
         values = new_values;
+        let t_eval = clock.elapsed().as_secs_f64() - t_improve;
         value_gp = ValueGp::fit(support, &values, &config.value_gp, Some(&value_gp), rng)?;
+        let t_fit = clock.elapsed().as_secs_f64() - t_improve - t_eval;
         records.push(IterationRecord {
             iteration,
             mean_squared_change: mse,
@@ -510,6 +518,7 @@ pub fn policy_iteration<R: Rng + ?Sized>(
             min_value: values.iter().cloned().fold(f64::INFINITY, f64::min),
             max_value: values.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
             actions_changed: changed,
+            seconds: [t_improve, t_eval, t_fit],
         });
         if done {
             converged = true;

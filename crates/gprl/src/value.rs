@@ -47,7 +47,7 @@ impl Default for ValueGpConfig {
         Self {
             noise_variance: 0.1,
             restarts: 0,
-            warm_start: false,
+            warm_start: true,
             lengthscale_bounds: (1e-5, 1e5),
             optimiser: OptimiserConfig::default(),
             jitter: JitterPolicy::default(),

@@ -1,0 +1,57 @@
+//! Learns a policy for the mountain-car target from fleet data and prints the rollout.
+//!
+//! `cargo run --release -p fwpi --example mountain_car [fleet|single|joint|icm] [seed]`
+
+use fwpi::{Benchmark, Case, TargetType, run};
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let mut args = std::env::args().skip(1);
+    let target = TargetType::parse(&args.next().unwrap_or_else(|| "fleet".into()))?;
+    let seed: u64 = args.next().map_or(Ok(0), |s| s.parse())?;
+    let case = Case {
+        benchmark: Benchmark::mountain_car(),
+        level: None,
+    };
+    let out = run("example", &case, target, seed)?;
+    let r = &out.record;
+    println!("mountain car, target type {target}, seed {seed}");
+    println!(
+        "  transition models fitted in {:.3} s, policy iteration {:.3} s ({} iterations, converged: {})",
+        r.fit_seconds, r.policy_iteration_seconds, r.iterations, r.converged
+    );
+    if let Some(c) = &r.correlation {
+        for (name, m) in ["Δposition", "Δvelocity"].iter().zip(c) {
+            println!(
+                "  corr(target, ·) for {name}: [{:.3}, {:.3}, {:.3}]",
+                m[0][0], m[0][1], m[0][2]
+            );
+        }
+    }
+    // Replay the rollout with the learned agent to print it.
+    let fleet = case.benchmark.fleet()?;
+    let env = fleet.target();
+    let mut state = r.start_state.clone();
+    println!("  step   position   velocity/0.07   action");
+    for t in 0..r.steps {
+        let a = out.agent.act(&state)?;
+        if t % 10 == 0 || t + 1 == r.steps {
+            println!(
+                "  {t:4}   {:8.4}   {:13.4}   {:6.2}",
+                state[0], state[1], a[0]
+            );
+        }
+        state = env.step(&state, &a)?;
+    }
+    println!(
+        "  {} after {} steps; metric (sum of squared distances to the goal) {:.2}",
+        if r.success == Some(true) {
+            "reached the goal"
+        } else {
+            "did not reach the goal"
+        },
+        r.steps,
+        r.metric
+    );
+    println!("  total wall time {:.3} s", r.seconds);
+    Ok(())
+}

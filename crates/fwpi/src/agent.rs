@@ -1,0 +1,307 @@
+//! Algorithm 1 of the paper: fit the target's transition model, run GP policy iteration, and
+//! return an [`Agent`] that acts greedily with the final value GP.
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use envs::{Env, Termination, Transition};
+use gp_core::JitterPolicy;
+use gprl::{
+    Absorbing, IndependentDims, IterationRecord, Policy, PolicyIterationConfig, Problem, Reward,
+    SupportSet, TransitionModel, policy_iteration,
+};
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::dynamics::{
+    DimModel, ModelConfig, SavedModel, StateLayout, TargetType, fit_dimension, transition_model,
+};
+use crate::error::{FwpiError, Result};
+
+/// Everything Algorithm 1 needs besides the data.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LearnConfig {
+    /// Transition-model fitting.
+    pub model: ModelConfig,
+    /// Policy iteration (γ, tolerance, iteration cap, value GP).
+    pub policy_iteration: PolicyIterationConfig,
+    /// Treat the environment's absorbing terminal states as absorbing with their fixed value
+    /// during planning (cart-pole's failure states; maths.md §3 "Terminal states").
+    pub termination: bool,
+}
+
+impl Default for LearnConfig {
+    fn default() -> Self {
+        Self {
+            model: ModelConfig::default(),
+            policy_iteration: PolicyIterationConfig::default(),
+            termination: true,
+        }
+    }
+}
+
+/// Wall times of the stages of [`learn`].
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Timings {
+    /// Fitting the transition models.
+    pub fit_seconds: f64,
+    /// Policy iteration (including the transition predictions at the support states).
+    pub policy_iteration_seconds: f64,
+}
+
+/// What policy iteration reported.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Diagnostics {
+    /// Iterations run.
+    pub iterations: usize,
+    /// Whether the tolerance was reached.
+    pub converged: bool,
+    /// Whether an evaluation gave non-finite values.
+    pub diverged: bool,
+    /// Whether ρ(γP) ≥ 1 was seen where it was computed.
+    pub contraction_violated: bool,
+    /// Per-iteration records.
+    pub records: Vec<IterationRecord>,
+    /// Support states that were absorbing.
+    pub absorbing_support_points: usize,
+    /// Final support values.
+    pub support_values: Vec<f64>,
+    /// Log marginal likelihood of each transition model.
+    pub model_log_likelihoods: Vec<f64>,
+    /// Jitter each transition model needed.
+    pub model_jitter: Vec<f64>,
+}
+
+/// A learned agent: the transition model of the target, its value GP and greedy policy.
+pub struct Agent {
+    /// How the target learned.
+    pub target_type: TargetType,
+    /// The target's member index.
+    pub target: usize,
+    /// Which state dimensions feed the models.
+    pub layout: StateLayout,
+    /// One fitted model per state dimension.
+    pub models: Vec<Arc<DimModel>>,
+    /// The greedy policy (value function, actions, reward, γ).
+    pub policy: Policy,
+    /// Stage timings.
+    pub timings: Timings,
+    /// Policy-iteration diagnostics.
+    pub diagnostics: Diagnostics,
+    dynamics: IndependentDims,
+}
+
+impl std::fmt::Debug for Agent {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Agent")
+            .field("target_type", &self.target_type)
+            .field("target", &self.target)
+            .field("timings", &self.timings)
+            .finish_non_exhaustive()
+    }
+}
+
+/// The reward of an environment as gprl wants it.
+pub fn reward_of(env: &dyn Env) -> Result<Reward> {
+    let r = env.reward();
+    Ok(Reward::new(r.dims, r.goal, r.sigma)?)
+}
+
+/// Algorithm 1: fits one transition model per state dimension from the fleet's batches
+/// (member order; `target` indexes them) for `target_type`, then runs GP policy iteration on
+/// `support` with `env`'s reward and action grid (`env` is the target's environment: only its
+/// declared structure is used, never its dynamics).
+///
+/// Random draws, in order: the model initialisations (dimension by dimension), then the value
+/// GP's restarts, if any.
+pub fn learn<R: Rng>(
+    env: &dyn Env,
+    batches: &[Vec<Transition>],
+    target: usize,
+    target_type: TargetType,
+    support: &SupportSet,
+    config: &LearnConfig,
+    rng: &mut R,
+) -> Result<Agent> {
+    if batches.is_empty() {
+        return Err(FwpiError::Invalid("no member batches".into()));
+    }
+    if target >= batches.len() || batches[target].is_empty() {
+        return Err(FwpiError::Invalid(format!(
+            "the target {target} needs at least one transition"
+        )));
+    }
+    let layout = StateLayout::of(env);
+    let start = Instant::now();
+    let models = (0..env.state_dim())
+        .map(|e| {
+            fit_dimension(batches, &layout, e, target, target_type, &config.model, rng)
+                .map(Arc::new)
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let fit_seconds = start.elapsed().as_secs_f64();
+    let dynamics = transition_model(&models, &layout)?;
+    let reward = reward_of(env)?;
+    let actions = env.actions();
+    let start = Instant::now();
+    let absorbing_fn = |s: &[f64]| env.is_terminal(s);
+    let absorbing = match env.termination() {
+        Termination::Absorbing { value } if config.termination => Some(Absorbing {
+            is_absorbing: &absorbing_fn,
+            value,
+        }),
+        _ => None,
+    };
+    let problem = Problem {
+        model: &dynamics,
+        support,
+        actions: &actions,
+        reward: &reward,
+        absorbing,
+    };
+    let result = policy_iteration(&problem, &config.policy_iteration, rng)?;
+    let policy_iteration_seconds = start.elapsed().as_secs_f64();
+    let policy = Policy::new(
+        &result.value_gp,
+        actions,
+        reward,
+        config.policy_iteration.gamma,
+    )?;
+    let diagnostics = Diagnostics {
+        iterations: result.iterations,
+        converged: result.converged,
+        diverged: result.diverged,
+        contraction_violated: result.contraction_violated,
+        records: result.records,
+        absorbing_support_points: result.absorbing.iter().filter(|&&a| a).count(),
+        support_values: result.values,
+        model_log_likelihoods: models.iter().map(|m| m.log_marginal_likelihood()).collect(),
+        model_jitter: models.iter().map(|m| m.jitter()).collect(),
+    };
+    Ok(Agent {
+        target_type,
+        target,
+        layout,
+        models,
+        policy,
+        timings: Timings {
+            fit_seconds,
+            policy_iteration_seconds,
+        },
+        diagnostics,
+        dynamics,
+    })
+}
+
+/// The saved form of an agent (JSON through serde).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SavedAgent {
+    /// Format version.
+    pub version: u32,
+    /// How the target learned.
+    pub target_type: TargetType,
+    /// The target's member index.
+    pub target: usize,
+    /// State layout of the models.
+    pub layout: StateLayout,
+    /// The transition models.
+    pub models: Vec<SavedModel>,
+    /// The policy.
+    pub policy: Policy,
+    /// Stage timings of the original run.
+    pub timings: Timings,
+    /// Diagnostics of the original run.
+    pub diagnostics: Diagnostics,
+}
+
+impl Agent {
+    /// The greedy action's index in the grid at `state`.
+    pub fn act_index(&self, state: &[f64]) -> Result<usize> {
+        Ok(self.policy.act_index(&self.dynamics, state)?)
+    }
+
+    /// The greedy action at `state`.
+    pub fn act(&self, state: &[f64]) -> Result<Vec<f64>> {
+        Ok(self.policy.act(&self.dynamics, state)?.to_vec())
+    }
+
+    /// The transition model (Gaussian next state) the agent plans with.
+    pub fn dynamics(&self) -> &dyn TransitionModel {
+        &self.dynamics
+    }
+
+    /// corr(G) per output dimension (fleet and icm).
+    pub fn correlations(&self) -> Option<Vec<Vec<Vec<f64>>>> {
+        self.models
+            .iter()
+            .map(|m| {
+                m.correlation().map(|c| {
+                    (0..c.nrows())
+                        .map(|i| (0..c.ncols()).map(|j| c[(i, j)]).collect())
+                        .collect()
+                })
+            })
+            .collect()
+    }
+
+    /// The saved form.
+    pub fn to_saved(&self) -> SavedAgent {
+        SavedAgent {
+            version: 1,
+            target_type: self.target_type,
+            target: self.target,
+            layout: self.layout.clone(),
+            models: self.models.iter().map(|m| SavedModel::of(m)).collect(),
+            policy: self.policy.clone(),
+            timings: self.timings,
+            diagnostics: self.diagnostics.clone(),
+        }
+    }
+
+    /// Rebuilds an agent from its saved form (no refitting: one factorisation per model).
+    pub fn from_saved(saved: SavedAgent) -> Result<Self> {
+        if saved.version != 1 {
+            return Err(FwpiError::Invalid(format!(
+                "unknown agent format version {}",
+                saved.version
+            )));
+        }
+        let jitter = JitterPolicy::default();
+        let models = saved
+            .models
+            .iter()
+            .map(|m| m.rebuild(&jitter).map(Arc::new))
+            .collect::<Result<Vec<_>>>()?;
+        let dynamics = transition_model(&models, &saved.layout)?;
+        Ok(Self {
+            target_type: saved.target_type,
+            target: saved.target,
+            layout: saved.layout,
+            models,
+            policy: saved.policy,
+            timings: saved.timings,
+            diagnostics: saved.diagnostics,
+            dynamics,
+        })
+    }
+
+    /// Writes the agent as JSON.
+    pub fn save(&self, path: &std::path::Path) -> Result<()> {
+        let io = |e: &dyn std::fmt::Display| FwpiError::Io {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        };
+        let text = serde_json::to_string(&self.to_saved()).map_err(|e| io(&e))?;
+        std::fs::write(path, text).map_err(|e| io(&e))
+    }
+
+    /// Reads an agent written by [`Agent::save`].
+    pub fn load(path: &std::path::Path) -> Result<Self> {
+        let io = |e: &dyn std::fmt::Display| FwpiError::Io {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        };
+        let text = std::fs::read_to_string(path).map_err(|e| io(&e))?;
+        Self::from_saved(serde_json::from_str(&text).map_err(|e| io(&e))?)
+    }
+}

@@ -1,0 +1,34 @@
+//! The one error type of fwpi.
+
+use thiserror::Error;
+
+/// Everything that can go wrong while learning, acting or running an experiment.
+#[derive(Debug, Error)]
+pub enum FwpiError {
+    /// GP regression (gp-core).
+    #[error("GP: {0}")]
+    Gp(#[from] gp_core::GpError),
+    /// The fleet model (fleet-coreg).
+    #[error("fleet model: {0}")]
+    Fleet(#[from] fleet_coreg::FleetError),
+    /// Policy iteration (gprl).
+    #[error("policy iteration: {0}")]
+    Gprl(#[from] gprl::GprlError),
+    /// An environment (envs).
+    #[error("environment: {0}")]
+    Env(#[from] envs::EnvError),
+    /// Inconsistent input (member counts, dimensions, indices).
+    #[error("invalid input: {0}")]
+    Invalid(String),
+    /// Reading or writing a file.
+    #[error("{path}: {message}")]
+    Io {
+        /// The file.
+        path: String,
+        /// What failed.
+        message: String,
+    },
+}
+
+/// Result alias of fwpi.
+pub type Result<T, E = FwpiError> = std::result::Result<T, E>;

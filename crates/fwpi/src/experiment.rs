@@ -1,0 +1,509 @@
+//! The paper's experiments as data (experiments.md), and one run of them.
+//!
+//! A run: seeded generator → support points (centred LHS over the support bounds) → one batch
+//! per member (member order, target first) → transition models (model initialisations) →
+//! policy iteration → one rollout of the target's true environment from a seeded start state.
+//! The random draws come in exactly that order from one `ChaCha8Rng::seed_from_u64(seed)`, so
+//! the same seed gives every target type the same support points and batches.
+
+use std::time::Instant;
+
+use envs::Fleet;
+use faer::Mat;
+use gprl::{PolicyIterationConfig, SpectralRadius, SupportSet};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::agent::{Agent, LearnConfig, learn};
+use crate::dynamics::{ModelConfig, TargetType};
+use crate::error::{FwpiError, Result};
+use crate::rollout::{Metric, Success, rollout};
+
+/// Which fleet a benchmark uses.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case")]
+pub enum FleetSpec {
+    /// Mountain cars of power 1.5e−3 (target), 1e−3, 1e−4.
+    MountainCar,
+    /// Mountain cars with source A of the given power (sensitivity study).
+    MountainCarSensitivity {
+        /// Source A's power.
+        source_a_power: f64,
+    },
+    /// Cart-poles of pole mass 0.1 (target), 0.2, 0.5.
+    CartPole,
+    /// Rows of two turbines, downstream efficiency 1.0 (target), 0.9 ×3, 0.8 ×4.
+    WindFarm,
+}
+
+impl FleetSpec {
+    /// The fleet, with its default sample counts.
+    pub fn build(&self) -> Fleet {
+        match self {
+            FleetSpec::MountainCar => envs::mountain_car_fleet(),
+            FleetSpec::MountainCarSensitivity { source_a_power } => {
+                envs::mountain_car_sensitivity_fleet(*source_a_power)
+            }
+            FleetSpec::CartPole => envs::cart_pole_fleet(),
+            FleetSpec::WindFarm => envs::wind_farm_fleet(),
+        }
+    }
+}
+
+/// One benchmark with every constant of a run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Benchmark {
+    /// Benchmark name (`mountain-car`, `cart-pole`, `wind-farm`).
+    pub name: String,
+    /// The fleet.
+    pub fleet: FleetSpec,
+    /// Samples per member (target first); None keeps the fleet's default.
+    pub samples: Option<Vec<usize>>,
+    /// Support points.
+    pub support_points: usize,
+    /// Model fitting and policy iteration.
+    pub learn: LearnConfig,
+    /// Episode length cap.
+    pub max_steps: usize,
+    /// The metric.
+    pub metric: Metric,
+    /// The success criterion.
+    pub success: Success,
+}
+
+fn pi_config(max_iterations: usize, tolerance: f64) -> PolicyIterationConfig {
+    PolicyIterationConfig {
+        gamma: 0.99,
+        tolerance,
+        max_iterations,
+        spectral_radius: SpectralRadius::Final,
+        ..Default::default()
+    }
+}
+
+impl Benchmark {
+    /// Mountain car (experiments.md): 20/100/100 samples, 200 support points, 21 actions, at
+    /// most 20 iterations with tolerance 1e−5, 200 steps, sum of squared distances to (0.45, 0).
+    pub fn mountain_car() -> Self {
+        Self {
+            name: "mountain-car".into(),
+            fleet: FleetSpec::MountainCar,
+            samples: None,
+            support_points: 200,
+            learn: LearnConfig {
+                model: ModelConfig::default(),
+                policy_iteration: pi_config(20, 1e-5),
+                termination: true,
+            },
+            max_steps: 200,
+            metric: Metric::SumSquaredDistance {
+                dims: vec![0, 1],
+                goal: vec![0.45, 0.0],
+                horizon: 200,
+                padding: 0.0,
+            },
+            success: Success::ReachedGoal,
+        }
+    }
+
+    /// The sensitivity study's mountain car with source A of power `source_a_power`.
+    pub fn mountain_car_sensitivity(source_a_power: f64) -> Self {
+        Self {
+            fleet: FleetSpec::MountainCarSensitivity { source_a_power },
+            ..Self::mountain_car()
+        }
+    }
+
+    /// Cart-pole (experiments.md): 5/50/50 samples, 300 support points over the paper's ranges,
+    /// failure states absorbing at value 0 for planning, at most 10 iterations with tolerance
+    /// 1e−10, 200 steps, Σ(x² + θ²) padded with 2.4² + 0.20944² per missing step.
+    pub fn cart_pole() -> Self {
+        let theta = 12.0 * 2.0 * std::f64::consts::PI / 360.0;
+        Self {
+            name: "cart-pole".into(),
+            fleet: FleetSpec::CartPole,
+            samples: None,
+            support_points: 300,
+            learn: LearnConfig {
+                model: ModelConfig::default(),
+                policy_iteration: pi_config(10, 1e-10),
+                termination: true,
+            },
+            max_steps: 200,
+            metric: Metric::SumSquaredDistance {
+                dims: vec![0, 2],
+                goal: vec![0.0, 0.0],
+                horizon: 200,
+                padding: 2.4 * 2.4 + theta * theta,
+            },
+            success: Success::Survived,
+        }
+    }
+
+    /// Cart-pole as GPRL is published: no absorbing states in planning.
+    pub fn cart_pole_without_termination() -> Self {
+        let mut b = Self::cart_pole();
+        b.learn.termination = false;
+        b
+    }
+
+    /// Wind farm (experiments.md): 8 rows × 50 samples, 300 support points, 9 yaw actions,
+    /// 10 iterations, 50 steps from (0°, 0°), power in MW after the last step.
+    pub fn wind_farm() -> Self {
+        Self {
+            name: "wind-farm".into(),
+            fleet: FleetSpec::WindFarm,
+            samples: None,
+            support_points: 300,
+            learn: LearnConfig {
+                model: ModelConfig::default(),
+                policy_iteration: pi_config(10, 0.0),
+                termination: true,
+            },
+            max_steps: 50,
+            metric: Metric::FinalValue {
+                dim: 2,
+                scale: 0.01,
+            },
+            success: Success::None,
+        }
+    }
+
+    /// The fleet with this benchmark's sample counts.
+    pub fn fleet(&self) -> Result<Fleet> {
+        let mut fleet = self.fleet.build();
+        if let Some(s) = &self.samples {
+            if s.len() != fleet.len() {
+                return Err(FwpiError::Invalid(format!(
+                    "{} sample counts for a fleet of {} members",
+                    s.len(),
+                    fleet.len()
+                )));
+            }
+            fleet.samples = s.clone();
+        }
+        Ok(fleet)
+    }
+}
+
+/// One cell of an experiment: a benchmark, and the sensitivity level it was built for.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Case {
+    /// The benchmark.
+    pub benchmark: Benchmark,
+    /// Source A's power in the sensitivity study.
+    pub level: Option<f64>,
+}
+
+/// An experiment: cases × target types × seeds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Experiment {
+    /// Name (`mountain-car`, `cart-pole`, `wind-farm`, `sensitivity`, `icm`, or a variant's).
+    pub name: String,
+    /// What it is for, in one line (for the report).
+    pub description: String,
+    /// The cases.
+    pub cases: Vec<Case>,
+    /// Target types compared.
+    pub targets: Vec<TargetType>,
+    /// Runs per case and target type (seeds 0..runs−1).
+    pub runs: usize,
+}
+
+const BASELINES: [TargetType; 3] = [TargetType::Joint, TargetType::Single, TargetType::Fleet];
+
+impl Experiment {
+    fn single_case(name: &str, description: &str, benchmark: Benchmark) -> Self {
+        Self {
+            name: name.into(),
+            description: description.into(),
+            cases: vec![Case {
+                benchmark,
+                level: None,
+            }],
+            targets: BASELINES.to_vec(),
+            runs: 50,
+        }
+    }
+
+    /// Mountain car, joint / single / fleet, 50 runs.
+    pub fn mountain_car() -> Self {
+        Self::single_case(
+            "mountain-car",
+            "fleet of 3 mountain cars (paper, Fig. 1a)",
+            Benchmark::mountain_car(),
+        )
+    }
+
+    /// Cart-pole with absorbing failure states, joint / single / fleet, 50 runs.
+    pub fn cart_pole() -> Self {
+        Self::single_case(
+            "cart-pole",
+            "fleet of 3 cart-poles, failure states absorbing in planning (paper, Fig. 1b)",
+            Benchmark::cart_pole(),
+        )
+    }
+
+    /// Cart-pole as GPRL is published (no termination in planning), 50 runs.
+    pub fn cart_pole_without_termination() -> Self {
+        Self::single_case(
+            "cart-pole-no-termination",
+            "cart-pole without absorbing failure states (GPRL as published)",
+            Benchmark::cart_pole_without_termination(),
+        )
+    }
+
+    /// The wind farm, joint / single / fleet, 50 runs.
+    pub fn wind_farm() -> Self {
+        Self::single_case(
+            "wind-farm",
+            "fleet of 8 two-turbine rows (paper, Fig. 4)",
+            Benchmark::wind_farm(),
+        )
+    }
+
+    /// The sensitivity study: source A power (5 + i)·1e−4, i = 0..10 (supplement, Appendix B).
+    pub fn sensitivity() -> Self {
+        Self {
+            name: "sensitivity".into(),
+            description: "mountain car with source A power 5e-4 … 15e-4 (supplement, Appendix B)"
+                .into(),
+            cases: (0..=10)
+                .map(|i| {
+                    let level = (5 + i) as f64 * 1e-4;
+                    Case {
+                        benchmark: Benchmark::mountain_car_sensitivity(level),
+                        level: Some(level),
+                    }
+                })
+                .collect(),
+            targets: BASELINES.to_vec(),
+            runs: 50,
+        }
+    }
+
+    /// Sparse fleet kernel against the full-rank ICM on mountain car and cart-pole (supplement,
+    /// Appendix D).
+    pub fn icm() -> Self {
+        Self {
+            name: "icm".into(),
+            description: "fleet (sparse) against full-rank ICM (supplement, Appendix D)".into(),
+            cases: vec![
+                Case {
+                    benchmark: Benchmark::mountain_car(),
+                    level: None,
+                },
+                Case {
+                    benchmark: Benchmark::cart_pole(),
+                    level: None,
+                },
+            ],
+            targets: vec![TargetType::Fleet, TargetType::Icm],
+            runs: 50,
+        }
+    }
+
+    /// Every experiment of the default study, in order.
+    pub fn all() -> Vec<Self> {
+        vec![
+            Self::mountain_car(),
+            Self::cart_pole(),
+            Self::cart_pole_without_termination(),
+            Self::wind_farm(),
+            Self::sensitivity(),
+            Self::icm(),
+        ]
+    }
+
+    /// An experiment of [`Experiment::all`] by name.
+    pub fn by_name(name: &str) -> Result<Self> {
+        Self::all()
+            .into_iter()
+            .find(|e| e.name == name)
+            .ok_or_else(|| {
+                let names: Vec<String> = Self::all().into_iter().map(|e| e.name).collect();
+                FwpiError::Invalid(format!(
+                    "unknown experiment {name:?} (one of {})",
+                    names.join(", ")
+                ))
+            })
+    }
+
+    /// Every run of the experiment, in a fixed order (case, target, seed).
+    pub fn run_specs(&self) -> Vec<RunSpec> {
+        let mut specs = Vec::new();
+        for (case_index, case) in self.cases.iter().enumerate() {
+            for &target in &self.targets {
+                for seed in 0..self.runs as u64 {
+                    specs.push(RunSpec {
+                        experiment: self.name.clone(),
+                        case: case_index,
+                        benchmark: case.benchmark.name.clone(),
+                        level: case.level,
+                        target,
+                        seed,
+                    });
+                }
+            }
+        }
+        specs
+    }
+}
+
+/// Identifies one run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunSpec {
+    /// Experiment name.
+    pub experiment: String,
+    /// Index of the case in the experiment.
+    pub case: usize,
+    /// Benchmark name.
+    pub benchmark: String,
+    /// Sensitivity level.
+    pub level: Option<f64>,
+    /// Target type.
+    pub target: TargetType,
+    /// Seed.
+    pub seed: u64,
+}
+
+impl RunSpec {
+    /// A key that identifies the run across files (experiment, benchmark, level, target, seed).
+    pub fn key(&self) -> String {
+        format!(
+            "{}|{}|{}|{}|{}",
+            self.experiment,
+            self.benchmark,
+            self.level.map_or("-".to_string(), |l| format!("{l:e}")),
+            self.target,
+            self.seed
+        )
+    }
+}
+
+/// The record of one finished run (one line of `runs.jsonl`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunRecord {
+    /// Experiment name.
+    pub experiment: String,
+    /// Benchmark name.
+    pub benchmark: String,
+    /// Target type.
+    pub target: TargetType,
+    /// Seed.
+    pub seed: u64,
+    /// Sensitivity level (source A power).
+    pub level: Option<f64>,
+    /// The metric of the rollout.
+    pub metric: f64,
+    /// Whether the rollout succeeded (None where there is no criterion).
+    pub success: Option<bool>,
+    /// Steps of the rollout.
+    pub steps: usize,
+    /// Policy-iteration iterations.
+    pub iterations: usize,
+    /// Whether policy iteration converged.
+    pub converged: bool,
+    /// Whether an evaluation produced non-finite values.
+    pub diverged: bool,
+    /// Whether ρ(γP) ≥ 1 was seen.
+    pub contraction_violated: bool,
+    /// ρ(γP) at the last iteration.
+    pub spectral_radius: Option<f64>,
+    /// Largest ‖γP‖_∞ over the iterations.
+    pub max_norm_bound: f64,
+    /// Smallest final support value.
+    pub min_support_value: f64,
+    /// Wall time of the run.
+    pub seconds: f64,
+    /// Wall time of the transition-model fits.
+    pub fit_seconds: f64,
+    /// Wall time of policy iteration.
+    pub policy_iteration_seconds: f64,
+    /// Fleet and icm: corr(G) per output dimension.
+    pub correlation: Option<Vec<Vec<Vec<f64>>>>,
+    /// Mean predictive variance of the value GP over a 100 × 100 grid of the first two support
+    /// dimensions (others at the centre of their bounds).
+    pub value_mean_variance: f64,
+    /// Jitter each transition model needed.
+    pub model_jitter: Vec<f64>,
+    /// Absorbing support points.
+    pub absorbing_support_points: usize,
+    /// Rollout start and final state.
+    pub start_state: Vec<f64>,
+    /// Final state of the rollout.
+    pub final_state: Vec<f64>,
+}
+
+/// A 100 × 100 grid over the first two dimensions of `bounds` (others at their centre).
+pub fn value_grid(bounds: &[(f64, f64)], n: usize) -> Mat<f64> {
+    let dims = bounds.len();
+    Mat::from_fn(n * n, dims, |r, d| {
+        let (lo, hi) = bounds[d];
+        let t = |k: usize| lo + (hi - lo) * k as f64 / (n - 1) as f64;
+        match d {
+            0 => t(r % n),
+            1 => t(r / n),
+            _ => 0.5 * (lo + hi),
+        }
+    })
+}
+
+/// The result of one run: the record and the agent (for figures of the value function).
+pub struct RunOutput {
+    /// The record.
+    pub record: RunRecord,
+    /// The learned agent.
+    pub agent: Agent,
+}
+
+/// Runs one case for `target` with `seed`.
+pub fn run(experiment: &str, case: &Case, target: TargetType, seed: u64) -> Result<RunOutput> {
+    let start = Instant::now();
+    let b = &case.benchmark;
+    let fleet = b.fleet()?;
+    let env = fleet.target();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let support = SupportSet::latin_hypercube(b.support_points, &env.support_bounds(), &mut rng)?;
+    let batches = fleet.sample(&mut rng)?;
+    let agent = learn(env, &batches, 0, target, &support, &b.learn, &mut rng)?;
+    let start_state = env.reset(&mut rng);
+    let episode = rollout(&agent, env, start_state.clone(), b.max_steps)?;
+    let grid = value_grid(&env.support_bounds(), 100);
+    let value_gp = agent.policy.value_gp()?;
+    let pred = value_gp.predict(grid.as_ref())?;
+    let value_mean_variance = pred.variance.iter().sum::<f64>() / pred.variance.len() as f64;
+    let d = &agent.diagnostics;
+    let record = RunRecord {
+        experiment: experiment.to_string(),
+        benchmark: b.name.clone(),
+        target,
+        seed,
+        level: case.level,
+        metric: b.metric.score(&episode),
+        success: b.success.of(&episode, b.max_steps),
+        steps: episode.steps(),
+        iterations: d.iterations,
+        converged: d.converged,
+        diverged: d.diverged,
+        contraction_violated: d.contraction_violated,
+        spectral_radius: d.records.last().and_then(|r| r.spectral_radius),
+        max_norm_bound: d.records.iter().map(|r| r.norm_bound).fold(0.0, f64::max),
+        min_support_value: d
+            .support_values
+            .iter()
+            .cloned()
+            .fold(f64::INFINITY, f64::min),
+        seconds: start.elapsed().as_secs_f64(),
+        fit_seconds: agent.timings.fit_seconds,
+        policy_iteration_seconds: agent.timings.policy_iteration_seconds,
+        correlation: agent.correlations(),
+        value_mean_variance,
+        model_jitter: d.model_jitter.clone(),
+        absorbing_support_points: d.absorbing_support_points,
+        start_state,
+        final_state: episode.states.last().expect("non-empty").clone(),
+    };
+    Ok(RunOutput { record, agent })
+}

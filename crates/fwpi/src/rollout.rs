@@ -1,0 +1,129 @@
+//! Rollouts of an agent on a true environment, and the paper's metrics.
+
+use envs::Env;
+use serde::{Deserialize, Serialize};
+
+use crate::agent::Agent;
+use crate::error::Result;
+
+/// One episode.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Rollout {
+    /// The start state and every state reached after each step.
+    pub states: Vec<Vec<f64>>,
+    /// The action taken at each step.
+    pub actions: Vec<Vec<f64>>,
+    /// Whether the episode ended in a terminal state before the step cap.
+    pub terminated: bool,
+}
+
+impl Rollout {
+    /// Steps taken.
+    pub fn steps(&self) -> usize {
+        self.actions.len()
+    }
+}
+
+/// Runs the agent from `start` until the environment's terminal condition or `max_steps`.
+pub fn rollout(agent: &Agent, env: &dyn Env, start: Vec<f64>, max_steps: usize) -> Result<Rollout> {
+    let mut states = vec![start];
+    let mut actions = Vec::new();
+    let mut terminated = env.is_terminal(&states[0]);
+    while !terminated && actions.len() < max_steps {
+        let s = states.last().expect("states start non-empty");
+        let a = agent.act(s)?;
+        let next = env.step(s, &a)?;
+        terminated = env.is_terminal(&next);
+        actions.push(a);
+        states.push(next);
+    }
+    Ok(Rollout {
+        states,
+        actions,
+        terminated,
+    })
+}
+
+/// How an episode is scored (experiments.md).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Metric {
+    /// Σ_t ‖s_t[dims] − goal‖² over the states reached after each step, `horizon` steps; each
+    /// step missing after termination adds `padding` (mountain car: 0, the goal was reached;
+    /// cart-pole: 2.4² + 0.20944², the pole fell). Lower is better.
+    SumSquaredDistance {
+        /// Dimensions measured.
+        dims: Vec<usize>,
+        /// Goal on those dimensions.
+        goal: Vec<f64>,
+        /// Steps scored.
+        horizon: usize,
+        /// Added for each step missing after termination.
+        padding: f64,
+    },
+    /// `scale · s_T[dim]` after the last step (the wind farm's power in MW). Higher is better.
+    FinalValue {
+        /// Dimension.
+        dim: usize,
+        /// Scale factor.
+        scale: f64,
+    },
+}
+
+impl Metric {
+    /// The score of an episode.
+    pub fn score(&self, rollout: &Rollout) -> f64 {
+        match self {
+            Metric::SumSquaredDistance {
+                dims,
+                goal,
+                horizon,
+                padding,
+            } => {
+                let reached = &rollout.states[1..];
+                let scored = reached.len().min(*horizon);
+                let sum: f64 = reached[..scored]
+                    .iter()
+                    .map(|s| {
+                        dims.iter()
+                            .zip(goal)
+                            .map(|(&d, g)| (s[d] - g).powi(2))
+                            .sum::<f64>()
+                    })
+                    .sum();
+                sum + (horizon - scored) as f64 * padding
+            }
+            Metric::FinalValue { dim, scale } => {
+                scale * rollout.states.last().expect("non-empty")[*dim]
+            }
+        }
+    }
+
+    /// Whether lower scores are better.
+    pub fn lower_is_better(&self) -> bool {
+        matches!(self, Metric::SumSquaredDistance { .. })
+    }
+}
+
+/// What counts as a success (experiments.md).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Success {
+    /// The episode reached a terminal (goal) state within the cap (mountain car).
+    ReachedGoal,
+    /// The episode ran the full cap without terminating (cart-pole).
+    Survived,
+    /// No success criterion (wind farm).
+    None,
+}
+
+impl Success {
+    /// Whether the episode succeeded (None for experiments without a criterion).
+    pub fn of(&self, rollout: &Rollout, max_steps: usize) -> Option<bool> {
+        match self {
+            Success::ReachedGoal => Some(rollout.terminated),
+            Success::Survived => Some(!rollout.terminated && rollout.steps() >= max_steps),
+            Success::None => None,
+        }
+    }
+}
