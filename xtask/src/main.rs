@@ -13,6 +13,12 @@ use clap::{Parser, Subcommand};
 
 mod bench;
 mod gp;
+mod reproduce;
+
+// GP fits allocate and free large matrices in tight loops; mimalloc is measured ~30% faster
+// than glibc's allocator on them (the value-GP likelihood at 200 support points).
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 #[derive(Parser)]
 #[command(name = "cargo xtask", about = "fwpi's task runner", version)]
@@ -32,6 +38,36 @@ enum Command {
     Env {
         #[command(subcommand)]
         command: EnvCommand,
+    },
+    /// Run every experiment of the paper and its supplement; write results, figures, a report.
+    Reproduce {
+        /// Run only this experiment (repeatable): mountain-car, cart-pole,
+        /// cart-pole-no-termination, wind-farm, sensitivity, icm.
+        #[arg(long = "experiment")]
+        experiments: Vec<String>,
+        /// Seeds 0..N−1 for every case and target type (default: 50).
+        #[arg(long)]
+        runs: Option<usize>,
+        /// A small study that finishes in about a minute, for a first look (default output:
+        /// results-quick/).
+        #[arg(long)]
+        quick: bool,
+        /// Experiments from a JSON file (a list of fwpi::Experiment) instead of the built-in ones.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Output directory (default: results/, or results-quick/ with --quick).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Worker threads (default: all cores; the results do not depend on it).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Run only every N-th run starting at I (e.g. a Slurm array task I of N); merge the
+        /// shards with `cargo xtask report`.
+        #[arg(long)]
+        shard: Option<String>,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
     },
     /// Benchmarks that write their results under `results/bench/`.
     Bench {
@@ -108,6 +144,44 @@ fn run(cli: Cli) -> Result<(), String> {
             let mut stdout = std::io::stdout().lock();
             serde_json::to_writer_pretty(&mut stdout, &out).map_err(|e| e.to_string())?;
             writeln!(stdout).map_err(|e| e.to_string())
+        }
+        Command::Reproduce {
+            experiments,
+            runs,
+            quick,
+            config,
+            out,
+            jobs,
+            shard,
+            quiet,
+        } => {
+            let options = reproduce::Options {
+                experiments,
+                runs,
+                quick,
+                config,
+                out: out.unwrap_or_else(|| {
+                    if quick {
+                        "results-quick".into()
+                    } else {
+                        "results".into()
+                    }
+                }),
+                jobs: jobs
+                    .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
+                shard: shard.as_deref().map(reproduce::parse_shard).transpose()?,
+                quiet,
+            };
+            let inv = reproduce::reproduce(&options)?;
+            eprintln!(
+                "{} runs in {:.1} s on {} threads ({} failed); results in {}",
+                inv.runs_done,
+                inv.wall_seconds,
+                inv.threads,
+                inv.runs_failed,
+                options.out.display()
+            );
+            Ok(())
         }
         Command::Bench {
             command: BenchCommand::FleetScaling { out, max_members },

@@ -170,6 +170,22 @@ impl Benchmark {
         }
     }
 
+    /// The same benchmark cut down so that a run takes a fraction of a second (4 target and 8
+    /// source samples, 20 support points, 2 iterations, 30 L-BFGS iterations per fit, 12 steps):
+    /// for smoke tests of the machinery, not for results.
+    pub fn smoke_test(mut self) -> Self {
+        let members = self.fleet.build().len();
+        self.samples = Some((0..members).map(|m| if m == 0 { 4 } else { 8 }).collect());
+        self.support_points = 20;
+        self.learn.policy_iteration.max_iterations = 2;
+        self.learn.model.optimiser.max_iters = 30;
+        self.max_steps = 12;
+        if let Metric::SumSquaredDistance { horizon, .. } = &mut self.metric {
+            *horizon = 12;
+        }
+        self
+    }
+
     /// The fleet with this benchmark's sample counts.
     pub fn fleet(&self) -> Result<Fleet> {
         let mut fleet = self.fleet.build();
