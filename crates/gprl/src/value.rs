@@ -28,11 +28,10 @@ pub struct ValueGpConfig {
     /// Random restarts after the first start.
     pub restarts: usize,
     /// Start each refit from the previous fit's hyperparameters instead of from c² = 1, λ = 1
-    /// as the reference code does (the first fit always starts there). Faster (mountain car,
-    /// 200 support points, 20 iterations: 0.11 s against 0.25 s), but it can stay in the
-    /// previous fit's basin: after a first fit to a narrow reward peak it kept a length scale
-    /// so short that the value function vanished between support points (the integrator test).
-    /// Off by default.
+    /// as the reference code does (the first fit always starts there). The objective is the
+    /// same and so, in the cases checked, is the optimum; mountain car's 20-iteration policy
+    /// iteration is about twice as fast. (Before the optimiser's first step was scaled, a warm
+    /// start could stay in the basin of a first fit that had run to the length-scale bound.)
     pub warm_start: bool,
     /// Bounds of the length scales.
     pub lengthscale_bounds: (f64, f64),
