@@ -306,6 +306,7 @@ pub fn fit_dimension<R: Rng>(
         },
         noise_variance: ParamSetting::Fixed(noise),
         lengthscale_bounds: config.lengthscale_bounds,
+        lengthscale_bounds_per_dim: None,
         initial_lengthscales: None,
         restarts: config.restarts,
         optimiser: config.optimiser.clone(),

@@ -46,6 +46,9 @@ pub struct GpFitConfig {
     pub noise_variance: ParamSetting,
     /// Bounds of every length scale (the reference uses [1e-5, 1e5]).
     pub lengthscale_bounds: (f64, f64),
+    /// Bounds per input dimension, overriding `lengthscale_bounds` when given.
+    #[serde(default)]
+    pub lengthscale_bounds_per_dim: Option<Vec<(f64, f64)>>,
     /// Length scales of the first start (None: all ones).
     pub initial_lengthscales: Option<Vec<f64>>,
     /// Random starts in addition to the first.
@@ -62,6 +65,7 @@ impl Default for GpFitConfig {
             signal_variance: ParamSetting::Free { initial: 1.0 },
             noise_variance: ParamSetting::Free { initial: 0.1 },
             lengthscale_bounds: (1e-5, 1e5),
+            lengthscale_bounds_per_dim: None,
             initial_lengthscales: None,
             restarts: 2,
             optimiser: OptimiserConfig::default(),
@@ -104,6 +108,19 @@ pub fn se_parameter_space(dims: usize, config: &GpFitConfig) -> Result<Parameter
         transform_of(&config.noise_variance, Transform::Softplus),
     ));
     ParameterSpace::new(p)
+}
+
+/// The length-scale bounds of every input dimension under `config`.
+pub fn lengthscale_bounds(dims: usize, config: &GpFitConfig) -> Result<Vec<(f64, f64)>> {
+    match &config.lengthscale_bounds_per_dim {
+        None => Ok(vec![config.lengthscale_bounds; dims]),
+        Some(b) if b.len() == dims => Ok(b.clone()),
+        Some(b) => Err(GpError::DimensionMismatch {
+            what: "per-dimension length-scale bounds against input dimensions".into(),
+            expected: dims,
+            found: b.len(),
+        }),
+    }
 }
 
 /// Per-column standard deviation of the inputs (1 where a column is constant).
@@ -174,11 +191,11 @@ pub fn fit_hyperparameters<R: Rng + ?Sized>(
             reason: "must be finite and non-negative".into(),
         });
     }
-    let (lo, hi) = config.lengthscale_bounds;
+    let bounds = lengthscale_bounds(dims, config)?;
     let space = se_parameter_space(dims, config)?;
 
     let mut first = vec![config.signal_variance.value()];
-    first.extend(initial_ls.iter().map(|&l| clamp_inside(l, lo, hi)));
+    first.extend(initial_ls.iter().zip(&bounds).map(|(&l, &(lo, hi))| clamp_inside(l, lo, hi)));
     first.push(config.noise_variance.value());
     let mut starts = vec![first];
     let scales = column_scales(x);
@@ -187,7 +204,7 @@ pub fn fit_hyperparameters<R: Rng + ?Sized>(
     let y_var = if y_var > 0.0 { y_var } else { 1.0 };
     for _ in 0..config.restarts {
         let mut s = vec![y_var * log_uniform(rng, 0.1, 10.0)];
-        for sd in &scales {
+        for (sd, &(lo, hi)) in scales.iter().zip(&bounds) {
             s.push(clamp_inside(sd * log_uniform(rng, 0.1, 10.0), lo, hi));
         }
         s.push(match config.noise_variance {

@@ -35,6 +35,11 @@ pub struct ValueGpConfig {
     pub warm_start: bool,
     /// Bounds of the length scales.
     pub lengthscale_bounds: (f64, f64),
+    /// Caps each length scale at this multiple of the support box's width in its dimension (None:
+    /// only `lengthscale_bounds`). Without a cap ARD can switch a dimension off entirely, as it
+    /// does for cart-pole's velocities, which the reward does not mention (see docs/results.md).
+    #[serde(default)]
+    pub lengthscale_cap: Option<f64>,
     /// L-BFGS settings.
     pub optimiser: OptimiserConfig,
     /// Cholesky jitter policy.
@@ -48,6 +53,7 @@ impl Default for ValueGpConfig {
             restarts: 0,
             warm_start: true,
             lengthscale_bounds: (1e-5, 1e5),
+            lengthscale_cap: None,
             optimiser: OptimiserConfig::default(),
             jitter: JitterPolicy::default(),
         }
@@ -120,10 +126,19 @@ impl ValueGp {
             ),
             _ => (1.0, None),
         };
+        let per_dim = config.lengthscale_cap.map(|cap| {
+            let (lo, hi) = config.lengthscale_bounds;
+            support
+                .bounds()
+                .iter()
+                .map(|&(a, b)| (lo, hi.min(cap * (b - a)).max(lo * 2.0)))
+                .collect::<Vec<_>>()
+        });
         let fit_config = GpFitConfig {
             signal_variance: ParamSetting::Free { initial: c2 },
             noise_variance: ParamSetting::Fixed(config.noise_variance),
             lengthscale_bounds: config.lengthscale_bounds,
+            lengthscale_bounds_per_dim: per_dim,
             initial_lengthscales: ls,
             restarts: config.restarts,
             optimiser: config.optimiser.clone(),
