@@ -287,7 +287,8 @@ impl Experiment {
                 .into(),
             cases: (0..=10)
                 .map(|i| {
-                    let level = (5 + i) as f64 * 1e-4;
+                    // Division is correctly rounded: the levels print as 0.0005 … 0.0015.
+                    let level = (5 + i) as f64 / 1e4;
                     Case {
                         benchmark: Benchmark::mountain_car_sensitivity(level),
                         level: Some(level),
