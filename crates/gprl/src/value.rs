@@ -28,10 +28,12 @@ pub struct ValueGpConfig {
     /// Random restarts after the first start.
     pub restarts: usize,
     /// Start each refit from the previous fit's hyperparameters instead of from c² = 1, λ = 1
-    /// as the reference code does (the first fit always starts there). The objective is the
-    /// same and so, in the cases checked, is the optimum; mountain car's 20-iteration policy
-    /// iteration is about twice as fast. (Before the optimiser's first step was scaled, a warm
-    /// start could stay in the basin of a first fit that had run to the length-scale bound.)
+    /// as the reference code does (the first fit always starts there). Off by default: the
+    /// first fit is to the immediate reward, which does not depend on the dimensions the reward
+    /// ignores (cart-pole's velocities, the turbine row's yaws), so ARD sends their length scales
+    /// to the upper bound, where the logistic map's gradient vanishes; warm-started refits then
+    /// never bring them back, and the policy cannot tell actions apart. Measured on the turbine
+    /// row: warm-started value GPs kept yaw length scales of ~7·10⁴, cold ones fitted ~1.
     pub warm_start: bool,
     /// Bounds of the length scales.
     pub lengthscale_bounds: (f64, f64),
@@ -51,7 +53,7 @@ impl Default for ValueGpConfig {
         Self {
             noise_variance: 0.1,
             restarts: 0,
-            warm_start: true,
+            warm_start: false,
             lengthscale_bounds: (1e-5, 1e5),
             lengthscale_cap: None,
             optimiser: OptimiserConfig::default(),
