@@ -131,8 +131,10 @@ pub const DEVIATIONS: &[&str] = &[
      iterations (the reference: one GPy optimize() call).",
     "The L-BFGS first step is scaled by 1/‖g₀‖ as scipy's L-BFGS-B does (without it the value \
      GP fit jumped to the length-scale bound).",
-    "Value-GP refits start from the previous iteration's hyperparameters (the first from c² = 1, \
-     λ = 1 as the reference).",
+    "Value-GP refits: every refit starts from c² = 1, λ = 1 as in the reference; fwpi's warm \
+     start from the previous iteration's hyperparameters is an option, off by default (it kept \
+     ARD length scales stuck at the bound the first fit ran to). Experiments that turn it on are \
+     listed below.",
     "Seeds are our own, 0..N−1, with one ChaCha8 stream per run drawn in the order support \
      points, batches (member by member), model initialisations, rollout start; the paper's \
      seeds and numpy streams are not reproduced.",
@@ -2258,6 +2260,23 @@ fn render(
     let _ = writeln!(md, "## Deviations\n");
     for d in DEVIATIONS {
         let _ = writeln!(md, "- {d}");
+    }
+    let warm: Vec<String> = Experiment::all()
+        .into_iter()
+        .filter(|e| {
+            e.cases
+                .iter()
+                .any(|c| c.benchmark.learn.policy_iteration.value_gp.warm_start)
+        })
+        .map(|e| e.name)
+        .collect();
+    if !warm.is_empty() {
+        let _ = writeln!(
+            md,
+            "- Value-GP refits start from the previous iteration's hyperparameters (the first \
+             from c² = 1, λ = 1 as the reference) in: {}.",
+            warm.join(", ")
+        );
     }
     md.push('\n');
 
