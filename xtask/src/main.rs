@@ -4,6 +4,7 @@
 //!   (JSON in, JSON out; see `docs/architecture.md`).
 //! - `cargo xtask env step NAME --member K`: the true dynamics of a fleet member over JSON lines.
 //! - `cargo xtask bench fleet-scaling`: dense against block fleet likelihoods as the fleet grows.
+//! - `cargo xtask reproduce`: every experiment of the paper; `cargo xtask report`: summary, report, figures.
 
 use std::io::{BufReader, Write};
 use std::path::PathBuf;
@@ -12,7 +13,9 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod bench;
+mod figures;
 mod gp;
+mod report;
 mod reproduce;
 
 // GP fits allocate and free large matrices in tight loops; mimalloc is measured ~30% faster
@@ -68,6 +71,16 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+    },
+    /// Rebuild summary.json, report.md and figures/ from the runs recorded in OUT (merging the
+    /// shards' runs files).
+    Report {
+        /// Output directory of the study.
+        #[arg(long, default_value = "results")]
+        out: PathBuf,
+        /// Skip the value-function contour figures (they recompute the best runs).
+        #[arg(long)]
+        no_value_contours: bool,
     },
     /// Benchmarks that write their results under `results/bench/`.
     Bench {
@@ -181,6 +194,21 @@ fn run(cli: Cli) -> Result<(), String> {
                 inv.runs_failed,
                 options.out.display()
             );
+            if options.shard.is_some() {
+                eprintln!("sharded run: merge the shards with `cargo xtask report --out {}`", options.out.display());
+                return Ok(());
+            }
+            let summary = report::report(&options.out)?;
+            eprintln!("{summary}");
+            Ok(())
+        }
+        Command::Report { out, no_value_contours } => {
+            let options = report::ReportOptions {
+                value_contours: !no_value_contours,
+                ..Default::default()
+            };
+            let summary = report::report_with(&out, &options)?;
+            eprintln!("{summary}");
             Ok(())
         }
         Command::Bench {
