@@ -40,6 +40,7 @@ pub fn target_colour(target: TargetType) -> RGBColor {
         TargetType::Single => RGBColor(0, 114, 178),
         TargetType::Fleet => RGBColor(0, 158, 115),
         TargetType::Icm => RGBColor(204, 121, 167),
+        TargetType::Oracle => RGBColor(86, 86, 86),
     }
 }
 

@@ -195,14 +195,20 @@ fn run(cli: Cli) -> Result<(), String> {
                 options.out.display()
             );
             if options.shard.is_some() {
-                eprintln!("sharded run: merge the shards with `cargo xtask report --out {}`", options.out.display());
+                eprintln!(
+                    "sharded run: merge the shards with `cargo xtask report --out {}`",
+                    options.out.display()
+                );
                 return Ok(());
             }
             let summary = report::report(&options.out)?;
             eprintln!("{summary}");
             Ok(())
         }
-        Command::Report { out, no_value_contours } => {
+        Command::Report {
+            out,
+            no_value_contours,
+        } => {
             let options = report::ReportOptions {
                 value_contours: !no_value_contours,
                 ..Default::default()

@@ -36,11 +36,12 @@ pub const CURRENT_PRACTICE_MW: f64 = 1.027371;
 pub const OPTIMUM_MW: f64 = 1.047888;
 
 /// Target types in the order of every table and figure.
-pub const TARGET_ORDER: [TargetType; 4] = [
+pub const TARGET_ORDER: [TargetType; 5] = [
     TargetType::Joint,
     TargetType::Single,
     TargetType::Fleet,
     TargetType::Icm,
+    TargetType::Oracle,
 ];
 
 /// The paper's success rates, joint / single / fleet (experiments.md).

@@ -7,14 +7,15 @@ use std::time::Instant;
 use envs::{Env, Termination, Transition};
 use gp_core::JitterPolicy;
 use gprl::{
-    Absorbing, IndependentDims, IterationRecord, Policy, PolicyIterationConfig, Problem, Reward,
-    SupportSet, TransitionModel, policy_iteration,
+    Absorbing, IterationRecord, Policy, PolicyIterationConfig, Problem, Reward, SupportSet,
+    TransitionModel, policy_iteration,
 };
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::dynamics::{
-    DimModel, ModelConfig, SavedModel, StateLayout, TargetType, fit_dimension, transition_model,
+    DimModel, ModelConfig, SavedModel, StateLayout, TargetType, TrueDynamics, fit_dimension,
+    transition_model,
 };
 use crate::error::{FwpiError, Result};
 
@@ -88,7 +89,7 @@ pub struct Agent {
     pub timings: Timings,
     /// Policy-iteration diagnostics.
     pub diagnostics: Diagnostics,
-    dynamics: IndependentDims,
+    dynamics: Box<dyn TransitionModel>,
 }
 
 impl std::fmt::Debug for Agent {
@@ -140,7 +141,57 @@ pub fn learn<R: Rng>(
         })
         .collect::<Result<Vec<_>>>()?;
     let fit_seconds = start.elapsed().as_secs_f64();
-    let dynamics = transition_model(&models, &layout)?;
+    let dynamics = Box::new(transition_model(&models, &layout)?);
+    plan(
+        env,
+        dynamics,
+        models,
+        layout,
+        target,
+        target_type,
+        fit_seconds,
+        support,
+        config,
+        rng,
+    )
+}
+
+/// Policy iteration with the target's *true* dynamics as a zero-variance model (the oracle
+/// target type): what GPRL achieves with a perfect transition model. A diagnostic, not a learner.
+pub fn learn_with_true_dynamics<R: Rng>(
+    env: Arc<dyn Env>,
+    support: &SupportSet,
+    config: &LearnConfig,
+    rng: &mut R,
+) -> Result<Agent> {
+    let layout = StateLayout::of(env.as_ref());
+    let dynamics = Box::new(TrueDynamics(env.clone()));
+    plan(
+        env.as_ref(),
+        dynamics,
+        Vec::new(),
+        layout,
+        0,
+        TargetType::Oracle,
+        0.0,
+        support,
+        config,
+        rng,
+    )
+}
+
+fn plan<R: Rng>(
+    env: &dyn Env,
+    dynamics: Box<dyn TransitionModel>,
+    models: Vec<Arc<DimModel>>,
+    layout: StateLayout,
+    target: usize,
+    target_type: TargetType,
+    fit_seconds: f64,
+    support: &SupportSet,
+    config: &LearnConfig,
+    rng: &mut R,
+) -> Result<Agent> {
     let reward = reward_of(env)?;
     let actions = env.actions();
     let start = Instant::now();
@@ -153,7 +204,7 @@ pub fn learn<R: Rng>(
         _ => None,
     };
     let problem = Problem {
-        model: &dynamics,
+        model: dynamics.as_ref(),
         support,
         actions: &actions,
         reward: &reward,
@@ -217,17 +268,17 @@ pub struct SavedAgent {
 impl Agent {
     /// The greedy action's index in the grid at `state`.
     pub fn act_index(&self, state: &[f64]) -> Result<usize> {
-        Ok(self.policy.act_index(&self.dynamics, state)?)
+        Ok(self.policy.act_index(self.dynamics.as_ref(), state)?)
     }
 
     /// The greedy action at `state`.
     pub fn act(&self, state: &[f64]) -> Result<Vec<f64>> {
-        Ok(self.policy.act(&self.dynamics, state)?.to_vec())
+        Ok(self.policy.act(self.dynamics.as_ref(), state)?.to_vec())
     }
 
     /// The transition model (Gaussian next state) the agent plans with.
     pub fn dynamics(&self) -> &dyn TransitionModel {
-        &self.dynamics
+        self.dynamics.as_ref()
     }
 
     /// corr(G) per output dimension (fleet and icm).
@@ -244,9 +295,14 @@ impl Agent {
             .collect()
     }
 
-    /// The saved form.
-    pub fn to_saved(&self) -> SavedAgent {
-        SavedAgent {
+    /// The saved form (an error for an oracle agent: it holds the environment itself).
+    pub fn to_saved(&self) -> Result<SavedAgent> {
+        if self.target_type == TargetType::Oracle {
+            return Err(FwpiError::Invalid(
+                "an oracle agent plans with the environment itself and cannot be saved".into(),
+            ));
+        }
+        Ok(SavedAgent {
             version: 1,
             target_type: self.target_type,
             target: self.target,
@@ -255,7 +311,7 @@ impl Agent {
             policy: self.policy.clone(),
             timings: self.timings,
             diagnostics: self.diagnostics.clone(),
-        }
+        })
     }
 
     /// Rebuilds an agent from its saved form (no refitting: one factorisation per model).
@@ -272,7 +328,12 @@ impl Agent {
             .iter()
             .map(|m| m.rebuild(&jitter).map(Arc::new))
             .collect::<Result<Vec<_>>>()?;
-        let dynamics = transition_model(&models, &saved.layout)?;
+        if saved.target_type == TargetType::Oracle || models.is_empty() {
+            return Err(FwpiError::Invalid(
+                "a saved agent needs its transition models".into(),
+            ));
+        }
+        let dynamics = Box::new(transition_model(&models, &saved.layout)?);
         Ok(Self {
             target_type: saved.target_type,
             target: saved.target,
@@ -291,7 +352,7 @@ impl Agent {
             path: path.display().to_string(),
             message: e.to_string(),
         };
-        let text = serde_json::to_string(&self.to_saved()).map_err(|e| io(&e))?;
+        let text = serde_json::to_string(&self.to_saved()?).map_err(|e| io(&e))?;
         std::fs::write(path, text).map_err(|e| io(&e))
     }
 

@@ -36,6 +36,9 @@ pub enum TargetType {
     Fleet,
     /// The full-rank intrinsic coregionalization model over all samples.
     Icm,
+    /// No learning: the target's true dynamics as a zero-variance model. A diagnostic that
+    /// isolates the value stage (GPRL with a perfect model).
+    Oracle,
 }
 
 impl TargetType {
@@ -46,6 +49,7 @@ impl TargetType {
             TargetType::Joint => "joint",
             TargetType::Fleet => "fleet",
             TargetType::Icm => "icm",
+            TargetType::Oracle => "oracle",
         }
     }
 
@@ -371,6 +375,11 @@ pub fn fit_dimension<R: Rng>(
             gp.set_optimisation(fitted.optimisation().cloned());
             DimModel::Fleet(gp)
         }
+        TargetType::Oracle => {
+            return Err(FwpiError::Invalid(
+                "the oracle target type fits no model: use TrueDynamics".into(),
+            ));
+        }
         TargetType::Icm => {
             let fitted = IcmGp::fit(fleet_data(scaled)?, target, &coreg_config, rng)?;
             let k = fitted.kernel();
@@ -392,6 +401,44 @@ pub fn fit_dimension<R: Rng>(
             DimModel::Icm(gp)
         }
     })
+}
+
+/// An environment's true dynamics as a zero-variance transition model (the oracle target type).
+#[derive(Debug, Clone)]
+pub struct TrueDynamics(pub Arc<dyn Env>);
+
+impl gprl::TransitionModel for TrueDynamics {
+    fn state_dim(&self) -> usize {
+        self.0.state_dim()
+    }
+
+    fn action_dim(&self) -> usize {
+        self.0.action_dim()
+    }
+
+    fn predict(
+        &self,
+        states: MatRef<'_, f64>,
+        actions: MatRef<'_, f64>,
+    ) -> gprl::Result<gprl::GaussianStates> {
+        let (n, d) = (states.nrows(), states.ncols());
+        let mut mean = Mat::<f64>::zeros(n, d);
+        for i in 0..n {
+            let s: Vec<f64> = (0..d).map(|j| states[(i, j)]).collect();
+            let a: Vec<f64> = (0..actions.ncols()).map(|j| actions[(i, j)]).collect();
+            let next = self
+                .0
+                .step(&s, &a)
+                .map_err(|e| gprl::GprlError::Model(e.to_string()))?;
+            for j in 0..d {
+                mean[(i, j)] = next[j];
+            }
+        }
+        Ok(gprl::GaussianStates {
+            mean,
+            variance: Mat::zeros(n, d),
+        })
+    }
 }
 
 /// The per-dimension models as one gprl transition model.

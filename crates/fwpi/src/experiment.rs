@@ -15,7 +15,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::agent::{Agent, LearnConfig, learn};
+use crate::agent::{Agent, LearnConfig, learn, learn_with_true_dynamics};
 use crate::dynamics::{ModelConfig, TargetType};
 use crate::error::{FwpiError, Result};
 use crate::rollout::{Metric, Success, rollout};
@@ -321,6 +321,32 @@ impl Experiment {
         }
     }
 
+    /// GPRL with the true dynamics (the oracle target type) on mountain car and cart-pole: a
+    /// diagnostic that separates the value stage from the transition model.
+    pub fn oracle() -> Self {
+        Self {
+            name: "oracle".into(),
+            description:
+                "GPRL with the target's true dynamics as a zero-variance model (diagnostic)".into(),
+            cases: vec![
+                Case {
+                    benchmark: Benchmark::mountain_car(),
+                    level: None,
+                },
+                Case {
+                    benchmark: Benchmark::cart_pole(),
+                    level: None,
+                },
+                Case {
+                    benchmark: Benchmark::wind_farm(),
+                    level: None,
+                },
+            ],
+            targets: vec![TargetType::Oracle],
+            runs: 50,
+        }
+    }
+
     /// Every experiment of the default study, in order.
     pub fn all() -> Vec<Self> {
         vec![
@@ -330,6 +356,7 @@ impl Experiment {
             Self::wind_farm(),
             Self::sensitivity(),
             Self::icm(),
+            Self::oracle(),
         ]
     }
 
@@ -484,7 +511,11 @@ pub fn run(experiment: &str, case: &Case, target: TargetType, seed: u64) -> Resu
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let support = SupportSet::latin_hypercube(b.support_points, &env.support_bounds(), &mut rng)?;
     let batches = fleet.sample(&mut rng)?;
-    let agent = learn(env, &batches, 0, target, &support, &b.learn, &mut rng)?;
+    let agent = if target == TargetType::Oracle {
+        learn_with_true_dynamics(fleet.members[0].clone(), &support, &b.learn, &mut rng)?
+    } else {
+        learn(env, &batches, 0, target, &support, &b.learn, &mut rng)?
+    };
     let start_state = env.reset(&mut rng);
     let episode = rollout(&agent, env, start_state.clone(), b.max_steps)?;
     let grid = value_grid(&env.support_bounds(), 100);

@@ -37,7 +37,10 @@ pub mod error;
 pub mod experiment;
 pub mod rollout;
 
-pub use agent::{Agent, Diagnostics, LearnConfig, SavedAgent, Timings, learn, reward_of};
+pub use agent::{
+    Agent, Diagnostics, LearnConfig, SavedAgent, Timings, learn, learn_with_true_dynamics,
+    reward_of,
+};
 pub use dynamics::{
     DimModel, ModelConfig, SavedModel, SharedModel, StateLayout, TargetType, fit_dimension,
     transition_model,

@@ -52,6 +52,15 @@ fn every_benchmark_and_target_type_runs_end_to_end() {
                 Success::None => assert!(r.success.is_none()),
                 _ => assert!(r.success.is_some()),
             }
+            if target == TargetType::Oracle {
+                assert!(out.agent.models.is_empty() && r.fit_seconds == 0.0);
+                let path =
+                    std::env::temp_dir().join(format!("fwpi-oracle-{}.json", std::process::id()));
+                assert!(
+                    out.agent.save(&path).is_err(),
+                    "an oracle agent cannot be saved"
+                );
+            }
             if case.benchmark.name == "cart-pole" {
                 assert!(
                     r.absorbing_support_points > 0,

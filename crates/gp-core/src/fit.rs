@@ -195,7 +195,12 @@ pub fn fit_hyperparameters<R: Rng + ?Sized>(
     let space = se_parameter_space(dims, config)?;
 
     let mut first = vec![config.signal_variance.value()];
-    first.extend(initial_ls.iter().zip(&bounds).map(|(&l, &(lo, hi))| clamp_inside(l, lo, hi)));
+    first.extend(
+        initial_ls
+            .iter()
+            .zip(&bounds)
+            .map(|(&l, &(lo, hi))| clamp_inside(l, lo, hi)),
+    );
     first.push(config.noise_variance.value());
     let mut starts = vec![first];
     let scales = column_scales(x);
