@@ -126,10 +126,11 @@ pub const DEVIATIONS: &[&str] = &[
      reference code's scale slip (standardised values in the improvement step) is not copied.",
     "The reward is the normalised Gaussian exp(−‖s − goal‖²/(2σ_R²)) as in the reference code, \
      not the paper's form with a 1/√(2πσ_R) prefactor.",
-    "Transition GPs are fitted on outputs divided by their standard deviation, the fitted \
-     amplitudes (and the fixed noise) scaled back: the same model and likelihood, but the \
-     reference initialisation lands on the data's scale. One start, L-BFGS up to 1000 \
-     iterations (the reference: one GPy optimize() call).",
+    "Transition GPs: one start from the reference initialisation (κ = 0.5, w = 0.5·N(0,1)/√(M−1), \
+     l = 1, on the raw outputs), argmin's L-BFGS with a More–Thuente line search up to 1000 \
+     iterations, where the reference makes one GPy optimize() call (scipy's L-BFGS-B). Fitting \
+     on standardised outputs is an option (off): on 25 mountain-car seeds it left fleet at 19/25 \
+     successes (18/25 without) but dropped single from 19/25 to 13/25.",
     "The L-BFGS first step is scaled by 1/‖g₀‖ as scipy's L-BFGS-B does (without it the value \
      GP fit jumped to the length-scale bound).",
     "Value-GP refits: every refit starts from c² = 1, λ = 1 as in the reference; fwpi's warm \

@@ -93,7 +93,10 @@ pub struct ModelConfig {
     /// Fit on outputs divided by their standard deviation, then scale the fitted amplitudes
     /// (and the fixed noise) back. The model and its likelihood are unchanged; only the
     /// optimiser's start is put on the data's scale (the reference initialisation, κ = 0.5 and
-    /// w ~ 0.5·N(0,1)/√(M−1), is otherwise ~10⁴ times too large for mountain car's Δposition).
+    /// w ~ 0.5·N(0,1)/√(M−1), is ~10⁴ times too large for mountain car's Δposition). Off by
+    /// default, as the reference: measured on 25 mountain-car seeds it did not help the fleet
+    /// target (19/25 successes against 18/25) and hurt the single target (13/25 against 19/25),
+    /// whose 20-sample fits then more often ended in a worse basin.
     pub standardise_outputs: bool,
 }
 
@@ -110,7 +113,7 @@ impl Default for ModelConfig {
             },
             jitter: JitterPolicy::default(),
             solver: SolverKind::Block,
-            standardise_outputs: true,
+            standardise_outputs: false,
         }
     }
 }
