@@ -376,15 +376,7 @@ pub struct Loaded {
 
 /// The run key of a record, as `fwpi::RunSpec::key` (and `cargo xtask reproduce`) makes it.
 pub fn run_key(r: &RunRecord) -> String {
-    RunSpec {
-        experiment: r.experiment.clone(),
-        case: 0,
-        benchmark: r.benchmark.clone(),
-        level: r.level,
-        target: r.target,
-        seed: r.seed,
-    }
-    .key()
+    r.key()
 }
 
 /// The `runs*.jsonl` files of an experiment directory: `runs.jsonl` first, then the others

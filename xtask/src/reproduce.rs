@@ -13,6 +13,8 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 use fwpi::{Experiment, RunRecord, RunSpec};
+
+use crate::report::{Invocation, Study, run_files};
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -36,32 +38,6 @@ pub struct Options {
     pub shard: Option<(usize, usize)>,
     /// No progress bar.
     pub quiet: bool,
-}
-
-/// One invocation of `reproduce`, appended to `OUT/study.json`.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct Invocation {
-    /// Wall time of the invocation.
-    pub wall_seconds: f64,
-    /// Worker threads.
-    pub threads: usize,
-    /// Experiments it covered.
-    pub experiments: Vec<String>,
-    /// Runs it performed (skipped ones not counted).
-    pub runs_done: usize,
-    /// Runs that failed with an error.
-    pub runs_failed: usize,
-    /// Whether it was the quick study.
-    pub quick: bool,
-    /// The shard, if any, as "I/N".
-    pub shard: Option<String>,
-}
-
-/// The study record: every invocation so far.
-#[derive(Debug, Clone, Default, Serialize, Deserialize)]
-pub struct Study {
-    /// Invocations in order.
-    pub invocations: Vec<Invocation>,
 }
 
 /// A run that ended in an error (appended to `OUT/<experiment>/failures.jsonl`; it is retried on
@@ -128,19 +104,7 @@ fn select(options: &Options) -> Result<Vec<Experiment>, String> {
 /// Keys of the runs recorded in every `runs*.jsonl` of an experiment directory.
 pub fn recorded_keys(dir: &Path) -> Result<HashSet<String>, String> {
     let mut keys = HashSet::new();
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return Ok(keys);
-    };
-    let mut files: Vec<PathBuf> = entries
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| {
-            p.file_name()
-                .and_then(|n| n.to_str())
-                .is_some_and(|n| n.starts_with("runs") && n.ends_with(".jsonl"))
-        })
-        .collect();
-    files.sort();
-    for path in files {
+    for path in run_files(dir) {
         let file =
             std::fs::File::open(&path).map_err(|e| format!("reading {}: {e}", path.display()))?;
         for (i, line) in BufReader::new(file).lines().enumerate() {
@@ -151,7 +115,7 @@ pub fn recorded_keys(dir: &Path) -> Result<HashSet<String>, String> {
             // A line cut short by an interruption is ignored (and its run redone).
             match serde_json::from_str::<RunRecord>(&line) {
                 Ok(r) => {
-                    keys.insert(key_of(&r));
+                    keys.insert(r.key());
                 }
                 Err(_) => eprintln!(
                     "warning: {}:{}: unreadable line ignored",
@@ -162,19 +126,6 @@ pub fn recorded_keys(dir: &Path) -> Result<HashSet<String>, String> {
         }
     }
     Ok(keys)
-}
-
-/// The run key of a record (as [`RunSpec::key`]).
-pub fn key_of(r: &RunRecord) -> String {
-    RunSpec {
-        experiment: r.experiment.clone(),
-        case: 0,
-        benchmark: r.benchmark.clone(),
-        level: r.level,
-        target: r.target,
-        seed: r.seed,
-    }
-    .key()
 }
 
 fn runs_file(out: &Path, experiment: &str, shard: Option<(usize, usize)>) -> PathBuf {

@@ -86,6 +86,11 @@ pub fn correlation(g: MatRef<'_, f64>) -> Mat<f64> {
     })
 }
 
+/// ∂G/∂κ_i = e_i e_iᵀ for every member (the same for the fleet and the ICM matrix).
+fn kappa_derivatives(m: usize) -> impl Iterator<Item = Mat<f64>> {
+    (0..m).map(move |i| Mat::from_fn(m, m, |a, b| if a == i && b == i { 1.0 } else { 0.0 }))
+}
+
 /// The sparse fleet kernel of one target: weights, κ = α² and the shared SE length scales.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FleetKernel {
@@ -288,11 +293,7 @@ impl FleetKernel {
             d[(s, t)] = self.w_target[k];
             out.push(d);
         }
-        for i in 0..m {
-            let mut d = Mat::<f64>::zeros(m, m);
-            d[(i, i)] = 1.0;
-            out.push(d);
-        }
+        out.extend(kappa_derivatives(m));
         out
     }
 
@@ -429,11 +430,7 @@ impl IcmKernel {
                 out.push(d);
             }
         }
-        for i in 0..m {
-            let mut d = Mat::<f64>::zeros(m, m);
-            d[(i, i)] = 1.0;
-            out.push(d);
-        }
+        out.extend(kappa_derivatives(m));
         out
     }
 

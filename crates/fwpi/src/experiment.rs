@@ -480,6 +480,21 @@ pub struct RunRecord {
     pub final_state: Vec<f64>,
 }
 
+impl RunRecord {
+    /// The run's key, as [`RunSpec::key`] makes it (experiment, benchmark, level, target, seed).
+    pub fn key(&self) -> String {
+        RunSpec {
+            experiment: self.experiment.clone(),
+            case: 0,
+            benchmark: self.benchmark.clone(),
+            level: self.level,
+            target: self.target,
+            seed: self.seed,
+        }
+        .key()
+    }
+}
+
 /// A 100 × 100 grid over the first two dimensions of `bounds` (others at their centre).
 pub fn value_grid(bounds: &[(f64, f64)], n: usize) -> Mat<f64> {
     let dims = bounds.len();
