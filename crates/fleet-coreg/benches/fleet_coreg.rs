@@ -1,6 +1,11 @@
 //! Log likelihood + gradient of the fleet GP, dense against block.
 //! M = 3, 8, 32, 128 members with N_t = 20 and N_s = 50 per source, D = 3; and the fixture's
 //! shape, M = 3 with 20/100/100 samples.
+//! The allocator is mimalloc, as in `cargo xtask`: each evaluation allocates and frees n × n
+//! matrices, which the system allocator serves with fresh (zeroed) pages.
+
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 use std::sync::Arc;
 

@@ -639,12 +639,7 @@ impl Accumulator {
             let k_col = &contiguous(k.col(j))[start..];
             let alpha_a = &q.alpha_a[start..];
             let qk = &mut qk[start..];
-            let mut col = 0.0;
-            for (((o, &aa), &c), &kv) in qk.iter_mut().zip(alpha_a).zip(c_col).zip(k_col) {
-                let v = (aa * ab - sign * c) * kv;
-                *o = v;
-                col += v;
-            }
+            let col = gp_core::reduce::q_times_k(qk, alpha_a, ab, sign, c_col, k_col);
             let mult = if diagonal {
                 t_sum += 2.0 * col - qk[0];
                 self.trace_q += alpha_a[0] * ab - sign * c_col[0];
@@ -655,11 +650,7 @@ impl Accumulator {
             };
             for (d, xcol) in xa_cols.iter().enumerate() {
                 let xj = xb[(j, d)];
-                let mut s = 0.0;
-                for (&v, &xi) in qk.iter().zip(&xcol[start..]) {
-                    let r = xi - xj;
-                    s += v * r * r;
-                }
+                let s = gp_core::reduce::weighted_sq_dev(qk, &xcol[start..], xj);
                 r_sum[d] += mult * s;
             }
         }

@@ -1,4 +1,9 @@
 //! Log marginal likelihood + gradient of an SE-ARD GP for N = 100, 500, 2000 and D = 3.
+//! The allocator is mimalloc, as in `cargo xtask`: each evaluation allocates and frees n × n
+//! matrices, which the system allocator serves with fresh (zeroed) pages.
+
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use faer::Mat;

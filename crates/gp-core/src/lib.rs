@@ -58,6 +58,7 @@ pub mod fastmath;
 pub mod fit;
 pub mod kernel;
 pub mod optimise;
+pub mod reduce;
 pub mod regression;
 pub mod transform;
 

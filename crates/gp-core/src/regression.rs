@@ -220,6 +220,7 @@ pub fn se_gradient(
     let mut g_l = vec![0.0; dims];
     let mut g_noise = 0.0;
     let mut qk = vec![0.0; n];
+    let (mut c_buf, mut k_buf) = (Vec::new(), Vec::new());
     let cols: Vec<Vec<f64>> = (0..dims)
         .map(|d| (0..n).map(|i| x[(i, d)]).collect())
         .collect();
@@ -228,22 +229,18 @@ pub fn se_gradient(
         g_noise += q_jj;
         g_var += q_jj * kernel.variance();
         // Off-diagonal entries below the diagonal count twice.
-        let mut col_sum = 0.0;
-        for i in (j + 1)..n {
-            let q = alpha[i] * alpha[j] - c_inv[(i, j)];
-            let v = q * gram[(i, j)];
-            qk[i] = v;
-            col_sum += v;
-        }
+        let lo = j + 1;
+        let col_sum = crate::reduce::q_times_k(
+            &mut qk[lo..],
+            &alpha[lo..],
+            alpha[j],
+            1.0,
+            &column(c_inv, j, &mut c_buf)[lo..],
+            &column(gram, j, &mut k_buf)[lo..],
+        );
         g_var += 2.0 * col_sum;
         for (d, col) in cols.iter().enumerate() {
-            let xj = col[j];
-            let mut s = 0.0;
-            for i in (j + 1)..n {
-                let r = col[i] - xj;
-                s += qk[i] * r * r;
-            }
-            g_l[d] += 2.0 * s;
+            g_l[d] += 2.0 * crate::reduce::weighted_sq_dev(&qk[lo..], &col[lo..], col[j]);
         }
     }
     let s2 = kernel.variance();
@@ -255,6 +252,19 @@ pub fn se_gradient(
             .map(|(g, l)| 0.5 * g / (l * l * l))
             .collect(),
         noise_variance: 0.5 * g_noise,
+    }
+}
+
+/// Column j of `m` as a slice: borrowed when `m` is column-major (every matrix this crate
+/// builds), else copied into `buf`.
+fn column<'a>(m: MatRef<'a, f64>, j: usize, buf: &'a mut Vec<f64>) -> &'a [f64] {
+    match m.col(j).try_as_col_major() {
+        Some(c) => c.as_slice(),
+        None => {
+            buf.clear();
+            buf.extend(m.col(j).iter().copied());
+            buf
+        }
     }
 }
 

@@ -1,6 +1,11 @@
 //! One policy-iteration sweep at mountain car's size (200 support points, 21 actions, 2 state
 //! dimensions), without and with the value-GP refit, and a full 20-iteration run. The
 //! transition model is a GP per state dimension fitted to 120 samples of mountain-car dynamics.
+//! The allocator is mimalloc, as in `cargo xtask reproduce`: the fits allocate and free
+//! n × n matrices in a loop, which the system allocator serves with fresh pages.
+
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use gp_core::faer::Mat;
