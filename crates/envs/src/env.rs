@@ -1,6 +1,6 @@
 //! The [`Env`] trait and the types that describe an environment to a learner.
 
-use crate::error::Result;
+use crate::error::{EnvError, Result};
 use rand::RngExt;
 use serde::{Deserialize, Serialize};
 
@@ -71,16 +71,56 @@ pub struct RewardSpec {
 
 impl RewardSpec {
     /// The reward of a state, `Π_i N(s_{dims[i]}; goal[i], sigma[i]²)` (normalised Gaussian
-    /// densities). Panics if a reward dimension is beyond `state.len()`.
-    pub fn evaluate(&self, state: &[f64]) -> f64 {
-        self.dims
+    /// densities).
+    ///
+    /// Errors: `dims`, `goal` and `sigma` of different lengths or a width that is not positive
+    /// and finite ([`EnvError::InvalidParameter`]), a reward dimension beyond `state.len()`
+    /// ([`EnvError::StateDimension`]), a non-finite entry of the state ([`EnvError::NonFinite`]).
+    pub fn evaluate(&self, state: &[f64]) -> Result<f64> {
+        for (name, len) in [
+            ("reward goal count", self.goal.len()),
+            ("reward width count", self.sigma.len()),
+        ] {
+            if len != self.dims.len() {
+                return Err(EnvError::InvalidParameter {
+                    name: name.into(),
+                    value: len as f64,
+                    requirement: "must equal the number of reward dimensions",
+                });
+            }
+        }
+        if let Some(&s) = self.sigma.iter().find(|s| !(s.is_finite() && **s > 0.0)) {
+            return Err(EnvError::InvalidParameter {
+                name: "reward width sigma".into(),
+                value: s,
+                requirement: "must be positive and finite",
+            });
+        }
+        if let Some(&d) = self.dims.iter().max()
+            && d >= state.len()
+        {
+            return Err(EnvError::StateDimension {
+                env: "reward".into(),
+                expected: d + 1,
+                got: state.len(),
+            });
+        }
+        if let Some((index, &value)) = state.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(EnvError::NonFinite {
+                what: "state",
+                index,
+                value,
+            });
+        }
+        Ok(self
+            .dims
             .iter()
             .zip(self.goal.iter().zip(&self.sigma))
             .map(|(&d, (&g, &s))| {
                 let z = (state[d] - g) / s;
                 (-0.5 * z * z).exp() / (s * (2.0 * std::f64::consts::PI).sqrt())
             })
-            .product()
+            .product())
     }
 }
 

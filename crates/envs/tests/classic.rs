@@ -309,7 +309,36 @@ fn cart_pole_description_and_errors() {
 fn reward_spec_evaluates_a_normalised_gaussian() {
     let r = MountainCar::default().reward();
     let peak = 1.0 / (2.0 * std::f64::consts::PI * 0.05 * 0.05);
-    assert!((r.evaluate(&[0.45, 0.0]) - peak).abs() < 1e-9 * peak);
-    let off = r.evaluate(&[0.5, 0.0]);
+    assert!((r.evaluate(&[0.45, 0.0]).unwrap() - peak).abs() < 1e-9 * peak);
+    let off = r.evaluate(&[0.5, 0.0]).unwrap();
     assert!((off - peak * (-0.5f64).exp()).abs() < 1e-9 * peak);
+}
+
+#[test]
+fn reward_spec_rejects_bad_states_and_specs() {
+    let r = MountainCar::default().reward();
+    assert!(matches!(
+        r.evaluate(&[0.45]),
+        Err(EnvError::StateDimension {
+            expected: 2,
+            got: 1,
+            ..
+        })
+    ));
+    assert!(matches!(
+        r.evaluate(&[f64::NAN, 0.0]),
+        Err(EnvError::NonFinite { index: 0, .. })
+    ));
+    let mut short = r.clone();
+    short.goal.pop();
+    assert!(matches!(
+        short.evaluate(&[0.45, 0.0]),
+        Err(EnvError::InvalidParameter { .. })
+    ));
+    let mut flat = r.clone();
+    flat.sigma[1] = 0.0;
+    assert!(matches!(
+        flat.evaluate(&[0.45, 0.0]),
+        Err(EnvError::InvalidParameter { .. })
+    ));
 }
