@@ -1,13 +1,17 @@
 //! Learns a policy for the mountain-car target from fleet data and prints the rollout.
 //!
 //! `cargo run --release -p fwpi --example mountain_car [fleet|single|joint|icm] [seed]`
+//!
+//! The default is the fleet target with seed 1, which reaches the goal. Not every seed does: in the
+//! full study the fleet target succeeds in 68% of the seeds 0–49 (seed 0 is one of the failures;
+//! see docs/results.md for why).
 
 use fwpi::{Benchmark, Case, TargetType, run};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
     let target = TargetType::parse(&args.next().unwrap_or_else(|| "fleet".into()))?;
-    let seed: u64 = args.next().map_or(Ok(0), |s| s.parse())?;
+    let seed: u64 = args.next().map_or(Ok(1), |s| s.parse())?;
     let case = Case {
         benchmark: Benchmark::mountain_car(),
         level: None,
