@@ -84,7 +84,8 @@ enum Inner {
 
 #[derive(Debug, Clone)]
 struct BlockParts {
-    /// Unit-variance SE blocks: K_tt, and per member K_st (N_s × N_t), K_ss.
+    /// Unit-variance SE blocks: K_tt, and per member K_st (N_s × N_t), K_ss. K_tt and K_ss hold
+    /// their lower triangles only (strictly upper part zero).
     k_tt: Mat<f64>,
     k_st: Vec<Option<Mat<f64>>>,
     k_ss: Vec<Option<Mat<f64>>>,
@@ -229,12 +230,13 @@ impl CoregFactor {
         let t = target;
         let xt = data.x(t);
         let nt = xt.nrows();
-        let k_tt = kernel.gram_unchecked(xt);
+        // Lower triangles only: the factorisations and the gradient read no more.
+        let k_tt = kernel.gram_lower_unchecked(xt);
         let mut k_st = vec![None; m];
         let mut k_ss = vec![None; m];
         for s in (0..m).filter(|&s| s != t && data.n_samples(s) > 0) {
             k_st[s] = Some(kernel.cross_unchecked(data.x(s), xt));
-            k_ss[s] = Some(kernel.gram_unchecked(data.x(s)));
+            k_ss[s] = Some(kernel.gram_lower_unchecked(data.x(s)));
         }
 
         let md = mean_diag(&data, g.as_ref(), noise);

@@ -81,15 +81,23 @@ impl SquaredExponential {
     /// K(X, X) without validation. Only the lower triangle is evaluated and then mirrored, so the
     /// result is exactly symmetric.
     pub fn gram_unchecked(&self, x: MatRef<'_, f64>) -> Mat<f64> {
-        let mut k = scaled_sq_dist_lower(x, &self.lengthscales);
+        let mut k = self.gram_lower_unchecked(x);
         let n = k.nrows();
-        for j in 0..n {
-            se_from_sq_dist(&mut k.col_as_slice_mut(j)[j..], self.variance);
-        }
         for j in 0..n {
             for i in 0..j {
                 k[(i, j)] = k[(j, i)];
             }
+        }
+        k
+    }
+
+    /// The lower triangle (diagonal included) of K(X, X) without validation; the strictly upper
+    /// part is zero. For consumers that read one triangle only (Cholesky factorisations, the
+    /// likelihood gradient): mirroring is a strided pass over the whole matrix.
+    pub fn gram_lower_unchecked(&self, x: MatRef<'_, f64>) -> Mat<f64> {
+        let mut k = scaled_sq_dist_lower(x, &self.lengthscales);
+        for j in 0..k.nrows() {
+            se_from_sq_dist(&mut k.col_as_slice_mut(j)[j..], self.variance);
         }
         k
     }

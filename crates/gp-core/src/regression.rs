@@ -75,7 +75,8 @@ pub struct ExactGp {
     noise_variance: f64,
     x: Mat<f64>,
     y: Vec<f64>,
-    /// C = K + σ²I (without jitter); the gradient reads K off it.
+    /// The lower triangle of C = K + σ²I (without jitter; the strictly upper part is zero); the
+    /// gradient reads K off it.
     covariance: Mat<f64>,
     factor: CholeskyFactor,
     alpha: Vec<f64>,
@@ -102,7 +103,8 @@ impl ExactGp {
         validate_training_set(x, y, &kernel)?;
         ensure_non_negative("noise variance", noise_variance)?;
         let x = x.to_owned();
-        let mut c = kernel.gram_unchecked(x.as_ref());
+        // Only the lower triangle of C is ever read (the factorisation and the gradient).
+        let mut c = kernel.gram_lower_unchecked(x.as_ref());
         for i in 0..c.nrows() {
             c[(i, i)] += noise_variance;
         }
