@@ -29,6 +29,14 @@ pub struct LearnConfig {
     /// Treat the environment's absorbing terminal states as absorbing with their fixed value
     /// during planning (cart-pole's failure states; maths.md §3 "Terminal states").
     pub termination: bool,
+    /// Look-ahead depth of the learned policy when it acts: 1 (GPRL and the paper) up to 3
+    /// (`gprl::Policy::with_lookahead`; a documented variant, not the paper's method).
+    #[serde(default = "one_step")]
+    pub lookahead: usize,
+}
+
+fn one_step() -> usize {
+    1
 }
 
 impl Default for LearnConfig {
@@ -37,6 +45,7 @@ impl Default for LearnConfig {
             model: ModelConfig::default(),
             policy_iteration: PolicyIterationConfig::default(),
             termination: true,
+            lookahead: 1,
         }
     }
 }
@@ -217,7 +226,8 @@ fn plan<R: Rng>(
         actions,
         reward,
         config.policy_iteration.gamma,
-    )?;
+    )?
+    .with_lookahead(config.lookahead)?;
     let diagnostics = Diagnostics {
         iterations: result.iterations,
         converged: result.converged,

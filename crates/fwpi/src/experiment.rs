@@ -95,6 +95,7 @@ impl Benchmark {
                 model: ModelConfig::default(),
                 policy_iteration: pi_config(20, 1e-5),
                 termination: true,
+                lookahead: 1,
             },
             max_steps: 200,
             metric: Metric::SumSquaredDistance {
@@ -129,6 +130,7 @@ impl Benchmark {
                 model: ModelConfig::default(),
                 policy_iteration: pi_config(10, 1e-10),
                 termination: true,
+                lookahead: 1,
             },
             max_steps: 200,
             metric: Metric::SumSquaredDistance {
@@ -160,6 +162,7 @@ impl Benchmark {
                 model: ModelConfig::default(),
                 policy_iteration: pi_config(10, 0.0),
                 termination: true,
+                lookahead: 1,
             },
             max_steps: 50,
             metric: Metric::FinalValue {

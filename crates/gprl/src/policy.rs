@@ -1,4 +1,11 @@
-//! The greedy policy of a value GP: one-step look-ahead at arbitrary states.
+//! The greedy policy of a value GP: one-step look-ahead at arbitrary states (GPRL), or
+//! optionally a deeper one.
+//!
+//! Depth k: Q_k(s, a) = r(μ_a, σ²_a) + γ max_a' Q_{k−1}(μ_a, a'), with each intermediate state
+//! taken at its predicted mean μ_a (certainty equivalence) and Q₁ the one-step value. It exists for systems
+//! where one step of the dynamics moves only state dimensions that the value GP ignores (cart-pole
+//! at τ = 0.02 s: the action changes velocities, the value depends on position and angle), so
+//! that one-step action values tie to round-off. It is not in the paper; off by default.
 
 use faer::Mat;
 use gp_core::JitterPolicy;
@@ -23,6 +30,13 @@ pub struct Policy {
     pub reward: Reward,
     /// The discount factor.
     pub gamma: f64,
+    /// Look-ahead depth: 1 (GPRL, the default) up to 3 (see the module docs).
+    #[serde(default = "one_step")]
+    pub lookahead: usize,
+}
+
+fn one_step() -> usize {
+    1
 }
 
 impl Policy {
@@ -44,7 +58,20 @@ impl Policy {
             actions,
             reward,
             gamma,
+            lookahead: 1,
         })
+    }
+
+    /// The same policy with look-ahead depth `depth` (1 to 3; the cost of acting grows as
+    /// (number of actions)^depth).
+    pub fn with_lookahead(mut self, depth: usize) -> Result<Self> {
+        if !(1..=3).contains(&depth) {
+            return Err(GprlError::InvalidConfig(format!(
+                "look-ahead depth must be 1, 2 or 3, got {depth}"
+            )));
+        }
+        self.lookahead = depth;
+        Ok(self)
     }
 
     /// The full value GP again (with its predictive variance), from the serialised part.
@@ -64,26 +91,56 @@ impl Policy {
         }
         check_finite("state", state)?;
         let s = Mat::from_fn(1, dims, |_, j| state[j]);
-        let pred = predict_all(model, s.as_ref(), &self.actions)?;
         let support = Mat::from_fn(self.value.support.len(), dims, |i, j| {
             self.value.support[i][j]
         });
+        self.look_ahead(model, s, support.as_ref(), self.lookahead.max(1))
+    }
+
+    /// Q_depth for every (state, action) pair of `states` × the grid, row-major by state:
+    /// Q₁ = r(μ, σ²) + γ W(μ, σ²)ᵀ β, Q_k = r(μ, σ²) + γ max_a' Q_{k−1}(μ, a').
+    fn look_ahead(
+        &self,
+        model: &dyn TransitionModel,
+        states: Mat<f64>,
+        support: faer::MatRef<'_, f64>,
+        depth: usize,
+    ) -> Result<Vec<f64>> {
+        let dims = states.ncols();
+        let na = self.actions.len();
+        let pred = predict_all(model, states.as_ref(), &self.actions)?;
+        let rows = pred.mean.nrows();
+        let next = if depth > 1 {
+            let means = Mat::from_fn(rows, dims, |r, d| pred.mean[(r, d)]);
+            Some(self.look_ahead(model, means, support, depth - 1)?)
+        } else {
+            None
+        };
         let mut row = vec![0.0; support.nrows()];
-        (0..self.actions.len())
-            .map(|a| {
-                let mean: Vec<f64> = (0..dims).map(|d| pred.mean[(a, d)]).collect();
-                let var: Vec<f64> = (0..dims).map(|d| pred.variance[(a, d)]).collect();
-                expected_kernel_row(
-                    support.as_ref(),
-                    self.value.signal_variance,
-                    &self.value.lengthscales,
-                    &mean,
-                    &var,
-                    &mut row,
-                );
-                Ok(self.reward.expected(&mean, &var) + self.gamma * dot(&row, &self.value.beta))
+        Ok((0..rows)
+            .map(|r| {
+                let mean: Vec<f64> = (0..dims).map(|d| pred.mean[(r, d)]).collect();
+                let var: Vec<f64> = (0..dims).map(|d| pred.variance[(r, d)]).collect();
+                let future = match &next {
+                    Some(q) => q[r * na..(r + 1) * na]
+                        .iter()
+                        .copied()
+                        .fold(f64::NEG_INFINITY, f64::max),
+                    None => {
+                        expected_kernel_row(
+                            support,
+                            self.value.signal_variance,
+                            &self.value.lengthscales,
+                            &mean,
+                            &var,
+                            &mut row,
+                        );
+                        dot(&row, &self.value.beta)
+                    }
+                };
+                self.reward.expected(&mean, &var) + self.gamma * future
             })
-            .collect()
+            .collect())
     }
 
     /// The greedy action's index in the grid (the first of equal values).

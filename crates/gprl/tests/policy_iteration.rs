@@ -541,3 +541,80 @@ fn policy_round_trips_through_json() {
         assert!((a.mean[i] - b.mean[i]).abs() < 1e-9 * (1.0 + a.mean[i].abs()));
     }
 }
+
+#[test]
+fn deeper_look_ahead_is_the_recursion_of_one_step_values() {
+    let model = integrator(0.1, 0.0);
+    let mut r = rng(4);
+    let support = SupportSet::latin_hypercube(60, &[(-1.0, 1.0)], &mut r).unwrap();
+    let actions: Vec<Vec<f64>> = [-1.0, 0.0, 1.0].iter().map(|&a| vec![a]).collect();
+    let reward = Reward::new(vec![0], vec![0.0], vec![0.1]).unwrap();
+    let problem = Problem {
+        model: &model,
+        support: &support,
+        actions: &actions,
+        reward: &reward,
+        absorbing: None,
+    };
+    let config = PolicyIterationConfig {
+        gamma: 0.9,
+        ..Default::default()
+    };
+    let result = policy_iteration(&problem, &config, &mut r).unwrap();
+    let one = Policy::new(&result.value_gp, actions.clone(), reward.clone(), 0.9).unwrap();
+    assert_eq!(one.lookahead, 1);
+    let same = one.clone().with_lookahead(1).unwrap();
+    let two = one.clone().with_lookahead(2).unwrap();
+    let three = one.clone().with_lookahead(3).unwrap();
+    for s in [-0.7, -0.2, 0.05, 0.4, 0.9] {
+        assert_eq!(
+            one.action_values(&model, &[s]).unwrap(),
+            same.action_values(&model, &[s]).unwrap()
+        );
+        // Q₂(s, a) = r(s + 0.1a) + γ max_a' Q₁(s + 0.1a, a') for this zero-variance model.
+        let q2 = two.action_values(&model, &[s]).unwrap();
+        let q3 = three.action_values(&model, &[s]).unwrap();
+        for (k, a) in actions.iter().enumerate() {
+            let next = s + 0.1 * a[0];
+            let r_next = reward.expected(&[next], &[0.0]);
+            let best = |p: &Policy| {
+                p.action_values(&model, &[next])
+                    .unwrap()
+                    .into_iter()
+                    .fold(f64::NEG_INFINITY, f64::max)
+            };
+            let want2 = r_next + 0.9 * best(&one);
+            let want3 = r_next + 0.9 * best(&two);
+            assert!(
+                (q2[k] - want2).abs() <= 1e-12 * want2.abs().max(1.0),
+                "{s}, {k}"
+            );
+            assert!(
+                (q3[k] - want3).abs() <= 1e-12 * want3.abs().max(1.0),
+                "{s}, {k}"
+            );
+        }
+    }
+    // Deeper policies still steer to the goal from both sides.
+    for p in [&two, &three] {
+        for start in [0.8, -0.8] {
+            let path = rollout(p, &model, start, 30);
+            assert!(
+                path.last().unwrap().abs() < 0.1,
+                "depth {}: {path:?}",
+                p.lookahead
+            );
+        }
+    }
+    for bad in [0, 4] {
+        assert!(matches!(
+            one.clone().with_lookahead(bad),
+            Err(GprlError::InvalidConfig(_))
+        ));
+    }
+    // Policies saved before the field existed load as one-step policies.
+    let mut json: serde_json::Value = serde_json::to_value(&two).unwrap();
+    json.as_object_mut().unwrap().remove("lookahead");
+    let old: Policy = serde_json::from_value(json).unwrap();
+    assert_eq!(old.lookahead, 1);
+}
