@@ -138,15 +138,15 @@ fn rollout(policy: &Policy, model: &gprl::IndependentDims, start: f64, steps: us
     path
 }
 
-#[test]
-fn integrator_policy_pushes_towards_the_goal_from_both_sides() {
+/// The 1-D integrator s' = s + 0.1a with its goal at 0 (reward width 0.1), solved by policy
+/// iteration with γ = 0.9 over 60 support points in [−1, 1]: the model, the result, the policy.
+fn solved_integrator(
+    actions: &[f64],
+) -> (gprl::IndependentDims, gprl::PolicyIterationResult, Policy) {
     let model = integrator(0.1, 0.0);
     let mut r = rng(4);
     let support = SupportSet::latin_hypercube(60, &[(-1.0, 1.0)], &mut r).unwrap();
-    let actions: Vec<Vec<f64>> = [-1.0, -0.5, 0.0, 0.5, 1.0]
-        .iter()
-        .map(|&a| vec![a])
-        .collect();
+    let actions: Vec<Vec<f64>> = actions.iter().map(|&a| vec![a]).collect();
     let reward = Reward::new(vec![0], vec![0.0], vec![0.1]).unwrap();
     let problem = Problem {
         model: &model,
@@ -161,6 +161,12 @@ fn integrator_policy_pushes_towards_the_goal_from_both_sides() {
     };
     let result = policy_iteration(&problem, &config, &mut r).unwrap();
     let policy = Policy::new(&result.value_gp, actions.clone(), reward.clone(), 0.9).unwrap();
+    (model, result, policy)
+}
+
+#[test]
+fn integrator_policy_pushes_towards_the_goal_from_both_sides() {
+    let (model, result, policy) = solved_integrator(&[-1.0, -0.5, 0.0, 0.5, 1.0]);
     for s in [0.3, 0.55, 0.8] {
         assert!(
             policy.act(&model, &[s]).unwrap()[0] < 0.0,
@@ -544,24 +550,8 @@ fn policy_round_trips_through_json() {
 
 #[test]
 fn deeper_look_ahead_is_the_recursion_of_one_step_values() {
-    let model = integrator(0.1, 0.0);
-    let mut r = rng(4);
-    let support = SupportSet::latin_hypercube(60, &[(-1.0, 1.0)], &mut r).unwrap();
-    let actions: Vec<Vec<f64>> = [-1.0, 0.0, 1.0].iter().map(|&a| vec![a]).collect();
-    let reward = Reward::new(vec![0], vec![0.0], vec![0.1]).unwrap();
-    let problem = Problem {
-        model: &model,
-        support: &support,
-        actions: &actions,
-        reward: &reward,
-        absorbing: None,
-    };
-    let config = PolicyIterationConfig {
-        gamma: 0.9,
-        ..Default::default()
-    };
-    let result = policy_iteration(&problem, &config, &mut r).unwrap();
-    let one = Policy::new(&result.value_gp, actions.clone(), reward.clone(), 0.9).unwrap();
+    let (model, _, one) = solved_integrator(&[-1.0, 0.0, 1.0]);
+    let (actions, reward) = (one.actions.clone(), one.reward.clone());
     assert_eq!(one.lookahead, 1);
     let same = one.clone().with_lookahead(1).unwrap();
     let two = one.clone().with_lookahead(2).unwrap();
