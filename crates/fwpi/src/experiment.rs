@@ -16,7 +16,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::agent::{Agent, LearnConfig, learn, learn_with_true_dynamics};
-use crate::dynamics::{ModelConfig, TargetType};
+use crate::dynamics::TargetType;
 use crate::error::{FwpiError, Result};
 use crate::rollout::{Metric, Success, rollout};
 
@@ -92,10 +92,8 @@ impl Benchmark {
             samples: None,
             support_points: 200,
             learn: LearnConfig {
-                model: ModelConfig::default(),
                 policy_iteration: pi_config(20, 1e-5),
-                termination: true,
-                lookahead: 1,
+                ..LearnConfig::default()
             },
             max_steps: 200,
             metric: Metric::SumSquaredDistance {
@@ -127,10 +125,8 @@ impl Benchmark {
             samples: None,
             support_points: 300,
             learn: LearnConfig {
-                model: ModelConfig::default(),
                 policy_iteration: pi_config(10, 1e-10),
-                termination: true,
-                lookahead: 1,
+                ..LearnConfig::default()
             },
             max_steps: 200,
             metric: Metric::SumSquaredDistance {
@@ -159,10 +155,8 @@ impl Benchmark {
             samples: None,
             support_points: 300,
             learn: LearnConfig {
-                model: ModelConfig::default(),
                 policy_iteration: pi_config(10, 0.0),
-                termination: true,
-                lookahead: 1,
+                ..LearnConfig::default()
             },
             max_steps: 50,
             metric: Metric::FinalValue {

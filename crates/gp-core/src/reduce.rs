@@ -15,25 +15,6 @@ fn horizontal(acc: [f64; LANES]) -> f64 {
     ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]))
 }
 
-/// Σ_i a_i b_i.
-pub fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let n = a.len().min(b.len());
-    let (a, b) = (&a[..n], &b[..n]);
-    let mut acc = [0.0; LANES];
-    let (ac, ar) = a.split_at(n - n % LANES);
-    let (bc, br) = b.split_at(n - n % LANES);
-    for (x, y) in ac.chunks_exact(LANES).zip(bc.chunks_exact(LANES)) {
-        for l in 0..LANES {
-            acc[l] += x[l] * y[l];
-        }
-    }
-    let mut tail = 0.0;
-    for (x, y) in ar.iter().zip(br) {
-        tail += x * y;
-    }
-    horizontal(acc) + tail
-}
-
 /// Σ_i w_i (x_i − c)²: one dimension's share of Σ_ij Q_ij K_ij (x_i − x_j)².
 pub fn weighted_sq_dev(w: &[f64], x: &[f64], c: f64) -> f64 {
     let n = w.len().min(x.len());
@@ -107,8 +88,6 @@ mod tests {
     fn agree_with_serial_sums_for_every_length() {
         for n in 0..40 {
             let (a, b, c, k) = (data(n, 1), data(n, 2), data(n, 3), data(n, 4));
-            let serial_dot: f64 = a.iter().zip(&b).map(|(x, y)| x * y).sum();
-            assert!((dot(&a, &b) - serial_dot).abs() <= 1e-14 * (1.0 + serial_dot.abs()));
             let serial_dev: f64 = a.iter().zip(&b).map(|(w, x)| w * (x - 0.3).powi(2)).sum();
             assert!(
                 (weighted_sq_dev(&a, &b, 0.3) - serial_dev).abs()

@@ -7,7 +7,7 @@
 //! at τ = 0.02 s: the action changes velocities, the value depends on position and angle), so
 //! that one-step action values tie to round-off. It is not in the paper; off by default.
 
-use faer::Mat;
+use faer::{Mat, MatRef};
 use gp_core::JitterPolicy;
 use serde::{Deserialize, Serialize};
 
@@ -39,6 +39,17 @@ fn one_step() -> usize {
     1
 }
 
+/// Depths beyond 3 cost (number of actions)^depth model predictions per action choice.
+fn check_depth(depth: usize) -> Result<()> {
+    if (1..=3).contains(&depth) {
+        Ok(())
+    } else {
+        Err(GprlError::InvalidConfig(format!(
+            "look-ahead depth must be 1, 2 or 3, got {depth}"
+        )))
+    }
+}
+
 impl Policy {
     /// The policy of a value GP.
     pub fn new(
@@ -65,11 +76,7 @@ impl Policy {
     /// The same policy with look-ahead depth `depth` (1 to 3; the cost of acting grows as
     /// (number of actions)^depth).
     pub fn with_lookahead(mut self, depth: usize) -> Result<Self> {
-        if !(1..=3).contains(&depth) {
-            return Err(GprlError::InvalidConfig(format!(
-                "look-ahead depth must be 1, 2 or 3, got {depth}"
-            )));
-        }
+        check_depth(depth)?;
         self.lookahead = depth;
         Ok(self)
     }
@@ -90,11 +97,13 @@ impl Policy {
             });
         }
         check_finite("state", state)?;
+        // A deserialised policy has not been through `with_lookahead`.
+        check_depth(self.lookahead)?;
         let s = Mat::from_fn(1, dims, |_, j| state[j]);
         let support = Mat::from_fn(self.value.support.len(), dims, |i, j| {
             self.value.support[i][j]
         });
-        self.look_ahead(model, s, support.as_ref(), self.lookahead.max(1))
+        self.look_ahead(model, s.as_ref(), support.as_ref(), self.lookahead)
     }
 
     /// Q_depth for every (state, action) pair of `states` × the grid, row-major by state:
@@ -102,17 +111,16 @@ impl Policy {
     fn look_ahead(
         &self,
         model: &dyn TransitionModel,
-        states: Mat<f64>,
-        support: faer::MatRef<'_, f64>,
+        states: MatRef<'_, f64>,
+        support: MatRef<'_, f64>,
         depth: usize,
     ) -> Result<Vec<f64>> {
         let dims = states.ncols();
         let na = self.actions.len();
-        let pred = predict_all(model, states.as_ref(), &self.actions)?;
+        let pred = predict_all(model, states, &self.actions)?;
         let rows = pred.mean.nrows();
         let next = if depth > 1 {
-            let means = Mat::from_fn(rows, dims, |r, d| pred.mean[(r, d)]);
-            Some(self.look_ahead(model, means, support, depth - 1)?)
+            Some(self.look_ahead(model, pred.mean.as_ref(), support, depth - 1)?)
         } else {
             None
         };

@@ -602,6 +602,14 @@ fn deeper_look_ahead_is_the_recursion_of_one_step_values() {
             Err(GprlError::InvalidConfig(_))
         ));
     }
+    // A depth that did not come through `with_lookahead` (a hand-edited saved policy) is refused
+    // when acting, not expanded into actions^depth predictions.
+    let mut edited = one.clone();
+    edited.lookahead = 7;
+    assert!(matches!(
+        edited.action_values(&model, &[0.3]),
+        Err(GprlError::InvalidConfig(_))
+    ));
     // Policies saved before the field existed load as one-step policies.
     let mut json: serde_json::Value = serde_json::to_value(&two).unwrap();
     json.as_object_mut().unwrap().remove("lookahead");
