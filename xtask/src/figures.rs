@@ -228,12 +228,23 @@ pub fn box_plots(
     panels: &[BoxPanel],
     size: (u32, u32),
 ) -> Result<(), String> {
+    side_by_side(path, title, panels, size, draw_box_panel)
+}
+
+/// A titled SVG of `panels` side by side, each drawn by `draw` into its own area.
+fn side_by_side<P>(
+    path: &Path,
+    title: &str,
+    panels: &[P],
+    size: (u32, u32),
+    draw: impl Fn(&Area<'_>, &P) -> Result<(), DrawingAreaErrorKind<std::io::Error>>,
+) -> Result<(), String> {
     let root = SVGBackend::new(path, size).into_drawing_area();
     root.fill(&WHITE).map_err(draw_err(path))?;
     let body = root.titled(title, (FONT, 24)).map_err(draw_err(path))?;
     let areas = body.split_evenly((1, panels.len().max(1)));
     for (panel, area) in panels.iter().zip(&areas) {
-        draw_box_panel(area, panel).map_err(draw_err(path))?;
+        draw(area, panel).map_err(draw_err(path))?;
     }
     root.present().map_err(draw_err(path))
 }
@@ -714,14 +725,7 @@ pub fn value_contours(
     panels: &[ValuePanel],
     size: (u32, u32),
 ) -> Result<(), String> {
-    let root = SVGBackend::new(path, size).into_drawing_area();
-    root.fill(&WHITE).map_err(draw_err(path))?;
-    let body = root.titled(title, (FONT, 24)).map_err(draw_err(path))?;
-    let areas = body.split_evenly((1, panels.len().max(1)));
-    for (panel, area) in panels.iter().zip(&areas) {
-        draw_value_panel(area, panel).map_err(draw_err(path))?;
-    }
-    root.present().map_err(draw_err(path))
+    side_by_side(path, title, panels, size, draw_value_panel)
 }
 
 const BANDS: usize = 20;
