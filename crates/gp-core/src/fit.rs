@@ -91,13 +91,15 @@ fn transform_of(setting: &ParamSetting, free: Transform) -> Transform {
 }
 
 /// The parameter space of an SE-ARD GP with `dims` inputs under `config`.
+///
+/// Each length scale moves through a log-logistic map onto its own bounds
+/// ([`lengthscale_bounds`]: the per-dimension bounds when given, else the global ones).
 pub fn se_parameter_space(dims: usize, config: &GpFitConfig) -> Result<ParameterSpace> {
-    let (lo, hi) = config.lengthscale_bounds;
     let mut p = vec![(
         "signal_variance".to_string(),
         transform_of(&config.signal_variance, Transform::Softplus),
     )];
-    for d in 0..dims {
+    for (d, (lo, hi)) in lengthscale_bounds(dims, config)?.into_iter().enumerate() {
         p.push((
             format!("lengthscale[{d}]"),
             Transform::LogLogistic { lo, hi },

@@ -266,3 +266,46 @@ fn bad_inputs_return_errors() {
         Err(GpError::InvalidHyperparameter { .. })
     ));
 }
+
+#[test]
+fn per_dimension_bounds_hold_the_fitted_lengthscales() {
+    // The evidence wants long length scales here (a nearly linear function in dimension 0, a
+    // constant in dimension 1); tight per-dimension upper bounds must hold them, and the global
+    // bounds must be ignored where per-dimension ones are given.
+    let mut r = rng(5);
+    let x = random_inputs(&mut r, 40, 2, 1.0);
+    let y: Vec<f64> = (0..40).map(|i| 0.5 * x[(i, 0)]).collect();
+    let free = GpFitConfig {
+        noise_variance: ParamSetting::Fixed(1e-4),
+        restarts: 0,
+        ..Default::default()
+    };
+    let unbounded = fit_hyperparameters(x.as_ref(), &y, &free, &mut rng(1)).unwrap();
+    let ls = unbounded.gp.kernel().lengthscales().to_vec();
+    assert!(
+        ls[0] > 1.0 && ls[1] > 1.0,
+        "the unbounded fit is long: {ls:?}"
+    );
+    let bounds = vec![(0.05, 0.4), (0.1, 0.7)];
+    let capped = GpFitConfig {
+        lengthscale_bounds_per_dim: Some(bounds.clone()),
+        ..free
+    };
+    let fitted = fit_hyperparameters(x.as_ref(), &y, &capped, &mut rng(1)).unwrap();
+    for (d, (&l, &(lo, hi))) in fitted
+        .gp
+        .kernel()
+        .lengthscales()
+        .iter()
+        .zip(&bounds)
+        .enumerate()
+    {
+        assert!(
+            l >= lo && l <= hi,
+            "length scale {d} = {l} outside ({lo}, {hi})"
+        );
+    }
+    // The cap binds: the optimum sits at the upper bounds.
+    let got = fitted.gp.kernel().lengthscales();
+    assert!(got[0] > 0.35 && got[1] > 0.6, "{got:?}");
+}
