@@ -40,6 +40,7 @@ fn record(
     RunRecord {
         experiment: experiment.into(),
         benchmark: benchmark.into(),
+        planner: fwpi::Planner::Paper,
         target,
         seed,
         level,
@@ -50,6 +51,7 @@ fn record(
         converged: seed.is_multiple_of(2),
         diverged: false,
         contraction_violated: seed.is_multiple_of(3),
+        negative_values: false,
         spectral_radius: Some(0.9),
         max_norm_bound: 1.1,
         min_support_value: 0.0,

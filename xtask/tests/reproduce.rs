@@ -21,6 +21,7 @@ fn tiny_study() -> Vec<Experiment> {
             cases: cases(Benchmark::mountain_car()),
             targets: vec![TargetType::Single, TargetType::Fleet],
             runs: 3,
+            first_seed: 0,
         },
         Experiment {
             name: "cart-pole".into(),
@@ -28,6 +29,7 @@ fn tiny_study() -> Vec<Experiment> {
             cases: cases(Benchmark::cart_pole()),
             targets: vec![TargetType::Joint, TargetType::Icm],
             runs: 2,
+            first_seed: 0,
         },
     ]
 }

@@ -64,12 +64,15 @@ pub struct Timings {
 pub struct Diagnostics {
     /// Iterations run.
     pub iterations: usize,
-    /// Whether the tolerance was reached.
+    /// Whether policy iteration's convergence rule fired before the cap.
     pub converged: bool,
     /// Whether an evaluation gave non-finite values.
     pub diverged: bool,
     /// Whether ρ(γP) ≥ 1 was seen where it was computed.
     pub contraction_violated: bool,
+    /// Whether a final support value is negative although every reward is ≥ 0.
+    #[serde(default)]
+    pub negative_values: bool,
     /// Per-iteration records.
     pub records: Vec<IterationRecord>,
     /// Support states that were absorbing.
@@ -227,12 +230,14 @@ fn plan<R: Rng>(
         reward,
         config.policy_iteration.gamma,
     )?
-    .with_lookahead(config.lookahead)?;
+    .with_lookahead(config.lookahead)?
+    .with_action_repeat(config.policy_iteration.action_repeat)?;
     let diagnostics = Diagnostics {
         iterations: result.iterations,
         converged: result.converged,
         diverged: result.diverged,
         contraction_violated: result.contraction_violated,
+        negative_values: result.negative_values,
         records: result.records,
         absorbing_support_points: result.absorbing.iter().filter(|&&a| a).count(),
         support_values: result.values,

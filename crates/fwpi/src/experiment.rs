@@ -8,9 +8,9 @@
 
 use std::time::Instant;
 
-use envs::Fleet;
+use envs::{Bounds, Env, Fleet};
 use faer::Mat;
-use gprl::{PolicyIterationConfig, SpectralRadius, SupportSet};
+use gprl::{Convergence, PolicyIterationConfig, SpectralRadius, SupportDesign, SupportSet};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -51,6 +51,93 @@ impl FleetSpec {
     }
 }
 
+/// Which planner a benchmark's configuration is: a label carried into every run record.
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Default, Serialize, Deserialize,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum Planner {
+    /// GP policy iteration as the paper has it (centred LHS support, evidence refits of the
+    /// value GP at every iteration, the absolute convergence test).
+    #[default]
+    Paper,
+    /// fwpi's stable planner: a support design, held value-GP hyperparameters and convergence
+    /// by an unchanged policy, chosen per benchmark by measurement (docs/results.md).
+    Stable,
+}
+
+impl Planner {
+    /// Both planners, paper first.
+    pub const ALL: [Planner; 2] = [Planner::Paper, Planner::Stable];
+
+    /// The lowercase name used in files and reports.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Planner::Paper => "paper",
+            Planner::Stable => "stable",
+        }
+    }
+
+    /// The suffix of an experiment's name under this planner ("" or "-stable").
+    pub fn suffix(&self) -> &'static str {
+        match self {
+            Planner::Paper => "",
+            Planner::Stable => "-stable",
+        }
+    }
+}
+
+impl std::fmt::Display for Planner {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Planner {
+    type Err = FwpiError;
+    fn from_str(s: &str) -> Result<Self> {
+        Planner::ALL
+            .into_iter()
+            .find(|p| p.name() == s)
+            .ok_or_else(|| FwpiError::Invalid(format!("unknown planner {s:?} (paper, stable)")))
+    }
+}
+
+/// Where a benchmark's support states lie: a design in a box (None: the environment's support
+/// bounds).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SupportSpec {
+    /// How the states are placed.
+    pub design: SupportDesign,
+    /// The box (None: [`Env::support_bounds`]).
+    #[serde(default)]
+    pub bounds: Option<Bounds>,
+}
+
+impl SupportSpec {
+    /// The paper's design: a centred Latin hypercube of `points` states in the env's box.
+    pub fn latin_hypercube(points: usize) -> Self {
+        Self {
+            design: SupportDesign::LatinHypercube { points },
+            bounds: None,
+        }
+    }
+
+    /// The box for `env`.
+    pub fn bounds_for(&self, env: &dyn Env) -> Bounds {
+        self.bounds.clone().unwrap_or_else(|| env.support_bounds())
+    }
+
+    /// The support states for `env` (drawing from `rng` for the Latin hypercubes).
+    pub fn build<R: rand::Rng + ?Sized>(&self, env: &dyn Env, rng: &mut R) -> Result<SupportSet> {
+        Ok(SupportSet::from_design(
+            &self.design,
+            &self.bounds_for(env),
+            rng,
+        )?)
+    }
+}
+
 /// One benchmark with every constant of a run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Benchmark {
@@ -60,8 +147,11 @@ pub struct Benchmark {
     pub fleet: FleetSpec,
     /// Samples per member (target first); None keeps the fleet's default.
     pub samples: Option<Vec<usize>>,
-    /// Support points.
-    pub support_points: usize,
+    /// Which planner the support and learning settings are.
+    #[serde(default)]
+    pub planner: Planner,
+    /// The support states.
+    pub support: SupportSpec,
     /// Model fitting and policy iteration.
     pub learn: LearnConfig,
     /// Episode length cap.
@@ -75,7 +165,7 @@ pub struct Benchmark {
 fn pi_config(max_iterations: usize, tolerance: f64) -> PolicyIterationConfig {
     PolicyIterationConfig {
         gamma: 0.99,
-        tolerance,
+        convergence: Convergence::MeanSquaredChange { tolerance },
         max_iterations,
         spectral_radius: SpectralRadius::Final,
         ..Default::default()
@@ -90,7 +180,8 @@ impl Benchmark {
             name: "mountain-car".into(),
             fleet: FleetSpec::MountainCar,
             samples: None,
-            support_points: 200,
+            planner: Planner::Paper,
+            support: SupportSpec::latin_hypercube(200),
             learn: LearnConfig {
                 policy_iteration: pi_config(20, 1e-5),
                 ..LearnConfig::default()
@@ -123,7 +214,8 @@ impl Benchmark {
             name: "cart-pole".into(),
             fleet: FleetSpec::CartPole,
             samples: None,
-            support_points: 300,
+            planner: Planner::Paper,
+            support: SupportSpec::latin_hypercube(300),
             learn: LearnConfig {
                 policy_iteration: pi_config(10, 1e-10),
                 ..LearnConfig::default()
@@ -153,7 +245,8 @@ impl Benchmark {
             name: "wind-farm".into(),
             fleet: FleetSpec::WindFarm,
             samples: None,
-            support_points: 300,
+            planner: Planner::Paper,
+            support: SupportSpec::latin_hypercube(300),
             learn: LearnConfig {
                 policy_iteration: pi_config(10, 0.0),
                 ..LearnConfig::default()
@@ -173,7 +266,12 @@ impl Benchmark {
     pub fn smoke_test(mut self) -> Self {
         let members = self.fleet.build().len();
         self.samples = Some((0..members).map(|m| if m == 0 { 4 } else { 8 }).collect());
-        self.support_points = 20;
+        self.support.design = match self.support.design {
+            SupportDesign::Grid { points_per_dim } => SupportDesign::Grid {
+                points_per_dim: points_per_dim.iter().map(|&n| n.min(4)).collect(),
+            },
+            _ => SupportDesign::LatinHypercube { points: 20 },
+        };
         self.learn.policy_iteration.max_iterations = 2;
         self.learn.model.optimiser.max_iters = 30;
         self.max_steps = 12;
@@ -220,8 +318,11 @@ pub struct Experiment {
     pub cases: Vec<Case>,
     /// Target types compared.
     pub targets: Vec<TargetType>,
-    /// Runs per case and target type (seeds 0..runs−1).
+    /// Runs per case and target type (seeds first_seed..first_seed + runs − 1).
     pub runs: usize,
+    /// The first seed (0 for the reported study; planner constants are chosen on other seeds).
+    #[serde(default)]
+    pub first_seed: u64,
 }
 
 const BASELINES: [TargetType; 3] = [TargetType::Joint, TargetType::Single, TargetType::Fleet];
@@ -237,6 +338,7 @@ impl Experiment {
             }],
             targets: BASELINES.to_vec(),
             runs: 50,
+            first_seed: 0,
         }
     }
 
@@ -294,6 +396,7 @@ impl Experiment {
                 .collect(),
             targets: BASELINES.to_vec(),
             runs: 50,
+            first_seed: 0,
         }
     }
 
@@ -315,6 +418,7 @@ impl Experiment {
             ],
             targets: vec![TargetType::Fleet, TargetType::Icm],
             runs: 50,
+            first_seed: 0,
         }
     }
 
@@ -341,6 +445,7 @@ impl Experiment {
             ],
             targets: vec![TargetType::Oracle],
             runs: 50,
+            first_seed: 0,
         }
     }
 
@@ -376,7 +481,7 @@ impl Experiment {
         let mut specs = Vec::new();
         for (case_index, case) in self.cases.iter().enumerate() {
             for &target in &self.targets {
-                for seed in 0..self.runs as u64 {
+                for seed in self.first_seed..self.first_seed + self.runs as u64 {
                     specs.push(RunSpec {
                         experiment: self.name.clone(),
                         case: case_index,
@@ -430,6 +535,9 @@ pub struct RunRecord {
     pub experiment: String,
     /// Benchmark name.
     pub benchmark: String,
+    /// The planner configuration.
+    #[serde(default)]
+    pub planner: Planner,
     /// Target type.
     pub target: TargetType,
     /// Seed.
@@ -450,6 +558,9 @@ pub struct RunRecord {
     pub diverged: bool,
     /// Whether ρ(γP) ≥ 1 was seen.
     pub contraction_violated: bool,
+    /// Whether a final support value is negative although every reward is ≥ 0.
+    #[serde(default)]
+    pub negative_values: bool,
     /// ρ(γP) at the last iteration.
     pub spectral_radius: Option<f64>,
     /// Largest ‖γP‖_∞ over the iterations.
@@ -521,7 +632,7 @@ pub fn run(experiment: &str, case: &Case, target: TargetType, seed: u64) -> Resu
     let fleet = b.fleet()?;
     let env = fleet.target();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let support = SupportSet::latin_hypercube(b.support_points, &env.support_bounds(), &mut rng)?;
+    let support = b.support.build(env, &mut rng)?;
     let batches = fleet.sample(&mut rng)?;
     let agent = if target == TargetType::Oracle {
         learn_with_true_dynamics(fleet.members[0].clone(), &support, &b.learn, &mut rng)?
@@ -530,7 +641,7 @@ pub fn run(experiment: &str, case: &Case, target: TargetType, seed: u64) -> Resu
     };
     let start_state = env.reset(&mut rng);
     let episode = rollout(&agent, env, start_state.clone(), b.max_steps)?;
-    let grid = value_grid(&env.support_bounds(), 100);
+    let grid = value_grid(&b.support.bounds_for(env), 100);
     let value_gp = agent.policy.value_gp()?;
     let pred = value_gp.predict(grid.as_ref())?;
     let value_mean_variance = pred.variance.iter().sum::<f64>() / pred.variance.len() as f64;
@@ -538,6 +649,7 @@ pub fn run(experiment: &str, case: &Case, target: TargetType, seed: u64) -> Resu
     let record = RunRecord {
         experiment: experiment.to_string(),
         benchmark: b.name.clone(),
+        planner: b.planner,
         target,
         seed,
         level: case.level,
@@ -548,6 +660,7 @@ pub fn run(experiment: &str, case: &Case, target: TargetType, seed: u64) -> Resu
         converged: d.converged,
         diverged: d.diverged,
         contraction_violated: d.contraction_violated,
+        negative_values: d.negative_values,
         spectral_radius: d.records.last().and_then(|r| r.spectral_radius),
         max_norm_bound: d.records.iter().map(|r| r.norm_bound).fold(0.0, f64::max),
         min_support_value: d

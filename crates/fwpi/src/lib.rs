@@ -47,7 +47,8 @@ pub use dynamics::{
 };
 pub use error::{FwpiError, Result};
 pub use experiment::{
-    Benchmark, Case, Experiment, FleetSpec, RunOutput, RunRecord, RunSpec, run, value_grid,
+    Benchmark, Case, Experiment, FleetSpec, Planner, RunOutput, RunRecord, RunSpec, SupportSpec,
+    run, value_grid,
 };
 pub use rollout::{Metric, Rollout, Success, rollout};
 

@@ -1,5 +1,6 @@
 //! Tiny end-to-end runs of every benchmark and target type, agent save/load, metrics.
 
+use fwpi::gprl;
 use fwpi::{Agent, Benchmark, Case, Experiment, Metric, Rollout, Success, TargetType, run};
 
 fn tiny(b: Benchmark) -> Benchmark {
@@ -188,14 +189,24 @@ fn experiments_are_defined_as_in_the_paper() {
     let b = &mc.cases[0].benchmark;
     assert_eq!(b.fleet().unwrap().samples, vec![20, 100, 100]);
     assert_eq!(
-        (b.support_points, b.learn.policy_iteration.max_iterations),
+        (
+            b.support.design.points(),
+            b.learn.policy_iteration.max_iterations
+        ),
         (200, 20)
     );
-    assert_eq!(b.learn.policy_iteration.tolerance, 1e-5);
+    assert_eq!(
+        b.learn.policy_iteration.convergence,
+        gprl::Convergence::MeanSquaredChange { tolerance: 1e-5 }
+    );
+    assert_eq!(b.planner, fwpi::Planner::Paper);
     let cp = Benchmark::cart_pole();
     assert_eq!(cp.fleet().unwrap().samples, vec![5, 50, 50]);
     assert_eq!(
-        (cp.support_points, cp.learn.policy_iteration.max_iterations),
+        (
+            cp.support.design.points(),
+            cp.learn.policy_iteration.max_iterations
+        ),
         (300, 10)
     );
     let wf = Benchmark::wind_farm();

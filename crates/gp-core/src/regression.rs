@@ -9,6 +9,8 @@
 //! ∂ log p / ∂θ = ½ tr((α αᵀ − C⁻¹) ∂C/∂θ)
 //! ```
 
+use std::sync::Arc;
+
 use faer::{Mat, MatRef};
 use serde::{Deserialize, Serialize};
 
@@ -69,16 +71,19 @@ pub fn validate_training_set(
 }
 
 /// A GP conditioned on a training set: the Cholesky factor and α = C⁻¹y are kept.
+///
+/// The inputs, C and its factor are shared between clones and with [`ExactGp::with_targets`]:
+/// conditioning the same GP on new targets costs one O(N²) solve.
 #[derive(Debug, Clone)]
 pub struct ExactGp {
     kernel: SquaredExponential,
     noise_variance: f64,
-    x: Mat<f64>,
+    x: Arc<Mat<f64>>,
     y: Vec<f64>,
     /// The lower triangle of C = K + σ²I (without jitter; the strictly upper part is zero); the
     /// gradient reads K off it.
-    covariance: Mat<f64>,
-    factor: CholeskyFactor,
+    covariance: Arc<Mat<f64>>,
+    factor: Arc<CholeskyFactor>,
     alpha: Vec<f64>,
 }
 
@@ -113,11 +118,29 @@ impl ExactGp {
         Ok(Self {
             kernel,
             noise_variance,
-            x,
+            x: Arc::new(x),
             y: y.to_vec(),
-            covariance: c,
-            factor,
+            covariance: Arc::new(c),
+            factor: Arc::new(factor),
             alpha,
+        })
+    }
+
+    /// The same GP (inputs, kernel, noise, factor) conditioned on other targets: α = C⁻¹y by
+    /// two triangular solves, no refactorisation.
+    pub fn with_targets(&self, y: &[f64]) -> Result<Self> {
+        if y.len() != self.y.len() {
+            return Err(GpError::DimensionMismatch {
+                what: "new training targets against training inputs".into(),
+                expected: self.y.len(),
+                found: y.len(),
+            });
+        }
+        ensure_finite("training targets", y)?;
+        Ok(Self {
+            y: y.to_vec(),
+            alpha: self.factor.solve_vec(y),
+            ..self.clone()
         })
     }
 
@@ -138,7 +161,7 @@ impl ExactGp {
 
     /// The training inputs.
     pub fn inputs(&self) -> MatRef<'_, f64> {
-        self.x.as_ref()
+        Mat::as_ref(&self.x)
     }
 
     /// The training targets.
@@ -158,7 +181,7 @@ impl ExactGp {
 
     /// Latent predictive mean and variance at the rows of `x_star`.
     pub fn predict(&self, x_star: MatRef<'_, f64>) -> Result<Prediction> {
-        let k_star = self.kernel.cross(self.x.as_ref(), x_star)?; // n × m
+        let k_star = self.kernel.cross(Mat::as_ref(&self.x), x_star)?; // n × m
         let m = x_star.nrows();
         let mut mean = vec![0.0; m];
         for (j, mj) in mean.iter_mut().enumerate() {
@@ -196,9 +219,9 @@ impl ExactGp {
     pub fn gradient(&self) -> LmlGradient {
         let c_inv = self.factor.inverse();
         se_gradient(
-            self.x.as_ref(),
+            Mat::as_ref(&self.x),
             &self.kernel,
-            self.covariance.as_ref(),
+            Mat::as_ref(&self.covariance),
             &self.alpha,
             c_inv.as_ref(),
         )

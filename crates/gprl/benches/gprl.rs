@@ -115,7 +115,7 @@ fn bench(c: &mut Criterion) {
         ("full_20_iterations_warm_start", true),
     ] {
         let config = PolicyIterationConfig {
-            tolerance: 0.0,
+            convergence: gprl::Convergence::MeanSquaredChange { tolerance: 0.0 },
             max_iterations: 20,
             spectral_radius: SpectralRadius::Bound,
             value_gp: ValueGpConfig {

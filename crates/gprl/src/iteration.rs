@@ -1,4 +1,4 @@
-//! GP policy iteration (Rasmussen & Kuss 2003, as the paper uses it; maths.md §3).
+//! GP policy iteration (Rasmussen & Kuss 2003, as the paper uses it; docs/derivations.md).
 //!
 //! ```text
 //! v ← R(s_i)                                           (immediate reward at the support points)
@@ -7,7 +7,7 @@
 //!   improvement:  a*_i = argmax_a  r(μ_ia, σ²_ia) + γ W(μ_ia, σ²_ia)ᵀ K_inv v     (first a wins ties)
 //!   evaluation:   P_i = W(μ_ia*, σ²_ia*)ᵀ K_inv,   solve (I − γP) v = r(a*)         (faer LU)
 //!   refit the value GP to v
-//! until mean((v_new − v_old)²) < tolerance or the iteration cap
+//! until converged (the paper: mean((v_new − v_old)²) < tolerance) or the iteration cap
 //! ```
 //!
 //! The same raw v is used in both steps (the reference code used standardised values in the
@@ -20,6 +20,22 @@
 //! can have spectral radius ≥ 1, in which case the closed form gives exploding or negative
 //! values. Every iteration reports ‖γP‖_∞ (a cheap upper bound on the spectral radius), the
 //! spectral radius itself when asked, and the smallest support value.
+//!
+//! ## Held hyperparameters
+//!
+//! When the value GP keeps its hyperparameters between fits ([`crate::ValueHyperparameters`]
+//! other than evidence), K_inv and every W(μ_ia, σ²_ia) stay the same for the rest of the run, so
+//! M = W_all K_inv (one row per support state and action) is formed once; improvement is then
+//! Q = r + γ M v (a matrix–vector product) and P is M's rows of the greedy actions.
+//!
+//! ## Held actions (macro-actions)
+//!
+//! With `action_repeat` k > 1 a decision holds its action for k steps: the transition table
+//! predicts k steps ahead, each from the previous step's predicted mean (the variances as the
+//! model propagates them, [`TransitionModel::predict_uncertain`]), its reward is the discounted
+//! sum Σ_{t=1..k} γ^{t−1} r(μ_t, σ²_t) of the steps' expected rewards, and the continuation is
+//! discounted by γ^k. A state's absorbing region is checked at the support states only, not
+//! along a held action's steps.
 
 use faer::linalg::solvers::Solve;
 use faer::{Mat, MatRef};
@@ -31,6 +47,40 @@ use crate::model::{GaussianStates, TransitionModel};
 use crate::reward::Reward;
 use crate::support::SupportSet;
 use crate::value::{ValueGp, ValueGpConfig};
+
+/// When policy iteration stops before its iteration cap.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case")]
+pub enum Convergence {
+    /// mean((v_new − v_old)²) < `tolerance` (the paper; an absolute test, so it rarely fires
+    /// on values of size 10–10³).
+    MeanSquaredChange {
+        /// The tolerance.
+        tolerance: f64,
+    },
+    /// The greedy action of every support state is the one of the previous iteration, and
+    /// max_i |v_new − v_old| ≤ `relative_tolerance` · max_i |v_old|. With held value-GP
+    /// hyperparameters an unchanged policy gives the same values exactly.
+    PolicyUnchanged {
+        /// The relative value tolerance.
+        relative_tolerance: f64,
+    },
+}
+
+impl Convergence {
+    fn validate(&self) -> Result<()> {
+        let t = match *self {
+            Convergence::MeanSquaredChange { tolerance } => tolerance,
+            Convergence::PolicyUnchanged { relative_tolerance } => relative_tolerance,
+        };
+        if t.is_nan() || t < 0.0 {
+            return Err(GprlError::InvalidConfig(format!(
+                "a convergence tolerance must be ≥ 0, got {t}"
+            )));
+        }
+        Ok(())
+    }
+}
 
 /// When the spectral radius of γP is computed exactly (an O(N³) eigenvalue problem).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -56,10 +106,10 @@ pub enum Operator {
 /// Settings of policy iteration.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PolicyIterationConfig {
-    /// Discount factor γ ∈ [0, 1).
+    /// Discount factor γ ∈ [0, 1) per step.
     pub gamma: f64,
-    /// Stop when mean((v_new − v_old)²) falls below this.
-    pub tolerance: f64,
+    /// When to stop before the cap.
+    pub convergence: Convergence,
     /// Iteration cap.
     pub max_iterations: usize,
     /// The value GP's fit.
@@ -68,19 +118,39 @@ pub struct PolicyIterationConfig {
     pub spectral_radius: SpectralRadius,
     /// The evaluation operator.
     pub operator: Operator,
+    /// Steps each decision holds its action for (1: the paper; see the module docs).
+    #[serde(default = "one")]
+    pub action_repeat: usize,
+}
+
+pub(crate) fn one() -> usize {
+    1
 }
 
 impl Default for PolicyIterationConfig {
     fn default() -> Self {
         Self {
             gamma: 0.99,
-            tolerance: 1e-5,
+            convergence: Convergence::MeanSquaredChange { tolerance: 1e-5 },
             max_iterations: 20,
             value_gp: ValueGpConfig::default(),
             spectral_radius: SpectralRadius::Final,
             operator: Operator::ClosedForm,
+            action_repeat: 1,
         }
     }
+}
+
+impl PolicyIterationConfig {
+    /// The discount of the continuation after one decision, γ^k for `action_repeat` k.
+    pub fn decision_discount(&self) -> f64 {
+        discount(self.gamma, self.action_repeat)
+    }
+}
+
+/// γ^k (exactly γ for k = 1).
+pub(crate) fn discount(gamma: f64, repeat: usize) -> f64 {
+    gamma.powi(repeat as i32)
 }
 
 /// Support states that are absorbing with a fixed value (cart-pole's failure states: value 0).
@@ -123,7 +193,7 @@ pub struct IterationRecord {
     pub min_value: f64,
     /// Largest support value.
     pub max_value: f64,
-    /// Support states whose greedy action changed.
+    /// Support states whose greedy action changed (all of them at the first iteration).
     pub actions_changed: usize,
     /// Wall time of the improvement step, of the evaluation (building P, the solve and the
     /// diagnostics), and of the value-GP refit, in seconds.
@@ -135,8 +205,11 @@ pub struct IterationRecord {
 pub struct PolicyIterationResult {
     /// Iterations run.
     pub iterations: usize,
-    /// Whether the tolerance was reached.
+    /// Whether the convergence rule fired before the cap.
     pub converged: bool,
+    /// Whether some final support value is negative although every reward (and the absorbing
+    /// value) is ≥ 0: the closed form left the range a value can have.
+    pub negative_values: bool,
     /// Whether an evaluation produced non-finite values (iteration stopped; the last finite
     /// values and value GP are kept).
     pub diverged: bool,
@@ -160,39 +233,44 @@ pub struct PolicyIterationResult {
 pub struct TransitionTable {
     actions: usize,
     dims: usize,
-    /// Predicted next-state means, row i·A + a for support state i and action a.
+    repeat: usize,
+    /// Predicted next-state means, row i·A + a for support state i and action a (after the
+    /// held action's last step).
     pub mean: Mat<f64>,
     /// Predicted next-state variances, same layout.
     pub variance: Mat<f64>,
-    /// r(μ, σ²) per pair, same layout.
+    /// r(μ, σ²) per pair, same layout (a held action: Σ_{t=1..k} γ^{t−1} r(μ_t, σ²_t)).
     pub reward: Vec<f64>,
 }
 
 impl TransitionTable {
-    /// Predicts `model` at every (support state, action) pair and the expected rewards.
+    /// Predicts `model` one step ahead at every (support state, action) pair, and the expected
+    /// rewards.
     pub fn new(
         model: &dyn TransitionModel,
         support: &SupportSet,
         actions: &[Vec<f64>],
         reward: &Reward,
     ) -> Result<Self> {
+        Self::held(model, support, actions, reward, 1, 1.0)
+    }
+
+    /// Predicts `model` `repeat` steps ahead under each action held, and the discounted sums of
+    /// the steps' expected rewards (γ per step).
+    pub fn held(
+        model: &dyn TransitionModel,
+        support: &SupportSet,
+        actions: &[Vec<f64>],
+        reward: &Reward,
+        repeat: usize,
+        gamma: f64,
+    ) -> Result<Self> {
         let s = support.matrix();
-        let pred = predict_all(model, s.as_ref(), actions)?;
-        let dims = s.ncols();
-        let mut m = vec![0.0; dims];
-        let mut v = vec![0.0; dims];
-        let rewards = (0..pred.mean.nrows())
-            .map(|r| {
-                for d in 0..dims {
-                    m[d] = pred.mean[(r, d)];
-                    v[d] = pred.variance[(r, d)];
-                }
-                reward.expected(&m, &v)
-            })
-            .collect();
+        let (pred, rewards) = predict_held(model, s.as_ref(), actions, reward, repeat, gamma)?;
         Ok(Self {
             actions: actions.len(),
-            dims,
+            dims: s.ncols(),
+            repeat,
             mean: pred.mean,
             variance: pred.variance,
             reward: rewards,
@@ -209,6 +287,11 @@ impl TransitionTable {
         self.mean.nrows() / self.actions
     }
 
+    /// Steps each action is held for.
+    pub fn repeat(&self) -> usize {
+        self.repeat
+    }
+
     /// W(μ_ia, σ²_ia) into `out`, using `scratch` (two vectors of the state dimension).
     fn kernel_row(
         &self,
@@ -222,6 +305,33 @@ impl TransitionTable {
             scratch.1[d] = self.variance[(r, d)];
         }
         value_gp.expected_kernel_row(&scratch.0, &scratch.1, out);
+    }
+
+    /// M = W_all K_inv: row i·A + a is W(μ_ia, σ²_ia)ᵀ K_inv, so that Q = r + γ M v and P is M's
+    /// rows of the chosen actions. Formed once per run when the value GP's hyperparameters are
+    /// held.
+    pub fn propagator(&self, value_gp: &ValueGp) -> Mat<f64> {
+        let n = self.points();
+        let rows = self.mean.nrows();
+        let mut w = Mat::<f64>::zeros(rows, n);
+        let mut row = vec![0.0; n];
+        let mut scratch = (vec![0.0; self.dims], vec![0.0; self.dims]);
+        for r in 0..rows {
+            self.kernel_row(value_gp, r, &mut scratch, &mut row);
+            for (j, &x) in row.iter().enumerate() {
+                w[(r, j)] = x;
+            }
+        }
+        let mut m = Mat::<f64>::zeros(rows, n);
+        faer::linalg::matmul::matmul(
+            m.as_mut(),
+            faer::Accum::Replace,
+            w.as_ref(),
+            value_gp.k_inv(),
+            1.0,
+            faer::Par::Seq,
+        );
+        m
     }
 }
 
@@ -300,6 +410,76 @@ pub fn evaluation_system(
     (p, r_sel)
 }
 
+/// The greedy action per support state from the propagator M ([`TransitionTable::propagator`]):
+/// argmax_a r_ia + γ (M v)_ia (first action wins ties; absorbing states get action 0).
+pub fn greedy_actions_held(
+    table: &TransitionTable,
+    propagator: MatRef<'_, f64>,
+    values: &[f64],
+    gamma: f64,
+    absorbing: &[bool],
+) -> Result<Vec<usize>> {
+    let rows = propagator.nrows();
+    let mut mv = Mat::<f64>::zeros(rows, 1);
+    let v = MatRef::from_column_major_slice(values, values.len(), 1);
+    faer::linalg::matmul::matmul(
+        mv.as_mut(),
+        faer::Accum::Replace,
+        propagator,
+        v,
+        1.0,
+        faer::Par::Seq,
+    );
+    (0..table.points())
+        .map(|i| {
+            if absorbing[i] {
+                return Ok(0);
+            }
+            let mut best = (f64::NEG_INFINITY, 0usize);
+            for a in 0..table.actions {
+                let r = table.row(i, a);
+                let q = table.reward[r] + gamma * mv[(r, 0)];
+                if !q.is_finite() {
+                    return Err(GprlError::NonFinitePrediction {
+                        point: i,
+                        action: a,
+                        what: format!("action value Q = {q}"),
+                    });
+                }
+                if q > best.0 {
+                    best = (q, a);
+                }
+            }
+            Ok(best.1)
+        })
+        .collect()
+}
+
+/// P (M's rows of the chosen actions) and r; absorbing states get a zero row and r = value.
+pub fn evaluation_system_held(
+    table: &TransitionTable,
+    propagator: MatRef<'_, f64>,
+    actions: &[usize],
+    absorbing: &[bool],
+    absorbing_value: f64,
+) -> (Mat<f64>, Vec<f64>) {
+    let n = table.points();
+    let mut p = Mat::<f64>::zeros(n, n);
+    let mut r_sel = vec![0.0; n];
+    for i in 0..n {
+        if absorbing[i] {
+            r_sel[i] = absorbing_value;
+            continue;
+        }
+        let r = table.row(i, actions[i]);
+        for j in 0..n {
+            p[(i, j)] = propagator[(r, j)];
+        }
+        r_sel[i] = table.reward[r];
+    }
+    (p, r_sel)
+}
+
 /// Solves (I − γP) v = r by LU with partial pivoting (faer).
 pub fn solve_evaluation(p: MatRef<'_, f64>, r: &[f64], gamma: f64) -> Vec<f64> {
     let n = r.len();
@@ -319,13 +499,14 @@ fn validate(problem: &Problem<'_>, config: &PolicyIterationConfig) -> Result<()>
     if !(0.0..1.0).contains(&config.gamma) {
         return Err(GprlError::InvalidDiscount(config.gamma));
     }
-    let tolerance_ok = config.tolerance >= 0.0;
-    if !tolerance_ok || config.max_iterations == 0 {
-        return Err(GprlError::InvalidConfig(format!(
-            "tolerance must be ≥ 0 and the iteration cap ≥ 1 (got {}, {})",
-            config.tolerance, config.max_iterations
-        )));
+    config.convergence.validate()?;
+    if config.max_iterations == 0 {
+        return Err(GprlError::InvalidConfig(
+            "the iteration cap must be ≥ 1".into(),
+        ));
     }
+    check_repeat(config.action_repeat)?;
+    config.value_gp.validate()?;
     if problem.actions.is_empty() {
         return Err(GprlError::EmptyActionGrid);
     }
@@ -350,25 +531,29 @@ fn validate(problem: &Problem<'_>, config: &PolicyIterationConfig) -> Result<()>
     problem.reward.validate(Some(sd))
 }
 
-/// Predicts the model at every (state, action) pair of `states` × `actions`, checking finiteness.
-pub(crate) fn predict_all(
-    model: &dyn TransitionModel,
-    states: MatRef<'_, f64>,
-    actions: &[Vec<f64>],
-) -> Result<GaussianStates> {
-    let (n, na) = (states.nrows(), actions.len());
-    let s = Mat::from_fn(n * na, states.ncols(), |r, d| states[(r / na, d)]);
-    let a = Mat::from_fn(n * na, model.action_dim(), |r, d| actions[r % na][d]);
-    let p = model.predict(s.as_ref(), a.as_ref())?;
-    if p.mean.nrows() != n * na || p.variance.nrows() != n * na {
+/// Held actions of more than this many steps are refused (a typo, not a plan).
+const MAX_ACTION_REPEAT: usize = 1000;
+
+pub(crate) fn check_repeat(repeat: usize) -> Result<()> {
+    if (1..=MAX_ACTION_REPEAT).contains(&repeat) {
+        Ok(())
+    } else {
+        Err(GprlError::InvalidConfig(format!(
+            "an action is held for 1 to {MAX_ACTION_REPEAT} steps, got {repeat}"
+        )))
+    }
+}
+
+/// Checks a batch prediction of `rows` state–action pairs (row r is state r / na, action r % na).
+fn check_prediction(p: &GaussianStates, rows: usize, dims: usize, na: usize) -> Result<()> {
+    if p.mean.nrows() != rows || p.variance.nrows() != rows {
         return Err(GprlError::Model(format!(
-            "model returned {} rows for {} pairs",
+            "model returned {} rows for {rows} pairs",
             p.mean.nrows(),
-            n * na
         )));
     }
-    for r in 0..n * na {
-        for d in 0..states.ncols() {
+    for r in 0..rows {
+        for d in 0..dims {
             let (m, v) = (p.mean[(r, d)], p.variance[(r, d)]);
             if !m.is_finite() || !v.is_finite() || v < 0.0 {
                 return Err(GprlError::NonFinitePrediction {
@@ -379,7 +564,61 @@ pub(crate) fn predict_all(
             }
         }
     }
+    Ok(())
+}
+
+/// Predicts the model at every (state, action) pair of `states` × `actions`, checking finiteness.
+pub(crate) fn predict_all(
+    model: &dyn TransitionModel,
+    states: MatRef<'_, f64>,
+    actions: &[Vec<f64>],
+) -> Result<GaussianStates> {
+    let (n, na) = (states.nrows(), actions.len());
+    let s = Mat::from_fn(n * na, states.ncols(), |r, d| states[(r / na, d)]);
+    let a = Mat::from_fn(n * na, model.action_dim(), |r, d| actions[r % na][d]);
+    let p = model.predict(s.as_ref(), a.as_ref())?;
+    check_prediction(&p, n * na, states.ncols(), na)?;
     Ok(p)
+}
+
+/// `repeat` steps under each action held, from every state of `states`, row-major by state:
+/// the predicted state after the last step and Σ_{t=1..k} γ^{t−1} r(μ_t, σ²_t).
+pub(crate) fn predict_held(
+    model: &dyn TransitionModel,
+    states: MatRef<'_, f64>,
+    actions: &[Vec<f64>],
+    reward: &Reward,
+    repeat: usize,
+    gamma: f64,
+) -> Result<(GaussianStates, Vec<f64>)> {
+    check_repeat(repeat)?;
+    let (dims, na) = (states.ncols(), actions.len());
+    let mut pred = predict_all(model, states, actions)?;
+    let rows = pred.mean.nrows();
+    let mut m = vec![0.0; dims];
+    let mut v = vec![0.0; dims];
+    let mut expected = |p: &GaussianStates, r: usize| {
+        for d in 0..dims {
+            m[d] = p.mean[(r, d)];
+            v[d] = p.variance[(r, d)];
+        }
+        reward.expected(&m, &v)
+    };
+    let mut rewards: Vec<f64> = (0..rows).map(|r| expected(&pred, r)).collect();
+    if repeat > 1 {
+        let a = Mat::from_fn(rows, model.action_dim(), |r, d| actions[r % na][d]);
+        let mut weight = 1.0;
+        for _ in 1..repeat {
+            weight *= gamma;
+            pred =
+                model.predict_uncertain(pred.mean.as_ref(), pred.variance.as_ref(), a.as_ref())?;
+            check_prediction(&pred, rows, dims, na)?;
+            for (r, total) in rewards.iter_mut().enumerate() {
+                *total += weight * expected(&pred, r);
+            }
+        }
+    }
+    Ok((pred, rewards))
 }
 
 /// Spectral radius of a square matrix (max |λ|).
@@ -399,13 +638,22 @@ pub fn policy_iteration<R: Rng + ?Sized>(
     validate(problem, config)?;
     let support = problem.support;
     let n = support.len();
-    let table = TransitionTable::new(problem.model, support, problem.actions, problem.reward)?;
+    let gamma = config.decision_discount();
+    let table = TransitionTable::held(
+        problem.model,
+        support,
+        problem.actions,
+        problem.reward,
+        config.action_repeat,
+        config.gamma,
+    )?;
     let absorbing: Vec<bool> = support
         .points()
         .iter()
         .map(|p| problem.absorbing.is_some_and(|a| (a.is_absorbing)(p)))
         .collect();
     let absorbing_value = problem.absorbing.map_or(0.0, |a| a.value);
+    let rewards_nonnegative = absorbing_value >= 0.0 && table.reward.iter().all(|&r| r >= 0.0);
 
     let mut values: Vec<f64> = support
         .points()
@@ -420,13 +668,27 @@ pub fn policy_iteration<R: Rng + ?Sized>(
         })
         .collect();
     let mut value_gp = ValueGp::fit(support, &values, &config.value_gp, None, rng)?;
+    // M = W_all K_inv with the value GP it was formed for, while hyperparameters are held.
+    let mut held: Option<(ValueGp, Mat<f64>)> = None;
     let mut actions = vec![usize::MAX; n];
     let mut records = Vec::new();
     let (mut converged, mut diverged, mut violated) = (false, false, false);
 
     for iteration in 1..=config.max_iterations {
         let clock = std::time::Instant::now();
-        let new_actions = greedy_actions(&table, &value_gp, config.gamma, &absorbing)?;
+        if held
+            .as_ref()
+            .is_some_and(|(gp, _)| !gp.shares_basis(&value_gp))
+        {
+            held = None;
+        }
+        if held.is_none() && config.value_gp.holds(&value_gp) {
+            held = Some((value_gp.clone(), table.propagator(&value_gp)));
+        }
+        let new_actions = match &held {
+            Some((_, m)) => greedy_actions_held(&table, m.as_ref(), &values, gamma, &absorbing)?,
+            None => greedy_actions(&table, &value_gp, gamma, &absorbing)?,
+        };
         let t_improve = clock.elapsed().as_secs_f64();
         let changed = new_actions
             .iter()
@@ -434,8 +696,12 @@ pub fn policy_iteration<R: Rng + ?Sized>(
             .filter(|(a, b)| a != b)
             .count();
         actions = new_actions;
-        let (mut p, r_sel) =
-            evaluation_system(&table, &value_gp, &actions, &absorbing, absorbing_value);
+        let (mut p, r_sel) = match &held {
+            Some((_, m)) => {
+                evaluation_system_held(&table, m.as_ref(), &actions, &absorbing, absorbing_value)
+            }
+            None => evaluation_system(&table, &value_gp, &actions, &absorbing, absorbing_value),
+        };
         if config.operator == Operator::RowNormalised {
             for i in (0..n).filter(|&i| !absorbing[i]) {
                 let mut sum = 0.0;
@@ -461,7 +727,7 @@ pub fn policy_iteration<R: Rng + ?Sized>(
                     neg -= v;
                 }
             }
-            norm_bound = norm_bound.max(config.gamma * abs_sum);
+            norm_bound = norm_bound.max(gamma * abs_sum);
             negative_mass = negative_mass.max(neg);
         }
         let last = iteration == config.max_iterations;
@@ -470,10 +736,10 @@ pub fn policy_iteration<R: Rng + ?Sized>(
             SpectralRadius::EveryIteration => true,
             SpectralRadius::Final => last,
         };
-        let new_values = solve_evaluation(p.as_ref(), &r_sel, config.gamma);
+        let new_values = solve_evaluation(p.as_ref(), &r_sel, gamma);
         let mut radius = None;
         let compute_radius = |p: &Mat<f64>| -> Result<f64> {
-            let gp = Mat::from_fn(n, n, |i, j| config.gamma * p[(i, j)]);
+            let gp = Mat::from_fn(n, n, |i, j| gamma * p[(i, j)]);
             spectral_radius(gp.as_ref())
         };
         if new_values.iter().any(|v| !v.is_finite()) {
@@ -499,7 +765,18 @@ pub fn policy_iteration<R: Rng + ?Sized>(
             .map(|(a, b)| (a - b).powi(2))
             .sum::<f64>()
             / n as f64;
-        let done = mse < config.tolerance;
+        let done = match config.convergence {
+            Convergence::MeanSquaredChange { tolerance } => mse < tolerance,
+            Convergence::PolicyUnchanged { relative_tolerance } => {
+                let change = new_values
+                    .iter()
+                    .zip(&values)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0, f64::max);
+                let size = values.iter().map(|v| v.abs()).fold(0.0, f64::max);
+                iteration > 1 && changed == 0 && change <= relative_tolerance * size
+            }
+        };
         if want_exact || (done && config.spectral_radius == SpectralRadius::Final) {
             let rho = compute_radius(&p)?;
             violated |= rho >= 1.0;
@@ -525,9 +802,11 @@ pub fn policy_iteration<R: Rng + ?Sized>(
             break;
         }
     }
+    let negative_values = rewards_nonnegative && values.iter().any(|&v| v < 0.0);
     Ok(PolicyIterationResult {
         iterations: records.len(),
         converged,
+        negative_values,
         diverged,
         contraction_violated: violated,
         records,

@@ -66,12 +66,15 @@ pub mod value;
 
 pub use error::{GprlError, Result};
 pub use iteration::{
-    Absorbing, IterationRecord, Operator, PolicyIterationConfig, PolicyIterationResult, Problem,
-    SpectralRadius, TransitionTable, evaluation_system, greedy_actions, policy_iteration,
+    Absorbing, Convergence, IterationRecord, Operator, PolicyIterationConfig,
+    PolicyIterationResult, Problem, SpectralRadius, TransitionTable, evaluation_system,
+    evaluation_system_held, greedy_actions, greedy_actions_held, policy_iteration,
     solve_evaluation, spectral_radius,
 };
 pub use model::{GaussianStates, IndependentDims, OutputKind, ScalarModel, TransitionModel};
 pub use policy::Policy;
 pub use reward::Reward;
-pub use support::SupportSet;
-pub use value::{ValueFunction, ValueGp, ValueGpConfig, expected_kernel_row};
+pub use support::{SupportDesign, SupportSet};
+pub use value::{
+    LengthScales, ValueFunction, ValueGp, ValueGpConfig, ValueHyperparameters, expected_kernel_row,
+};

@@ -24,6 +24,20 @@ pub trait TransitionModel: Send + Sync {
     fn action_dim(&self) -> usize;
     /// The next-state distribution for every row pair.
     fn predict(&self, states: MatRef<'_, f64>, actions: MatRef<'_, f64>) -> Result<GaussianStates>;
+
+    /// The next-state distribution from uncertain states s ~ N(`mean`, diag `variance`), one row
+    /// per pair: the steps after the first of a held action. The default predicts at the mean
+    /// and ignores the input variance (right for a deterministic model, such as the true
+    /// dynamics); [`IndependentDims`] adds it to the dimensions whose change it predicts.
+    fn predict_uncertain(
+        &self,
+        mean: MatRef<'_, f64>,
+        variance: MatRef<'_, f64>,
+        actions: MatRef<'_, f64>,
+    ) -> Result<GaussianStates> {
+        let _ = variance;
+        self.predict(mean, actions)
+    }
 }
 
 /// One output dimension of a transition model: predictive mean and variance at model inputs.
@@ -52,6 +66,11 @@ pub enum OutputKind {
 /// The model inputs are the state dimensions listed in `input_dims` followed by the action. One
 /// scalar model per state dimension predicts its change ([`OutputKind::Delta`]) or its next value
 /// ([`OutputKind::Absolute`]); the predictive variances are the models' latent variances.
+///
+/// From an uncertain state ([`TransitionModel::predict_uncertain`]) the models are evaluated at
+/// the mean, and a Δ dimension's variance is the state's variance plus the model's: the change
+/// is taken as independent of the state's error (a first-order propagation whose Jacobian is
+/// the identity), which is what a held action of a few steps needs.
 pub struct IndependentDims {
     models: Vec<Box<dyn ScalarModel>>,
     kinds: Vec<OutputKind>,
@@ -153,5 +172,29 @@ impl TransitionModel for IndependentDims {
             }
         }
         Ok(GaussianStates { mean, variance })
+    }
+
+    fn predict_uncertain(
+        &self,
+        mean: MatRef<'_, f64>,
+        variance: MatRef<'_, f64>,
+        actions: MatRef<'_, f64>,
+    ) -> Result<GaussianStates> {
+        if variance.nrows() != mean.nrows() || variance.ncols() != mean.ncols() {
+            return Err(GprlError::DimensionMismatch {
+                what: "state variances against state means".into(),
+                expected: mean.ncols(),
+                found: variance.ncols(),
+            });
+        }
+        let mut p = self.predict(mean, actions)?;
+        for (d, kind) in self.kinds.iter().enumerate() {
+            if *kind == OutputKind::Delta {
+                for i in 0..mean.nrows() {
+                    p.variance[(i, d)] += variance[(i, d)];
+                }
+            }
+        }
+        Ok(p)
     }
 }

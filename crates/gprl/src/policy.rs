@@ -12,7 +12,7 @@ use gp_core::JitterPolicy;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{GprlError, Result, check_finite};
-use crate::iteration::{dot, predict_all};
+use crate::iteration::{check_repeat, discount, dot, one, predict_held};
 use crate::model::TransitionModel;
 use crate::reward::Reward;
 use crate::value::{ValueFunction, ValueGp, expected_kernel_row};
@@ -31,12 +31,13 @@ pub struct Policy {
     /// The discount factor.
     pub gamma: f64,
     /// Look-ahead depth: 1 (GPRL, the default) up to 3 (see the module docs).
-    #[serde(default = "one_step")]
+    #[serde(default = "one")]
     pub lookahead: usize,
-}
-
-fn one_step() -> usize {
-    1
+    /// Steps each look-ahead holds its action for, as in planning
+    /// ([`crate::PolicyIterationConfig::action_repeat`]; 1: the paper). The policy still
+    /// chooses at every step.
+    #[serde(default = "one")]
+    pub action_repeat: usize,
 }
 
 /// Depths beyond 3 cost (number of actions)^depth model predictions per action choice.
@@ -70,7 +71,16 @@ impl Policy {
             reward,
             gamma,
             lookahead: 1,
+            action_repeat: 1,
         })
+    }
+
+    /// The same policy looking ahead through actions held for `repeat` steps (the
+    /// `action_repeat` the value function was planned with).
+    pub fn with_action_repeat(mut self, repeat: usize) -> Result<Self> {
+        check_repeat(repeat)?;
+        self.action_repeat = repeat;
+        Ok(self)
     }
 
     /// The same policy with look-ahead depth `depth` (1 to 3; the cost of acting grows as
@@ -97,8 +107,9 @@ impl Policy {
             });
         }
         check_finite("state", state)?;
-        // A deserialised policy has not been through `with_lookahead`.
+        // A deserialised policy has not been through `with_lookahead` or `with_action_repeat`.
         check_depth(self.lookahead)?;
+        check_repeat(self.action_repeat)?;
         let s = Mat::from_fn(1, dims, |_, j| state[j]);
         let support = Mat::from_fn(self.value.support.len(), dims, |i, j| {
             self.value.support[i][j]
@@ -107,7 +118,8 @@ impl Policy {
     }
 
     /// Q_depth for every (state, action) pair of `states` × the grid, row-major by state:
-    /// Q₁ = r(μ, σ²) + γ W(μ, σ²)ᵀ β, Q_k = r(μ, σ²) + γ max_a' Q_{k−1}(μ, a').
+    /// Q₁ = r(μ, σ²) + γ W(μ, σ²)ᵀ β, Q_k = r(μ, σ²) + γ max_a' Q_{k−1}(μ, a'); with a held
+    /// action r is the discounted sum over its steps and γ becomes γ^repeat.
     fn look_ahead(
         &self,
         model: &dyn TransitionModel,
@@ -117,7 +129,15 @@ impl Policy {
     ) -> Result<Vec<f64>> {
         let dims = states.ncols();
         let na = self.actions.len();
-        let pred = predict_all(model, states, &self.actions)?;
+        let (pred, rewards) = predict_held(
+            model,
+            states,
+            &self.actions,
+            &self.reward,
+            self.action_repeat,
+            self.gamma,
+        )?;
+        let gamma = discount(self.gamma, self.action_repeat);
         let rows = pred.mean.nrows();
         let next = if depth > 1 {
             Some(self.look_ahead(model, pred.mean.as_ref(), support, depth - 1)?)
@@ -127,14 +147,14 @@ impl Policy {
         let mut row = vec![0.0; support.nrows()];
         Ok((0..rows)
             .map(|r| {
-                let mean: Vec<f64> = (0..dims).map(|d| pred.mean[(r, d)]).collect();
-                let var: Vec<f64> = (0..dims).map(|d| pred.variance[(r, d)]).collect();
                 let future = match &next {
                     Some(q) => q[r * na..(r + 1) * na]
                         .iter()
                         .copied()
                         .fold(f64::NEG_INFINITY, f64::max),
                     None => {
+                        let mean: Vec<f64> = (0..dims).map(|d| pred.mean[(r, d)]).collect();
+                        let var: Vec<f64> = (0..dims).map(|d| pred.variance[(r, d)]).collect();
                         expected_kernel_row(
                             support,
                             self.value.signal_variance,
@@ -146,7 +166,7 @@ impl Policy {
                         dot(&row, &self.value.beta)
                     }
                 };
-                self.reward.expected(&mean, &var) + self.gamma * future
+                rewards[r] + gamma * future
             })
             .collect())
     }

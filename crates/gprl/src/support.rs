@@ -1,10 +1,99 @@
-//! Support states: a centred Latin hypercube over given bounds (maths.md §4).
+//! Support states: where the value GP is pinned.
+//!
+//! Three designs over a box of bounds (lo_d, hi_d):
+//! - the **centred Latin hypercube** of the paper: for each dimension an independent random
+//!   permutation π of 0..N−1, point i at lo + (π(i) + 0.5)/N · (hi − lo);
+//! - a **maximin Latin hypercube**: the centred Latin hypercube, drawn `candidates` times, of
+//!   which the one with the largest smallest distance between two points (in coordinates scaled
+//!   to the unit box) is kept: the same stratification, fewer near-duplicate points;
+//! - a **regular grid** of cell centres, n_d points in dimension d at
+//!   lo + (k + 0.5)/n_d · (hi − lo), k = 0..n_d − 1 (one point is the box's centre), the first
+//!   dimension varying fastest. It draws nothing.
 
 use faer::Mat;
 use rand::{Rng, RngExt};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{GprlError, Result};
+
+/// How support states are placed in their box.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case")]
+pub enum SupportDesign {
+    /// The paper's centred Latin hypercube of `points` states.
+    LatinHypercube {
+        /// Number of states.
+        points: usize,
+    },
+    /// The most spread of `candidates` centred Latin hypercubes of `points` states.
+    MaximinLatinHypercube {
+        /// Number of states.
+        points: usize,
+        /// Latin hypercubes drawn to choose from (≥ 1).
+        candidates: usize,
+    },
+    /// A regular grid of cell centres, `points_per_dim[d]` states along dimension d.
+    Grid {
+        /// States per dimension (each ≥ 1).
+        points_per_dim: Vec<usize>,
+    },
+}
+
+impl SupportDesign {
+    /// The number of support states the design places.
+    pub fn points(&self) -> usize {
+        match self {
+            SupportDesign::LatinHypercube { points }
+            | SupportDesign::MaximinLatinHypercube { points, .. } => *points,
+            SupportDesign::Grid { points_per_dim } => points_per_dim.iter().product(),
+        }
+    }
+
+    /// A short description for reports ("LHS 200", "maximin LHS 800 (of 20)", "grid 16×16").
+    pub fn label(&self) -> String {
+        match self {
+            SupportDesign::LatinHypercube { points } => format!("LHS {points}"),
+            SupportDesign::MaximinLatinHypercube { points, candidates } => {
+                format!("maximin LHS {points} (best of {candidates})")
+            }
+            SupportDesign::Grid { points_per_dim } => {
+                let dims: Vec<String> = points_per_dim.iter().map(|n| n.to_string()).collect();
+                format!("grid {}", dims.join("×"))
+            }
+        }
+    }
+}
+
+fn check_bounds(bounds: &[(f64, f64)]) -> Result<()> {
+    if bounds.is_empty() {
+        return Err(GprlError::InvalidConfig(
+            "support bounds need at least one dimension".into(),
+        ));
+    }
+    for (d, &(lo, hi)) in bounds.iter().enumerate() {
+        if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+            return Err(GprlError::InvalidConfig(format!(
+                "support bounds of dimension {d}: ({lo}, {hi})"
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// The smallest distance between two of `points`, in coordinates divided by the box's widths.
+fn min_scaled_distance(points: &[Vec<f64>], bounds: &[(f64, f64)]) -> f64 {
+    let inv: Vec<f64> = bounds.iter().map(|&(lo, hi)| 1.0 / (hi - lo)).collect();
+    let mut best = f64::INFINITY;
+    for i in 0..points.len() {
+        for j in 0..i {
+            let d2: f64 = (0..bounds.len())
+                .map(|d| ((points[i][d] - points[j][d]) * inv[d]).powi(2))
+                .sum();
+            best = best.min(d2);
+        }
+    }
+    best.sqrt()
+}
 
 /// N support states in D dimensions.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -28,18 +117,7 @@ impl SupportSet {
                 "a support set needs at least one point".into(),
             ));
         }
-        if bounds.is_empty() {
-            return Err(GprlError::InvalidConfig(
-                "support bounds need at least one dimension".into(),
-            ));
-        }
-        for (d, &(lo, hi)) in bounds.iter().enumerate() {
-            if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-                return Err(GprlError::InvalidConfig(format!(
-                    "support bounds of dimension {d}: ({lo}, {hi})"
-                )));
-            }
-        }
+        check_bounds(bounds)?;
         let mut points = vec![vec![0.0; bounds.len()]; n];
         for (d, &(lo, hi)) in bounds.iter().enumerate() {
             let mut perm: Vec<usize> = (0..n).collect();
@@ -51,6 +129,84 @@ impl SupportSet {
                 points[i][d] = lo + (*p as f64 + 0.5) / n as f64 * (hi - lo);
             }
         }
+        Ok(Self {
+            points,
+            bounds: bounds.to_vec(),
+        })
+    }
+
+    /// The states of `design` in `bounds`. Only the Latin hypercubes draw from `rng` (each
+    /// candidate as [`SupportSet::latin_hypercube`] draws it, candidates one after the other).
+    pub fn from_design<R: Rng + ?Sized>(
+        design: &SupportDesign,
+        bounds: &[(f64, f64)],
+        rng: &mut R,
+    ) -> Result<Self> {
+        match design {
+            SupportDesign::LatinHypercube { points } => Self::latin_hypercube(*points, bounds, rng),
+            SupportDesign::MaximinLatinHypercube { points, candidates } => {
+                Self::maximin_latin_hypercube(*points, *candidates, bounds, rng)
+            }
+            SupportDesign::Grid { points_per_dim } => Self::grid(points_per_dim, bounds),
+        }
+    }
+
+    /// The most spread of `candidates` centred Latin hypercubes: the one whose smallest distance
+    /// between two points, in coordinates scaled to the unit box, is largest (the first of equal
+    /// ones).
+    pub fn maximin_latin_hypercube<R: Rng + ?Sized>(
+        n: usize,
+        candidates: usize,
+        bounds: &[(f64, f64)],
+        rng: &mut R,
+    ) -> Result<Self> {
+        if candidates == 0 {
+            return Err(GprlError::InvalidConfig(
+                "a maximin Latin hypercube needs at least one candidate".into(),
+            ));
+        }
+        let mut best = Self::latin_hypercube(n, bounds, rng)?;
+        let mut best_distance = min_scaled_distance(&best.points, bounds);
+        for _ in 1..candidates {
+            let candidate = Self::latin_hypercube(n, bounds, rng)?;
+            let distance = min_scaled_distance(&candidate.points, bounds);
+            if distance > best_distance {
+                (best, best_distance) = (candidate, distance);
+            }
+        }
+        Ok(best)
+    }
+
+    /// A regular grid of cell centres: `points_per_dim[d]` states along dimension d at
+    /// lo + (k + 0.5)/n · (hi − lo), the first dimension varying fastest.
+    pub fn grid(points_per_dim: &[usize], bounds: &[(f64, f64)]) -> Result<Self> {
+        check_bounds(bounds)?;
+        if points_per_dim.len() != bounds.len() {
+            return Err(GprlError::DimensionMismatch {
+                what: "grid points per dimension against support bounds".into(),
+                expected: bounds.len(),
+                found: points_per_dim.len(),
+            });
+        }
+        if points_per_dim.contains(&0) {
+            return Err(GprlError::InvalidConfig(format!(
+                "a grid needs at least one point per dimension, got {points_per_dim:?}"
+            )));
+        }
+        let total: usize = points_per_dim.iter().product();
+        let points = (0..total)
+            .map(|mut index| {
+                points_per_dim
+                    .iter()
+                    .zip(bounds)
+                    .map(|(&n, &(lo, hi))| {
+                        let k = index % n;
+                        index /= n;
+                        lo + (k as f64 + 0.5) / n as f64 * (hi - lo)
+                    })
+                    .collect()
+            })
+            .collect();
         Ok(Self {
             points,
             bounds: bounds.to_vec(),

@@ -8,6 +8,19 @@
 //!
 //! Expected kernel row under s' ~ N(μ, diag σ²):
 //! W_j(μ, σ²) = c² Π_d λ_d / √(Π_d (λ_d² + σ_d²)) · exp(−½ Σ_d (μ_d − s_jd)² / (λ_d² + σ_d²)).
+//!
+//! ## Hyperparameter policies
+//!
+//! The paper refits (c², λ) by evidence maximisation after every evaluation
+//! ([`ValueHyperparameters::Evidence`]). The evidence of a value function is a poor guide to a
+//! good planner: sharp fits have large negative lobes in P = W K_inv, γP stops being a
+//! contraction, and the closed form returns negative or exploding values (docs/results.md).
+//! [`ValueHyperparameters::Fixed`] holds them at given values (length scales in state units or
+//! as fractions of the support box), and [`ValueHyperparameters::FrozenAfter`] fits the first
+//! few times and then holds the last fit. Held hyperparameters keep C = K_V + σ²_V I, its factor
+//! and K_inv for the whole run: a refit to new values is one O(N²) solve.
+
+use std::sync::Arc;
 
 use faer::{Mat, MatRef};
 use gp_core::fastmath::exp;
@@ -20,9 +33,75 @@ use serde::{Deserialize, Serialize};
 use crate::error::{GprlError, Result, check_finite};
 use crate::support::SupportSet;
 
+/// Length scales of a value GP whose hyperparameters are held fixed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LengthScales {
+    /// In state units, one per state dimension.
+    Absolute(Vec<f64>),
+    /// As fractions of the support box's width, one per state dimension.
+    BoxFraction(Vec<f64>),
+}
+
+impl LengthScales {
+    /// The length scales in state units for a support box.
+    pub fn resolve(&self, bounds: &[(f64, f64)]) -> Result<Vec<f64>> {
+        let (values, absolute) = match self {
+            LengthScales::Absolute(v) => (v, true),
+            LengthScales::BoxFraction(v) => (v, false),
+        };
+        if values.len() != bounds.len() {
+            return Err(GprlError::DimensionMismatch {
+                what: "fixed value-GP length scales against state dimensions".into(),
+                expected: bounds.len(),
+                found: values.len(),
+            });
+        }
+        values
+            .iter()
+            .zip(bounds)
+            .map(|(&l, &(lo, hi))| {
+                let l = if absolute { l } else { l * (hi - lo) };
+                if l.is_finite() && l > 0.0 {
+                    Ok(l)
+                } else {
+                    Err(GprlError::InvalidConfig(format!(
+                        "a value-GP length scale must be positive and finite, got {l}"
+                    )))
+                }
+            })
+            .collect()
+    }
+}
+
+/// How the value GP's hyperparameters (c², λ) are chosen at each fit.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case")]
+pub enum ValueHyperparameters {
+    /// Evidence maximisation at every fit (the paper).
+    #[default]
+    Evidence,
+    /// Held at these values (standardised-value units for c²).
+    Fixed {
+        /// c².
+        signal_variance: f64,
+        /// λ.
+        lengthscales: LengthScales,
+    },
+    /// Evidence maximisation at the first `fits` fits (the first is the fit to the immediate
+    /// reward), then held at the last of them.
+    FrozenAfter {
+        /// Evidence fits before the hyperparameters are held (≥ 1).
+        fits: usize,
+    },
+}
+
 /// How the value GP is fitted.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ValueGpConfig {
+    /// How c² and λ are chosen (the paper: evidence maximisation at every fit).
+    #[serde(default)]
+    pub hyperparameters: ValueHyperparameters,
     /// Noise variance in standardised units (the paper: 0.1).
     pub noise_variance: f64,
     /// Random restarts after the first start.
@@ -48,9 +127,48 @@ pub struct ValueGpConfig {
     pub jitter: JitterPolicy,
 }
 
+impl ValueGpConfig {
+    /// Checks the settings that do not depend on the support (length scales are checked against
+    /// the support when they are resolved).
+    pub fn validate(&self) -> Result<()> {
+        if !(self.noise_variance.is_finite() && self.noise_variance >= 0.0) {
+            return Err(GprlError::InvalidConfig(format!(
+                "the value GP's noise variance must be finite and ≥ 0, got {}",
+                self.noise_variance
+            )));
+        }
+        match &self.hyperparameters {
+            ValueHyperparameters::Evidence => Ok(()),
+            ValueHyperparameters::Fixed {
+                signal_variance, ..
+            } if !(signal_variance.is_finite() && *signal_variance > 0.0) => {
+                Err(GprlError::InvalidConfig(format!(
+                    "a fixed value GP's signal variance must be positive and finite, got \
+                     {signal_variance}"
+                )))
+            }
+            ValueHyperparameters::Fixed { .. } => Ok(()),
+            ValueHyperparameters::FrozenAfter { fits: 0 } => Err(GprlError::InvalidConfig(
+                "a frozen value GP needs at least one evidence fit".into(),
+            )),
+            ValueHyperparameters::FrozenAfter { .. } => Ok(()),
+        }
+    }
+
+    /// Whether the fit after `gp` keeps `gp`'s hyperparameters (and so its factorisation).
+    pub fn holds(&self, gp: &ValueGp) -> bool {
+        match self.hyperparameters {
+            ValueHyperparameters::Evidence => false,
+            ValueHyperparameters::Fixed { .. } => true,
+            ValueHyperparameters::FrozenAfter { fits } => gp.evidence_fits >= fits,
+        }
+    }
+}
+
 impl Default for ValueGpConfig {
     fn default() -> Self {
         Self {
+            hyperparameters: ValueHyperparameters::Evidence,
             noise_variance: 0.1,
             restarts: 0,
             warm_start: false,
@@ -84,12 +202,18 @@ pub struct ValueFunction {
 }
 
 /// A fitted value GP.
+///
+/// Value GPs with the same hyperparameters on the same support share their factorisation and
+/// K_inv ([`ValueGp::shares_basis`]): policy iteration uses that to keep work that depends on
+/// K_inv alone across iterations.
 #[derive(Debug, Clone)]
 pub struct ValueGp {
     function: ValueFunction,
-    support: Mat<f64>,
+    support: Arc<Mat<f64>>,
     gp: ExactGp,
-    k_inv: Mat<f64>,
+    k_inv: Arc<Mat<f64>>,
+    /// Evidence fits behind the current hyperparameters (the frozen policy counts them).
+    evidence_fits: usize,
 }
 
 fn standardise(values: &[f64]) -> (f64, f64, Vec<f64>) {
@@ -102,8 +226,10 @@ fn standardise(values: &[f64]) -> (f64, f64, Vec<f64>) {
 }
 
 impl ValueGp {
-    /// Fits the value GP to raw support values (standardised inside). `previous` is the
-    /// previous fit, used as the first start when `config.warm_start` is set.
+    /// Fits the value GP to raw support values (standardised inside) as `config.hyperparameters`
+    /// says. `previous` is the previous fit of the same run: the first start of the evidence fit
+    /// when `config.warm_start` is set, and the GP whose factorisation held hyperparameters reuse
+    /// (it must be on the same support).
     pub fn fit<R: Rng + ?Sized>(
         support: &SupportSet,
         values: &[f64],
@@ -120,6 +246,39 @@ impl ValueGp {
         }
         check_finite("support values", values)?;
         let (mean, sd, z) = standardise(values);
+        let held = match (&config.hyperparameters, previous) {
+            (ValueHyperparameters::Evidence, _) => None,
+            (ValueHyperparameters::Fixed { .. }, Some(p)) => Some(p),
+            (ValueHyperparameters::FrozenAfter { fits }, Some(p)) if p.evidence_fits >= *fits => {
+                Some(p)
+            }
+            _ => None,
+        };
+        if let Some(p) = held {
+            if p.support.nrows() != support.len() {
+                return Err(GprlError::DimensionMismatch {
+                    what: "support of the previous value GP".into(),
+                    expected: support.len(),
+                    found: p.support.nrows(),
+                });
+            }
+            return p.with_values(values, (mean, sd));
+        }
+        if let ValueHyperparameters::Fixed {
+            signal_variance,
+            lengthscales,
+        } = &config.hyperparameters
+        {
+            return Self::from_hyperparameters(
+                support,
+                values,
+                *signal_variance,
+                lengthscales.resolve(support.bounds())?,
+                config.noise_variance,
+                &config.jitter,
+                (mean, sd),
+            );
+        }
         let x = support.matrix();
         let (c2, ls) = match previous {
             Some(p) if config.warm_start => (
@@ -147,7 +306,7 @@ impl ValueGp {
             jitter: config.jitter,
         };
         let fitted = gp_core::fit_hyperparameters(x.as_ref(), &z, &fit_config, rng)?;
-        Self::from_hyperparameters(
+        let mut gp = Self::from_hyperparameters(
             support,
             values,
             fitted.gp.kernel().variance(),
@@ -155,7 +314,34 @@ impl ValueGp {
             config.noise_variance,
             &config.jitter,
             (mean, sd),
-        )
+        )?;
+        gp.evidence_fits = previous.map_or(0, |p| p.evidence_fits) + 1;
+        Ok(gp)
+    }
+
+    /// The same value GP (support, hyperparameters, factorisation) on other support values:
+    /// one O(N²) solve.
+    fn with_values(&self, values: &[f64], standardisation: (f64, f64)) -> Result<Self> {
+        let gp = self.gp.with_targets(values)?;
+        Ok(Self {
+            function: ValueFunction {
+                values: values.to_vec(),
+                value_mean: standardisation.0,
+                value_scale: standardisation.1,
+                beta: gp.alpha().to_vec(),
+                ..self.function.clone()
+            },
+            support: self.support.clone(),
+            gp,
+            k_inv: self.k_inv.clone(),
+            evidence_fits: self.evidence_fits,
+        })
+    }
+
+    /// Whether `other` has the same factorisation (and so the same K_inv): true for the fits
+    /// of one run under held hyperparameters.
+    pub fn shares_basis(&self, other: &ValueGp) -> bool {
+        Arc::ptr_eq(&self.k_inv, &other.k_inv)
     }
 
     /// A value GP at given (standardised-fit) hyperparameters.
@@ -184,9 +370,10 @@ impl ValueGp {
                 value_scale: standardisation.1,
                 beta,
             },
-            support: x,
+            support: Arc::new(x),
             gp,
-            k_inv,
+            k_inv: Arc::new(k_inv),
+            evidence_fits: 0,
         })
     }
 
@@ -221,7 +408,7 @@ impl ValueGp {
 
     /// K_inv = (K_V + σ²_V I)⁻¹ of the standardised fit.
     pub fn k_inv(&self) -> MatRef<'_, f64> {
-        self.k_inv.as_ref()
+        Mat::as_ref(&self.k_inv)
     }
 
     /// β = K_inv v for the raw support values.
@@ -231,7 +418,7 @@ impl ValueGp {
 
     /// The support states as a matrix.
     pub fn support(&self) -> MatRef<'_, f64> {
-        self.support.as_ref()
+        Mat::as_ref(&self.support)
     }
 
     /// The jitter the factorisation needed.
@@ -252,7 +439,7 @@ impl ValueGp {
     /// Writes W_j(μ, σ²) for every support point j into `out` (length N).
     pub fn expected_kernel_row(&self, mean: &[f64], variance: &[f64], out: &mut [f64]) {
         expected_kernel_row(
-            self.support.as_ref(),
+            Mat::as_ref(&self.support),
             self.function.signal_variance,
             &self.function.lengthscales,
             mean,
