@@ -45,9 +45,14 @@ enum Command {
     /// Run every experiment of the paper and its supplement; write results, figures, a report.
     Reproduce {
         /// Run only this experiment (repeatable): mountain-car, cart-pole,
-        /// cart-pole-no-termination, wind-farm, sensitivity, icm.
+        /// cart-pole-no-termination, wind-farm, sensitivity, icm, oracle, sample-efficiency;
+        /// under the stable planner each is NAME-stable.
         #[arg(long = "experiment")]
         experiments: Vec<String>,
+        /// The planners to run the experiments under: paper (GP policy iteration as the paper
+        /// has it), stable (fwpi's stable planner, experiments named NAME-stable) or both.
+        #[arg(long, default_value = "both")]
+        planner: String,
         /// Seeds 0..N−1 for every case and target type (default: 50).
         #[arg(long)]
         runs: Option<usize>,
@@ -71,6 +76,9 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// Print the experiments that would run as a `--config` file (JSON) and run nothing.
+        #[arg(long)]
+        print_config: bool,
     },
     /// Rebuild summary.json, report.md and figures/ from the runs recorded in OUT (merging the
     /// shards' runs files).
@@ -160,6 +168,7 @@ fn run(cli: Cli) -> Result<(), String> {
         }
         Command::Reproduce {
             experiments,
+            planner,
             runs,
             quick,
             config,
@@ -167,9 +176,11 @@ fn run(cli: Cli) -> Result<(), String> {
             jobs,
             shard,
             quiet,
+            print_config,
         } => {
             let options = reproduce::Options {
                 experiments,
+                planners: reproduce::parse_planners(&planner)?,
                 runs,
                 quick,
                 config,
@@ -185,6 +196,13 @@ fn run(cli: Cli) -> Result<(), String> {
                 shard: shard.as_deref().map(reproduce::parse_shard).transpose()?,
                 quiet,
             };
+            if print_config {
+                let experiments = reproduce::select(&options)?;
+                let mut stdout = std::io::stdout().lock();
+                serde_json::to_writer_pretty(&mut stdout, &experiments)
+                    .map_err(|e| e.to_string())?;
+                return writeln!(stdout).map_err(|e| e.to_string());
+            }
             let inv = reproduce::reproduce(&options)?;
             eprintln!(
                 "{} runs in {:.1} s on {} threads ({} failed); results in {}",

@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::time::Instant;
 
-use fwpi::{Experiment, RunRecord, RunSpec};
+use fwpi::{Experiment, Planner, RunRecord, RunSpec};
 
 use crate::report::{Invocation, Study, run_files};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -22,8 +22,11 @@ use serde::{Deserialize, Serialize};
 /// What to run.
 #[derive(Debug, Clone)]
 pub struct Options {
-    /// Experiment names (empty: all).
+    /// Experiment names (empty: all), each under every selected planner (`mountain-car` is
+    /// `mountain-car-stable` under the stable planner).
     pub experiments: Vec<String>,
+    /// The planners whose experiments run.
+    pub planners: Vec<Planner>,
     /// Seeds 0..runs−1 per case and target type (None: each experiment's default).
     pub runs: Option<usize>,
     /// The small study for a first look.
@@ -50,16 +53,24 @@ pub struct Failure {
     pub error: String,
 }
 
-/// The quick study: two seeds of everything, three sensitivity levels.
+/// The quick study: two seeds of everything, three sensitivity levels, two sample counts per
+/// benchmark of the sample-efficiency study (the smallest and the paper's).
 pub fn quick_experiments() -> Vec<Experiment> {
+    let keep = |levels: &[f64], l: Option<f64>| {
+        l.is_some_and(|l| levels.iter().any(|x| (x - l).abs() < 1e-12))
+    };
     Experiment::all()
         .into_iter()
         .map(|mut e| {
             e.runs = 2;
-            if e.name == "sensitivity" {
-                e.cases.retain(|c| {
-                    c.level
-                        .is_some_and(|l| [5e-4, 1e-3, 1.5e-3].iter().any(|x| (x - l).abs() < 1e-12))
+            let base = e.name.trim_end_matches(Planner::Stable.suffix());
+            if base == "sensitivity" {
+                e.cases.retain(|c| keep(&[5e-4, 1e-3, 1.5e-3], c.level));
+            }
+            if base == "sample-efficiency" {
+                e.cases.retain(|c| match c.benchmark.name.as_str() {
+                    "mountain-car" => keep(&[3.0, 20.0], c.level),
+                    _ => keep(&[2.0, 5.0], c.level),
                 });
             }
             e
@@ -67,7 +78,19 @@ pub fn quick_experiments() -> Vec<Experiment> {
         .collect()
 }
 
-fn select(options: &Options) -> Result<Vec<Experiment>, String> {
+/// Parses `--planner`: paper, stable or both.
+pub fn parse_planners(s: &str) -> Result<Vec<Planner>, String> {
+    match s {
+        "both" => Ok(Planner::ALL.to_vec()),
+        other => other
+            .parse::<Planner>()
+            .map(|p| vec![p])
+            .map_err(|_| format!("--planner {other:?}: expected paper, stable or both")),
+    }
+}
+
+/// The experiments `options` selects (built-in, quick or from `--config`, with `--runs`).
+pub fn select(options: &Options) -> Result<Vec<Experiment>, String> {
     let pool = match &options.config {
         Some(path) => {
             let text = std::fs::read_to_string(path)
@@ -78,17 +101,41 @@ fn select(options: &Options) -> Result<Vec<Experiment>, String> {
         None if options.quick => quick_experiments(),
         None => Experiment::all(),
     };
+    let planned: Vec<Experiment> = pool
+        .iter()
+        .filter(|e| options.planners.contains(&e.planner()))
+        .cloned()
+        .collect();
     let mut chosen = if options.experiments.is_empty() {
-        pool
+        planned
     } else {
-        let mut chosen = Vec::new();
+        let mut chosen: Vec<Experiment> = Vec::new();
         for name in &options.experiments {
-            let e = pool.iter().find(|e| &e.name == name).ok_or_else(|| {
-                let names: Vec<&str> = pool.iter().map(|e| e.name.as_str()).collect();
-                format!("unknown experiment {name:?} (one of {})", names.join(", "))
-            })?;
-            if !chosen.iter().any(|c: &Experiment| &c.name == name) {
-                chosen.push(e.clone());
+            let base = name.trim_end_matches(Planner::Stable.suffix());
+            let wanted: Vec<String> = if base != name {
+                vec![name.clone()]
+            } else {
+                options
+                    .planners
+                    .iter()
+                    .map(|p| format!("{base}{}", p.suffix()))
+                    .collect()
+            };
+            let found: Vec<&Experiment> = planned
+                .iter()
+                .filter(|e| wanted.contains(&e.name))
+                .collect();
+            if found.is_empty() {
+                let names: Vec<&str> = planned.iter().map(|e| e.name.as_str()).collect();
+                return Err(format!(
+                    "unknown experiment {name:?} for the selected planners (one of {})",
+                    names.join(", ")
+                ));
+            }
+            for e in found {
+                if !chosen.iter().any(|c| c.name == e.name) {
+                    chosen.push(e.clone());
+                }
             }
         }
         chosen

@@ -144,3 +144,60 @@ fn env_step_runs_the_true_dynamics() {
     let (ok, _, _) = xtask(&["env", "step", "cart-pole", "--member", "7"], input);
     assert!(!ok, "member 7 of cart-pole does not exist");
 }
+
+#[test]
+fn reproduce_selects_experiments_by_planner() {
+    let names = |args: &[&str]| -> Result<Vec<String>, String> {
+        let mut all = vec!["reproduce", "--print-config"];
+        all.extend_from_slice(args);
+        let (ok, out, err) = xtask(&all, "");
+        if !ok {
+            return Err(err);
+        }
+        let v: Value = serde_json::from_str(&out).unwrap();
+        Ok(v.as_array()
+            .unwrap()
+            .iter()
+            .map(|e| e["name"].as_str().unwrap().to_string())
+            .collect())
+    };
+    let one = |args: &[&str]| names(args).unwrap();
+    assert_eq!(
+        one(&["--experiment", "mountain-car", "--planner", "stable"]),
+        ["mountain-car-stable"]
+    );
+    assert_eq!(
+        one(&["--experiment", "mountain-car", "--planner", "paper"]),
+        ["mountain-car"]
+    );
+    assert_eq!(
+        one(&["--experiment", "mountain-car"]),
+        ["mountain-car", "mountain-car-stable"],
+        "both planners by default"
+    );
+    assert_eq!(
+        one(&["--experiment", "oracle-stable"]),
+        ["oracle-stable"],
+        "a full name selects itself"
+    );
+    let paper = one(&["--planner", "paper"]);
+    let stable = one(&["--planner", "stable"]);
+    assert!(paper.iter().all(|n| !n.ends_with("-stable")) && paper.len() == 8);
+    assert!(stable.iter().all(|n| n.ends_with("-stable")) && stable.len() == 7);
+    assert_eq!(one(&[]).len(), 15);
+    // Cart-pole without termination is GPRL as published: no stable variant.
+    let err = names(&[
+        "--experiment",
+        "cart-pole-no-termination",
+        "--planner",
+        "stable",
+    ]);
+    assert!(err.unwrap_err().contains("unknown experiment"));
+    let err = names(&["--experiment", "mountain-car-stable", "--planner", "paper"]);
+    assert!(err.is_err());
+    assert!(
+        names(&["--planner", "evidence"])
+            .unwrap_err()
+            .contains("--planner")
+    );
+}

@@ -33,6 +33,21 @@ pub struct LearnConfig {
     /// (`gprl::Policy::with_lookahead`; a documented variant, not the paper's method).
     #[serde(default = "one_step")]
     pub lookahead: usize,
+    /// How an environment's goal states (mountain car's x ≥ 0.45, v ≥ 0) enter planning.
+    #[serde(default)]
+    pub goal: GoalInPlanning,
+}
+
+/// How goal states (an environment whose termination is [`Termination::Goal`]) enter planning.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum GoalInPlanning {
+    /// Planning ignores them (the paper): the reward, centred on the goal, is all that marks it.
+    #[default]
+    Ignore,
+    /// Goal states are absorbing with the value of staying at the reward's peak forever,
+    /// R_max/(1 − γ): reaching the goal is worth at least as much as hovering beside it.
+    Absorbing,
 }
 
 fn one_step() -> usize {
@@ -46,6 +61,7 @@ impl Default for LearnConfig {
             policy_iteration: PolicyIterationConfig::default(),
             termination: true,
             lookahead: 1,
+            goal: GoalInPlanning::Ignore,
         }
     }
 }
@@ -208,13 +224,17 @@ fn plan<R: Rng>(
     let actions = env.actions();
     let start = Instant::now();
     let absorbing_fn = |s: &[f64]| env.is_terminal(s);
-    let absorbing = match env.termination() {
-        Termination::Absorbing { value } if config.termination => Some(Absorbing {
-            is_absorbing: &absorbing_fn,
-            value,
-        }),
+    let absorbing_value = match env.termination() {
+        Termination::Absorbing { value } if config.termination => Some(value),
+        Termination::Goal if config.goal == GoalInPlanning::Absorbing => {
+            Some(reward.peak() / (1.0 - config.policy_iteration.gamma))
+        }
         _ => None,
     };
+    let absorbing = absorbing_value.map(|value| Absorbing {
+        is_absorbing: &absorbing_fn,
+        value,
+    });
     let problem = Problem {
         model: dynamics.as_ref(),
         support,

@@ -18,6 +18,7 @@ use serde::{Deserialize, Serialize};
 use crate::agent::{Agent, LearnConfig, learn, learn_with_true_dynamics};
 use crate::dynamics::TargetType;
 use crate::error::{FwpiError, Result};
+use crate::planner::{Planner, StablePlanner};
 use crate::rollout::{Metric, Success, rollout};
 
 /// Which fleet a benchmark uses.
@@ -48,58 +49,6 @@ impl FleetSpec {
             FleetSpec::CartPole => envs::cart_pole_fleet(),
             FleetSpec::WindFarm => envs::wind_farm_fleet(),
         }
-    }
-}
-
-/// Which planner a benchmark's configuration is: a label carried into every run record.
-#[derive(
-    Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Default, Serialize, Deserialize,
-)]
-#[serde(rename_all = "lowercase")]
-pub enum Planner {
-    /// GP policy iteration as the paper has it (centred LHS support, evidence refits of the
-    /// value GP at every iteration, the absolute convergence test).
-    #[default]
-    Paper,
-    /// fwpi's stable planner: a support design, held value-GP hyperparameters and convergence
-    /// by an unchanged policy, chosen per benchmark by measurement (docs/results.md).
-    Stable,
-}
-
-impl Planner {
-    /// Both planners, paper first.
-    pub const ALL: [Planner; 2] = [Planner::Paper, Planner::Stable];
-
-    /// The lowercase name used in files and reports.
-    pub fn name(&self) -> &'static str {
-        match self {
-            Planner::Paper => "paper",
-            Planner::Stable => "stable",
-        }
-    }
-
-    /// The suffix of an experiment's name under this planner ("" or "-stable").
-    pub fn suffix(&self) -> &'static str {
-        match self {
-            Planner::Paper => "",
-            Planner::Stable => "-stable",
-        }
-    }
-}
-
-impl std::fmt::Display for Planner {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl std::str::FromStr for Planner {
-    type Err = FwpiError;
-    fn from_str(s: &str) -> Result<Self> {
-        Planner::ALL
-            .into_iter()
-            .find(|p| p.name() == s)
-            .ok_or_else(|| FwpiError::Invalid(format!("unknown planner {s:?} (paper, stable)")))
     }
 }
 
@@ -281,6 +230,36 @@ impl Benchmark {
         self
     }
 
+    /// The same benchmark under fwpi's stable planner ([`StablePlanner`]: support design, held
+    /// value-GP hyperparameters, convergence by an unchanged policy, held actions, goal states);
+    /// the fleet, the sample counts, the model fits, the episode and the metric stay as they are.
+    pub fn stable(mut self) -> Self {
+        let plan = match self.fleet {
+            FleetSpec::MountainCar | FleetSpec::MountainCarSensitivity { .. } => {
+                StablePlanner::mountain_car()
+            }
+            FleetSpec::CartPole => StablePlanner::cart_pole(),
+            FleetSpec::WindFarm => StablePlanner::wind_farm(),
+        };
+        self.planner = Planner::Stable;
+        self.support = plan.support;
+        self.learn.policy_iteration = plan.policy_iteration;
+        self.learn.goal = plan.goal;
+        self
+    }
+
+    /// The same benchmark with `target` samples for the target (member 0), the sources' counts
+    /// unchanged.
+    pub fn with_target_samples(mut self, target: usize) -> Self {
+        let mut samples = self
+            .samples
+            .clone()
+            .unwrap_or_else(|| self.fleet.build().samples);
+        samples[0] = target;
+        self.samples = Some(samples);
+        self
+    }
+
     /// The fleet with this benchmark's sample counts.
     pub fn fleet(&self) -> Result<Fleet> {
         let mut fleet = self.fleet.build();
@@ -298,12 +277,13 @@ impl Benchmark {
     }
 }
 
-/// One cell of an experiment: a benchmark, and the sensitivity level it was built for.
+/// One cell of an experiment: a benchmark, and the level it was built for.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Case {
     /// The benchmark.
     pub benchmark: Benchmark,
-    /// Source A's power in the sensitivity study.
+    /// The experiment's level: source A's power in the sensitivity study, the target's sample
+    /// count in the sample-efficiency study.
     pub level: Option<f64>,
 }
 
@@ -449,8 +429,56 @@ impl Experiment {
         }
     }
 
-    /// Every experiment of the default study, in order.
-    pub fn all() -> Vec<Self> {
+    /// Mountain car and cart-pole with the target's sample count as the level (mountain car 3,
+    /// 5, 10, 20, 40; cart-pole 2, 5, 10, 20, 50; the sources' counts as in the paper), every
+    /// learning target type: how many target samples each needs.
+    pub fn sample_efficiency() -> Self {
+        let cases = |benchmark: fn() -> Benchmark, counts: [usize; 5]| {
+            counts.into_iter().map(move |n| Case {
+                benchmark: benchmark().with_target_samples(n),
+                level: Some(n as f64),
+            })
+        };
+        Self {
+            name: "sample-efficiency".into(),
+            description: "success against the target's sample count (mountain car, cart-pole)"
+                .into(),
+            cases: cases(Benchmark::mountain_car, [3, 5, 10, 20, 40])
+                .chain(cases(Benchmark::cart_pole, [2, 5, 10, 20, 50]))
+                .collect(),
+            targets: vec![
+                TargetType::Joint,
+                TargetType::Single,
+                TargetType::Fleet,
+                TargetType::Icm,
+            ],
+            runs: 50,
+            first_seed: 0,
+        }
+    }
+
+    /// The same experiment under `planner`: under the stable planner its name gets the suffix
+    /// `-stable` and every benchmark the stable planner's settings ([`Benchmark::stable`]).
+    pub fn under(mut self, planner: Planner) -> Self {
+        if planner == Planner::Stable && self.planner() != Planner::Stable {
+            self.name.push_str(planner.suffix());
+            self.description.push_str(", stable planner");
+            for c in &mut self.cases {
+                c.benchmark = c.benchmark.clone().stable();
+            }
+        }
+        self
+    }
+
+    /// The planner of the experiment's benchmarks (of its first case).
+    pub fn planner(&self) -> Planner {
+        self.cases
+            .first()
+            .map_or(Planner::Paper, |c| c.benchmark.planner)
+    }
+
+    /// The experiments under the paper's planner, in order.
+    pub fn paper_study() -> Vec<Self> {
         vec![
             Self::mountain_car(),
             Self::cart_pole(),
@@ -459,7 +487,26 @@ impl Experiment {
             Self::sensitivity(),
             Self::icm(),
             Self::oracle(),
+            Self::sample_efficiency(),
         ]
+    }
+
+    /// The experiments under the stable planner (`mountain-car-stable`, …), in order: every
+    /// paper experiment but cart-pole without termination (GPRL as published, a paper-planner
+    /// ablation).
+    pub fn stable_study() -> Vec<Self> {
+        Self::paper_study()
+            .into_iter()
+            .filter(|e| e.name != "cart-pole-no-termination")
+            .map(|e| e.under(Planner::Stable))
+            .collect()
+    }
+
+    /// Every experiment of the default study: the paper planner's, then the stable planner's.
+    pub fn all() -> Vec<Self> {
+        let mut all = Self::paper_study();
+        all.extend(Self::stable_study());
+        all
     }
 
     /// An experiment of [`Experiment::all`] by name.

@@ -35,11 +35,12 @@ pub mod agent;
 pub mod dynamics;
 pub mod error;
 pub mod experiment;
+pub mod planner;
 pub mod rollout;
 
 pub use agent::{
-    Agent, Diagnostics, LearnConfig, SavedAgent, Timings, learn, learn_with_true_dynamics,
-    reward_of,
+    Agent, Diagnostics, GoalInPlanning, LearnConfig, SavedAgent, Timings, learn,
+    learn_with_true_dynamics, reward_of,
 };
 pub use dynamics::{
     DimModel, ModelConfig, SavedModel, SharedModel, StateLayout, TargetType, fit_dimension,
@@ -47,9 +48,10 @@ pub use dynamics::{
 };
 pub use error::{FwpiError, Result};
 pub use experiment::{
-    Benchmark, Case, Experiment, FleetSpec, Planner, RunOutput, RunRecord, RunSpec, SupportSpec,
-    run, value_grid,
+    Benchmark, Case, Experiment, FleetSpec, RunOutput, RunRecord, RunSpec, SupportSpec, run,
+    value_grid,
 };
+pub use planner::{Planner, StablePlanner};
 pub use rollout::{Metric, Rollout, Success, rollout};
 
 pub use envs;

@@ -77,6 +77,14 @@ impl Reward {
         r
     }
 
+    /// The largest reward, at the goal: Π_d 1/(√(2π) σ_R,d).
+    pub fn peak(&self) -> f64 {
+        self.sigma
+            .iter()
+            .map(|s| 1.0 / (s * (2.0 * std::f64::consts::PI).sqrt()))
+            .product()
+    }
+
     /// R(s) at a state (the zero-variance case).
     pub fn at(&self, state: &[f64]) -> f64 {
         let zero = vec![0.0; state.len()];

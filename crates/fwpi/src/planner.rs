@@ -1,0 +1,186 @@
+//! The two planners: GP policy iteration as the paper has it, and fwpi's stable planner.
+//!
+//! The paper's planner (centred Latin-hypercube support, the value GP refitted by evidence
+//! maximisation after every evaluation, an absolute convergence test) caps every result of the
+//! study: with the true dynamics it solves mountain car in 80% of the runs and cart-pole in a
+//! quarter (docs/results.md). The evidence of a value function is a poor guide to planning: the
+//! sharp fits it often prefers have large negative lobes in P = W K_inv, γP stops being a
+//! contraction, and the closed-form evaluation returns negative or exploding values.
+//!
+//! The stable planner keeps GPRL's maths (a GP value function on support states, closed-form
+//! evaluation v = (I − γP)⁻¹ r, greedy improvement with the expected kernel rows) and changes
+//! how it is set up, per benchmark:
+//!
+//! | | mountain car | cart-pole | wind farm |
+//! |---|---|---|---|
+//! | support | grid 16 × 16 in the env's box | grid 6 × 5 × 6 × 5 in (±3, ±2, ±0.3, ±2) | grid 21 × 21 × 1 in the env's box |
+//! | value GP c², λ (held) | 1, (0.6, 0.5) | 0.3, (0.8, 0.7, 0.07, 0.7) | 1, (Δ, Δ, 1000), Δ = the yaw spacing 1.95/21 |
+//! | value-GP noise | 0.15 | 0.1 | 0.1 |
+//! | action held for | 1 step | 3 steps | 5 steps |
+//! | goal states | absorbing at R_max/(1 − γ) | (failure absorbing at 0, as the paper planner) | — |
+//!
+//! and in every case convergence when the greedy policy is unchanged (relative value tolerance
+//! 1e−6), at most 20 iterations, γ = 0.99 per step. Held hyperparameters make the run factorise
+//! K_V once and form M = W K_inv once ([`gprl::ValueHyperparameters`]). The constants were
+//! chosen on seeds 100–149, apart from the seeds 0–49 the study reports; the measurements behind
+//! each choice are in docs/results.md.
+//!
+//! Why each change: a regular grid of cell centres covers the box evenly, so one length scale
+//! per dimension (about one to six grid spacings) fits the whole value function; held length
+//! scales keep P close to a smoothing operator (row sums near 1, small negative lobes) so that
+//! γP is a contraction; held actions let cart-pole's one-step look-ahead see the effect of a
+//! push (at τ = 0.02 s one step moves x and θ by τẋ and τθ̇ only) and the wind farm's see a
+//! 5° yaw change rather than a 1° one inside the model's error; absorbing goal states stop the
+//! mountain car from parking beside the reward's peak (x ≥ 0.45 ends the episode, the reward
+//! peaks at x = 0.45 with v = 0).
+
+use envs::turbine_row::SAMPLING_YAW;
+use gprl::{
+    Convergence, LengthScales, PolicyIterationConfig, SpectralRadius, SupportDesign, ValueGpConfig,
+    ValueHyperparameters,
+};
+use serde::{Deserialize, Serialize};
+
+use crate::agent::GoalInPlanning;
+use crate::error::{FwpiError, Result};
+use crate::experiment::SupportSpec;
+
+/// Which planner a benchmark's configuration is: a label carried into every run record.
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Default, Serialize, Deserialize,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum Planner {
+    /// GP policy iteration as the paper has it (centred LHS support, evidence refits of the
+    /// value GP at every iteration, the absolute convergence test).
+    #[default]
+    Paper,
+    /// fwpi's stable planner: a support design, held value-GP hyperparameters and convergence
+    /// by an unchanged policy, chosen per benchmark by measurement (docs/results.md).
+    Stable,
+}
+
+impl Planner {
+    /// Both planners, paper first.
+    pub const ALL: [Planner; 2] = [Planner::Paper, Planner::Stable];
+
+    /// The lowercase name used in files and reports.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Planner::Paper => "paper",
+            Planner::Stable => "stable",
+        }
+    }
+
+    /// The suffix of an experiment's name under this planner ("" or "-stable").
+    pub fn suffix(&self) -> &'static str {
+        match self {
+            Planner::Paper => "",
+            Planner::Stable => "-stable",
+        }
+    }
+}
+
+impl std::fmt::Display for Planner {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Planner {
+    type Err = FwpiError;
+    fn from_str(s: &str) -> Result<Self> {
+        Planner::ALL
+            .into_iter()
+            .find(|p| p.name() == s)
+            .ok_or_else(|| FwpiError::Invalid(format!("unknown planner {s:?} (paper, stable)")))
+    }
+}
+
+/// What the stable planner sets for one benchmark.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StablePlanner {
+    /// The support states.
+    pub support: SupportSpec,
+    /// Policy iteration (value GP, convergence, held actions).
+    pub policy_iteration: PolicyIterationConfig,
+    /// How goal states enter planning.
+    pub goal: GoalInPlanning,
+}
+
+fn stable_policy_iteration(
+    signal_variance: f64,
+    lengthscales: Vec<f64>,
+    noise_variance: f64,
+    action_repeat: usize,
+) -> PolicyIterationConfig {
+    PolicyIterationConfig {
+        gamma: 0.99,
+        convergence: Convergence::PolicyUnchanged {
+            relative_tolerance: 1e-6,
+        },
+        max_iterations: 20,
+        value_gp: ValueGpConfig {
+            hyperparameters: ValueHyperparameters::Fixed {
+                signal_variance,
+                lengthscales: LengthScales::Absolute(lengthscales),
+            },
+            noise_variance,
+            ..ValueGpConfig::default()
+        },
+        spectral_radius: SpectralRadius::Final,
+        action_repeat,
+        ..PolicyIterationConfig::default()
+    }
+}
+
+impl StablePlanner {
+    /// Mountain car: a 16 × 16 grid over x ∈ [−1.1, 0.55], v/0.07 ∈ [−1, 1]; c² = 1,
+    /// λ = (0.6, 0.5), noise 0.15; goal states absorbing.
+    pub fn mountain_car() -> Self {
+        Self {
+            support: SupportSpec {
+                design: SupportDesign::Grid {
+                    points_per_dim: vec![16, 16],
+                },
+                bounds: None,
+            },
+            policy_iteration: stable_policy_iteration(1.0, vec![0.6, 0.5], 0.15, 1),
+            goal: GoalInPlanning::Absorbing,
+        }
+    }
+
+    /// Cart-pole: a 6 × 5 × 6 × 5 grid over x ∈ ±3, ẋ ∈ ±2, θ ∈ ±0.3, θ̇ ∈ ±2 (cell spacings
+    /// 1, 0.8, 0.1, 0.8; 44% of the points alive), c² = 0.3, λ = (0.8, 0.7, 0.07, 0.7), noise
+    /// 0.1; actions held for 3 steps.
+    pub fn cart_pole() -> Self {
+        Self {
+            support: SupportSpec {
+                design: SupportDesign::Grid {
+                    points_per_dim: vec![6, 5, 6, 5],
+                },
+                bounds: Some(vec![(-3.0, 3.0), (-2.0, 2.0), (-0.3, 0.3), (-2.0, 2.0)]),
+            },
+            policy_iteration: stable_policy_iteration(0.3, vec![0.8, 0.7, 0.07, 0.7], 0.1, 3),
+            goal: GoalInPlanning::Ignore,
+        }
+    }
+
+    /// Wind farm: a 21 × 21 grid over the normalised yaws ±0.975 (spacing Δ = 1.95/21, about
+    /// 4.2°), the power entry at the box's centre; c² = 1, λ = (Δ, Δ, 1000): the value of a state
+    /// depends on its yaws only (the next power is predicted from them), so the power entry's
+    /// length scale is far beyond its range; noise 0.1; actions held for 5 steps (5° yaw moves).
+    pub fn wind_farm() -> Self {
+        let spacing = 2.0 * SAMPLING_YAW / 21.0;
+        Self {
+            support: SupportSpec {
+                design: SupportDesign::Grid {
+                    points_per_dim: vec![21, 21, 1],
+                },
+                bounds: None,
+            },
+            policy_iteration: stable_policy_iteration(1.0, vec![spacing, spacing, 1000.0], 0.1, 5),
+            goal: GoalInPlanning::Ignore,
+        }
+    }
+}
