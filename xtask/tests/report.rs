@@ -55,6 +55,7 @@ fn record(
         spectral_radius: Some(0.9),
         max_norm_bound: 1.1,
         min_support_value: 0.0,
+        max_support_value: 10.0,
         seconds: 2.0 + seed as f64,
         fit_seconds: if target == TargetType::Icm { 1.0 } else { 0.25 },
         policy_iteration_seconds: 1.5,

@@ -614,6 +614,9 @@ pub struct RunRecord {
     pub max_norm_bound: f64,
     /// Smallest final support value.
     pub min_support_value: f64,
+    /// Largest final support value.
+    #[serde(default)]
+    pub max_support_value: f64,
     /// Wall time of the run.
     pub seconds: f64,
     /// Wall time of the transition-model fits.
@@ -715,6 +718,11 @@ pub fn run(experiment: &str, case: &Case, target: TargetType, seed: u64) -> Resu
             .iter()
             .cloned()
             .fold(f64::INFINITY, f64::min),
+        max_support_value: d
+            .support_values
+            .iter()
+            .cloned()
+            .fold(f64::NEG_INFINITY, f64::max),
         seconds: start.elapsed().as_secs_f64(),
         fit_seconds: agent.timings.fit_seconds,
         policy_iteration_seconds: agent.timings.policy_iteration_seconds,
