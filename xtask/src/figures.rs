@@ -7,13 +7,17 @@
 //!   rate, fit seconds) above each box, optional dashed reference lines;
 //! - [`sensitivity_plot`]: box plots per source-A power level above the success rate per level;
 //! - [`correlation_heatmaps`]: corr(G) matrices, one panel per output dimension, cells annotated;
-//! - [`value_contours`]: value functions on a grid as filled contours, with the support points,
-//!   the rollout and the goal.
+//! - [`value_contours`]: value functions on a grid as filled contours on one colour scale shared
+//!   by the panels, with the support points, the rollout and the goal;
+//! - [`line_charts`]: lines over a numeric x axis (log-scaled if asked), one per target type,
+//!   solid or dashed (the sample-efficiency figure: success against target samples).
 //!
 //! Box plots follow Tukey: the box spans the quartiles (linear interpolation between order
 //! statistics, [`crate::report::quantile`]), the line is the median, the whiskers reach the most
 //! extreme observation within 1.5 IQR of the box, and points beyond are drawn as outliers
-//! (hollow circles). Boxes of at most 15 runs show every observation as a small dot too.
+//! (hollow circles). Boxes of at most 60 runs (every box of the default study) show every
+//! observation as a small dot too, spread sideways in a fixed pattern so that equal values stay
+//! visible.
 
 use std::path::Path;
 
@@ -31,7 +35,7 @@ type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
 const FONT: &str = "sans-serif";
 
 /// Up to this many observations a box also shows every observation as a dot.
-const FEW_RUNS: usize = 15;
+const FEW_RUNS: usize = 60;
 
 /// The colour of a target type, the same in every figure (Okabe–Ito palette).
 pub fn target_colour(target: TargetType) -> RGBColor {
@@ -396,13 +400,13 @@ fn draw_box_panel(
                         .iter()
                         .map(|&v| Circle::new((c, v), 3, colour.stroke_width(1))),
                 )?;
-                // With few runs the box says little: show the observations too.
+                // With few runs the box says little: show the observations too, spread over
+                // the box's width (a fixed low-discrepancy pattern: the same figure every time).
                 if values.len() <= FEW_RUNS {
-                    chart.draw_series(
-                        values
-                            .iter()
-                            .map(|&v| Circle::new((c, v), 2, BLACK.mix(0.6).filled())),
-                    )?;
+                    chart.draw_series(values.iter().enumerate().map(|(i, &v)| {
+                        let offset = ((i as f64 * 0.618_033_988_75).fract() - 0.5) * 0.8 * w;
+                        Circle::new((c + offset, v), 2, BLACK.mix(0.55).filled())
+                    }))?;
                 }
             }
             let style = (FONT, 13)
@@ -548,6 +552,192 @@ fn draw_rates(
             .label_font((FONT, 13))
             .draw()?;
     }
+    Ok(())
+}
+
+/// One line of a [`LinePanel`].
+#[derive(Debug, Clone)]
+pub struct Line {
+    /// Target type (colour).
+    pub target: TargetType,
+    /// Legend entry.
+    pub label: String,
+    /// Dashed instead of solid.
+    pub dashed: bool,
+    /// Points (x, y); a None y breaks the line.
+    pub points: Vec<(f64, Option<f64>)>,
+}
+
+/// One chart of lines over a numeric x axis.
+#[derive(Debug, Clone)]
+pub struct LinePanel {
+    /// Chart title.
+    pub title: String,
+    /// x axis description.
+    pub x_label: String,
+    /// y axis description.
+    pub y_label: String,
+    /// Log-scaled x axis, ticks at the points' x values.
+    pub log_x: bool,
+    /// The y range (None: the data's, padded).
+    pub y_range: Option<(f64, f64)>,
+    /// The lines.
+    pub lines: Vec<Line>,
+    /// Where the legend goes.
+    pub legend: Corner,
+}
+
+/// Line charts, one per panel side by side, written to `path` (`size` in pixels).
+pub fn line_charts(
+    path: &Path,
+    title: &str,
+    panels: &[LinePanel],
+    size: (u32, u32),
+) -> Result<(), String> {
+    side_by_side(path, title, panels, size, draw_line_panel)
+}
+
+fn draw_line_panel(
+    area: &Area<'_>,
+    panel: &LinePanel,
+) -> Result<(), DrawingAreaErrorKind<std::io::Error>> {
+    let xs: Vec<f64> = panel
+        .lines
+        .iter()
+        .flat_map(|l| l.points.iter().map(|p| p.0))
+        .filter(|x| x.is_finite() && (!panel.log_x || *x > 0.0))
+        .collect();
+    let ys: Vec<f64> = panel
+        .lines
+        .iter()
+        .flat_map(|l| l.points.iter().filter_map(|p| p.1))
+        .filter(|y| y.is_finite())
+        .collect();
+    if xs.is_empty() || ys.is_empty() {
+        area.draw(&Text::new(
+            format!("{}: no data", panel.title),
+            (20, 40),
+            (FONT, 18).into_font(),
+        ))?;
+        return Ok(());
+    }
+    let t = |x: f64| if panel.log_x { x.ln() } else { x };
+    let (x_lo, x_hi) = xs
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+            (a.min(t(x)), b.max(t(x)))
+        });
+    let (x_lo, x_hi) = padded_range(x_lo, x_hi);
+    let (y_lo, y_hi) = panel.y_range.unwrap_or_else(|| {
+        let (a, b) = ys
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &y| {
+                (a.min(y), b.max(y))
+            });
+        padded_range(a, b)
+    });
+    let mut ticks: Vec<f64> = xs.clone();
+    ticks.sort_by(f64::total_cmp);
+    ticks.dedup();
+    let mut builder = ChartBuilder::on(area);
+    if !panel.title.is_empty() {
+        builder.caption(&panel.title, (FONT, 18));
+    }
+    let mut chart = builder
+        .margin(10)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d(x_lo..x_hi, y_lo..y_hi)?;
+    let y_ticks = tick_formatter(y_lo, y_hi);
+    // Tick labels at the data's x values only (the axis is in transformed units).
+    let x_label = |v: &f64| {
+        ticks
+            .iter()
+            .find(|&&x| (t(x) - v).abs() < 1e-9 * (1.0 + v.abs()))
+            .map_or(String::new(), |&x| {
+                if x.fract() == 0.0 && x.abs() < 1e9 {
+                    format!("{x:.0}")
+                } else {
+                    short_number(x)
+                }
+            })
+    };
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .light_line_style(BLACK.mix(0.04))
+        .x_labels(0)
+        .y_label_formatter(&y_ticks)
+        .x_desc(panel.x_label.as_str())
+        .y_desc(panel.y_label.as_str())
+        .label_style((FONT, 14))
+        .axis_desc_style((FONT, 15))
+        .draw()?;
+    let style = (FONT, 13)
+        .into_font()
+        .color(&BLACK)
+        .pos(Pos::new(HPos::Center, VPos::Top));
+    for &x in &ticks {
+        let label = x_label(&t(x));
+        chart.draw_series(std::iter::once(PathElement::new(
+            vec![(t(x), y_lo), (t(x), y_hi)],
+            BLACK.mix(0.06),
+        )))?;
+        chart.draw_series(std::iter::once(
+            EmptyElement::at((t(x), y_lo)) + Text::new(label, (0, 4), style.clone()),
+        ))?;
+    }
+    for line in &panel.lines {
+        let colour = target_colour(line.target);
+        let stroke = colour.stroke_width(2);
+        // Runs of consecutive known points are drawn as one path each.
+        let mut runs: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
+        for &(x, y) in &line.points {
+            match y {
+                Some(y) if y.is_finite() && (!panel.log_x || x > 0.0) => {
+                    runs.last_mut().expect("never empty").push((t(x), y));
+                }
+                _ => runs.push(Vec::new()),
+            }
+        }
+        let mut first = true;
+        for run in runs.into_iter().filter(|r| !r.is_empty()) {
+            if line.dashed {
+                let series = chart.draw_series(std::iter::once(DashedPathElement::new(
+                    run.clone(),
+                    7,
+                    5,
+                    stroke,
+                )))?;
+                if first {
+                    series.label(line.label.as_str()).legend(move |(x, y)| {
+                        DashedPathElement::new(vec![(x, y), (x + 22, y)], 5, 3, stroke)
+                    });
+                }
+                chart.draw_series(
+                    run.iter()
+                        .map(|&p| Circle::new(p, 4, colour.stroke_width(2))),
+                )?;
+            } else {
+                let series =
+                    chart.draw_series(std::iter::once(PathElement::new(run.clone(), stroke)))?;
+                if first {
+                    series
+                        .label(line.label.as_str())
+                        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 22, y)], stroke));
+                }
+                chart.draw_series(run.iter().map(|&p| Circle::new(p, 4, colour.filled())))?;
+            }
+            first = false;
+        }
+    }
+    chart
+        .configure_series_labels()
+        .position(panel.legend.position())
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.4))
+        .label_font((FONT, 13))
+        .draw()?;
     Ok(())
 }
 
@@ -717,15 +907,29 @@ fn draw_colour_bar(
     Ok(())
 }
 
-/// Value functions as filled contours (20 bands, each panel on its own colour scale), with the
-/// support points, the rollout and the goal.
+/// Value functions as filled contours (20 bands on one colour scale, from the lowest to the
+/// highest value of all panels, so that panels compare), with the support points, the rollout
+/// and the goal.
 pub fn value_contours(
     path: &Path,
     title: &str,
     panels: &[ValuePanel],
     size: (u32, u32),
 ) -> Result<(), String> {
-    side_by_side(path, title, panels, size, draw_value_panel)
+    let all = panels.iter().flat_map(|p| finite(&p.values));
+    let (lo, hi) = all.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+        (lo.min(v), hi.max(v))
+    });
+    let scale = if lo.is_finite() && hi > lo {
+        (lo, hi)
+    } else if lo.is_finite() {
+        (lo - 0.5, lo + 0.5)
+    } else {
+        (0.0, 1.0)
+    };
+    side_by_side(path, title, panels, size, |area, panel| {
+        draw_value_panel(area, panel, scale)
+    })
 }
 
 const BANDS: usize = 20;
@@ -733,6 +937,7 @@ const BANDS: usize = 20;
 fn draw_value_panel(
     area: &Area<'_>,
     panel: &ValuePanel,
+    (lo, hi): (f64, f64),
 ) -> Result<(), DrawingAreaErrorKind<std::io::Error>> {
     let (nx, ny) = (panel.x.len(), panel.y.len());
     if nx < 2 || ny < 2 || panel.values.len() != nx * ny {
@@ -745,15 +950,6 @@ fn draw_value_panel(
     }
     let (w, _) = area.dim_in_pixel();
     let (plot, bar) = area.split_horizontally(w.saturating_sub(100));
-    let lo = finite(&panel.values).fold(f64::INFINITY, f64::min);
-    let hi = finite(&panel.values).fold(f64::NEG_INFINITY, f64::max);
-    let (lo, hi) = if lo.is_finite() && hi > lo {
-        (lo, hi)
-    } else if lo.is_finite() {
-        (lo - 0.5, lo + 0.5)
-    } else {
-        (0.0, 1.0)
-    };
     let band_of = |v: f64| -> usize {
         if !v.is_finite() {
             return 0;

@@ -22,7 +22,7 @@ use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 
 use fwpi::envs::TargetKind;
-use fwpi::{Experiment, Metric, RunRecord, RunSpec, TargetType};
+use fwpi::{Experiment, Metric, Planner, RunRecord, RunSpec, StablePlanner, TargetType};
 use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value, json};
 
@@ -229,11 +229,15 @@ pub fn box_stats(values: &[f64]) -> Option<BoxStats> {
     })
 }
 
-/// The label of a sensitivity level (source A power): three significant digits as
-/// `<mantissa>e<exponent>` with a trimmed mantissa, e.g. `5e-4`, `1e-3`, `1.1e-3`, `1.5e-3`.
+/// The label of a level: a whole number ≥ 1 (a sample count) as itself (`5`, `40`); a
+/// sensitivity level (source A power) with three significant digits as `<mantissa>e<exponent>`
+/// with a trimmed mantissa, e.g. `5e-4`, `1e-3`, `1.1e-3`, `1.5e-3`.
 pub fn level_label(level: f64) -> String {
     if level == 0.0 || !level.is_finite() {
         return format!("{level}");
+    }
+    if level >= 1.0 && level.fract() == 0.0 && level < 1e15 {
+        return format!("{}", level as u64);
     }
     let mut exponent = level.abs().log10().floor() as i32;
     let mut mantissa = (level / 10f64.powi(exponent) * 100.0).round() / 100.0;
@@ -513,6 +517,11 @@ pub struct TargetStats {
     pub contraction_violated_rate: f64,
     /// Fraction of runs whose evaluation produced non-finite values.
     pub diverged_rate: f64,
+    /// Fraction of runs with a negative final support value although every reward is ≥ 0.
+    pub negative_values_rate: f64,
+    /// Fraction of runs whose policy iteration converged, with ρ(γP) < 1 at the end and no
+    /// negative support value: a planner in good health.
+    pub healthy_rate: f64,
     /// Mean of the value GP's mean predictive variance over the grid.
     pub mean_value_mean_variance: Option<f64>,
     /// The seed of the best run (lowest metric, or highest where higher is better).
@@ -572,6 +581,10 @@ impl TargetStats {
             converged_rate: rate(records, |r| r.converged),
             contraction_violated_rate: rate(records, |r| r.contraction_violated),
             diverged_rate: rate(records, |r| r.diverged),
+            negative_values_rate: rate(records, |r| r.negative_values),
+            healthy_rate: rate(records, |r| {
+                r.converged && !r.contraction_violated && !r.negative_values && !r.diverged
+            }),
             mean_value_mean_variance: mean(records.iter().map(|r| r.value_mean_variance)),
             best_seed: best.map(|r| r.seed),
             best_metric: best.map(|r| r.metric),
@@ -599,6 +612,9 @@ pub enum Nesting {
     Level,
     /// Per benchmark: `{"<benchmark>": {"<target>": {...}}}`.
     Benchmark,
+    /// Per benchmark and level (the sample-efficiency study):
+    /// `{"<benchmark> <level>": {"<target>": {...}}}`, e.g. `"cart-pole 5"`.
+    BenchmarkLevel,
 }
 
 /// The runs of one case of an experiment.
@@ -688,7 +704,7 @@ impl Summary {
             };
             let value = match e.nesting {
                 Nesting::Flat => e.cases.first().map(targets_json).unwrap_or(json!({})),
-                Nesting::Level | Nesting::Benchmark => {
+                Nesting::Level | Nesting::Benchmark | Nesting::BenchmarkLevel => {
                     let mut m = Map::new();
                     for c in &e.cases {
                         m.insert(c.key.clone().unwrap_or_default(), targets_json(c));
@@ -736,19 +752,34 @@ pub fn summarise(records: &[RunRecord], study: Option<&Study>) -> Summary {
         .map(|name| {
             let def = all.iter().find(|e| e.name == *name);
             let recs: Vec<&RunRecord> = records.iter().filter(|r| r.experiment == *name).collect();
-            let nesting = match def {
-                Some(d) if d.cases.iter().any(|c| c.level.is_some()) => Nesting::Level,
-                Some(d) if d.cases.len() > 1 => Nesting::Benchmark,
-                Some(_) => Nesting::Flat,
-                None if recs.iter().any(|r| r.level.is_some()) => Nesting::Level,
-                None if recs.iter().any(|r| r.benchmark != recs[0].benchmark) => Nesting::Benchmark,
-                None => Nesting::Flat,
+            let (levels, benchmarks) = match def {
+                Some(d) => (
+                    d.cases.iter().any(|c| c.level.is_some()),
+                    d.cases
+                        .iter()
+                        .any(|c| c.benchmark.name != d.cases[0].benchmark.name),
+                ),
+                None => (
+                    recs.iter().any(|r| r.level.is_some()),
+                    recs.iter().any(|r| r.benchmark != recs[0].benchmark),
+                ),
             };
+            let nesting = match (levels, benchmarks, def) {
+                (true, true, _) => Nesting::BenchmarkLevel,
+                (true, false, _) => Nesting::Level,
+                (false, true, _) => Nesting::Benchmark,
+                (false, false, Some(d)) if d.cases.len() > 1 => Nesting::Benchmark,
+                (false, false, _) => Nesting::Flat,
+            };
+            let level_key = |l: Option<f64>| l.map_or("none".into(), level_label);
             let key_of = |r: &RunRecord| -> Option<String> {
                 match nesting {
                     Nesting::Flat => None,
-                    Nesting::Level => Some(r.level.map_or("none".into(), level_label)),
+                    Nesting::Level => Some(level_key(r.level)),
                     Nesting::Benchmark => Some(r.benchmark.clone()),
+                    Nesting::BenchmarkLevel => {
+                        Some(format!("{} {}", r.benchmark, level_key(r.level)))
+                    }
                 }
             };
             // Cases in order of appearance, then sorted as the experiment defines them.
@@ -765,6 +796,9 @@ pub fn summarise(records: &[RunRecord], study: Option<&Study>) -> Summary {
                         Nesting::Flat => true,
                         Nesting::Level => c.level.map(level_label) == *k,
                         Nesting::Benchmark => Some(&c.benchmark.name) == k.as_ref(),
+                        Nesting::BenchmarkLevel => {
+                            Some(format!("{} {}", c.benchmark.name, level_key(c.level))) == *k
+                        }
                     })
                 });
                 (
@@ -859,6 +893,8 @@ impl Verdict {
 pub struct Claim {
     /// "i" … "vi".
     pub id: String,
+    /// The planner whose experiments it was checked on.
+    pub planner: Planner,
     /// The claim and how it is tested.
     pub statement: String,
     /// YES iff every part holds, NO if any part fails, otherwise not evaluated.
@@ -897,7 +933,13 @@ impl Part {
     }
 }
 
-fn claim(id: &str, statement: &str, parts: Vec<Part>, context: Vec<String>) -> Claim {
+fn claim(
+    id: &str,
+    planner: Planner,
+    statement: &str,
+    parts: Vec<Part>,
+    context: Vec<String>,
+) -> Claim {
     let verdict = if parts.iter().any(|p| p.verdict == Verdict::No) {
         Verdict::No
     } else if !parts.is_empty() && parts.iter().all(|p| p.verdict == Verdict::Yes) {
@@ -910,6 +952,7 @@ fn claim(id: &str, statement: &str, parts: Vec<Part>, context: Vec<String>) -> C
     evidence.extend(context.into_iter().map(|c| format!("(not counted) {c}")));
     Claim {
         id: id.into(),
+        planner,
         statement: statement.into(),
         verdict,
         evidence,
@@ -1083,13 +1126,13 @@ fn fleet_success_part(summary: &Summary, experiment: &str) -> Part {
     }
 }
 
-fn wind_part(summary: &Summary) -> Part {
-    let Some(case) = summary.experiment("wind-farm").and_then(|e| e.flat()) else {
-        return Part::missing("wind-farm: no runs".into());
+fn wind_part(summary: &Summary, experiment: &str) -> Part {
+    let Some(case) = summary.experiment(experiment).and_then(|e| e.flat()) else {
+        return Part::missing(format!("{experiment}: no runs"));
     };
     let [(_, mj, _), (_, ms, _), (_, mf, _)] = match baselines(case) {
         Ok(b) => b,
-        Err(m) => return Part::missing(format!("wind-farm: {m}")),
+        Err(m) => return Part::missing(format!("{experiment}: {m}")),
     };
     let d = |m: f64| (m - OPTIMUM_MW).abs();
     let fleet_closest = d(mf) < d(ms) && d(mf) < d(mj);
@@ -1113,7 +1156,7 @@ fn wind_part(summary: &Summary) -> Part {
     }
     Part::checked(
         format!(
-            "wind-farm median final power: joint {} MW, single {} MW, fleet {} MW (current \
+            "{experiment} median final power: joint {} MW, single {} MW, fleet {} MW (current \
              practice {CURRENT_PRACTICE_MW}, optimum {OPTIMUM_MW}) — fleet closest to the \
              optimum: {}; joint closer to current practice than to the optimum: {}",
             num(mj),
@@ -1166,27 +1209,32 @@ fn similar(a: (f64, Option<f64>), b: (f64, Option<f64>)) -> bool {
     success && relative_difference(a.0, b.0) <= SIMILAR_MEDIAN
 }
 
-fn sensitivity_parts(summary: &Summary) -> Vec<Part> {
-    let Some(e) = summary.experiment("sensitivity") else {
-        return vec![Part::missing("sensitivity: no runs".into())];
+fn sensitivity_parts(summary: &Summary, experiment: &str) -> Vec<Part> {
+    let Some(e) = summary.experiment(experiment) else {
+        return vec![Part::missing(format!("{experiment}: no runs"))];
     };
     let (Some(low), Some(high)) = (e.cases.first(), e.cases.last()) else {
-        return vec![Part::missing("sensitivity: no runs".into())];
+        return vec![Part::missing(format!("{experiment}: no runs"))];
     };
     if e.cases.len() < 2 {
-        return vec![Part::missing("sensitivity: a single level recorded".into())];
+        return vec![Part::missing(format!(
+            "{experiment}: a single level recorded"
+        ))];
     }
     let lower = e.lower_is_better;
     let label = |c: &CaseSummary| c.key.clone().unwrap_or_default();
     let mut parts = Vec::new();
     match baselines(low) {
-        Err(m) => parts.push(Part::missing(format!("lowest level {}: {m}", label(low)))),
+        Err(m) => parts.push(Part::missing(format!(
+            "{experiment} lowest level {}: {m}",
+            label(low)
+        ))),
         Ok([_, (_, ms, ss), (_, mf, sf)]) => {
             let ok = similar((mf, sf), (ms, ss));
             parts.push(Part::checked(
                 format!(
-                    "lowest level {}: fleet median {} success {}, single median {} success {} — \
-                     similar (success within {:.0} points, medians within {:.0}%): {}",
+                    "{experiment} lowest level {}: fleet median {} success {}, single median {} \
+                     success {} — similar (success within {:.0} points, medians within {:.0}%): {}",
                     label(low),
                     num(mf),
                     pct(sf),
@@ -1213,7 +1261,10 @@ fn sensitivity_parts(summary: &Summary) -> Vec<Part> {
         }
     }
     match baselines(high) {
-        Err(m) => parts.push(Part::missing(format!("highest level {}: {m}", label(high)))),
+        Err(m) => parts.push(Part::missing(format!(
+            "{experiment} highest level {}: {m}",
+            label(high)
+        ))),
         Ok([(_, mj, sj), (_, ms, ss), (_, mf, sf)]) => {
             let best_median = better(mf, ms, lower) && better(mf, mj, lower);
             let runner_up = if better(ms, mj, lower) { ms } else { mj };
@@ -1227,9 +1278,9 @@ fn sensitivity_parts(summary: &Summary) -> Vec<Part> {
                     || relative_difference(mf, runner_up) >= CLEAR_MEDIAN);
             parts.push(Part::checked(
                 format!(
-                    "highest level {}: median joint {}, single {}, fleet {}; success joint {}, \
-                     single {}, fleet {} — fleet clearly best (best median and success, ahead by \
-                     ≥ {:.0} success points or ≥ {:.0}% in median): {}",
+                    "{experiment} highest level {}: median joint {}, single {}, fleet {}; success \
+                     joint {}, single {}, fleet {} — fleet clearly best (best median and success, \
+                     ahead by ≥ {:.0} success points or ≥ {:.0}% in median): {}",
                     label(high),
                     num(mj),
                     num(ms),
@@ -1262,9 +1313,9 @@ fn sensitivity_parts(summary: &Summary) -> Vec<Part> {
     parts
 }
 
-fn icm_parts(summary: &Summary) -> Vec<Part> {
-    let Some(e) = summary.experiment("icm") else {
-        return vec![Part::missing("icm: no runs".into())];
+fn icm_parts(summary: &Summary, experiment: &str) -> Vec<Part> {
+    let Some(e) = summary.experiment(experiment) else {
+        return vec![Part::missing(format!("{experiment}: no runs"))];
     };
     let mut parts = Vec::new();
     for bench in ["mountain-car", "cart-pole"] {
@@ -1274,12 +1325,14 @@ fn icm_parts(summary: &Summary) -> Vec<Part> {
             case.and_then(|c| c.target(TargetType::Icm)),
         ) else {
             parts.push(Part::missing(format!(
-                "icm {bench}: fleet or icm has no runs"
+                "{experiment} {bench}: fleet or icm has no runs"
             )));
             continue;
         };
         let (Some(mf), Some(mi)) = (f.median, i.median) else {
-            parts.push(Part::missing(format!("icm {bench}: no finite metrics")));
+            parts.push(Part::missing(format!(
+                "{experiment} {bench}: no finite metrics"
+            )));
             continue;
         };
         let alike = similar((mf, f.success_rate), (mi, i.success_rate));
@@ -1303,7 +1356,7 @@ fn icm_parts(summary: &Summary) -> Vec<Part> {
         }
         parts.push(Part::checked(
             format!(
-                "icm {bench}: median fleet {} / icm {}, success {} / {}, mean fit seconds {:.2} / \
+                "{experiment} {bench}: median fleet {} / icm {}, success {} / {}, mean fit seconds {:.2} / \
                  {:.2} (icm/fleet ×{:.1}) — similar: {}; fleet cheaper: {}",
                 num(mf),
                 num(mi),
@@ -1325,7 +1378,13 @@ fn icm_parts(summary: &Summary) -> Vec<Part> {
     parts
 }
 
-/// Checks the paper's qualitative claims (i)–(vi) against `summary`:
+/// The name of experiment `base` under `planner` (`mountain-car-stable`).
+pub fn named(base: &str, planner: Planner) -> String {
+    format!("{base}{}", planner.suffix())
+}
+
+/// Checks the paper's qualitative claims (i)–(vi) against `summary`, on the experiments of
+/// `planner` (`mountain-car` or `mountain-car-stable`, …):
 ///
 /// - (i) on `mountain-car` and `cart-pole` fleet has strictly the best median metric and a
 ///   success rate ≥ every other target type's, and joint strictly the worst median and a
@@ -1341,19 +1400,23 @@ fn icm_parts(summary: &Summary) -> Vec<Part> {
 ///   and a success rate ≥ the others', and leads by ≥ 10 success points or ≥ 20 % in median;
 /// - (vi) icm, per benchmark: fleet and icm similar (as in (v)) and fleet's mean fit seconds
 ///   below icm's.
-pub fn evaluate_claims(summary: &Summary) -> Vec<Claim> {
+pub fn evaluate_claims(summary: &Summary, planner: Planner) -> Vec<Claim> {
+    let name = |base: &str| named(base, planner);
     let mc_dims = output_dim_names("mountain-car");
     let icm_mc = summary
-        .experiment("icm")
+        .experiment(&name("icm"))
         .and_then(|e| e.case("mountain-car"))
         .and_then(|c| c.target(TargetType::Icm));
-    let icm_context: Vec<String> =
-        correlation_parts(icm_mc, "icm target (icm experiment)", &mc_dims)
-            .into_iter()
-            .filter(|p| p.verdict != Verdict::NotEvaluated)
-            .map(|p| p.text)
-            .collect();
-    let no_termination = ranking_part(summary, "cart-pole-no-termination");
+    let icm_context: Vec<String> = correlation_parts(
+        icm_mc,
+        &format!("icm target ({} experiment)", name("icm")),
+        &mc_dims,
+    )
+    .into_iter()
+    .filter(|p| p.verdict != Verdict::NotEvaluated)
+    .map(|p| p.text)
+    .collect();
+    let no_termination = ranking_part(summary, &name("cart-pole-no-termination"));
     let no_termination_context = if no_termination.verdict == Verdict::NotEvaluated {
         Vec::new()
     } else {
@@ -1362,59 +1425,81 @@ pub fn evaluate_claims(summary: &Summary) -> Vec<Claim> {
     vec![
         claim(
             "i",
+            planner,
             "On mountain car and cart-pole the fleet target has the lowest median metric and \
              the highest success rate, and joint is the worst.",
             vec![
-                ranking_part(summary, "mountain-car"),
-                ranking_part(summary, "cart-pole"),
+                ranking_part(summary, &name("mountain-car")),
+                ranking_part(summary, &name("cart-pole")),
             ],
             no_termination_context,
         ),
         claim(
             "ii",
+            planner,
             "The fleet target succeeds in at least 86% of the runs on mountain car and on \
              cart-pole.",
             vec![
-                fleet_success_part(summary, "mountain-car"),
-                fleet_success_part(summary, "cart-pole"),
+                fleet_success_part(summary, &name("mountain-car")),
+                fleet_success_part(summary, &name("cart-pole")),
             ],
             Vec::new(),
         ),
         claim(
             "iii",
+            planner,
             "On the wind farm the fleet target ends closest to the optimum and joint near \
              current practice.",
-            vec![wind_part(summary)],
+            vec![wind_part(summary, &name("wind-farm"))],
             Vec::new(),
         ),
         claim(
             "iv",
+            planner,
             "On mountain car the target's learned correlation with source A is clearly above \
              that with source B (fleet, mean over runs, every output dimension).",
             correlation_parts(
                 summary
-                    .experiment("mountain-car")
+                    .experiment(&name("mountain-car"))
                     .and_then(|e| e.flat())
                     .and_then(|c| c.target(TargetType::Fleet)),
-                "mountain-car fleet",
+                &format!("{} fleet", name("mountain-car")),
                 &mc_dims,
             ),
             icm_context,
         ),
         claim(
             "v",
+            planner,
             "Sensitivity: fleet ≈ single at low source-A power, and fleet clearly best as \
              source A approaches the target.",
-            sensitivity_parts(summary),
+            sensitivity_parts(summary, &name("sensitivity")),
             Vec::new(),
         ),
         claim(
             "vi",
+            planner,
             "ICM: performance similar to fleet, and fleet cheaper to fit.",
-            icm_parts(summary),
+            icm_parts(summary, &name("icm")),
             Vec::new(),
         ),
     ]
+}
+
+/// The claims under every planner whose experiments have runs in `summary` (the paper
+/// planner's always).
+pub fn evaluate_all_claims(summary: &Summary) -> Vec<Claim> {
+    Planner::ALL
+        .into_iter()
+        .filter(|&p| {
+            p == Planner::Paper
+                || summary
+                    .experiments
+                    .iter()
+                    .any(|e| e.name.ends_with(p.suffix()))
+        })
+        .flat_map(|p| evaluate_claims(summary, p))
+        .collect()
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -1499,8 +1584,22 @@ pub struct Figure {
     pub file: String,
     /// One-line caption.
     pub caption: String,
-    /// The experiment it belongs to.
+    /// The experiment it belongs to (the paper planner's name for a figure of both planners).
     pub experiment: String,
+    /// Whether it sets both planners side by side (shown with the experiment under both).
+    pub both_planners: bool,
+}
+
+impl Figure {
+    /// Whether the figure belongs in the section of experiment `name`.
+    pub fn belongs_to(&self, name: &str) -> bool {
+        self.experiment == name || (self.both_planners && self.experiment == base_name(name))
+    }
+}
+
+/// An experiment's name without the planner suffix (`mountain-car-stable` → `mountain-car`).
+pub fn base_name(name: &str) -> &str {
+    name.strip_suffix(Planner::Stable.suffix()).unwrap_or(name)
 }
 
 /// What [`report_with`] does besides the tables.
@@ -1508,8 +1607,8 @@ pub struct Figure {
 pub struct ReportOptions {
     /// Write `OUT/figures/*.svg`.
     pub figures: bool,
-    /// Recompute the best mountain-car run of each target type for the value-function figure
-    /// (three runs of `fwpi::run`, in parallel).
+    /// Recompute the best mountain-car run of each target type for the value-function figures
+    /// (three runs of `fwpi::run` per planner, in parallel).
     pub value_contours: bool,
     /// Grid points per axis of the value-function figure.
     pub value_grid: usize,
@@ -1540,6 +1639,13 @@ fn success_note(s: &TargetStats) -> String {
     }
 }
 
+fn planner_title(planner: Planner) -> &'static str {
+    match planner {
+        Planner::Paper => "paper's planner",
+        Planner::Stable => "stable planner",
+    }
+}
+
 /// Writes every figure the data allow; returns them and the problems met.
 pub fn write_figures(
     out: &Path,
@@ -1554,141 +1660,174 @@ pub fn write_figures(
         warnings.push(format!("creating {}: {e}", dir.display()));
         return (figures_out, warnings);
     }
-    let mut emit =
-        |result: Result<(), String>, file: String, caption: String, exp: &str| match result {
-            Ok(()) => figures_out.push(Figure {
-                file,
-                caption,
-                experiment: exp.to_string(),
-            }),
-            Err(e) => figure_errors.push(e),
-        };
+    let mut emit = |result: Result<(), String>,
+                    file: String,
+                    caption: String,
+                    exp: &str,
+                    both_planners: bool| match result {
+        Ok(()) => figures_out.push(Figure {
+            file,
+            caption,
+            experiment: exp.to_string(),
+            both_planners,
+        }),
+        Err(e) => figure_errors.push(e),
+    };
+    // The planners with runs of experiment `base`, and their experiments.
+    let under_planners = |base: &str| -> Vec<(Planner, &ExperimentSummary)> {
+        Planner::ALL
+            .into_iter()
+            .filter_map(|p| summary.experiment(&named(base, p)).map(|e| (p, e)))
+            .collect()
+    };
 
-    // (a) Box plots of the flat benchmarks.
+    // (a) Box plots of the flat benchmarks, one panel per planner.
     for name in [
         "mountain-car",
         "cart-pole",
         "cart-pole-no-termination",
         "wind-farm",
     ] {
-        let Some(case) = summary.experiment(name).and_then(|e| e.flat()) else {
-            continue;
-        };
-        let groups: Vec<BoxGroup> = case
-            .targets
-            .iter()
-            .map(|(t, s)| BoxGroup {
-                label: t.name().to_string(),
-                series: vec![box_series(
-                    *t,
-                    s,
-                    vec![success_note(s), format!("n = {}", s.runs)],
-                )],
+        let wind = name == "wind-farm";
+        let panels: Vec<BoxPanel> = under_planners(name)
+            .into_iter()
+            .filter_map(|(planner, e)| {
+                let case = e.flat()?;
+                let groups = case
+                    .targets
+                    .iter()
+                    .map(|(t, s)| BoxGroup {
+                        label: t.name().to_string(),
+                        series: vec![box_series(
+                            *t,
+                            s,
+                            vec![success_note(s), format!("n = {}", s.runs)],
+                        )],
+                    })
+                    .collect();
+                Some(BoxPanel {
+                    title: planner_title(planner).into(),
+                    x_label: "target type".into(),
+                    y_label: metric_label(name),
+                    groups,
+                    ref_lines: if wind {
+                        vec![
+                            RefLine {
+                                value: CURRENT_PRACTICE_MW,
+                                label: format!("current practice {CURRENT_PRACTICE_MW} MW"),
+                            },
+                            RefLine {
+                                value: OPTIMUM_MW,
+                                label: format!("optimum {OPTIMUM_MW} MW"),
+                            },
+                        ]
+                    } else {
+                        Vec::new()
+                    },
+                    target_legend: false,
+                    legend: Corner::LowerRight,
+                })
             })
             .collect();
-        let wind = name == "wind-farm";
-        let panel = BoxPanel {
-            title: String::new(),
-            x_label: "target type".into(),
-            y_label: metric_label(name),
-            groups,
-            ref_lines: if wind {
-                vec![
-                    RefLine {
-                        value: CURRENT_PRACTICE_MW,
-                        label: format!("current practice {CURRENT_PRACTICE_MW} MW"),
-                    },
-                    RefLine {
-                        value: OPTIMUM_MW,
-                        label: format!("optimum {OPTIMUM_MW} MW"),
-                    },
-                ]
-            } else {
-                Vec::new()
-            },
-            target_legend: false,
-            legend: Corner::LowerRight,
-        };
+        if panels.is_empty() {
+            continue;
+        }
         let file = format!("figures/{name}_boxplot.svg");
         let title = format!("{name}: metric per target type");
+        let width = 800 * panels.len() as u32;
         emit(
-            figures::box_plots(&out.join(&file), &title, &[panel], (800, 560)),
-            file,
-            format!("{name}: box plots of the metric per target type, success rate above each box"),
-            name,
-        );
-    }
-
-    // (b) Mean corr(G) of the fleet target.
-    for name in ["mountain-car", "cart-pole", "wind-farm"] {
-        let Some(e) = summary.experiment(name) else {
-            continue;
-        };
-        let Some(c) = e
-            .flat()
-            .and_then(|c| c.target(TargetType::Fleet))
-            .and_then(|s| s.mean_correlation.clone())
-        else {
-            continue;
-        };
-        let dims = output_dim_names(name);
-        let maps: Vec<Heatmap> = c
-            .iter()
-            .enumerate()
-            .map(|(d, m)| Heatmap {
-                title: dim_name(&dims, d),
-                labels: member_labels(m.len()),
-                values: m.clone(),
-            })
-            .collect();
-        let runs = e
-            .flat()
-            .and_then(|c| c.target(TargetType::Fleet))
-            .map_or(0, |s| s.runs);
-        let file = format!("figures/{name}_correlation.svg");
-        let width = 60 + 400 * maps.len() as u32 + 110;
-        emit(
-            figures::correlation_heatmaps(
-                &out.join(&file),
-                &format!("{name}: mean corr(G) of the fleet target over {runs} runs"),
-                &maps,
-                (width, 470),
-            ),
+            figures::box_plots(&out.join(&file), &title, &panels, (width, 560)),
             file,
             format!(
-                "{name}: mean learned correlation matrices of the fleet target, one per output dimension"
+                "{name}: box plots of the metric per target type under each planner, success \
+                 rate above each box, every run a dot"
             ),
             name,
+            true,
         );
     }
 
-    // (c) Value functions of the best mountain-car runs.
-    if options.value_contours
-        && let Some(case) = summary.experiment("mountain-car").and_then(|e| e.flat())
-    {
-        let (panels, mut notes) = value_panels(case, options.value_grid.max(2));
-        warnings.append(&mut notes);
-        if !panels.is_empty() {
-            let file = "figures/mountain-car_value.svg".to_string();
-            let width = 520 * panels.len() as u32;
+    // (b) Mean corr(G) of the fleet target, per planner.
+    for base in ["mountain-car", "cart-pole", "wind-farm"] {
+        for (planner, e) in under_planners(base) {
+            let name = named(base, planner);
+            let Some(c) = e
+                .flat()
+                .and_then(|c| c.target(TargetType::Fleet))
+                .and_then(|s| s.mean_correlation.clone())
+            else {
+                continue;
+            };
+            let dims = output_dim_names(base);
+            let maps: Vec<Heatmap> = c
+                .iter()
+                .enumerate()
+                .map(|(d, m)| Heatmap {
+                    title: dim_name(&dims, d),
+                    labels: member_labels(m.len()),
+                    values: m.clone(),
+                })
+                .collect();
+            let runs = e
+                .flat()
+                .and_then(|c| c.target(TargetType::Fleet))
+                .map_or(0, |s| s.runs);
+            let file = format!("figures/{name}_correlation.svg");
+            let width = 60 + 400 * maps.len() as u32 + 110;
             emit(
-                figures::value_contours(
+                figures::correlation_heatmaps(
                     &out.join(&file),
-                    "mountain-car: value function of the best run per target type",
-                    &panels,
-                    (width.max(600), 500),
+                    &format!("{name}: mean corr(G) of the fleet target over {runs} runs"),
+                    &maps,
+                    (width, 470),
                 ),
                 file,
-                "mountain-car: value-function mean of the best run of each target type (support \
-                 points black, rollout red, goal ×)"
-                    .into(),
-                "mountain-car",
+                format!(
+                    "{name}: mean learned correlation matrices of the fleet target, one per \
+                     output dimension"
+                ),
+                &name,
+                false,
             );
         }
     }
 
-    // (d) Sensitivity.
-    if let Some(e) = summary.experiment("sensitivity") {
+    // (c) Value functions of the best mountain-car runs, per planner.
+    if options.value_contours {
+        for (planner, e) in under_planners("mountain-car") {
+            let Some(case) = e.flat() else { continue };
+            let name = named("mountain-car", planner);
+            let (panels, mut notes) = value_panels(&name, case, options.value_grid.max(2));
+            warnings.append(&mut notes);
+            if panels.is_empty() {
+                continue;
+            }
+            let file = format!("figures/{name}_value.svg");
+            let width = 520 * panels.len() as u32;
+            emit(
+                figures::value_contours(
+                    &out.join(&file),
+                    &format!(
+                        "{name}: value function of the best run per target type ({})",
+                        planner_title(planner)
+                    ),
+                    &panels,
+                    (width.max(600), 500),
+                ),
+                file,
+                format!(
+                    "{name}: value-function mean of the best run of each target type, one \
+                     colour scale (support points black, rollout red, goal ×)"
+                ),
+                &name,
+                false,
+            );
+        }
+    }
+
+    // (d) Sensitivity, per planner.
+    for (planner, e) in under_planners("sensitivity") {
+        let name = named("sensitivity", planner);
         let targets: Vec<TargetType> = TARGET_ORDER
             .iter()
             .copied()
@@ -1732,25 +1871,29 @@ pub fn write_figures(
             target_legend: true,
             legend: Corner::UpperRight,
         };
-        let file = "figures/sensitivity_boxplot.svg".to_string();
+        let file = format!("figures/{name}_boxplot.svg");
         let width = (300 + 90 * e.cases.len() as u32).max(700);
         emit(
             figures::sensitivity_plot(
                 &out.join(&file),
-                "sensitivity: mountain car, target power 1.5e-3, source B 1e-4",
+                &format!(
+                    "{name}: mountain car, target power 1.5e-3, source B 1e-4 ({})",
+                    planner_title(planner)
+                ),
                 &panel,
                 &rates,
                 (width, 820),
             ),
             file,
-            "sensitivity: metric per source-A power level and target type, success rate below"
-                .into(),
-            "sensitivity",
+            format!("{name}: metric per source-A power level and target type, success rate below"),
+            &name,
+            false,
         );
     }
 
-    // (e) ICM against fleet.
-    if let Some(e) = summary.experiment("icm") {
+    // (e) ICM against fleet, per planner.
+    for (planner, e) in under_planners("icm") {
+        let name = named("icm", planner);
         let panels: Vec<BoxPanel> = e
             .cases
             .iter()
@@ -1779,31 +1922,116 @@ pub fn write_figures(
                 legend: Corner::UpperRight,
             })
             .collect();
-        let file = "figures/icm_boxplot.svg".to_string();
+        let file = format!("figures/{name}_boxplot.svg");
         let width = (560 * panels.len() as u32).max(600);
         emit(
             figures::box_plots(
                 &out.join(&file),
-                "icm: sparse fleet kernel against full-rank ICM",
+                &format!(
+                    "{name}: sparse fleet kernel against full-rank ICM ({})",
+                    planner_title(planner)
+                ),
                 &panels,
                 (width, 560),
             ),
             file,
-            "icm: metric of fleet against icm per benchmark, success rate and mean fit seconds above each box".into(),
-            "icm",
+            format!(
+                "{name}: metric of fleet against icm per benchmark, success rate and mean fit \
+                 seconds above each box"
+            ),
+            &name,
+            false,
+        );
+    }
+
+    // (f) Sample efficiency: success and median metric against the target's sample count.
+    let efficiency = under_planners("sample-efficiency");
+    for bench in ["mountain-car", "cart-pole"] {
+        let mut success_lines = Vec::new();
+        let mut median_lines = Vec::new();
+        for (planner, e) in &efficiency {
+            let cases: Vec<&CaseSummary> =
+                e.cases.iter().filter(|c| c.benchmark == bench).collect();
+            for t in TARGET_ORDER {
+                if !cases.iter().any(|c| c.target(t).is_some()) {
+                    continue;
+                }
+                let points = |f: &dyn Fn(&TargetStats) -> Option<f64>| -> Vec<(f64, Option<f64>)> {
+                    cases
+                        .iter()
+                        .filter_map(|c| Some((c.level?, c.target(t).and_then(f))))
+                        .collect()
+                };
+                let label = format!("{t}, {}", planner.name());
+                let dashed = *planner == Planner::Paper;
+                success_lines.push(figures::Line {
+                    target: t,
+                    label: label.clone(),
+                    dashed,
+                    points: points(&|s| s.success_rate.map(|r| 100.0 * r)),
+                });
+                median_lines.push(figures::Line {
+                    target: t,
+                    label,
+                    dashed,
+                    points: points(&|s| s.median),
+                });
+            }
+        }
+        if success_lines.is_empty() {
+            continue;
+        }
+        let panels = [
+            figures::LinePanel {
+                title: "success".into(),
+                x_label: "target samples".into(),
+                y_label: "success (%)".into(),
+                log_x: true,
+                y_range: Some((-3.0, 103.0)),
+                lines: success_lines,
+                legend: Corner::LowerRight,
+            },
+            figures::LinePanel {
+                title: "median metric".into(),
+                x_label: "target samples".into(),
+                y_label: metric_label(bench),
+                log_x: true,
+                y_range: None,
+                lines: median_lines,
+                legend: Corner::UpperRight,
+            },
+        ];
+        let file = format!("figures/sample-efficiency_{bench}.svg");
+        emit(
+            figures::line_charts(
+                &out.join(&file),
+                &format!(
+                    "{bench}: success and median metric against the target's samples (solid: \
+                     stable planner, dashed: paper's planner)"
+                ),
+                &panels,
+                (1500, 560),
+            ),
+            file,
+            format!(
+                "{bench}: success rate and median metric against the target's sample count, per \
+                 target type and planner"
+            ),
+            "sample-efficiency",
+            true,
         );
     }
     warnings.append(&mut figure_errors);
     (figures_out, warnings)
 }
 
-/// Recomputes the best run of each target type of a mountain-car case and predicts its value
-/// mean on an n × n grid over the target's support bounds.
-fn value_panels(case: &CaseSummary, n: usize) -> (Vec<ValuePanel>, Vec<String>) {
-    let Ok(exp) = Experiment::by_name("mountain-car") else {
+/// Recomputes the best run of each target type of a mountain-car case of experiment `name` and
+/// predicts its value mean on an n × n grid over the support box.
+fn value_panels(name: &str, case: &CaseSummary, n: usize) -> (Vec<ValuePanel>, Vec<String>) {
+    let Ok(exp) = Experiment::by_name(name) else {
         return (
             Vec::new(),
-            vec!["mountain-car is not a known experiment".into()],
+            vec![format!("{name} is not a known experiment")],
         );
     };
     let jobs: Vec<(TargetType, u64, f64)> = case
@@ -1835,9 +2063,7 @@ fn value_panels(case: &CaseSummary, n: usize) -> (Vec<ValuePanel>, Vec<String>) 
                 panels.push(p);
                 notes.extend(note);
             }
-            Err(e) => notes.push(format!(
-                "value function of mountain-car {t} seed {seed}: {e}"
-            )),
+            Err(e) => notes.push(format!("value function of {name} {t} seed {seed}: {e}")),
         }
     }
     (panels, notes)
@@ -1854,7 +2080,7 @@ fn value_panel(
     let run = fwpi::run(&exp.name, case, target, seed).map_err(|e| e.to_string())?;
     let fleet = case.benchmark.fleet().map_err(|e| e.to_string())?;
     let env = fleet.target();
-    let bounds = env.support_bounds();
+    let bounds = case.benchmark.support.bounds_for(env);
     if bounds.len() < 2 {
         return Err("fewer than two state dimensions".into());
     }
@@ -1878,9 +2104,10 @@ fn value_panel(
     let same = (run.record.metric - recorded_metric).abs() <= 1e-9 * recorded_metric.abs().max(1.0);
     let note = (!same).then(|| {
         format!(
-            "the recomputed mountain-car {target} seed {seed} has metric {} against {} recorded: \
+            "the recomputed {} {target} seed {seed} has metric {} against {} recorded: \
              fwpi changed since the run was recorded, or the study used another configuration \
              (the value-function figure shows the recomputed run)",
+            exp.name,
             num(run.record.metric),
             num(recorded_metric)
         )
@@ -1978,6 +2205,7 @@ fn targets_table(md: &mut String, e: &ExperimentSummary) {
         Nesting::Flat => None,
         Nesting::Level => Some("source A power"),
         Nesting::Benchmark => Some("benchmark"),
+        Nesting::BenchmarkLevel => Some("benchmark, target samples"),
     };
     let show_paper = e.cases.iter().any(|c| {
         c.targets
@@ -1998,6 +2226,7 @@ fn targets_table(md: &mut String, e: &ExperimentSummary) {
             "mean seconds (fit / PI)",
             "PI converged",
             "ρ(γP) ≥ 1",
+            "negative values",
             "diverged",
         ]
         .map(String::from),
@@ -2033,9 +2262,153 @@ fn targets_table(md: &mut String, e: &ExperimentSummary) {
             ));
             row.push(format!("{:.0}%", 100.0 * s.converged_rate));
             row.push(format!("{:.0}%", 100.0 * s.contraction_violated_rate));
+            row.push(format!("{:.0}%", 100.0 * s.negative_values_rate));
             row.push(format!("{:.0}%", 100.0 * s.diverged_rate));
             let _ = writeln!(md, "| {} |", row.join(" | "));
         }
+    }
+    md.push('\n');
+}
+
+/// Success per target type (columns) against the target's sample count (rows), per benchmark.
+fn efficiency_table(md: &mut String, e: &ExperimentSummary) {
+    let targets: Vec<TargetType> = TARGET_ORDER
+        .into_iter()
+        .filter(|t| e.cases.iter().any(|c| c.target(*t).is_some()))
+        .collect();
+    let _ = writeln!(
+        md,
+        "Success (median metric) against the target's samples:\n\n| benchmark | target samples | {} |\n|---|---|{}",
+        targets
+            .iter()
+            .map(|t| t.name())
+            .collect::<Vec<_>>()
+            .join(" | "),
+        "---|".repeat(targets.len())
+    );
+    for c in &e.cases {
+        let cells: Vec<String> = targets
+            .iter()
+            .map(|t| {
+                c.target(*t).map_or("—".into(), |s| {
+                    format!("{} ({})", pct(s.success_rate), opt_num(s.median))
+                })
+            })
+            .collect();
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} |",
+            c.benchmark,
+            c.level.map_or("—".into(), level_label),
+            cells.join(" | ")
+        );
+    }
+    md.push('\n');
+}
+
+/// At most four decimals, trailing zeros dropped (0.6, 0.0929, 1000).
+fn plain(v: f64) -> String {
+    let s = format!("{v:.4}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    if s == "-0" { "0".into() } else { s.into() }
+}
+
+/// What the stable planner sets per benchmark, and how the planners' iterations ended.
+fn stable_planner_section(md: &mut String, summary: &Summary) {
+    let _ = writeln!(md, "## The stable planner\n");
+    let _ = writeln!(
+        md,
+        "fwpi's own planner, beside the paper's: the same GP value function, closed-form \
+         evaluation and greedy improvement, set up so that γP stays a contraction. Its constants \
+         were chosen on seeds 100–149; the study reports seeds 0–49.\n"
+    );
+    let _ = writeln!(
+        md,
+        "| benchmark | support | value GP (held) | noise | action held | goal states | iterations |\n|---|---|---|---|---|---|---|"
+    );
+    for (bench, plan) in [
+        ("mountain-car", StablePlanner::mountain_car()),
+        ("cart-pole", StablePlanner::cart_pole()),
+        ("wind-farm", StablePlanner::wind_farm()),
+    ] {
+        let pi = &plan.policy_iteration;
+        let gp = match &pi.value_gp.hyperparameters {
+            fwpi::gprl::ValueHyperparameters::Fixed {
+                signal_variance,
+                lengthscales,
+            } => {
+                let ls = match lengthscales {
+                    fwpi::gprl::LengthScales::Absolute(l) => l.clone(),
+                    fwpi::gprl::LengthScales::BoxFraction(l) => l.clone(),
+                };
+                format!(
+                    "c² = {signal_variance}, λ = ({})",
+                    ls.iter().map(|&l| plain(l)).collect::<Vec<_>>().join(", ")
+                )
+            }
+            other => format!("{other:?}"),
+        };
+        let bounds = plan
+            .support
+            .bounds
+            .as_ref()
+            .map_or(" in the env's box".into(), |b| {
+                format!(
+                    " in ({})",
+                    b.iter()
+                        .map(|(lo, hi)| format!("{lo}…{hi}"))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                )
+            });
+        let _ = writeln!(
+            md,
+            "| {bench} | {}{bounds} | {gp} | {} | {} | {} | ≤ {}, until the policy is unchanged |",
+            plan.support.design.label(),
+            pi.value_gp.noise_variance,
+            match pi.action_repeat {
+                1 => "1 step".to_string(),
+                k => format!("{k} steps"),
+            },
+            match plan.goal {
+                fwpi::GoalInPlanning::Absorbing => "absorbing at R_max/(1 − γ)",
+                fwpi::GoalInPlanning::Ignore => "as the paper planner",
+            },
+            pi.max_iterations
+        );
+    }
+    let _ = writeln!(
+        md,
+        "\nHow policy iteration ended, per experiment (all target types): converged before the \
+         cap, ρ(γP) < 1 at the last iteration, no negative support value (every reward is ≥ 0), \
+         and all three.\n"
+    );
+    let _ = writeln!(
+        md,
+        "| experiment | runs | converged | ρ(γP) < 1 | no negative values | all three |\n|---|---|---|---|---|---|"
+    );
+    for e in &summary.experiments {
+        let stats: Vec<&TargetStats> = e
+            .cases
+            .iter()
+            .flat_map(|c| c.targets.iter().map(|(_, s)| s))
+            .collect();
+        let runs: usize = stats.iter().map(|s| s.runs).sum();
+        if runs == 0 {
+            continue;
+        }
+        let share = |f: fn(&TargetStats) -> f64| {
+            stats.iter().map(|s| f(s) * s.runs as f64).sum::<f64>() / runs as f64
+        };
+        let _ = writeln!(
+            md,
+            "| {} | {runs} | {:.0}% | {:.0}% | {:.0}% | {:.0}% |",
+            e.name,
+            100.0 * share(|s| s.converged_rate),
+            100.0 * (1.0 - share(|s| s.contraction_violated_rate)),
+            100.0 * (1.0 - share(|s| s.negative_values_rate)),
+            100.0 * share(|s| s.healthy_rate)
+        );
     }
     md.push('\n');
 }
@@ -2095,33 +2468,95 @@ fn render(
 
     // Against the paper.
     let _ = writeln!(md, "## Against the paper\n");
-    let _ = writeln!(md, "### Success rates, ours (paper)\n");
     let _ = writeln!(
         md,
-        "| experiment | joint | single | fleet |\n|---|---|---|---|"
+        "fwpi runs every experiment under two planners: the **paper's planner** (GP policy \
+         iteration as the paper has it: Latin-hypercube support, the value GP refitted by evidence \
+         maximisation after every evaluation) and fwpi's **stable planner** (grid support, held \
+         value-GP hyperparameters, convergence by an unchanged policy, held actions; its \
+         constants were chosen on seeds 100–149, the study reports seeds 0–49; see \"The stable \
+         planner\" below). The transition models are fitted the same way under both.\n"
     );
+    let _ = writeln!(
+        md,
+        "### Success rates: the paper, and fwpi under each planner\n"
+    );
+    let _ = writeln!(
+        md,
+        "| experiment | target | the paper | paper's planner | stable planner |\n|---|---|---|---|---|"
+    );
+    let success_of = |name: &str, t: TargetType| {
+        summary
+            .experiment(name)
+            .and_then(|e| e.flat())
+            .and_then(|c| c.target(t))
+            .map_or("—".into(), |s| {
+                format!("{} (median {})", pct(s.success_rate), opt_num(s.median))
+            })
+    };
     for name in ["mountain-car", "cart-pole", "cart-pole-no-termination"] {
-        let case = summary.experiment(name).and_then(|e| e.flat());
-        let cell = |t: TargetType| {
-            format!(
-                "{} ({})",
-                pct(case.and_then(|c| c.target(t)).and_then(|s| s.success_rate)),
-                pct(paper_success(name, t))
-            )
-        };
-        let _ = writeln!(
-            md,
-            "| {name} | {} | {} | {} |",
-            cell(TargetType::Joint),
-            cell(TargetType::Single),
-            cell(TargetType::Fleet)
-        );
+        for t in [TargetType::Joint, TargetType::Single, TargetType::Fleet] {
+            let stable = if name == "cart-pole-no-termination" {
+                "— (no such variant)".to_string()
+            } else {
+                success_of(&named(name, Planner::Stable), t)
+            };
+            let _ = writeln!(
+                md,
+                "| {name} | {t} | {} | {} | {stable} |",
+                pct(paper_success(name, t)),
+                success_of(name, t),
+            );
+        }
     }
     let _ = writeln!(
         md,
         "\nThe paper's cart-pole is GPRL without absorbing failure states; both of our variants \
          are set beside it.\n"
     );
+    let _ = writeln!(md, "### Wind farm: median final power (MW)\n");
+    let _ = writeln!(
+        md,
+        "Current practice {CURRENT_PRACTICE_MW} MW, optimum {OPTIMUM_MW} MW; the paper: fleet \
+         close to the optimum, joint close to current practice.\n"
+    );
+    let _ = writeln!(
+        md,
+        "| target | paper's planner | stable planner |\n|---|---|---|"
+    );
+    let power_of = |name: &str, t: TargetType| {
+        summary
+            .experiment(name)
+            .and_then(|e| e.flat())
+            .and_then(|c| c.target(t))
+            .and_then(|s| s.median)
+            .map_or("—".into(), |m| format!("{m:.4}"))
+    };
+    for t in [
+        TargetType::Joint,
+        TargetType::Single,
+        TargetType::Fleet,
+        TargetType::Oracle,
+    ] {
+        let (paper, stable) = if t == TargetType::Oracle {
+            let oracle = |p: Planner| {
+                summary
+                    .experiment(&named("oracle", p))
+                    .and_then(|e| e.case("wind-farm"))
+                    .and_then(|c| c.target(t))
+                    .and_then(|s| s.median)
+                    .map_or("—".into(), |m| format!("{m:.4}"))
+            };
+            (oracle(Planner::Paper), oracle(Planner::Stable))
+        } else {
+            (
+                power_of("wind-farm", t),
+                power_of(&named("wind-farm", Planner::Stable), t),
+            )
+        };
+        let _ = writeln!(md, "| {t} | {paper} | {stable} |");
+    }
+    md.push('\n');
     let _ = writeln!(
         md,
         "### Mean predictive variance of the value GP (mountain car)\n"
@@ -2175,22 +2610,45 @@ fn render(
         100.0 * CLEAR_SUCCESS,
         100.0 * CLEAR_MEDIAN
     );
-    for c in claims {
+    for planner in Planner::ALL {
+        let of: Vec<&Claim> = claims.iter().filter(|c| c.planner == planner).collect();
+        if of.is_empty() {
+            continue;
+        }
         let _ = writeln!(
             md,
-            "- **({}) {}** — {}",
-            c.id,
-            c.verdict.word(),
-            c.statement
+            "### Under the {} (experiments {})\n",
+            planner_title(planner),
+            [
+                "mountain-car",
+                "cart-pole",
+                "wind-farm",
+                "sensitivity",
+                "icm"
+            ]
+            .map(|b| format!("`{}`", named(b, planner)))
+            .join(", ")
         );
-        for line in &c.evidence {
-            let _ = writeln!(md, "  - {line}");
+        for c in of {
+            let _ = writeln!(
+                md,
+                "- **({}) {}** — {}",
+                c.id,
+                c.verdict.word(),
+                c.statement
+            );
+            for line in &c.evidence {
+                let _ = writeln!(md, "  - {line}");
+            }
+            if let Some(d) = &c.disagreement {
+                let _ = writeln!(md, "  - {d}");
+            }
         }
-        if let Some(d) = &c.disagreement {
-            let _ = writeln!(md, "  - {d}");
-        }
+        md.push('\n');
     }
-    md.push('\n');
+
+    // The stable planner.
+    stable_planner_section(&mut md, summary);
 
     // Experiments.
     let _ = writeln!(md, "## Experiments\n");
@@ -2219,7 +2677,10 @@ fn render(
         };
         let _ = writeln!(md, "{} runs; metric: {metric}.\n", e.runs);
         targets_table(&mut md, e);
-        if e.name == "wind-farm"
+        if base_name(&e.name) == "sample-efficiency" {
+            efficiency_table(&mut md, e);
+        }
+        if base_name(&e.name) == "wind-farm"
             && let Some(c) = e.flat()
         {
             let _ = writeln!(
@@ -2245,7 +2706,7 @@ fn render(
             }
             md.push('\n');
         }
-        for f in figures.iter().filter(|f| f.experiment == e.name) {
+        for f in figures.iter().filter(|f| f.belongs_to(&e.name)) {
             let _ = writeln!(md, "![{}]({})\n", f.caption, f.file);
         }
     }
@@ -2421,7 +2882,7 @@ pub fn report_with(out: &Path, options: &ReportOptions) -> Result<ReportSummary,
         }
     };
     let summary = summarise(&loaded.records, study.as_ref());
-    let claims = evaluate_claims(&summary);
+    let claims = evaluate_all_claims(&summary);
 
     let (figures, mut figure_warnings) = if options.figures {
         write_figures(out, &summary, options)

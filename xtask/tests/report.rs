@@ -11,7 +11,7 @@ mod report;
 
 use std::path::{Path, PathBuf};
 
-use fwpi::{RunRecord, TargetType};
+use fwpi::{Planner, RunRecord, TargetType};
 use serde_json::Value;
 
 use report::{ReportOptions, Verdict};
@@ -40,7 +40,11 @@ fn record(
     RunRecord {
         experiment: experiment.into(),
         benchmark: benchmark.into(),
-        planner: fwpi::Planner::Paper,
+        planner: if experiment.ends_with("-stable") {
+            Planner::Stable
+        } else {
+            Planner::Paper
+        },
         target,
         seed,
         level,
@@ -332,7 +336,7 @@ fn shard_files_merge_and_the_first_record_of_a_key_wins() {
 #[test]
 fn claims_hold_on_data_shaped_like_the_paper() {
     let summary = report::summarise(&study(), None);
-    let claims = report::evaluate_claims(&summary);
+    let claims = report::evaluate_claims(&summary, Planner::Paper);
     assert_eq!(claims.len(), 6);
     for c in &claims {
         assert_eq!(c.verdict, Verdict::Yes, "claim {}: {:?}", c.id, c.evidence);
@@ -357,7 +361,7 @@ fn claims_that_fail_say_so() {
             r.metric = 1.047;
         }
     }
-    let claims = report::evaluate_claims(&report::summarise(&records, None));
+    let claims = report::evaluate_claims(&report::summarise(&records, None), Planner::Paper);
     let verdict = |id: &str| claims.iter().find(|c| c.id == id).unwrap();
     for id in ["i", "ii", "iii", "iv", "vi"] {
         let c = verdict(id);
@@ -403,8 +407,24 @@ fn the_report_and_every_figure_come_from_a_synthetic_study() {
     )
     .unwrap();
 
+    // The stable planner's experiments and both sample-efficiency studies, in one file each.
+    let mut extra = stable_study();
+    extra.extend(efficiency_study("sample-efficiency"));
+    extra.extend(efficiency_study("sample-efficiency-stable"));
+    for r in &extra {
+        let path = out.join(&r.experiment).join("runs.jsonl");
+        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+        let mut f = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&path)
+            .unwrap();
+        use std::io::Write;
+        writeln!(f, "{}", serde_json::to_string(r).unwrap()).unwrap();
+    }
+
     let summary = report::report_with(&out, &no_recompute()).unwrap();
-    assert_eq!(summary.records, records.len());
+    assert_eq!(summary.records, records.len() + extra.len());
     assert_eq!(summary.duplicates, 0);
 
     let json: Value =
@@ -421,17 +441,28 @@ fn the_report_and_every_figure_come_from_a_synthetic_study() {
     ] {
         assert!(json["experiments"][name].is_object(), "{name}");
     }
-    assert_eq!(json["claims"].as_array().unwrap().len(), 6);
+    let claims = json["claims"].as_array().unwrap();
+    assert_eq!(claims.len(), 12);
+    assert_eq!(claims[0]["planner"], "paper");
+    assert_eq!(claims[11]["planner"], "stable");
 
     let md = std::fs::read_to_string(&summary.report).unwrap();
     for needle in [
         "## Against the paper",
         "## Qualitative claims",
+        "### Under the paper's planner",
+        "### Under the stable planner",
+        "## The stable planner",
+        "| mountain-car | grid 16×16 in the env's box | c² = 1, λ = (0.6, 0.5) | 0.15 | 1 step |",
+        "| wind-farm | grid 21×21×1 in the env's box | c² = 1, λ = (0.0929, 0.0929, 1000) |",
+        // Seeds 0–9 of each type: even seeds converge, multiples of 3 break the contraction.
+        "| mountain-car-stable | 30 | 50% | 60% | 100% | 30% |",
+        "| cart-pole | 5 | 40% (94.50) | 20% (94.50) | 90% (94.50) |",
         "## Deviations",
         "## Timing",
         "**(i) YES**",
         "**(vi) YES**",
-        "90% (86%)",
+        "| mountain-car | fleet | 86% | 90% (median 54.50) | 90% (median 54.50) |",
         "| 115 |",
         "1.027371 MW",
         "| mountain car | fleet | 89.7 | 4/8 | 7.8 (1.73 / 4.9) |",
@@ -453,8 +484,13 @@ fn the_report_and_every_figure_come_from_a_synthetic_study() {
         "wind-farm_boxplot.svg",
         "mountain-car_correlation.svg",
         "cart-pole_correlation.svg",
+        "mountain-car-stable_correlation.svg",
         "sensitivity_boxplot.svg",
+        "sensitivity-stable_boxplot.svg",
         "icm_boxplot.svg",
+        "icm-stable_boxplot.svg",
+        "sample-efficiency_mountain-car.svg",
+        "sample-efficiency_cart-pole.svg",
     ] {
         let path = out.join("figures").join(file);
         let svg = std::fs::read_to_string(&path).unwrap_or_else(|_| panic!("{file} missing"));
@@ -466,6 +502,20 @@ fn the_report_and_every_figure_come_from_a_synthetic_study() {
     assert!(wind.contains("current practice 1.027371 MW") && wind.contains("optimum 1.047888 MW"));
     let mc = std::fs::read_to_string(out.join("figures/mountain-car_boxplot.svg")).unwrap();
     assert!(mc.contains("90% success"));
+    assert!(mc.contains("paper&apos;s planner") && mc.contains("stable planner"));
+    let efficiency =
+        std::fs::read_to_string(out.join("figures/sample-efficiency_cart-pole.svg")).unwrap();
+    for label in [
+        "fleet, stable",
+        "joint, paper",
+        "target samples",
+        "success (%)",
+    ] {
+        assert!(
+            efficiency.contains(label),
+            "sample-efficiency figure lacks {label}"
+        );
+    }
     let heat = std::fs::read_to_string(out.join("figures/mountain-car_correlation.svg")).unwrap();
     for label in ["Δposition", "Δvelocity", "SA", "SB", "1.00"] {
         assert!(heat.contains(label), "heatmap lacks {label}");
@@ -565,6 +615,108 @@ fn missing_experiments_and_tiny_studies_are_skipped_without_error() {
     assert!(json["experiments"].get("mountain-car").is_none());
     assert!(report::report(&out.join("does-not-exist")).is_err());
     clean(&out);
+}
+
+/// The synthetic study under the stable planner's names (`mountain-car-stable`, …).
+fn stable_study() -> Vec<RunRecord> {
+    study()
+        .into_iter()
+        .filter(|r| r.experiment != "cart-pole-no-termination")
+        .map(|mut r| {
+            r.experiment.push_str("-stable");
+            r.planner = Planner::Stable;
+            r
+        })
+        .collect()
+}
+
+/// A sample-efficiency study: success grows with the target's samples, fastest for fleet.
+fn efficiency_study(experiment: &str) -> Vec<RunRecord> {
+    let mut out = Vec::new();
+    for (bench, counts) in [("mountain-car", [3, 5, 10]), ("cart-pole", [2, 5, 10])] {
+        for (k, n) in counts.into_iter().enumerate() {
+            for (t, start) in [
+                (TargetType::Joint, 2),
+                (TargetType::Single, 0),
+                (TargetType::Fleet, 7),
+            ] {
+                for seed in 0..10 {
+                    let succeeded = seed < (start + 2 * k as u64).min(10);
+                    out.push(record(
+                        experiment,
+                        bench,
+                        t,
+                        seed,
+                        Some(n as f64),
+                        100.0 - 10.0 * k as f64 + seed as f64,
+                        Some(succeeded),
+                    ));
+                }
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn claims_are_checked_under_each_planner_on_its_own_experiments() {
+    let records = stable_study();
+    let summary = report::summarise(&records, None);
+    let stable = report::evaluate_claims(&summary, Planner::Stable);
+    assert_eq!(stable.len(), 6);
+    for c in &stable {
+        assert_eq!(c.planner, Planner::Stable);
+        assert_eq!(c.verdict, Verdict::Yes, "claim {}: {:?}", c.id, c.evidence);
+        assert!(
+            c.evidence.iter().any(|e| e.contains("-stable")),
+            "{:?}",
+            c.evidence
+        );
+    }
+    for c in report::evaluate_claims(&summary, Planner::Paper) {
+        assert_eq!(
+            c.verdict,
+            Verdict::NotEvaluated,
+            "no paper-planner runs: claim {}",
+            c.id
+        );
+    }
+    // Both planners' claims when both have runs; the paper planner's alone otherwise.
+    let mut both = study();
+    both.extend(stable_study());
+    let all = report::evaluate_all_claims(&report::summarise(&both, None));
+    assert_eq!(all.len(), 12);
+    assert_eq!(
+        all.iter().filter(|c| c.planner == Planner::Stable).count(),
+        6
+    );
+    let paper_only = report::evaluate_all_claims(&report::summarise(&study(), None));
+    assert!(paper_only.len() == 6 && paper_only.iter().all(|c| c.planner == Planner::Paper));
+}
+
+#[test]
+fn the_sample_efficiency_study_nests_by_benchmark_and_sample_count() {
+    let records = efficiency_study("sample-efficiency");
+    let summary = report::summarise(&records, None);
+    let e = summary.experiment("sample-efficiency").unwrap();
+    let keys: Vec<String> = e.cases.iter().map(|c| c.key.clone().unwrap()).collect();
+    assert_eq!(
+        keys,
+        [
+            "mountain-car 3",
+            "mountain-car 5",
+            "mountain-car 10",
+            "cart-pole 2",
+            "cart-pole 5",
+            "cart-pole 10"
+        ]
+    );
+    let json = summary.to_json();
+    let cell = &json["experiments"]["sample-efficiency"]["cart-pole 10"];
+    assert_eq!(cell["fleet"]["success_rate"], 1.0);
+    assert_eq!(cell["single"]["success_rate"], 0.4);
+    assert_eq!(cell["joint"]["runs"], 10);
+    assert_eq!(report::level_label(40.0), "40");
 }
 
 /// The whole report, value-function recomputation included, of a real study:
