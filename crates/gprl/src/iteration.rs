@@ -335,19 +335,14 @@ impl TransitionTable {
     }
 }
 
-/// The greedy action per support state: argmax_a r_ia + γ W_iaᵀ β (first action wins ties;
-/// absorbing states get action 0, which is never used).
-pub fn greedy_actions(
+/// The first action with the largest r_ia + `future`(row i·A + a) per support state (ties to the
+/// first; absorbing states get action 0, which is never used); a non-finite Q is an error.
+fn greedy_by(
     table: &TransitionTable,
-    value_gp: &ValueGp,
-    gamma: f64,
     absorbing: &[bool],
+    mut future: impl FnMut(usize) -> f64,
 ) -> Result<Vec<usize>> {
-    let n = table.points();
-    let beta = value_gp.beta();
-    let mut row = vec![0.0; n];
-    let mut scratch = (vec![0.0; table.dims], vec![0.0; table.dims]);
-    (0..n)
+    (0..table.points())
         .map(|i| {
             if absorbing[i] {
                 return Ok(0);
@@ -355,8 +350,7 @@ pub fn greedy_actions(
             let mut best = (f64::NEG_INFINITY, 0usize);
             for a in 0..table.actions {
                 let r = table.row(i, a);
-                table.kernel_row(value_gp, r, &mut scratch, &mut row);
-                let q = table.reward[r] + gamma * dot(&row, beta);
+                let q = table.reward[r] + future(r);
                 if !q.is_finite() {
                     return Err(GprlError::NonFinitePrediction {
                         point: i,
@@ -371,6 +365,23 @@ pub fn greedy_actions(
             Ok(best.1)
         })
         .collect()
+}
+
+/// The greedy action per support state: argmax_a r_ia + γ W_iaᵀ β (first action wins ties;
+/// absorbing states get action 0, which is never used).
+pub fn greedy_actions(
+    table: &TransitionTable,
+    value_gp: &ValueGp,
+    gamma: f64,
+    absorbing: &[bool],
+) -> Result<Vec<usize>> {
+    let beta = value_gp.beta();
+    let mut row = vec![0.0; table.points()];
+    let mut scratch = (vec![0.0; table.dims], vec![0.0; table.dims]);
+    greedy_by(table, absorbing, |r| {
+        table.kernel_row(value_gp, r, &mut scratch, &mut row);
+        gamma * dot(&row, beta)
+    })
 }
 
 /// P = W_sel K_inv and r for the chosen actions; absorbing states get a zero row and r = value.
@@ -419,8 +430,7 @@ pub fn greedy_actions_held(
     gamma: f64,
     absorbing: &[bool],
 ) -> Result<Vec<usize>> {
-    let rows = propagator.nrows();
-    let mut mv = Mat::<f64>::zeros(rows, 1);
+    let mut mv = Mat::<f64>::zeros(propagator.nrows(), 1);
     let v = MatRef::from_column_major_slice(values, values.len(), 1);
     faer::linalg::matmul::matmul(
         mv.as_mut(),
@@ -430,29 +440,7 @@ pub fn greedy_actions_held(
         1.0,
         faer::Par::Seq,
     );
-    (0..table.points())
-        .map(|i| {
-            if absorbing[i] {
-                return Ok(0);
-            }
-            let mut best = (f64::NEG_INFINITY, 0usize);
-            for a in 0..table.actions {
-                let r = table.row(i, a);
-                let q = table.reward[r] + gamma * mv[(r, 0)];
-                if !q.is_finite() {
-                    return Err(GprlError::NonFinitePrediction {
-                        point: i,
-                        action: a,
-                        what: format!("action value Q = {q}"),
-                    });
-                }
-                if q > best.0 {
-                    best = (q, a);
-                }
-            }
-            Ok(best.1)
-        })
-        .collect()
+    greedy_by(table, absorbing, |r| gamma * mv[(r, 0)])
 }
 
 /// P (M's rows of the chosen actions) and r; absorbing states get a zero row and r = value.
