@@ -522,6 +522,12 @@ pub struct TargetStats {
     /// Fraction of runs whose policy iteration converged, with ρ(γP) < 1 at the end and no
     /// negative support value: a planner in good health.
     pub healthy_rate: f64,
+    /// Over the runs with a negative support value: the median of −(smallest value)/(largest
+    /// value), how deep the values go below zero against their size.
+    pub median_negative_depth: Option<f64>,
+    /// −min/max of each run with a negative support value (for the experiment-wide median).
+    #[serde(skip)]
+    pub negative_depths: Vec<f64>,
     /// Mean of the value GP's mean predictive variance over the grid.
     pub mean_value_mean_variance: Option<f64>,
     /// The seed of the best run (lowest metric, or highest where higher is better).
@@ -557,6 +563,11 @@ impl TargetStats {
             });
         let n = records.len().max(1) as f64;
         let total_seconds: f64 = records.iter().map(|r| r.seconds).sum();
+        let negative_depths: Vec<f64> = records
+            .iter()
+            .filter(|r| r.negative_values && r.max_support_value > 0.0)
+            .map(|r| -r.min_support_value / r.max_support_value)
+            .collect();
         Self {
             runs: records.len(),
             median: q.map(|q| q.median),
@@ -585,6 +596,8 @@ impl TargetStats {
             healthy_rate: rate(records, |r| {
                 r.converged && !r.contraction_violated && !r.negative_values && !r.diverged
             }),
+            median_negative_depth: quartiles(&negative_depths).map(|q| q.median),
+            negative_depths,
             mean_value_mean_variance: mean(records.iter().map(|r| r.value_mean_variance)),
             best_seed: best.map(|r| r.seed),
             best_metric: best.map(|r| r.metric),
@@ -2381,11 +2394,12 @@ fn stable_planner_section(md: &mut String, summary: &Summary) {
         md,
         "\nHow policy iteration ended, per experiment (all target types): converged before the \
          cap, ρ(γP) < 1 at the last iteration, no negative support value (every reward is ≥ 0), \
-         and all three.\n"
+         and all three; for the runs with a negative value, how deep it goes: the median over \
+         those runs of −(smallest support value)/(largest).\n"
     );
     let _ = writeln!(
         md,
-        "| experiment | runs | converged | ρ(γP) < 1 | no negative values | all three |\n|---|---|---|---|---|---|"
+        "| experiment | runs | converged | ρ(γP) < 1 | no negative values | all three | depth of the negative values |\n|---|---|---|---|---|---|---|"
     );
     for e in &summary.experiments {
         let stats: Vec<&TargetStats> = e
@@ -2400,14 +2414,19 @@ fn stable_planner_section(md: &mut String, summary: &Summary) {
         let share = |f: fn(&TargetStats) -> f64| {
             stats.iter().map(|s| f(s) * s.runs as f64).sum::<f64>() / runs as f64
         };
+        let depths: Vec<f64> = stats
+            .iter()
+            .flat_map(|s| s.negative_depths.iter().copied())
+            .collect();
         let _ = writeln!(
             md,
-            "| {} | {runs} | {:.0}% | {:.0}% | {:.0}% | {:.0}% |",
+            "| {} | {runs} | {:.0}% | {:.0}% | {:.0}% | {:.0}% | {} |",
             e.name,
             100.0 * share(|s| s.converged_rate),
             100.0 * (1.0 - share(|s| s.contraction_violated_rate)),
             100.0 * (1.0 - share(|s| s.negative_values_rate)),
-            100.0 * share(|s| s.healthy_rate)
+            100.0 * share(|s| s.healthy_rate),
+            quartiles(&depths).map_or("—".into(), |q| format!("{:.1}%", 100.0 * q.median))
         );
     }
     md.push('\n');

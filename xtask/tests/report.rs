@@ -409,6 +409,12 @@ fn the_report_and_every_figure_come_from_a_synthetic_study() {
 
     // The stable planner's experiments and both sample-efficiency studies, in one file each.
     let mut extra = stable_study();
+    // Joint's values dip below zero on cart-pole, by 5% of their largest value.
+    for r in &mut extra {
+        if r.experiment == "cart-pole-stable" && r.target == TargetType::Joint {
+            (r.negative_values, r.min_support_value, r.max_support_value) = (true, -0.5, 10.0);
+        }
+    }
     extra.extend(efficiency_study("sample-efficiency"));
     extra.extend(efficiency_study("sample-efficiency-stable"));
     for r in &extra {
@@ -456,7 +462,8 @@ fn the_report_and_every_figure_come_from_a_synthetic_study() {
         "| mountain-car | grid 16×16 in the env's box | c² = 1, λ = (0.6, 0.5) | 0.15 | 1 step |",
         "| wind-farm | grid 21×21×1 in the env's box | c² = 1, λ = (0.0929, 0.0929, 1000) |",
         // Seeds 0–9 of each type: even seeds converge, multiples of 3 break the contraction.
-        "| mountain-car-stable | 30 | 50% | 60% | 100% | 30% |",
+        "| mountain-car-stable | 30 | 50% | 60% | 100% | 30% | — |",
+        "| cart-pole-stable | 30 | 50% | 60% | 67% | 20% | 5.0% |",
         "| cart-pole | 5 | 40% (94.50) | 20% (94.50) | 90% (94.50) |",
         "## Deviations",
         "## Timing",
