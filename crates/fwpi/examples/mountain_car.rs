@@ -1,24 +1,30 @@
 //! Learns a policy for the mountain-car target from fleet data and prints the rollout.
 //!
-//! `cargo run --release -p fwpi --example mountain_car [fleet|single|joint|icm] [seed]`
+//! `cargo run --release -p fwpi --example mountain_car [fleet|single|joint|icm] [seed] [stable|paper]`
 //!
-//! The default is the fleet target with seed 1, which reaches the goal. Not every seed does: in the
-//! full study the fleet target succeeds in 68% of the seeds 0–49 (seed 0 is one of the failures;
-//! see docs/results.md for why).
+//! The default is the fleet target with seed 0 under fwpi's stable planner, which reaches the
+//! goal. In the full study the fleet target succeeds in 98% of the seeds 0–49 under the stable
+//! planner (seed 7 fails) and in 68% under the paper's planner (seed 0 is one of its failures; see
+//! docs/results.md for why).
 
-use fwpi::{Benchmark, Case, TargetType, run};
+use fwpi::{Benchmark, Case, Planner, TargetType, run};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
     let target = TargetType::parse(&args.next().unwrap_or_else(|| "fleet".into()))?;
-    let seed: u64 = args.next().map_or(Ok(1), |s| s.parse())?;
+    let seed: u64 = args.next().map_or(Ok(0), |s| s.parse())?;
+    let planner: Planner = args.next().map_or(Ok(Planner::Stable), |s| s.parse())?;
+    let benchmark = match planner {
+        Planner::Paper => Benchmark::mountain_car(),
+        Planner::Stable => Benchmark::mountain_car().stable(),
+    };
     let case = Case {
-        benchmark: Benchmark::mountain_car(),
+        benchmark,
         level: None,
     };
     let out = run("example", &case, target, seed)?;
     let r = &out.record;
-    println!("mountain car, target type {target}, seed {seed}");
+    println!("mountain car, target type {target}, seed {seed}, {planner} planner");
     println!(
         "  transition models fitted in {:.3} s, policy iteration {:.3} s ({} iterations, converged: {})",
         r.fit_seconds, r.policy_iteration_seconds, r.iterations, r.converged
