@@ -265,7 +265,10 @@ pub fn reproduce(options: &Options) -> Result<Invocation, String> {
     let failed = Mutex::new(0usize);
     let first_error: Mutex<Option<String>> = Mutex::new(None);
     pool.install(|| {
-        todo.par_iter().for_each(|(k, spec)| {
+        // One job per run: runs take from 0.05 s to 10 s, and rayon's adaptive splitting would
+        // otherwise hand the last few hundred runs to one thread as a single leaf while the
+        // others sit idle (seen at the end of a full study: one busy thread for 20 minutes).
+        todo.par_iter().with_max_len(1).for_each(|(k, spec)| {
             let e = &experiments[*k];
             let case = &e.cases[spec.case];
             let result = fwpi::run(&e.name, case, spec.target, spec.seed);
