@@ -610,10 +610,43 @@ pub(crate) fn predict_held(
 }
 
 /// Spectral radius of a square matrix (max |λ|).
+///
+/// Rows that are entirely zero (absorbing support states) are deflated first: with row i zero, a
+/// permutation makes the matrix block upper triangular with a zero block for i, so its
+/// eigenvalues are 0 and those of the matrix without row and column i; repeated until no zero
+/// row is left. Exact, cheaper (cart-pole's γP keeps a quarter of its rows), and it avoids a
+/// matrix on which faer 0.24's Schur iteration never returned (a paper-planner cart-pole run,
+/// 228 zero rows of 300; `tests/spectral_radius.rs`).
 pub fn spectral_radius(m: MatRef<'_, f64>) -> Result<f64> {
-    let eig = m
-        .eigenvalues()
-        .map_err(|e| GprlError::InvalidConfig(format!("eigenvalue computation failed: {e:?}")))?;
+    if m.nrows() != m.ncols() {
+        return Err(GprlError::DimensionMismatch {
+            what: "spectral radius of a non-square matrix".into(),
+            expected: m.nrows(),
+            found: m.ncols(),
+        });
+    }
+    let mut keep: Vec<usize> = (0..m.nrows()).collect();
+    loop {
+        let before = keep.len();
+        let live: Vec<usize> = keep
+            .iter()
+            .copied()
+            .filter(|&i| keep.iter().any(|&j| m[(i, j)] != 0.0))
+            .collect();
+        keep = live;
+        if keep.len() == before {
+            break;
+        }
+    }
+    if keep.is_empty() {
+        return Ok(0.0);
+    }
+    let eig = if keep.len() == m.nrows() {
+        m.eigenvalues()
+    } else {
+        Mat::from_fn(keep.len(), keep.len(), |i, j| m[(keep[i], keep[j])]).eigenvalues()
+    }
+    .map_err(|e| GprlError::InvalidConfig(format!("eigenvalue computation failed: {e:?}")))?;
     Ok(eig.iter().map(|z| z.norm()).fold(0.0, f64::max))
 }
 
