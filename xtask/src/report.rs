@@ -2549,7 +2549,7 @@ fn render(
             .and_then(|e| e.flat())
             .and_then(|c| c.target(t))
             .and_then(|s| s.median)
-            .map_or("—".into(), |m| format!("{m:.4}"))
+            .map_or("—".into(), |m| format!("{m:.5}"))
     };
     for t in [
         TargetType::Joint,
@@ -2564,7 +2564,7 @@ fn render(
                     .and_then(|e| e.case("wind-farm"))
                     .and_then(|c| c.target(t))
                     .and_then(|s| s.median)
-                    .map_or("—".into(), |m| format!("{m:.4}"))
+                    .map_or("—".into(), |m| format!("{m:.5}"))
             };
             (oracle(Planner::Paper), oracle(Planner::Stable))
         } else {
@@ -2588,24 +2588,32 @@ fn render(
     );
     let _ = writeln!(
         md,
-        "| target | paper \"std\" | ours, best run (seed, metric) | ours, mean over runs |\n|---|---|---|---|"
+        "| target | paper \"std\" | paper's planner: best run (seed, metric) | mean over runs | stable planner: best run (seed, metric) | mean over runs |\n|---|---|---|---|---|---|"
     );
-    let mc = summary.experiment("mountain-car").and_then(|e| e.flat());
     for (t, paper) in PAPER_VALUE_VARIANCE {
-        let s = mc.and_then(|c| c.target(t));
-        let _ = writeln!(
-            md,
-            "| {t} | {paper:.0} | {} | {} |",
-            s.and_then(|s| Some(format!(
-                "{} (seed {}, {})",
-                figures::short_number(s.best_value_mean_variance?),
-                s.best_seed?,
-                num(s.best_metric?)
-            )))
-            .unwrap_or("—".into()),
-            s.and_then(|s| s.mean_value_mean_variance)
-                .map_or("—".into(), figures::short_number)
-        );
+        let cells: Vec<String> = Planner::ALL
+            .into_iter()
+            .flat_map(|p| {
+                let s = summary
+                    .experiment(&named("mountain-car", p))
+                    .and_then(|e| e.flat())
+                    .and_then(|c| c.target(t));
+                [
+                    s.and_then(|s| {
+                        Some(format!(
+                            "{} (seed {}, {})",
+                            figures::short_number(s.best_value_mean_variance?),
+                            s.best_seed?,
+                            num(s.best_metric?)
+                        ))
+                    })
+                    .unwrap_or("—".into()),
+                    s.and_then(|s| s.mean_value_mean_variance)
+                        .map_or("—".into(), figures::short_number),
+                ]
+            })
+            .collect();
+        let _ = writeln!(md, "| {t} | {paper:.0} | {} |", cells.join(" | "));
     }
     md.push('\n');
     let _ = writeln!(
