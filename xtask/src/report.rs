@@ -2333,7 +2333,10 @@ fn stable_planner_section(md: &mut String, summary: &Summary) {
         md,
         "fwpi's own planner, beside the paper's: the same GP value function, closed-form \
          evaluation and greedy improvement, set up so that γP stays a contraction. Its constants \
-         were chosen on seeds 100–149; the study reports seeds 0–49.\n"
+         were chosen on seeds 100–149; the study reports seeds 0–49. A grid draws nothing where \
+         the Latin hypercube draws its permutations, so under the two planners a seed gives \
+         different transition batches (drawn the same way): the planners are compared on \
+         independent draws.\n"
     );
     let _ = writeln!(
         md,
