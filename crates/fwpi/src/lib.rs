@@ -13,15 +13,19 @@
 //!    [`Metric`]).
 //!
 //! The paper's experiments are data ([`Experiment`], [`Benchmark`]): change a field to run a
-//! variant. [`run`] performs one seeded run of a case.
+//! variant. [`run`] performs one seeded run of a case. Every benchmark exists under two planners:
+//! GP policy iteration as the paper has it, and fwpi's stable planner ([`Benchmark::stable`],
+//! [`StablePlanner`]), which keeps GPRL's maths but holds the value GP's hyperparameters on a grid
+//! of support states. With the true dynamics it solves mountain car and cart-pole in every run and
+//! ends the wind farm at its optimum, where the paper's planner solves 80% and 26% and ends the wind
+//! farm at a median of 1.0301 MW against an optimum of 1.0479 MW (docs/results.md).
 //!
 //! ## Example
 //!
 //! ```no_run
 //! use fwpi::{Benchmark, Case, TargetType, run};
 //!
-//! let mut bench = Benchmark::mountain_car();
-//! bench.samples = Some(vec![20, 100, 100]);
+//! let bench = Benchmark::mountain_car().stable().with_target_samples(5);
 //! let case = Case { benchmark: bench, level: None };
 //! let out = run("my-study", &case, TargetType::Fleet, 0)?;
 //! println!("metric {:.1}, reached the goal: {:?}", out.record.metric, out.record.success);
