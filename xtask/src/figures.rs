@@ -225,6 +225,19 @@ fn padded_range(lo: f64, hi: f64) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
+/// The margins and label areas of the box, rate and line charts; captioned unless `title` is empty.
+fn chart_builder<'a, 'b>(area: &'a Area<'b>, title: &str) -> ChartBuilder<'a, 'b, SVGBackend<'b>> {
+    let mut builder = ChartBuilder::on(area);
+    if !title.is_empty() {
+        builder.caption(title, (FONT, 18));
+    }
+    builder
+        .margin(10)
+        .x_label_area_size(45)
+        .y_label_area_size(70);
+    builder
+}
+
 /// Box plots, one chart per panel side by side, written to `path` (`size` in pixels).
 pub fn box_plots(
     path: &Path,
@@ -344,14 +357,7 @@ fn draw_box_panel(
     y_hi += line_height * note_lines as f64;
     let labels: Vec<String> = panel.groups.iter().map(|g| g.label.clone()).collect();
 
-    let mut builder = ChartBuilder::on(area);
-    if !panel.title.is_empty() {
-        builder.caption(&panel.title, (FONT, 18));
-    }
-    let mut chart = builder
-        .margin(10)
-        .x_label_area_size(45)
-        .y_label_area_size(70)
+    let mut chart = chart_builder(area, &panel.title)
         .build_cartesian_2d(GroupAxis::new(n_groups), y_lo..y_hi)?;
     let labeller = group_labeller(&labels);
     let y_ticks = tick_formatter(y_lo, y_hi);
@@ -499,11 +505,7 @@ fn draw_rates(
 ) -> Result<(), DrawingAreaErrorKind<std::io::Error>> {
     let n_groups = boxes.groups.len().max(1);
     let labels: Vec<String> = boxes.groups.iter().map(|g| g.label.clone()).collect();
-    let mut chart = ChartBuilder::on(area)
-        .caption("success rate", (FONT, 18))
-        .margin(10)
-        .x_label_area_size(45)
-        .y_label_area_size(70)
+    let mut chart = chart_builder(area, "success rate")
         .build_cartesian_2d(GroupAxis::new(n_groups), 0.0..105.0f64)?;
     let labeller = group_labeller(&labels);
     chart
@@ -639,15 +641,7 @@ fn draw_line_panel(
     let mut ticks: Vec<f64> = xs.clone();
     ticks.sort_by(f64::total_cmp);
     ticks.dedup();
-    let mut builder = ChartBuilder::on(area);
-    if !panel.title.is_empty() {
-        builder.caption(&panel.title, (FONT, 18));
-    }
-    let mut chart = builder
-        .margin(10)
-        .x_label_area_size(45)
-        .y_label_area_size(70)
-        .build_cartesian_2d(x_lo..x_hi, y_lo..y_hi)?;
+    let mut chart = chart_builder(area, &panel.title).build_cartesian_2d(x_lo..x_hi, y_lo..y_hi)?;
     let y_ticks = tick_formatter(y_lo, y_hi);
     // Tick labels at the data's x values only (the axis is in transformed units).
     let x_label = |v: &f64| {

@@ -701,6 +701,13 @@ impl Summary {
         self.experiments.iter().find(|e| e.name == name)
     }
 
+    /// The statistics of target type `t` in the single case of flat experiment `name`.
+    pub fn flat_target(&self, name: &str, t: TargetType) -> Option<&TargetStats> {
+        self.experiment(name)
+            .and_then(|e| e.flat())
+            .and_then(|c| c.target(t))
+    }
+
     /// `summary.json` without extras: `{"experiments": …, "wall_seconds", "threads"}`.
     pub fn to_json(&self) -> Value {
         let mut experiments = Map::new();
@@ -1109,10 +1116,7 @@ fn ranking_part(summary: &Summary, experiment: &str) -> Part {
 }
 
 fn fleet_success_part(summary: &Summary, experiment: &str) -> Part {
-    let stats = summary
-        .experiment(experiment)
-        .and_then(|e| e.flat())
-        .and_then(|c| c.target(TargetType::Fleet));
+    let stats = summary.flat_target(experiment, TargetType::Fleet);
     match stats.and_then(|s| s.success_rate.map(|r| (r, s))) {
         None => Part::missing(format!(
             "{experiment}: no fleet runs with a success criterion"
@@ -1472,10 +1476,7 @@ pub fn evaluate_claims(summary: &Summary, planner: Planner) -> Vec<Claim> {
             "On mountain car the target's learned correlation with source A is clearly above \
              that with source B (fleet, mean over runs, every output dimension).",
             correlation_parts(
-                summary
-                    .experiment(&name("mountain-car"))
-                    .and_then(|e| e.flat())
-                    .and_then(|c| c.target(TargetType::Fleet)),
+                summary.flat_target(&name("mountain-car"), TargetType::Fleet),
                 &format!("{} fleet", name("mountain-car")),
                 &mc_dims,
             ),
@@ -2508,13 +2509,9 @@ fn render(
         "| experiment | target | the paper | paper's planner | stable planner |\n|---|---|---|---|---|"
     );
     let success_of = |name: &str, t: TargetType| {
-        summary
-            .experiment(name)
-            .and_then(|e| e.flat())
-            .and_then(|c| c.target(t))
-            .map_or("—".into(), |s| {
-                format!("{} (median {})", pct(s.success_rate), opt_num(s.median))
-            })
+        summary.flat_target(name, t).map_or("—".into(), |s| {
+            format!("{} (median {})", pct(s.success_rate), opt_num(s.median))
+        })
     };
     for name in ["mountain-car", "cart-pole", "cart-pole-no-termination"] {
         for t in [TargetType::Joint, TargetType::Single, TargetType::Fleet] {
@@ -2548,9 +2545,7 @@ fn render(
     );
     let power_of = |name: &str, t: TargetType| {
         summary
-            .experiment(name)
-            .and_then(|e| e.flat())
-            .and_then(|c| c.target(t))
+            .flat_target(name, t)
             .and_then(|s| s.median)
             .map_or("—".into(), |m| format!("{m:.5}"))
     };
@@ -2597,10 +2592,7 @@ fn render(
         let cells: Vec<String> = Planner::ALL
             .into_iter()
             .flat_map(|p| {
-                let s = summary
-                    .experiment(&named("mountain-car", p))
-                    .and_then(|e| e.flat())
-                    .and_then(|c| c.target(t));
+                let s = summary.flat_target(&named("mountain-car", p), t);
                 [
                     s.and_then(|s| {
                         Some(format!(
