@@ -255,7 +255,9 @@ impl Benchmark {
             .samples
             .clone()
             .unwrap_or_else(|| self.fleet.build().samples);
-        samples[0] = target;
+        if let Some(first) = samples.first_mut() {
+            *first = target;
+        }
         self.samples = Some(samples);
         self
     }

@@ -246,15 +246,7 @@ impl ValueGp {
         }
         check_finite("support values", values)?;
         let (mean, sd, z) = standardise(values);
-        let held = match (&config.hyperparameters, previous) {
-            (ValueHyperparameters::Evidence, _) => None,
-            (ValueHyperparameters::Fixed { .. }, Some(p)) => Some(p),
-            (ValueHyperparameters::FrozenAfter { fits }, Some(p)) if p.evidence_fits >= *fits => {
-                Some(p)
-            }
-            _ => None,
-        };
-        if let Some(p) = held {
+        if let Some(p) = previous.filter(|p| config.holds(p)) {
             if p.support.nrows() != support.len() {
                 return Err(GprlError::DimensionMismatch {
                     what: "support of the previous value GP".into(),
