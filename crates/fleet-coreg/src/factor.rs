@@ -633,29 +633,34 @@ impl Accumulator {
             .collect();
         let mut qk = vec![0.0; na];
         let sign = q.sign;
-        for j in 0..nb {
-            // Diagonal blocks: the lower triangle (i ≥ j) only, off-diagonal entries count twice.
-            let start = if diagonal { j } else { 0 };
-            let ab = q.alpha_b[j];
-            let c_col = &contiguous(q.c_inv.col(j))[start..];
-            let k_col = &contiguous(k.col(j))[start..];
-            let alpha_a = &q.alpha_a[start..];
-            let qk = &mut qk[start..];
-            let col = gp_core::reduce::q_times_k(qk, alpha_a, ab, sign, c_col, k_col);
-            let mult = if diagonal {
-                t_sum += 2.0 * col - qk[0];
-                self.trace_q += alpha_a[0] * ab - sign * c_col[0];
-                2.0
-            } else {
-                t_sum += col;
-                1.0
-            };
-            for (d, xcol) in xa_cols.iter().enumerate() {
-                let xj = xb[(j, d)];
-                let s = gp_core::reduce::weighted_sq_dev(qk, &xcol[start..], xj);
-                r_sum[d] += mult * s;
-            }
-        }
+        gp_core::simd::dispatch(
+            #[inline(always)]
+            || {
+                for j in 0..nb {
+                    // Diagonal blocks: the lower triangle (i ≥ j) only, off-diagonal entries count twice.
+                    let start = if diagonal { j } else { 0 };
+                    let ab = q.alpha_b[j];
+                    let c_col = &contiguous(q.c_inv.col(j))[start..];
+                    let k_col = &contiguous(k.col(j))[start..];
+                    let alpha_a = &q.alpha_a[start..];
+                    let qk = &mut qk[start..];
+                    let col = gp_core::reduce::q_times_k(qk, alpha_a, ab, sign, c_col, k_col);
+                    let mult = if diagonal {
+                        t_sum += 2.0 * col - qk[0];
+                        self.trace_q += alpha_a[0] * ab - sign * c_col[0];
+                        2.0
+                    } else {
+                        t_sum += col;
+                        1.0
+                    };
+                    for (d, xcol) in xa_cols.iter().enumerate() {
+                        let xj = xb[(j, d)];
+                        let s = gp_core::reduce::weighted_sq_dev(qk, &xcol[start..], xj);
+                        r_sum[d] += mult * s;
+                    }
+                }
+            },
+        );
         if diagonal {
             self.block_sums[(a, a)] += t_sum;
             for d in 0..dims {

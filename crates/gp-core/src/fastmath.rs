@@ -45,9 +45,14 @@ pub fn exp(x: f64) -> f64 {
 /// v ← s² · exp(−½ v) for every entry: squared scaled distances to SE kernel values.
 #[inline]
 pub fn se_from_sq_dist(values: &mut [f64], s2: f64) {
-    for v in values {
-        *v = s2 * exp(-0.5 * *v);
-    }
+    crate::simd::dispatch(
+        #[inline(always)]
+        || {
+            for v in values {
+                *v = s2 * exp(-0.5 * *v);
+            }
+        },
+    )
 }
 
 #[cfg(test)]

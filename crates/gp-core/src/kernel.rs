@@ -145,44 +145,54 @@ impl SquaredExponential {
 
 /// Σ_d (a_id − b_jd)² / l_d² for every pair of rows, accumulated per dimension.
 pub fn scaled_sq_dist(a: MatRef<'_, f64>, b: MatRef<'_, f64>, lengthscales: &[f64]) -> Mat<f64> {
-    let (na, nb) = (a.nrows(), b.nrows());
-    let mut out = Mat::<f64>::zeros(na, nb);
-    let mut col_a = vec![0.0; na];
-    for (d, &l) in lengthscales.iter().enumerate() {
-        let inv_l = 1.0 / l;
-        for (i, c) in col_a.iter_mut().enumerate() {
-            *c = a[(i, d)] * inv_l;
-        }
-        for j in 0..nb {
-            let bj = b[(j, d)] * inv_l;
-            for (o, &ai) in out.col_as_slice_mut(j).iter_mut().zip(&col_a) {
-                let r = ai - bj;
-                *o += r * r;
+    crate::simd::dispatch(
+        #[inline(always)]
+        || {
+            let (na, nb) = (a.nrows(), b.nrows());
+            let mut out = Mat::<f64>::zeros(na, nb);
+            let mut col_a = vec![0.0; na];
+            for (d, &l) in lengthscales.iter().enumerate() {
+                let inv_l = 1.0 / l;
+                for (i, c) in col_a.iter_mut().enumerate() {
+                    *c = a[(i, d)] * inv_l;
+                }
+                for j in 0..nb {
+                    let bj = b[(j, d)] * inv_l;
+                    for (o, &ai) in out.col_as_slice_mut(j).iter_mut().zip(&col_a) {
+                        let r = ai - bj;
+                        *o += r * r;
+                    }
+                }
             }
-        }
-    }
-    out
+            out
+        },
+    )
 }
 
 /// The lower triangle (diagonal included) of [`scaled_sq_dist`]`(x, x)`; the upper part is zero.
 pub fn scaled_sq_dist_lower(x: MatRef<'_, f64>, lengthscales: &[f64]) -> Mat<f64> {
-    let n = x.nrows();
-    let mut out = Mat::<f64>::zeros(n, n);
-    let mut col = vec![0.0; n];
-    for (d, &l) in lengthscales.iter().enumerate() {
-        let inv_l = 1.0 / l;
-        for (i, c) in col.iter_mut().enumerate() {
-            *c = x[(i, d)] * inv_l;
-        }
-        for j in 0..n {
-            let xj = col[j];
-            for (o, &xi) in out.col_as_slice_mut(j)[j..].iter_mut().zip(&col[j..]) {
-                let r = xi - xj;
-                *o += r * r;
+    crate::simd::dispatch(
+        #[inline(always)]
+        || {
+            let n = x.nrows();
+            let mut out = Mat::<f64>::zeros(n, n);
+            let mut col = vec![0.0; n];
+            for (d, &l) in lengthscales.iter().enumerate() {
+                let inv_l = 1.0 / l;
+                for (i, c) in col.iter_mut().enumerate() {
+                    *c = x[(i, d)] * inv_l;
+                }
+                for j in 0..n {
+                    let xj = col[j];
+                    for (o, &xi) in out.col_as_slice_mut(j)[j..].iter_mut().zip(&col[j..]) {
+                        let r = xi - xj;
+                        *o += r * r;
+                    }
+                }
             }
-        }
-    }
-    out
+            out
+        },
+    )
 }
 
 /// Builds an `n × d` input matrix from rows, checking that all rows have the same length and

@@ -60,6 +60,8 @@ pub mod kernel;
 pub mod optimise;
 pub mod reduce;
 pub mod regression;
+#[doc(hidden)]
+pub mod simd;
 pub mod transform;
 
 pub use cholesky::{CholeskyFactor, JitterPolicy};

@@ -5,7 +5,8 @@
 //! their non-BLAS time in such sums (tr(Q ∂K/∂θ) over every Gram entry); splitting each sum
 //! into [`LANES`] independent partial sums, added together at the end, lets LLVM keep them in
 //! vector registers. The order of additions is fixed, so results stay deterministic; they
-//! differ from the serial sum only by round-off.
+//! differ from the serial sum only by round-off. They are always inlined, so that they run with
+//! the instruction set their caller dispatched to ([`crate::simd::dispatch`]).
 
 /// Independent partial sums per reduction (one AVX-512 register of f64, two AVX2 registers).
 pub const LANES: usize = 8;
@@ -16,6 +17,7 @@ fn horizontal(acc: [f64; LANES]) -> f64 {
 }
 
 /// Σ_i w_i (x_i − c)²: one dimension's share of Σ_ij Q_ij K_ij (x_i − x_j)².
+#[inline(always)]
 pub fn weighted_sq_dev(w: &[f64], x: &[f64], c: f64) -> f64 {
     let n = w.len().min(x.len());
     let (w, x) = (&w[..n], &x[..n]);
@@ -38,6 +40,7 @@ pub fn weighted_sq_dev(w: &[f64], x: &[f64], c: f64) -> f64 {
 
 /// out_i = (a_i b − s c_i) k_i for every i, returning Σ_i out_i: a column of Q ∘ K with
 /// Q = α_a α_bᵀ − s C⁻¹.
+#[inline(always)]
 pub fn q_times_k(out: &mut [f64], alpha: &[f64], b: f64, sign: f64, c: &[f64], k: &[f64]) -> f64 {
     let n = out.len().min(alpha.len()).min(c.len()).min(k.len());
     let (out, alpha, c, k) = (&mut out[..n], &alpha[..n], &c[..n], &k[..n]);

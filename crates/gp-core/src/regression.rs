@@ -249,25 +249,30 @@ pub fn se_gradient(
     let cols: Vec<Vec<f64>> = (0..dims)
         .map(|d| (0..n).map(|i| x[(i, d)]).collect())
         .collect();
-    for j in 0..n {
-        let q_jj = alpha[j] * alpha[j] - c_inv[(j, j)];
-        g_noise += q_jj;
-        g_var += q_jj * kernel.variance();
-        // Off-diagonal entries below the diagonal count twice.
-        let lo = j + 1;
-        let col_sum = crate::reduce::q_times_k(
-            &mut qk[lo..],
-            &alpha[lo..],
-            alpha[j],
-            1.0,
-            &column(c_inv, j, &mut c_buf)[lo..],
-            &column(gram, j, &mut k_buf)[lo..],
-        );
-        g_var += 2.0 * col_sum;
-        for (d, col) in cols.iter().enumerate() {
-            g_l[d] += 2.0 * crate::reduce::weighted_sq_dev(&qk[lo..], &col[lo..], col[j]);
-        }
-    }
+    crate::simd::dispatch(
+        #[inline(always)]
+        || {
+            for j in 0..n {
+                let q_jj = alpha[j] * alpha[j] - c_inv[(j, j)];
+                g_noise += q_jj;
+                g_var += q_jj * kernel.variance();
+                // Off-diagonal entries below the diagonal count twice.
+                let lo = j + 1;
+                let col_sum = crate::reduce::q_times_k(
+                    &mut qk[lo..],
+                    &alpha[lo..],
+                    alpha[j],
+                    1.0,
+                    &column(c_inv, j, &mut c_buf)[lo..],
+                    &column(gram, j, &mut k_buf)[lo..],
+                );
+                g_var += 2.0 * col_sum;
+                for (d, col) in cols.iter().enumerate() {
+                    g_l[d] += 2.0 * crate::reduce::weighted_sq_dev(&qk[lo..], &col[lo..], col[j]);
+                }
+            }
+        },
+    );
     let s2 = kernel.variance();
     LmlGradient {
         variance: 0.5 * g_var / s2,

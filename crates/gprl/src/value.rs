@@ -456,20 +456,25 @@ pub fn expected_kernel_row(
         prefactor *= (l2 / (l2 + variance[d])).sqrt();
     }
     out.fill(0.0);
-    for (d, &l) in lengthscales.iter().enumerate() {
-        let inv = 1.0 / (l * l + variance[d]);
-        let mu = mean[d];
-        let col = support.col(d);
-        let col = col
-            .try_as_col_major()
-            .expect("support matrices are column-major")
-            .as_slice();
-        for (o, &s) in out.iter_mut().zip(col) {
-            let r = mu - s;
-            *o += r * r * inv;
-        }
-    }
-    for o in out.iter_mut() {
-        *o = prefactor * exp(-0.5 * *o);
-    }
+    gp_core::simd::dispatch(
+        #[inline(always)]
+        || {
+            for (d, &l) in lengthscales.iter().enumerate() {
+                let inv = 1.0 / (l * l + variance[d]);
+                let mu = mean[d];
+                let col = support.col(d);
+                let col = col
+                    .try_as_col_major()
+                    .expect("support matrices are column-major")
+                    .as_slice();
+                for (o, &s) in out.iter_mut().zip(col) {
+                    let r = mu - s;
+                    *o += r * r * inv;
+                }
+            }
+            for o in out.iter_mut() {
+                *o = prefactor * exp(-0.5 * *o);
+            }
+        },
+    )
 }

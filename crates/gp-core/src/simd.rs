@@ -1,0 +1,31 @@
+//! Run-time selection of AVX2 + FMA code for the hot loops.
+//!
+//! The kernel loops use fused multiply–adds (`f64::mul_add` in [`crate::fastmath::exp`]) and
+//! want 256-bit vectors. A crate that depends on fwpi builds it for baseline x86-64 (SSE2) unless
+//! it sets `-C target-cpu` itself; there every `mul_add` becomes a call to a software fma and no
+//! loop vectorises: a mountain-car run took 47 s instead of 0.75 s. [`dispatch`] runs a closure
+//! inside a function compiled with AVX2 and FMA when the CPU has them (detected once and cached by
+//! the standard library), and as compiled otherwise. A fused multiply–add is exactly rounded in
+//! hardware and in software, and no other operation changes, so both paths give the same bits.
+
+/// Runs `f` compiled with AVX2 and FMA where the CPU has both, else as it is. `f` should be a
+/// closure whose work is inlined into it (`#[inline(always)]` helpers): only code inlined into
+/// the dispatched function is compiled with the wider instruction set.
+#[inline(always)]
+pub fn dispatch<R>(f: impl FnOnce() -> R) -> R {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+            // SAFETY: the CPU supports both features (checked just above).
+            return unsafe { with_avx2_fma(f) };
+        }
+    }
+    f()
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+unsafe fn with_avx2_fma<R>(f: impl FnOnce() -> R) -> R {
+    f()
+}
