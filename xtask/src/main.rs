@@ -4,6 +4,7 @@
 //!   (JSON in, JSON out; see `docs/architecture.md`).
 //! - `cargo xtask env step NAME --member K`: the true dynamics of a fleet member over JSON lines.
 //! - `cargo xtask bench fleet-scaling`: dense against block fleet likelihoods as the fleet grows.
+//! - `cargo xtask bench runs`: where a run's time goes, stage by stage.
 //! - `cargo xtask reproduce`: every experiment of the paper; `cargo xtask report`: summary, report, figures.
 
 use std::io::{BufReader, Write};
@@ -17,6 +18,7 @@ mod figures;
 mod gp;
 mod report;
 mod reproduce;
+mod run_stages;
 
 // GP fits allocate and free large matrices in tight loops; mimalloc is measured ~30% faster
 // than glibc's allocator on them (the value-GP likelihood at 200 support points).
@@ -107,6 +109,19 @@ enum BenchCommand {
         /// Largest fleet to time.
         #[arg(long, default_value_t = 128)]
         max_members: usize,
+    },
+    /// Where a run's time goes: mean seconds per stage for each benchmark under both planners,
+    /// fleet and single targets, one run after the other on one thread.
+    Runs {
+        /// Output directory (the JSON goes to OUT/bench/run_stages.json).
+        #[arg(long, default_value = "results")]
+        out: PathBuf,
+        /// Seeds 0..N−1 per run type.
+        #[arg(long, default_value_t = 5)]
+        seeds: u64,
+        /// Only run types whose benchmark name contains this (e.g. mountain-car).
+        #[arg(long)]
+        only: Option<String>,
     },
 }
 
@@ -238,6 +253,9 @@ fn run(cli: Cli) -> Result<(), String> {
         Command::Bench {
             command: BenchCommand::FleetScaling { out, max_members },
         } => bench::fleet_scaling(&out, max_members),
+        Command::Bench {
+            command: BenchCommand::Runs { out, seeds, only },
+        } => run_stages::run_stages(&out, seeds, only.as_deref()),
         Command::Env {
             command: EnvCommand::Step { name, member },
         } => envs::cli::step_json_lines(

@@ -73,6 +73,19 @@ pub struct Timings {
     pub fit_seconds: f64,
     /// Policy iteration (including the transition predictions at the support states).
     pub policy_iteration_seconds: f64,
+    /// Of policy iteration: the transition table (every support state and action through the
+    /// model, once per run).
+    #[serde(default)]
+    pub table_seconds: f64,
+    /// Of policy iteration: the value-GP fits (the first one included).
+    #[serde(default)]
+    pub value_fit_seconds: f64,
+    /// Of policy iteration: the improvement steps.
+    #[serde(default)]
+    pub improvement_seconds: f64,
+    /// Of policy iteration: the evaluations (building P, the solve, the diagnostics).
+    #[serde(default)]
+    pub evaluation_seconds: f64,
 }
 
 /// What policy iteration reported.
@@ -252,6 +265,15 @@ fn plan<R: Rng>(
     )?
     .with_lookahead(config.lookahead)?
     .with_action_repeat(config.policy_iteration.action_repeat)?;
+    let timings = Timings {
+        fit_seconds,
+        policy_iteration_seconds,
+        table_seconds: result.setup_seconds[0],
+        value_fit_seconds: result.setup_seconds[1]
+            + result.records.iter().map(|r| r.seconds[2]).sum::<f64>(),
+        improvement_seconds: result.records.iter().map(|r| r.seconds[0]).sum(),
+        evaluation_seconds: result.records.iter().map(|r| r.seconds[1]).sum(),
+    };
     let diagnostics = Diagnostics {
         iterations: result.iterations,
         converged: result.converged,
@@ -270,10 +292,7 @@ fn plan<R: Rng>(
         layout,
         models,
         policy,
-        timings: Timings {
-            fit_seconds,
-            policy_iteration_seconds,
-        },
+        timings,
         diagnostics,
         dynamics,
     })

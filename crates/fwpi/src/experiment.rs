@@ -675,6 +675,32 @@ pub struct RunOutput {
     pub record: RunRecord,
     /// The learned agent.
     pub agent: Agent,
+    /// Where the run's time went.
+    pub stages: StageSeconds,
+}
+
+/// Wall time of each stage of a run, in seconds ([`run`] fills it; the learner's share comes
+/// from [`crate::Timings`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct StageSeconds {
+    /// Drawing the support set and the fleet's transition batches.
+    pub sample: f64,
+    /// Fitting the transition GPs.
+    pub transition_fit: f64,
+    /// The transition table: every support state and action through the model.
+    pub transition_table: f64,
+    /// Policy improvement (all iterations).
+    pub improvement: f64,
+    /// Policy evaluation (all iterations).
+    pub evaluation: f64,
+    /// Value-GP fits (all iterations, the first included).
+    pub value_fit: f64,
+    /// The rollout of the learned policy.
+    pub rollout: f64,
+    /// The value GP's mean variance on a 100 × 100 grid (a reported diagnostic).
+    pub value_grid: f64,
+    /// The whole run.
+    pub total: f64,
 }
 
 /// Runs one case for `target` with `seed`.
@@ -686,17 +712,22 @@ pub fn run(experiment: &str, case: &Case, target: TargetType, seed: u64) -> Resu
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let support = b.support.build(env, &mut rng)?;
     let batches = fleet.sample(&mut rng)?;
+    let sample_seconds = start.elapsed().as_secs_f64();
     let agent = if target == TargetType::Oracle {
         learn_with_true_dynamics(fleet.members[0].clone(), &support, &b.learn, &mut rng)?
     } else {
         learn(env, &batches, 0, target, &support, &b.learn, &mut rng)?
     };
     let start_state = env.reset(&mut rng);
+    let rollout_clock = Instant::now();
     let episode = rollout(&agent, env, start_state.clone(), b.max_steps)?;
+    let rollout_seconds = rollout_clock.elapsed().as_secs_f64();
+    let grid_clock = Instant::now();
     let grid = value_grid(&b.support.bounds_for(env), 100);
     let value_gp = agent.policy.value_gp()?;
     let pred = value_gp.predict(grid.as_ref())?;
     let value_mean_variance = pred.variance.iter().sum::<f64>() / pred.variance.len() as f64;
+    let value_grid_seconds = grid_clock.elapsed().as_secs_f64();
     let d = &agent.diagnostics;
     let record = RunRecord {
         experiment: experiment.to_string(),
@@ -735,5 +766,21 @@ pub fn run(experiment: &str, case: &Case, target: TargetType, seed: u64) -> Resu
         start_state,
         final_state: episode.states.last().expect("non-empty").clone(),
     };
-    Ok(RunOutput { record, agent })
+    let t = agent.timings;
+    let stages = StageSeconds {
+        sample: sample_seconds,
+        transition_fit: t.fit_seconds,
+        transition_table: t.table_seconds,
+        improvement: t.improvement_seconds,
+        evaluation: t.evaluation_seconds,
+        value_fit: t.value_fit_seconds,
+        rollout: rollout_seconds,
+        value_grid: value_grid_seconds,
+        total: record.seconds,
+    };
+    Ok(RunOutput {
+        record,
+        agent,
+        stages,
+    })
 }

@@ -52,8 +52,8 @@ pub use dynamics::{
 };
 pub use error::{FwpiError, Result};
 pub use experiment::{
-    Benchmark, Case, Experiment, FleetSpec, RunOutput, RunRecord, RunSpec, SupportSpec, run,
-    value_grid,
+    Benchmark, Case, Experiment, FleetSpec, RunOutput, RunRecord, RunSpec, StageSeconds,
+    SupportSpec, run, value_grid,
 };
 pub use planner::{Planner, StablePlanner};
 pub use rollout::{Metric, Rollout, Success, rollout};

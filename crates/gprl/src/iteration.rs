@@ -225,6 +225,9 @@ pub struct PolicyIterationResult {
     pub absorbing: Vec<bool>,
     /// The final value GP.
     pub value_gp: ValueGp,
+    /// Wall time of the set-up before the first iteration, in seconds: the transition table
+    /// (every support state and action through the model) and the first value-GP fit.
+    pub setup_seconds: [f64; 2],
 }
 
 /// Transition predictions and expected rewards at every (support state, action) pair,
@@ -660,6 +663,7 @@ pub fn policy_iteration<R: Rng + ?Sized>(
     let support = problem.support;
     let n = support.len();
     let gamma = config.decision_discount();
+    let setup_clock = std::time::Instant::now();
     let table = TransitionTable::held(
         problem.model,
         support,
@@ -688,7 +692,12 @@ pub fn policy_iteration<R: Rng + ?Sized>(
             }
         })
         .collect();
+    let table_seconds = setup_clock.elapsed().as_secs_f64();
     let mut value_gp = ValueGp::fit(support, &values, &config.value_gp, None, rng)?;
+    let setup_seconds = [
+        table_seconds,
+        setup_clock.elapsed().as_secs_f64() - table_seconds,
+    ];
     // M = W_all K_inv with the value GP it was formed for, while hyperparameters are held.
     let mut held: Option<(ValueGp, Mat<f64>)> = None;
     let mut actions = vec![usize::MAX; n];
@@ -835,6 +844,7 @@ pub fn policy_iteration<R: Rng + ?Sized>(
         support_actions: actions,
         absorbing,
         value_gp,
+        setup_seconds,
     })
 }
 
