@@ -8,6 +8,16 @@
 //! the standard library), and as compiled otherwise. A fused multiply–add is exactly rounded in
 //! hardware and in software, and no other operation changes, so both paths give the same bits.
 
+use std::sync::atomic::{AtomicBool, Ordering};
+
+static ENABLED: AtomicBool = AtomicBool::new(true);
+
+/// Turns the AVX2 + FMA path off (`false`) or back on for the whole process: for tests and
+/// measurements that compare the two paths. On by default.
+pub fn set_enabled(enabled: bool) {
+    ENABLED.store(enabled, Ordering::Relaxed);
+}
+
 /// Runs `f` compiled with AVX2 and FMA where the CPU has both, else as it is. `f` should be a
 /// closure whose work is inlined into it (`#[inline(always)]` helpers): only code inlined into
 /// the dispatched function is compiled with the wider instruction set.
@@ -15,7 +25,10 @@
 pub fn dispatch<R>(f: impl FnOnce() -> R) -> R {
     #[cfg(target_arch = "x86_64")]
     {
-        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+        if ENABLED.load(Ordering::Relaxed)
+            && std::is_x86_feature_detected!("avx2")
+            && std::is_x86_feature_detected!("fma")
+        {
             // SAFETY: the CPU supports both features (checked just above).
             return unsafe { with_avx2_fma(f) };
         }
