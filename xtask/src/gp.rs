@@ -187,7 +187,7 @@ fn plain_output(
     x_star: &Mat<f64>,
     with_params: bool,
 ) -> Result<Output, String> {
-    let g = gp.gradient();
+    let g = gp.gradient().map_err(|e| e.to_string())?;
     let p = gp.predict(x_star.as_ref()).map_err(|e| e.to_string())?;
     Ok(Output {
         model: model.into(),

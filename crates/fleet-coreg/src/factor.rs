@@ -191,11 +191,17 @@ impl CoregFactor {
         let member_of: Vec<usize> = (0..m)
             .flat_map(|a| std::iter::repeat_n(a, data.n_samples(a)))
             .collect();
-        let k = kernel.gram_unchecked(stacked_x.as_ref());
-        let c = Mat::from_fn(n, n, |i, j| {
-            g[(member_of[i], member_of[j])] * k[(i, j)] + if i == j { noise } else { 0.0 }
-        });
-        let factor = CholeskyFactor::new(c.as_ref(), jitter)?;
+        // Both N × N matrices (K, and C factorised in place) are allocated fallibly: a fleet
+        // too large for memory gets gp-core's allocation error, not an abort.
+        let k = kernel.gram_unchecked(stacked_x.as_ref())?;
+        let factor = CholeskyFactor::factor_with(n, jitter, |mut c| {
+            for j in 0..n {
+                for i in j..n {
+                    c[(i, j)] = g[(member_of[i], member_of[j])] * k[(i, j)]
+                        + if i == j { noise } else { 0.0 };
+                }
+            }
+        })?;
         let alpha_all = factor.solve_vec(&y);
         let alpha = (0..m)
             .map(|a| alpha_all[offsets[a]..offsets[a + 1]].to_vec())
@@ -231,12 +237,12 @@ impl CoregFactor {
         let xt = data.x(t);
         let nt = xt.nrows();
         // Lower triangles only: the factorisations and the gradient read no more.
-        let k_tt = kernel.gram_lower_unchecked(xt);
+        let k_tt = kernel.gram_lower_unchecked(xt)?;
         let mut k_st = vec![None; m];
         let mut k_ss = vec![None; m];
         for s in (0..m).filter(|&s| s != t && data.n_samples(s) > 0) {
-            k_st[s] = Some(kernel.cross_unchecked(data.x(s), xt));
-            k_ss[s] = Some(kernel.gram_lower_unchecked(data.x(s)));
+            k_st[s] = Some(kernel.cross_unchecked(data.x(s), xt)?);
+            k_ss[s] = Some(kernel.gram_lower_unchecked(data.x(s))?);
         }
 
         let md = mean_diag(&data, g.as_ref(), noise);
@@ -496,7 +502,7 @@ impl CoregFactor {
                 factor,
                 ..
             } => {
-                let mut ks = self.kernel.cross_unchecked(stacked_x.as_ref(), x_star);
+                let mut ks = self.kernel.cross_unchecked(stacked_x.as_ref(), x_star)?;
                 for a in 0..self.data.members() {
                     let gta = self.g[(t, a)];
                     for j in 0..ms {
@@ -518,7 +524,7 @@ impl CoregFactor {
             Inner::Block(p) => {
                 // k*ᵀ C⁻¹ k* = Σ_s ‖L_s⁻¹ k_s‖² + ‖L_S⁻¹ (k_t − Σ_s V_sᵀ L_s⁻¹ k_s)‖².
                 let xt = self.data.x(t);
-                let mut u = self.kernel.cross_unchecked(xt, x_star);
+                let mut u = self.kernel.cross_unchecked(xt, x_star)?;
                 for j in 0..ms {
                     for v in u.col_as_slice_mut(j) {
                         *v *= g_tt;
@@ -530,7 +536,7 @@ impl CoregFactor {
                         continue;
                     };
                     let gts = self.g[(t, s)];
-                    let mut ks = self.kernel.cross_unchecked(self.data.x(s), x_star);
+                    let mut ks = self.kernel.cross_unchecked(self.data.x(s), x_star)?;
                     for j in 0..ms {
                         for v in ks.col_as_slice_mut(j) {
                             *v *= gts;

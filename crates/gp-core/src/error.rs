@@ -53,6 +53,21 @@ pub enum GpError {
         /// The jitter policy's bound relative to mean(diag).
         max_relative: f64,
     },
+    /// A matrix too large for the memory that can be had: refused before anything is written.
+    #[error(
+        "cannot allocate {what}: a {rows}×{cols} matrix of f64 needs {} ({bytes} bytes)",
+        crate::alloc::format_bytes(*.bytes)
+    )]
+    Allocation {
+        /// What the matrix was for.
+        what: String,
+        /// Its rows.
+        rows: usize,
+        /// Its columns.
+        cols: usize,
+        /// The bytes it needs (8 per entry).
+        bytes: u128,
+    },
     /// A configuration value that cannot work (zero starts, bad bounds, ...).
     #[error("invalid configuration: {0}")]
     InvalidConfig(String),

@@ -225,7 +225,7 @@ pub fn fit_hyperparameters<R: Rng + ?Sized>(
     let objective = |p: &[f64]| -> Result<(f64, Vec<f64>)> {
         let kernel = SquaredExponential::new(p[0], p[1..=dims].to_vec())?;
         let gp = ExactGp::fit(x_owned.as_ref(), y, kernel, p[dims + 1], &config.jitter)?;
-        let g = gp.gradient();
+        let g = gp.gradient()?;
         let mut grad = Vec::with_capacity(dims + 2);
         grad.push(g.variance);
         grad.extend(g.lengthscales);

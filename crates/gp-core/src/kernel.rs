@@ -6,7 +6,8 @@
 //! accumulated dimension by dimension (never through ‖a‖² + ‖b‖² − 2aᵀb), because near-duplicate
 //! inputs are the normal case for deterministic dynamics and the expanded form cancels badly there.
 
-use faer::{Mat, MatRef};
+use faer::prelude::ReborrowMut;
+use faer::{Mat, MatMut, MatRef};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{GpError, Result, ensure_finite_matrix, ensure_positive};
@@ -75,47 +76,65 @@ impl SquaredExponential {
     /// The Gram matrix K(X, X).
     pub fn gram(&self, x: MatRef<'_, f64>) -> Result<Mat<f64>> {
         self.check_inputs("inputs", x)?;
-        Ok(self.gram_unchecked(x))
+        self.gram_unchecked(x)
     }
 
-    /// K(X, X) without validation. Only the lower triangle is evaluated and then mirrored, so the
-    /// result is exactly symmetric.
-    pub fn gram_unchecked(&self, x: MatRef<'_, f64>) -> Mat<f64> {
-        let mut k = self.gram_lower_unchecked(x);
+    /// K(X, X) without validation of the inputs. Only the lower triangle is evaluated and then
+    /// mirrored, so the result is exactly symmetric. Fails only when the n × n matrix cannot be
+    /// allocated ([`GpError::Allocation`]).
+    pub fn gram_unchecked(&self, x: MatRef<'_, f64>) -> Result<Mat<f64>> {
+        let mut k = self.gram_lower_unchecked(x)?;
         let n = k.nrows();
         for j in 0..n {
             for i in 0..j {
                 k[(i, j)] = k[(j, i)];
             }
         }
-        k
+        Ok(k)
     }
 
-    /// The lower triangle (diagonal included) of K(X, X) without validation; the strictly upper
-    /// part is zero. For consumers that read one triangle only (Cholesky factorisations, the
-    /// likelihood gradient): mirroring is a strided pass over the whole matrix.
-    pub fn gram_lower_unchecked(&self, x: MatRef<'_, f64>) -> Mat<f64> {
-        let mut k = scaled_sq_dist_lower(x, &self.lengthscales);
-        for j in 0..k.nrows() {
-            se_from_sq_dist(&mut k.col_as_slice_mut(j)[j..], self.variance);
-        }
-        k
+    /// The lower triangle (diagonal included) of K(X, X) without validation of the inputs; the
+    /// strictly upper part is zero. For consumers that read one triangle only (Cholesky
+    /// factorisations, the likelihood gradient): mirroring is a strided pass over the whole
+    /// matrix. Fails only when the n × n matrix cannot be allocated.
+    pub fn gram_lower_unchecked(&self, x: MatRef<'_, f64>) -> Result<Mat<f64>> {
+        let n = x.nrows();
+        let mut k = crate::alloc::try_zeros(n, n, "a Gram matrix K(X, X)")?;
+        self.gram_lower_into(x, k.as_mut());
+        Ok(k)
+    }
+
+    /// Writes the lower triangle (diagonal included) of K(X, X) into the lower triangle of the
+    /// `n × n` matrix `out`, whatever it held; the strictly upper part is left alone. Lets a
+    /// caller rebuild K in a buffer it already has (a retried Cholesky factorisation).
+    pub(crate) fn gram_lower_into(&self, x: MatRef<'_, f64>, out: MatMut<'_, f64>) {
+        let inputs = ScaledInputs::new(x, &self.lengthscales);
+        let s2 = self.variance;
+        fill_lower_columns(
+            out,
+            #[inline(always)]
+            |j, col| {
+                inputs.sq_dist_column(j, col);
+                se_from_sq_dist(col, s2);
+            },
+        );
     }
 
     /// The cross-covariance K(A, B): `a.nrows() × b.nrows()`.
     pub fn cross(&self, a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Result<Mat<f64>> {
         self.check_inputs("first inputs", a)?;
         self.check_inputs("second inputs", b)?;
-        Ok(self.cross_unchecked(a, b))
+        self.cross_unchecked(a, b)
     }
 
-    /// K(A, B) without validation; the caller guarantees matching, finite inputs.
-    pub fn cross_unchecked(&self, a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
-        let mut k = scaled_sq_dist(a, b, &self.lengthscales);
+    /// K(A, B) without validation; the caller guarantees matching, finite inputs. Fails only
+    /// when the matrix cannot be allocated.
+    pub fn cross_unchecked(&self, a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Result<Mat<f64>> {
+        let mut k = scaled_sq_dist(a, b, &self.lengthscales)?;
         for j in 0..k.ncols() {
             se_from_sq_dist(k.col_as_slice_mut(j), self.variance);
         }
-        k
+        Ok(k)
     }
 
     /// Prior variance k(x, x) = s² at every input.
@@ -130,26 +149,42 @@ impl SquaredExponential {
     pub fn gram_derivatives(&self, x: MatRef<'_, f64>) -> Result<Vec<Mat<f64>>> {
         let k = self.gram(x)?;
         let n = x.nrows();
+        let what = "a Gram-matrix derivative ∂K/∂θ";
         let mut out = Vec::with_capacity(1 + self.n_dims());
-        out.push(Mat::from_fn(n, n, |i, j| k[(i, j)] / self.variance));
+        let mut dk = crate::alloc::try_zeros(n, n, what)?;
+        for j in 0..n {
+            for i in 0..n {
+                dk[(i, j)] = k[(i, j)] / self.variance;
+            }
+        }
+        out.push(dk);
         for (d, &l) in self.lengthscales.iter().enumerate() {
             let l3 = l * l * l;
-            out.push(Mat::from_fn(n, n, |i, j| {
-                let r = x[(i, d)] - x[(j, d)];
-                k[(i, j)] * r * r / l3
-            }));
+            let mut dk = crate::alloc::try_zeros(n, n, what)?;
+            for j in 0..n {
+                for i in 0..n {
+                    let r = x[(i, d)] - x[(j, d)];
+                    dk[(i, j)] = k[(i, j)] * r * r / l3;
+                }
+            }
+            out.push(dk);
         }
         Ok(out)
     }
 }
 
-/// Σ_d (a_id − b_jd)² / l_d² for every pair of rows, accumulated per dimension.
-pub fn scaled_sq_dist(a: MatRef<'_, f64>, b: MatRef<'_, f64>, lengthscales: &[f64]) -> Mat<f64> {
+/// Σ_d (a_id − b_jd)² / l_d² for every pair of rows, accumulated per dimension. Fails only when
+/// the `a.nrows() × b.nrows()` matrix cannot be allocated.
+pub fn scaled_sq_dist(
+    a: MatRef<'_, f64>,
+    b: MatRef<'_, f64>,
+    lengthscales: &[f64],
+) -> Result<Mat<f64>> {
+    let (na, nb) = (a.nrows(), b.nrows());
+    let mut out = crate::alloc::try_zeros(na, nb, "a cross-covariance K(A, B)")?;
     crate::simd::dispatch(
         #[inline(always)]
         || {
-            let (na, nb) = (a.nrows(), b.nrows());
-            let mut out = Mat::<f64>::zeros(na, nb);
             let mut col_a = vec![0.0; na];
             for (d, &l) in lengthscales.iter().enumerate() {
                 let inv_l = 1.0 / l;
@@ -164,35 +199,93 @@ pub fn scaled_sq_dist(a: MatRef<'_, f64>, b: MatRef<'_, f64>, lengthscales: &[f6
                     }
                 }
             }
-            out
         },
-    )
+    );
+    Ok(out)
 }
 
-/// The lower triangle (diagonal included) of [`scaled_sq_dist`]`(x, x)`; the upper part is zero.
-pub fn scaled_sq_dist_lower(x: MatRef<'_, f64>, lengthscales: &[f64]) -> Mat<f64> {
+/// The lower triangle (diagonal included) of [`scaled_sq_dist`]`(x, x)`; the upper part is
+/// zero. Fails only when the n × n matrix cannot be allocated.
+pub fn scaled_sq_dist_lower(x: MatRef<'_, f64>, lengthscales: &[f64]) -> Result<Mat<f64>> {
+    let n = x.nrows();
+    let mut out = crate::alloc::try_zeros(n, n, "a matrix of squared distances")?;
+    scaled_sq_dist_lower_into(x, lengthscales, out.as_mut());
+    Ok(out)
+}
+
+/// Writes the lower triangle of [`scaled_sq_dist`]`(x, x)` into that of `out` (n × n); the
+/// strictly upper part is left alone.
+fn scaled_sq_dist_lower_into(x: MatRef<'_, f64>, lengthscales: &[f64], out: MatMut<'_, f64>) {
+    let inputs = ScaledInputs::new(x, lengthscales);
+    fill_lower_columns(
+        out,
+        #[inline(always)]
+        |j, col| inputs.sq_dist_column(j, col),
+    );
+}
+
+/// Calls `f(j, column)` with rows j.. of every column j of the square matrix `m`, run with the
+/// dispatched instruction set: in place where the column is contiguous (every matrix gp-core
+/// allocates), through a scratch column otherwise.
+#[inline(always)]
+fn fill_lower_columns(mut m: MatMut<'_, f64>, mut f: impl FnMut(usize, &mut [f64])) {
+    let n = m.nrows().min(m.ncols());
+    let mut scratch = Vec::new();
     crate::simd::dispatch(
         #[inline(always)]
         || {
-            let n = x.nrows();
-            let mut out = Mat::<f64>::zeros(n, n);
-            let mut col = vec![0.0; n];
-            for (d, &l) in lengthscales.iter().enumerate() {
-                let inv_l = 1.0 / l;
-                for (i, c) in col.iter_mut().enumerate() {
-                    *c = x[(i, d)] * inv_l;
-                }
-                for j in 0..n {
-                    let xj = col[j];
-                    for (o, &xi) in out.col_as_slice_mut(j)[j..].iter_mut().zip(&col[j..]) {
-                        let r = xi - xj;
-                        *o += r * r;
+            for j in 0..n {
+                match m.rb_mut().col_mut(j).try_as_col_major_mut() {
+                    Some(c) => f(j, &mut c.as_slice_mut()[j..n]),
+                    None => {
+                        scratch.clear();
+                        scratch.resize(n - j, 0.0);
+                        f(j, &mut scratch);
+                        for (k, &v) in scratch.iter().enumerate() {
+                            m[(j + k, j)] = v;
+                        }
                     }
                 }
             }
-            out
         },
-    )
+    );
+}
+
+/// The inputs divided by their length scales, one column per dimension: everything a Gram entry
+/// is computed from. A column of K(X, X) rebuilt from here has exactly the bits of the same
+/// column of [`SquaredExponential::gram_lower_unchecked`], so the likelihood gradient can
+/// recompute K a column at a time instead of storing it.
+pub(crate) struct ScaledInputs {
+    cols: Vec<Vec<f64>>,
+}
+
+impl ScaledInputs {
+    pub(crate) fn new(x: MatRef<'_, f64>, lengthscales: &[f64]) -> Self {
+        let cols = lengthscales
+            .iter()
+            .enumerate()
+            .map(|(d, &l)| {
+                let inv_l = 1.0 / l;
+                (0..x.nrows()).map(|i| x[(i, d)] * inv_l).collect()
+            })
+            .collect();
+        Self { cols }
+    }
+
+    /// out[k] = Σ_d (x̃_{j+k, d} − x̃_{j, d})² for k < out.len(), x̃ the scaled inputs: squared
+    /// scaled distances from row j down column j (the first one is the diagonal, 0). Summed
+    /// dimension by dimension from 0, like every other distance of this module.
+    #[inline(always)]
+    pub(crate) fn sq_dist_column(&self, j: usize, out: &mut [f64]) {
+        out.fill(0.0);
+        for col in &self.cols {
+            let xj = col[j];
+            for (o, &xi) in out.iter_mut().zip(&col[j..]) {
+                let r = xi - xj;
+                *o += r * r;
+            }
+        }
+    }
 }
 
 /// Builds an `n × d` input matrix from rows, checking that all rows have the same length and

@@ -52,6 +52,7 @@
 
 #![warn(missing_docs)]
 
+pub mod alloc;
 pub mod cholesky;
 pub mod error;
 pub mod fastmath;
