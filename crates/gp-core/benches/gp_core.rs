@@ -1,4 +1,6 @@
-//! Log marginal likelihood + gradient of an SE-ARD GP for N = 100, 500, 2000 and D = 3.
+//! Log marginal likelihood + gradient of an SE-ARD GP for N = 100, 500, 2000 and D = 3, and
+//! for one large GP (N = 5000, D = 1; the cost grows as N³, so N = 10,000 takes 8× as long:
+//! `cargo run --release -p gp-core --example large_gp` times that one with its memory).
 //! The allocator is mimalloc, as in `cargo xtask`: each evaluation allocates and frees n × n
 //! matrices, which the system allocator serves with fresh (zeroed) pages.
 
@@ -37,5 +39,33 @@ fn bench(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench);
+/// One large GP: the O(N³) factorisation and blockwise inverse dominate, the O(N²) kernel and
+/// trace loops do not. Few samples, as each takes seconds.
+fn bench_large(c: &mut Criterion) {
+    let mut group = c.benchmark_group("gp_core/large_lml_and_gradient");
+    group.sample_size(10);
+    group.warm_up_time(std::time::Duration::from_secs(1));
+    let n = 5000;
+    let mut rng = ChaCha8Rng::seed_from_u64(n as u64);
+    let x = Mat::from_fn(n, 1, |_, _| rng.random::<f64>() * 10.0 - 5.0);
+    let y: Vec<f64> = (0..n)
+        .map(|i| x[(i, 0)].sin() + 0.1 * rng.random::<f64>())
+        .collect();
+    let kernel = SquaredExponential::new(1.0, vec![0.8]).unwrap();
+    group.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
+        b.iter(|| {
+            log_marginal_likelihood_and_gradient(
+                x.as_ref(),
+                &y,
+                &kernel,
+                1e-2,
+                &JitterPolicy::default(),
+            )
+            .unwrap()
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench, bench_large);
 criterion_main!(benches);
