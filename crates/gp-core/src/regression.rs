@@ -92,6 +92,11 @@ pub struct ExactGp {
 /// matrix-multiply speed, small beside an N × N matrix (20 MB at N = 10,000).
 const INVERSE_BLOCK_WIDTH: usize = 256;
 
+/// Up to this many points the gradient takes C⁻¹ from one dense inverse (two N × N matrices,
+/// 256 MB at the limit), which gives the numbers fits have always had; beyond, blocks of
+/// [`INVERSE_BLOCK_WIDTH`] columns keep the memory at one N × N matrix.
+const DENSE_INVERSE_MAX: usize = 4096;
+
 impl ExactGp {
     /// Conditions the GP with `kernel` and noise variance `noise_variance` (≥ 0) on (x, y).
     ///
@@ -226,41 +231,82 @@ impl ExactGp {
 
     /// ∂ log p(y) / ∂θ for θ = (s², l_1..l_D, σ²), using C⁻¹ (an O(N³) step).
     ///
-    /// C⁻¹ is formed a block of columns at a time from the factor
-    /// ([`CholeskyFactor::for_each_inverse_block`]) and K a column at a time from the inputs, so
-    /// the only memory beyond the GP itself is an N × 256 block; [`GpError::Allocation`] when
-    /// even that cannot be had.
+    /// Up to 4,096 points C⁻¹ is faer's dense inverse. Beyond, it is formed a block of columns
+    /// at a time from the factor ([`CholeskyFactor::for_each_inverse_block`]) and K a column at
+    /// a time from the inputs, so the only memory beyond the GP itself is an N × 256 block
+    /// (equal to the dense result to round-off); [`GpError::Allocation`] when even that cannot
+    /// be had.
     pub fn gradient(&self) -> Result<LmlGradient> {
-        self.gradient_in_blocks(INVERSE_BLOCK_WIDTH)
+        if self.x.nrows() <= DENSE_INVERSE_MAX {
+            self.gradient_dense_inverse()
+        } else {
+            self.gradient_in_blocks(INVERSE_BLOCK_WIDTH)
+        }
+    }
+
+    /// [`ExactGp::gradient`] with C⁻¹ from faer's dense inverse: the numbers every fit up to
+    /// [`DENSE_INVERSE_MAX`] points has always seen (the blocks agree to round-off, not bits).
+    fn gradient_dense_inverse(&self) -> Result<LmlGradient> {
+        let c_inv = self.factor.inverse();
+        let mut sums = self.gradient_sums();
+        sums.add_block(0, c_inv.as_ref());
+        Ok(sums.finish(&self.kernel))
     }
 
     /// [`ExactGp::gradient`] with blocks of `width` columns of C⁻¹ (the result does not depend
     /// on it beyond round-off; tests use narrow blocks to cross block boundaries).
     pub(crate) fn gradient_in_blocks(&self, width: usize) -> Result<LmlGradient> {
-        let x = Mat::as_ref(&self.x);
-        let n = x.nrows();
-        let s2 = self.kernel.variance();
-        let scaled = ScaledInputs::new(x, self.kernel.lengthscales());
-        let mut sums = SeGradientSums::new(x);
-        let mut k_col = vec![0.0; n];
-        let mut c_buf = Vec::new();
-        self.factor.for_each_inverse_block(width, |j0, block| {
-            crate::simd::dispatch(
-                #[inline(always)]
-                || {
-                    for b in 0..block.ncols() {
-                        let j = j0 + b;
-                        // Rows j.. of column j of C⁻¹ and of K (K_jj = s² is not needed).
-                        let c_inv = &column(block, b, &mut c_buf)[b..];
-                        let k = &mut k_col[j..];
-                        scaled.sq_dist_column(j, k);
-                        se_from_sq_dist(&mut k[1..], s2);
-                        sums.add_column(j, &self.alpha, s2, c_inv, &k[1..]);
-                    }
-                },
-            )
-        })?;
+        let mut sums = self.gradient_sums();
+        self.factor
+            .for_each_inverse_block(width, |j0, block| sums.add_block(j0, block))?;
         Ok(sums.finish(&self.kernel))
+    }
+
+    fn gradient_sums(&self) -> BlockSums<'_> {
+        let x = Mat::as_ref(&self.x);
+        BlockSums {
+            gp: self,
+            scaled: ScaledInputs::new(x, self.kernel.lengthscales()),
+            sums: SeGradientSums::new(x),
+            k_col: vec![0.0; x.nrows()],
+            c_buf: Vec::new(),
+        }
+    }
+}
+
+/// The gradient's sums fed columns of C⁻¹ a block at a time, with K recomputed a column at a
+/// time from the inputs (the same bits as the kernel matrix).
+struct BlockSums<'a> {
+    gp: &'a ExactGp,
+    scaled: ScaledInputs,
+    sums: SeGradientSums,
+    k_col: Vec<f64>,
+    c_buf: Vec<f64>,
+}
+
+impl BlockSums<'_> {
+    /// Adds columns j0.. of C⁻¹, `block` holding rows j0.. of them.
+    fn add_block(&mut self, j0: usize, block: MatRef<'_, f64>) {
+        let s2 = self.gp.kernel.variance();
+        let alpha = &self.gp.alpha;
+        crate::simd::dispatch(
+            #[inline(always)]
+            || {
+                for b in 0..block.ncols() {
+                    let j = j0 + b;
+                    // Rows j.. of column j of C⁻¹ and of K (K_jj = s² is not needed).
+                    let c_inv = &column(block, b, &mut self.c_buf)[b..];
+                    let k = &mut self.k_col[j..];
+                    self.scaled.sq_dist_column(j, k);
+                    se_from_sq_dist(&mut k[1..], s2);
+                    self.sums.add_column(j, alpha, s2, c_inv, &k[1..]);
+                }
+            },
+        )
+    }
+
+    fn finish(self, kernel: &SquaredExponential) -> LmlGradient {
+        self.sums.finish(kernel)
     }
 }
 
@@ -479,10 +525,8 @@ mod tests {
                     }
                 }
             }
-            assert_eq!(
-                flat(&gp.gradient().unwrap()),
-                flat(&gp.gradient_in_blocks(INVERSE_BLOCK_WIDTH).unwrap())
-            );
+            // Up to DENSE_INVERSE_MAX points the gradient is the full-inverse one, bit for bit.
+            assert_eq!(flat(&gp.gradient().unwrap()), full, "n {n}, D {dims}");
         }
     }
 
