@@ -5,16 +5,21 @@
 //! - `cargo xtask env step NAME --member K`: the true dynamics of a fleet member over JSON lines.
 //! - `cargo xtask bench fleet-scaling`: dense against block fleet likelihoods as the fleet grows.
 //! - `cargo xtask reproduce`: every experiment of the paper; `cargo xtask report`: summary, report, figures.
+//! - `cargo xtask cluster-check`: the Slurm job array of `docs/cluster.md` against an unsharded
+//!   study (needs a running Slurm; not part of `cargo test`).
 
 use std::io::{BufReader, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::time::Duration;
 
 use clap::{Parser, Subcommand};
 
 mod bench;
+mod cluster;
 mod figures;
 mod gp;
+mod progress;
 mod report;
 mod reproduce;
 
@@ -69,13 +74,17 @@ enum Command {
         /// Worker threads (default: all cores; the results do not depend on it).
         #[arg(long)]
         jobs: Option<usize>,
-        /// Run only every N-th run starting at I (e.g. a Slurm array task I of N); merge the
-        /// shards with `cargo xtask report`.
+        /// Run only every N-th run starting at I, 0 ≤ I < N (e.g. task I of a Slurm array of N
+        /// tasks, see docs/cluster.md); merge the shards with `cargo xtask report`.
         #[arg(long)]
         shard: Option<String>,
-        /// No progress bar.
+        /// No progress bar or progress lines.
         #[arg(long)]
         quiet: bool,
+        /// Seconds between the plain progress lines printed when standard error is not a
+        /// terminal (a batch job's log); on a terminal a progress bar is drawn instead.
+        #[arg(long, default_value_t = 10.0)]
+        progress_interval: f64,
         /// Print the experiments that would run as a `--config` file (JSON) and run nothing.
         #[arg(long)]
         print_config: bool,
@@ -89,6 +98,29 @@ enum Command {
         /// Skip the value-function contour figures (they recompute the best runs).
         #[arg(long)]
         no_value_contours: bool,
+    },
+    /// Check the Slurm job array of docs/cluster.md for real: run a small study unsharded and as
+    /// an array of shards with a dependent merge job, and compare the records (needs a running
+    /// Slurm, e.g. `sudo scripts/slurm-single-node.sh start`; takes minutes).
+    ClusterCheck {
+        /// Shards (array tasks).
+        #[arg(long, default_value_t = 3)]
+        shards: usize,
+        /// CPUs per array task (each task runs with --jobs this many).
+        #[arg(long, default_value_t = 1)]
+        cpus_per_task: usize,
+        /// Experiments of the quick study to run (repeatable, as for reproduce; default: all).
+        #[arg(long = "experiment")]
+        experiments: Vec<String>,
+        /// The planners, as for reproduce: paper, stable or both.
+        #[arg(long, default_value = "both")]
+        planner: String,
+        /// Working directory, on a file system the nodes share (relative: to the repository).
+        #[arg(long, default_value = "target/cluster-check")]
+        dir: PathBuf,
+        /// Minutes to wait for the array and the merge job before cancelling them.
+        #[arg(long, default_value_t = 30)]
+        timeout_minutes: u64,
     },
     /// Benchmarks that write their results under `results/bench/`.
     Bench {
@@ -176,8 +208,14 @@ fn run(cli: Cli) -> Result<(), String> {
             jobs,
             shard,
             quiet,
+            progress_interval,
             print_config,
         } => {
+            if !(progress_interval.is_finite() && progress_interval > 0.0) {
+                return Err(format!(
+                    "--progress-interval {progress_interval}: expected a positive number of seconds"
+                ));
+            }
             let options = reproduce::Options {
                 experiments,
                 planners: reproduce::parse_planners(&planner)?,
@@ -195,6 +233,7 @@ fn run(cli: Cli) -> Result<(), String> {
                     .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
                 shard: shard.as_deref().map(reproduce::parse_shard).transpose()?,
                 quiet,
+                progress_interval: Duration::from_secs_f64(progress_interval.min(86_400.0)),
             };
             if print_config {
                 let experiments = reproduce::select(&options)?;
@@ -234,6 +273,28 @@ fn run(cli: Cli) -> Result<(), String> {
             let summary = report::report_with(&out, &options)?;
             eprintln!("{summary}");
             Ok(())
+        }
+        Command::ClusterCheck {
+            shards,
+            cpus_per_task,
+            experiments,
+            planner,
+            dir,
+            timeout_minutes,
+        } => {
+            // Validated here so that a typo fails before anything is submitted.
+            reproduce::parse_planners(&planner)?;
+            let mut study = vec!["--quick".to_string(), "--planner".into(), planner];
+            for e in experiments {
+                study.extend(["--experiment".into(), e]);
+            }
+            cluster::check(&cluster::Options {
+                shards,
+                cpus_per_task,
+                study,
+                dir,
+                timeout: Duration::from_secs(timeout_minutes.saturating_mul(60)),
+            })
         }
         Command::Bench {
             command: BenchCommand::FleetScaling { out, max_members },

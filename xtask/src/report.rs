@@ -2,8 +2,9 @@
 //!
 //! Reads every `OUT/<experiment>/runs*.jsonl` (the main file and the shard files
 //! `runs.shard-I-of-N.jsonl`, merged; a run key (experiment, benchmark, level, target, seed) seen
-//! twice keeps its first record, `runs.jsonl` first, then the shards in name order) and
-//! `OUT/study.json` if present, and writes
+//! twice keeps its first record, `runs.jsonl` first, then the shards in name order), the
+//! failures (`failures*.jsonl`) and `OUT/study.json` with the shards' `OUT/study.shard-*.json`
+//! if present, and writes
 //!
 //! - `OUT/summary.json`: per experiment and target type the run count, median and quartiles of
 //!   the metric, success rate and mean corr(G), plus timings and diagnostics; the sensitivity
@@ -351,16 +352,39 @@ impl Study {
     }
 }
 
-/// Reads `OUT/study.json`; Ok(None) if it does not exist.
+/// Reads `OUT/study.json` and the shards' `OUT/study.shard-I-of-N.json` (in that order, the
+/// shards by name), their invocations in one list; Ok(None) if there is none of them.
 pub fn load_study(out: &Path) -> Result<Option<Study>, String> {
-    let path = out.join("study.json");
-    match std::fs::read_to_string(&path) {
-        Ok(text) => serde_json::from_str(&text)
-            .map(Some)
-            .map_err(|e| format!("{}: {e}", path.display())),
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
-        Err(e) => Err(format!("reading {}: {e}", path.display())),
+    let mut paths: Vec<PathBuf> = std::fs::read_dir(out)
+        .map(|entries| {
+            entries
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| {
+                    p.file_name()
+                        .and_then(|n| n.to_str())
+                        .is_some_and(|n| n.starts_with("study.shard-") && n.ends_with(".json"))
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    paths.sort();
+    paths.insert(0, out.join("study.json"));
+    let mut study: Option<Study> = None;
+    for path in paths {
+        match std::fs::read_to_string(&path) {
+            Ok(text) => {
+                let part: Study =
+                    serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+                study
+                    .get_or_insert_with(Study::default)
+                    .invocations
+                    .extend(part.invocations);
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => return Err(format!("reading {}: {e}", path.display())),
+        }
     }
+    Ok(study)
 }
 
 /// The records of a study directory.
@@ -374,7 +398,7 @@ pub struct Loaded {
     pub duplicates: usize,
     /// Lines that did not parse ("file:line: error"), e.g. a line cut short by an interruption.
     pub skipped_lines: Vec<String>,
-    /// Runs of `failures.jsonl` that never produced a record (run key → last error).
+    /// Runs of `failures*.jsonl` that never produced a record (run key → last error).
     pub failures: BTreeMap<String, String>,
 }
 
@@ -386,19 +410,25 @@ pub fn run_key(r: &RunRecord) -> String {
 /// The `runs*.jsonl` files of an experiment directory: `runs.jsonl` first, then the others
 /// (shards) in name order.
 pub fn run_files(dir: &Path) -> Vec<PathBuf> {
+    jsonl_files(dir, "runs")
+}
+
+/// `STEM*.jsonl` in `dir`: `STEM.jsonl` first, then the others (shards) in name order.
+fn jsonl_files(dir: &Path, stem: &str) -> Vec<PathBuf> {
     let Ok(entries) = std::fs::read_dir(dir) else {
         return Vec::new();
     };
+    let main = format!("{stem}.jsonl");
     let mut files: Vec<PathBuf> = entries
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| {
             p.is_file()
                 && p.file_name()
                     .and_then(|n| n.to_str())
-                    .is_some_and(|n| n.starts_with("runs") && n.ends_with(".jsonl"))
+                    .is_some_and(|n| n.starts_with(stem) && n.ends_with(".jsonl"))
         })
         .collect();
-    files.sort_by_key(|p| (p.file_name().is_none_or(|n| n != "runs.jsonl"), p.clone()));
+    files.sort_by_key(|p| (p.file_name().is_none_or(|n| n != main.as_str()), p.clone()));
     files
 }
 
@@ -457,7 +487,10 @@ pub fn load_records(out: &Path) -> Result<Loaded, String> {
             }
             loaded.files.push(path);
         }
-        if let Ok(text) = std::fs::read_to_string(dir.join("failures.jsonl")) {
+        for path in jsonl_files(&dir, "failures") {
+            let Ok(text) = std::fs::read_to_string(&path) else {
+                continue;
+            };
             for line in text.lines().filter(|l| !l.trim().is_empty()) {
                 if let Ok(f) = serde_json::from_str::<FailureLine>(line) {
                     failure_lines.push((f.run.key(), f.error));
@@ -2899,7 +2932,7 @@ pub fn report_with(out: &Path, options: &ReportOptions) -> Result<ReportSummary,
     let study = match load_study(out) {
         Ok(s) => s,
         Err(e) => {
-            warnings.push(format!("study.json ignored: {e}"));
+            warnings.push(format!("study files ignored: {e}"));
             None
         }
     };

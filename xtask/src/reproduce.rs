@@ -1,21 +1,28 @@
 //! `cargo xtask reproduce`: every experiment of the paper and its supplement.
 //!
 //! Runs are independent and run in parallel (rayon); each finished run is appended to
-//! `OUT/<experiment>/runs.jsonl` at once (sharded runs: `runs.shard-I-of-N.jsonl`), and a rerun
-//! skips the runs already recorded, so an interrupted study loses nothing. Every run is seeded
-//! and sequential inside, so the records do not depend on `--jobs` (timings aside).
+//! `OUT/<experiment>/runs.jsonl` at once, and a rerun skips the runs already recorded, so an
+//! interrupted study loses nothing. Every run is seeded and sequential inside, so the records do
+//! not depend on `--jobs` (timings aside).
+//!
+//! `--shard I/N` runs the study's runs number I, I + N, I + 2N, … (see [`in_shard`]), e.g. as
+//! task I of a Slurm job array of N tasks (`docs/cluster.md`). Shards may share `OUT` on a
+//! network file system at the same time: each writes only files of its own
+//! (`runs.shard-I-of-N.jsonl`, `failures.shard-I-of-N.jsonl`, `OUT/study.shard-I-of-N.json`),
+//! because appends from several machines to one file are not atomic on NFS. `cargo xtask
+//! report` reads them all.
 
 use std::collections::HashSet;
 use std::fs::OpenOptions;
-use std::io::{BufRead, BufReader, Write};
+use std::io::{BufRead, BufReader, IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use fwpi::{Experiment, Planner, RunRecord, RunSpec};
 
+use crate::progress::{self, Progress};
 use crate::report::{Invocation, Study, run_files};
-use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -37,14 +44,16 @@ pub struct Options {
     pub out: PathBuf,
     /// Worker threads.
     pub jobs: usize,
-    /// Run only every N-th run starting at I.
+    /// Run only every N-th run starting at I (0 ≤ I < N, see [`in_shard`]).
     pub shard: Option<(usize, usize)>,
-    /// No progress bar.
+    /// No progress bar or lines.
     pub quiet: bool,
+    /// Time between plain progress lines when standard error is not a terminal.
+    pub progress_interval: Duration,
 }
 
-/// A run that ended in an error (appended to `OUT/<experiment>/failures.jsonl`; it is retried on
-/// the next invocation).
+/// A run that ended in an error (appended to `OUT/<experiment>/failures.jsonl`, or the shard's
+/// `failures.shard-I-of-N.jsonl`; it is retried on the next invocation).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Failure {
     /// The run.
@@ -175,12 +184,30 @@ pub fn recorded_keys(dir: &Path) -> Result<HashSet<String>, String> {
     Ok(keys)
 }
 
+/// Whether the run numbered `index` (counting the runs of the selected experiments in order,
+/// from 0) belongs to `shard` (None: the whole study). Round robin rather than contiguous blocks:
+/// the experiments differ in cost by a factor of a hundred, and dealing the runs out like cards
+/// gives every shard about the same mix, so the shards of an array finish at about the same time.
+pub fn in_shard(index: usize, shard: Option<(usize, usize)>) -> bool {
+    shard.is_none_or(|(i, n)| n > 0 && index % n == i)
+}
+
+/// `STEM.EXT`, or `STEM.shard-I-of-N.EXT` for a shard: the files a shard writes are its own.
+pub fn shard_file_name(stem: &str, ext: &str, shard: Option<(usize, usize)>) -> String {
+    match shard {
+        Some((i, n)) => format!("{stem}.shard-{i}-of-{n}.{ext}"),
+        None => format!("{stem}.{ext}"),
+    }
+}
+
 fn runs_file(out: &Path, experiment: &str, shard: Option<(usize, usize)>) -> PathBuf {
-    let name = match shard {
-        Some((i, n)) => format!("runs.shard-{i}-of-{n}.jsonl"),
-        None => "runs.jsonl".to_string(),
-    };
-    out.join(experiment).join(name)
+    out.join(experiment)
+        .join(shard_file_name("runs", "jsonl", shard))
+}
+
+fn failures_file(out: &Path, experiment: &str, shard: Option<(usize, usize)>) -> PathBuf {
+    out.join(experiment)
+        .join(shard_file_name("failures", "jsonl", shard))
 }
 
 /// An interrupted write can leave a last line without its newline; the next record must not be
@@ -210,10 +237,8 @@ fn append_line(path: &Path, line: &str) -> Result<(), String> {
 /// Runs the study; returns the number of runs performed.
 pub fn reproduce(options: &Options) -> Result<Invocation, String> {
     let started = Instant::now();
-    if let Some((i, n)) = options.shard
-        && (n == 0 || i >= n)
-    {
-        return Err(format!("--shard {i}/{n}: need 0 ≤ I < N"));
+    if let Some((i, n)) = options.shard {
+        check_shard(i, n)?;
     }
     let experiments = select(options)?;
     let mut todo: Vec<(usize, RunSpec)> = Vec::new();
@@ -226,7 +251,7 @@ pub fn reproduce(options: &Options) -> Result<Invocation, String> {
         end_with_newline(&runs_file(&options.out, &e.name, options.shard))?;
         let done = recorded_keys(&dir)?;
         for spec in e.run_specs() {
-            let mine = options.shard.is_none_or(|(i, n)| index % n == i);
+            let mine = in_shard(index, options.shard);
             index += 1;
             if !mine {
                 continue;
@@ -238,25 +263,16 @@ pub fn reproduce(options: &Options) -> Result<Invocation, String> {
             }
         }
     }
-    let bar = if options.quiet {
-        ProgressBar::hidden()
-    } else {
-        let bar = ProgressBar::new(todo.len() as u64);
-        bar.set_style(
-            ProgressStyle::with_template(
-                "{elapsed_precise} [{bar:40}] {pos}/{len} runs, {eta} left  {msg}",
-            )
-            .expect("valid template")
-            .progress_chars("=> "),
-        );
-        if skipped > 0 {
-            bar.println(format!(
-                "{skipped} runs already recorded in {}: skipped",
-                options.out.display()
-            ));
-        }
-        bar
-    };
+    let mode = progress::mode(options.quiet, std::io::stderr().is_terminal());
+    let bar = Progress::new(mode, todo.len());
+    // A batch job's log should say first of all what it is doing and where the results go.
+    bar.println(start_message(
+        options,
+        &experiments,
+        todo.len(),
+        skipped,
+        index,
+    ));
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(options.jobs.max(1))
         .build()
@@ -264,49 +280,52 @@ pub fn reproduce(options: &Options) -> Result<Invocation, String> {
     let write_lock = Mutex::new(());
     let failed = Mutex::new(0usize);
     let first_error: Mutex<Option<String>> = Mutex::new(None);
-    pool.install(|| {
-        // One job per run: runs take from 0.05 s to 10 s, and rayon's adaptive splitting would
-        // otherwise hand the last few hundred runs to one thread as a single leaf while the
-        // others sit idle (seen at the end of a full study: one busy thread for 20 minutes).
-        todo.par_iter().with_max_len(1).for_each(|(k, spec)| {
-            let e = &experiments[*k];
-            let case = &e.cases[spec.case];
-            let result = fwpi::run(&e.name, case, spec.target, spec.seed);
-            let _guard = write_lock
-                .lock()
-                .expect("no thread panics while holding the lock");
-            let written = match result {
-                Ok(out) => {
-                    let line = serde_json::to_string(&out.record).map_err(|e| e.to_string());
-                    bar.set_message(format!(
-                        "{} {} seed {}",
-                        spec.experiment, spec.target, spec.seed
-                    ));
-                    line.and_then(|l| {
-                        append_line(&runs_file(&options.out, &e.name, options.shard), &l)
-                    })
-                }
-                Err(err) => {
-                    *failed.lock().expect("lock") += 1;
-                    let f = Failure {
-                        run: spec.clone(),
-                        error: err.to_string(),
-                    };
-                    bar.println(format!("run failed: {}: {}", spec.key(), f.error));
-                    serde_json::to_string(&f)
-                        .map_err(|e| e.to_string())
-                        .and_then(|l| {
-                            append_line(&options.out.join(&e.name).join("failures.jsonl"), &l)
+    bar.run(options.progress_interval, || {
+        pool.install(|| {
+            // One job per run: runs take from 0.05 s to 10 s, and rayon's adaptive splitting would
+            // otherwise hand the last few hundred runs to one thread as a single leaf while the
+            // others sit idle (seen at the end of a full study: one busy thread for 20 minutes).
+            todo.par_iter().with_max_len(1).for_each(|(k, spec)| {
+                let e = &experiments[*k];
+                let case = &e.cases[spec.case];
+                let result = fwpi::run(&e.name, case, spec.target, spec.seed);
+                let _guard = write_lock
+                    .lock()
+                    .expect("no thread panics while holding the lock");
+                let ok = result.is_ok();
+                let written = match result {
+                    Ok(out) => {
+                        let line = serde_json::to_string(&out.record).map_err(|e| e.to_string());
+                        line.and_then(|l| {
+                            append_line(&runs_file(&options.out, &e.name, options.shard), &l)
                         })
+                    }
+                    Err(err) => {
+                        *failed.lock().expect("lock") += 1;
+                        let f = Failure {
+                            run: spec.clone(),
+                            error: err.to_string(),
+                        };
+                        bar.println(format!("run failed: {}: {}", spec.key(), f.error));
+                        serde_json::to_string(&f)
+                            .map_err(|e| e.to_string())
+                            .and_then(|l| {
+                                append_line(
+                                    &failures_file(&options.out, &e.name, options.shard),
+                                    &l,
+                                )
+                            })
+                    }
+                };
+                if let Err(msg) = written {
+                    first_error.lock().expect("lock").get_or_insert(msg);
                 }
-            };
-            if let Err(msg) = written {
-                first_error.lock().expect("lock").get_or_insert(msg);
-            }
-            bar.inc(1);
+                bar.inc(ok, || {
+                    format!("{} {} seed {}", spec.experiment, spec.target, spec.seed)
+                });
+            })
         })
     });
-    bar.finish_and_clear();
     if let Some(msg) = first_error.into_inner().expect("lock") {
         return Err(msg);
     }
@@ -319,32 +338,173 @@ pub fn reproduce(options: &Options) -> Result<Invocation, String> {
         quick: options.quick,
         shard: options.shard.map(|(i, n)| format!("{i}/{n}")),
     };
-    let study_path = options.out.join("study.json");
-    let mut study: Study = std::fs::read_to_string(&study_path)
-        .ok()
-        .and_then(|t| serde_json::from_str(&t).ok())
-        .unwrap_or_default();
+    // Each shard keeps its own invocation list: shards finishing at the same moment would
+    // otherwise read and rewrite one study.json over each other and lose invocations.
+    let study_path = options
+        .out
+        .join(shard_file_name("study", "json", options.shard));
+    let mut study: Study = match std::fs::read_to_string(&study_path) {
+        Ok(text) => serde_json::from_str(&text)
+            .map_err(|e| format!("{}: {e} (not overwriting it)", study_path.display()))?,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Study::default(),
+        Err(e) => return Err(format!("reading {}: {e}", study_path.display())),
+    };
     study.invocations.push(invocation.clone());
-    std::fs::write(
+    write_atomically(
         &study_path,
-        serde_json::to_string_pretty(&study).map_err(|e| e.to_string())?,
-    )
-    .map_err(|e| format!("writing {}: {e}", study_path.display()))?;
+        &serde_json::to_string_pretty(&study).map_err(|e| e.to_string())?,
+    )?;
     Ok(invocation)
 }
 
-/// Parses "I/N".
+/// What an invocation is about to do, and where its records go.
+fn start_message(
+    options: &Options,
+    experiments: &[Experiment],
+    todo: usize,
+    skipped: usize,
+    study_runs: usize,
+) -> String {
+    let scope = match options.shard {
+        Some((i, n)) => format!("shard {i}/{n} of a study of {study_runs} runs"),
+        None => format!("a study of {study_runs} runs"),
+    };
+    let skipped = if skipped > 0 {
+        format!(", {skipped} already recorded and skipped")
+    } else {
+        String::new()
+    };
+    let plural = |n: usize, what: &str| format!("{n} {what}{}", if n == 1 { "" } else { "s" });
+    format!(
+        "reproduce: {} to do ({scope} in {}{skipped}) on {}; records go to {}, failures to {}",
+        plural(todo, "run"),
+        plural(experiments.len(), "experiment"),
+        plural(options.jobs.max(1), "thread"),
+        runs_file(&options.out, "<experiment>", options.shard).display(),
+        failures_file(&options.out, "<experiment>", options.shard).display(),
+    )
+}
+
+/// Writes `text` to a temporary file beside `path` and renames it over `path`, so that a reader
+/// (or an interruption) never meets half a file.
+fn write_atomically(path: &Path, text: &str) -> Result<(), String> {
+    let name = path
+        .file_name()
+        .and_then(|n| n.to_str())
+        .ok_or_else(|| format!("{}: not a file name", path.display()))?;
+    let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
+    std::fs::write(&tmp, text).map_err(|e| format!("writing {}: {e}", tmp.display()))?;
+    std::fs::rename(&tmp, path).map_err(|e| format!("writing {}: {e}", path.display()))
+}
+
+/// 0 ≤ I < N: shards are numbered from 0, as Slurm numbers the tasks of `--array=0-(N−1)`.
+fn check_shard(i: usize, n: usize) -> Result<(), String> {
+    if n == 0 {
+        return Err(format!(
+            "--shard {i}/{n}: N (the number of shards) must be at least 1"
+        ));
+    }
+    if i >= n {
+        return Err(format!(
+            "--shard {i}/{n}: I must be below N (shards are numbered 0 to {}; a Slurm array \
+             for N shards is --array=0-{})",
+            n - 1,
+            n - 1
+        ));
+    }
+    Ok(())
+}
+
+/// Parses "I/N" with 0 ≤ I < N.
 pub fn parse_shard(s: &str) -> Result<(usize, usize), String> {
     let (i, n) = s
         .split_once('/')
-        .ok_or_else(|| format!("--shard {s:?}: expected I/N"))?;
-    let i = i
-        .trim()
-        .parse()
-        .map_err(|_| format!("--shard {s:?}: I is not a number"))?;
-    let n = n
-        .trim()
-        .parse()
-        .map_err(|_| format!("--shard {s:?}: N is not a number"))?;
+        .ok_or_else(|| format!("--shard {s:?}: expected I/N, e.g. 0/4"))?;
+    let number = |part: &str, what: &str| {
+        part.trim().parse::<usize>().map_err(|_| {
+            format!("--shard {s:?}: {what} {part:?} is not a whole number ≥ 0 (expected I/N)")
+        })
+    };
+    let (i, n) = (number(i, "I")?, number(n, "N")?);
+    check_shard(i, n)?;
     Ok((i, n))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shards_are_disjoint_and_cover_the_study() {
+        let options = Options {
+            experiments: Vec::new(),
+            planners: Planner::ALL.to_vec(),
+            runs: None,
+            quick: true,
+            config: None,
+            out: PathBuf::new(),
+            jobs: 1,
+            shard: None,
+            quiet: true,
+            progress_interval: Duration::from_secs(10),
+        };
+        let keys: Vec<String> = select(&options)
+            .unwrap()
+            .iter()
+            .flat_map(|e| e.run_specs())
+            .map(|s| s.key())
+            .collect();
+        assert!(keys.len() > 100);
+        for n in [1, 2, 3, 4, 7, keys.len(), keys.len() + 5] {
+            let mut owner = vec![None; keys.len()];
+            for i in 0..n {
+                for (index, o) in owner.iter_mut().enumerate() {
+                    if in_shard(index, Some((i, n))) {
+                        assert_eq!(*o, None, "run {index} in shards {o:?} and {i} of {n}");
+                        *o = Some(i);
+                    }
+                }
+            }
+            assert!(owner.iter().all(Option::is_some), "{n} shards miss runs");
+            // Round robin: shard sizes differ by at most one run.
+            let sizes: Vec<usize> = (0..n)
+                .map(|i| owner.iter().filter(|&&o| o == Some(i)).count())
+                .collect();
+            let (lo, hi) = (sizes.iter().min().unwrap(), sizes.iter().max().unwrap());
+            assert!(hi - lo <= 1, "{n} shards: sizes {lo}..{hi}");
+        }
+        assert!((0..keys.len()).all(|k| in_shard(k, None)));
+    }
+
+    #[test]
+    fn bad_shards_are_errors() {
+        assert_eq!(parse_shard("1/4"), Ok((1, 4)));
+        assert_eq!(parse_shard(" 0 / 1 "), Ok((0, 1)));
+        for (bad, says) in [
+            ("3/2", "I must be below N"),
+            ("2/2", "I must be below N"),
+            ("0/0", "at least 1"),
+            ("a/b", "\"a\" is not a whole number"),
+            ("1/b", "\"b\" is not a whole number"),
+            ("-1/2", "is not a whole number"),
+            ("3", "expected I/N"),
+            ("", "expected I/N"),
+        ] {
+            let err = parse_shard(bad).unwrap_err();
+            assert!(err.contains(says), "{bad:?}: {err}");
+        }
+    }
+
+    #[test]
+    fn shard_files_are_the_shards_own() {
+        assert_eq!(shard_file_name("runs", "jsonl", None), "runs.jsonl");
+        assert_eq!(
+            shard_file_name("runs", "jsonl", Some((2, 5))),
+            "runs.shard-2-of-5.jsonl"
+        );
+        assert_eq!(
+            shard_file_name("study", "json", Some((0, 1))),
+            "study.shard-0-of-1.json"
+        );
+    }
 }

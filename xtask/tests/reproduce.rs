@@ -162,4 +162,85 @@ fn shards_add_up_to_the_unsharded_study() {
             .exists()
     );
     assert_eq!(records(&sharded), records(&whole));
+    // Every shard keeps its own invocation list (shards finishing together would otherwise
+    // rewrite one study.json over each other); none writes the unsharded files.
+    for i in 0..3 {
+        let study =
+            std::fs::read_to_string(sharded.join(format!("study.shard-{i}-of-3.json"))).unwrap();
+        assert!(study.contains(&format!("\"{i}/3\"")), "{study}");
+    }
+    assert!(!sharded.join("study.json").exists());
+    assert!(!sharded.join("mountain-car").join("runs.jsonl").exists());
+}
+
+#[test]
+fn bad_shards_are_refused_before_anything_runs() {
+    let dir = Dir::new("bad-shards");
+    let cfg = config(&dir.0);
+    for bad in ["3/2", "0/0", "a/b", "1"] {
+        let out = Command::new(env!("CARGO_BIN_EXE_xtask"))
+            .args(["reproduce", "--quiet", "--config"])
+            .arg(&cfg)
+            .arg("--out")
+            .arg(dir.0.join("out"))
+            .args(["--shard", bad])
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "--shard {bad} accepted");
+        assert!(
+            stderr.starts_with("error: --shard") && !stderr.contains("panicked"),
+            "--shard {bad}: {stderr}"
+        );
+    }
+    assert!(!dir.0.join("out").exists());
+}
+
+#[test]
+fn without_a_terminal_progress_is_plain_lines() {
+    let dir = Dir::new("lines");
+    let cfg = config(&dir.0);
+    let out_dir = dir.0.join("out");
+    // Standard error is a pipe here, as in a batch job.
+    let out = Command::new(env!("CARGO_BIN_EXE_xtask"))
+        .args([
+            "reproduce",
+            "--progress-interval",
+            "0.05",
+            "--shard",
+            "1/2",
+            "--config",
+        ])
+        .arg(&cfg)
+        .arg("--out")
+        .arg(&out_dir)
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let lines: Vec<&str> = stderr.lines().collect();
+    // First of all: what runs and where the records go.
+    let runs_file = out_dir.join("<experiment>").join("runs.shard-1-of-2.jsonl");
+    assert!(
+        lines[0].starts_with("reproduce: 5 runs to do (shard 1/2 of a study of 10 runs")
+            && lines[0].contains(&format!("records go to {}", runs_file.display())),
+        "{stderr}"
+    );
+    let progress: Vec<&&str> = lines
+        .iter()
+        .filter(|l| l.starts_with("progress: "))
+        .collect();
+    assert!(!progress.is_empty(), "{stderr}");
+    assert!(
+        progress
+            .last()
+            .unwrap()
+            .starts_with("progress: 5/5 runs done (100%), 0 left, 0 failed, "),
+        "{stderr}"
+    );
+    // No bar drawing (carriage returns, escape sequences) in a log.
+    assert!(
+        !stderr.contains('\r') && !stderr.contains('\u{1b}'),
+        "{stderr:?}"
+    );
 }

@@ -1,0 +1,438 @@
+//! `cargo xtask cluster-check`: the Slurm job array of `docs/cluster.md`, run for real.
+//!
+//! It runs a small study twice, once unsharded on this machine and once as a job array of
+//! `scripts/fwpi-array.sbatch` followed by the dependent merge job `scripts/fwpi-merge.sbatch`,
+//! and compares the records the merge read with the unsharded ones, everything but the
+//! wall-clock timings. Not part of `cargo test`: it needs a running Slurm (on one machine:
+//! `sudo scripts/slurm-single-node.sh start`) and takes minutes.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+
+use crate::progress::duration;
+use crate::report::{Study, load_records, load_study, run_key};
+
+/// What to check.
+#[derive(Debug, Clone)]
+pub struct Options {
+    /// Array tasks, i.e. shards.
+    pub shards: usize,
+    /// CPUs per array task (each task runs with `--jobs` this many).
+    pub cpus_per_task: usize,
+    /// `reproduce` options that select the study (the same for both runs).
+    pub study: Vec<String>,
+    /// Working directory (on a file system the nodes share).
+    pub dir: PathBuf,
+    /// Give up (and cancel the jobs) after this long.
+    pub timeout: Duration,
+}
+
+/// Record fields that measure wall-clock time and so differ from one execution to the next.
+pub const TIMING_FIELDS: [&str; 3] = ["seconds", "fit_seconds", "policy_iteration_seconds"];
+
+/// The repository root (the check runs its scripts from there).
+fn repo_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .map_or_else(|| PathBuf::from("."), Path::to_path_buf)
+}
+
+fn command_output(cmd: &mut Command) -> Result<String, String> {
+    let shown = format!("{cmd:?}");
+    let out = cmd
+        .output()
+        .map_err(|e| format!("{shown}: {e} (is Slurm installed and on PATH?)"))?;
+    if !out.status.success() {
+        return Err(format!(
+            "{shown}: {}: {}",
+            out.status,
+            String::from_utf8_lossy(&out.stderr).trim()
+        ));
+    }
+    Ok(String::from_utf8_lossy(&out.stdout).trim().to_string())
+}
+
+/// `sbatch --parsable` prints `ID` or `ID;CLUSTER`.
+fn job_id(parsable: &str) -> Result<String, String> {
+    let id = parsable.split(';').next().unwrap_or("").trim();
+    if id.is_empty() || !id.bytes().all(|b| b.is_ascii_digit()) {
+        return Err(format!("sbatch printed {parsable:?}, not a job id"));
+    }
+    Ok(id.to_string())
+}
+
+/// The states of a job's tasks (one for a plain job, one per task for an array) from
+/// `scontrol show job -o`, as (JobState, ExitCode) pairs.
+fn job_states(id: &str) -> Result<Vec<(String, String)>, String> {
+    let text = command_output(Command::new("scontrol").args(["show", "job", "-o", id]))?;
+    let field = |line: &str, name: &str| {
+        line.split_whitespace()
+            .find_map(|w| w.strip_prefix(name))
+            .unwrap_or("?")
+            .to_string()
+    };
+    Ok(text
+        .lines()
+        .filter(|l| !l.trim().is_empty())
+        .map(|l| (field(l, "JobState="), field(l, "ExitCode=")))
+        .collect())
+}
+
+fn finished(state: &str) -> bool {
+    !matches!(
+        state,
+        "PENDING"
+            | "RUNNING"
+            | "CONFIGURING"
+            | "COMPLETING"
+            | "SUSPENDED"
+            | "REQUEUED"
+            | "RESIZING"
+    )
+}
+
+/// A record as JSON without its timings.
+fn untimed(r: &fwpi::RunRecord) -> Result<Value, String> {
+    let mut v = serde_json::to_value(r).map_err(|e| e.to_string())?;
+    if let Value::Object(m) = &mut v {
+        for f in TIMING_FIELDS {
+            m.remove(f);
+        }
+    }
+    Ok(v)
+}
+
+/// Every record of a study directory by run key, timings removed; errors on duplicates,
+/// unreadable lines and runs that failed, which a clean check must not have.
+fn untimed_records(out: &Path) -> Result<BTreeMap<String, Value>, String> {
+    let loaded = load_records(out)?;
+    if loaded.duplicates > 0 || !loaded.skipped_lines.is_empty() || !loaded.failures.is_empty() {
+        return Err(format!(
+            "{}: {} duplicate records, {} unreadable lines, {} failed runs",
+            out.display(),
+            loaded.duplicates,
+            loaded.skipped_lines.len(),
+            loaded.failures.len()
+        ));
+    }
+    loaded
+        .records
+        .iter()
+        .map(|r| Ok((run_key(r), untimed(r)?)))
+        .collect()
+}
+
+/// The differences between two sets of records ("" if none), at most a few of each kind.
+pub fn differences(want: &BTreeMap<String, Value>, got: &BTreeMap<String, Value>) -> Vec<String> {
+    let mut out = Vec::new();
+    for (k, w) in want {
+        match got.get(k) {
+            None => out.push(format!("missing from the array's results: {k}")),
+            Some(g) if g != w => {
+                let fields: Vec<String> = match (w, g) {
+                    (Value::Object(a), Value::Object(b)) => a
+                        .keys()
+                        .chain(b.keys())
+                        .filter(|f| a.get(*f) != b.get(*f))
+                        .cloned()
+                        .collect::<std::collections::BTreeSet<_>>()
+                        .into_iter()
+                        .collect(),
+                    _ => vec!["(whole record)".into()],
+                };
+                out.push(format!("{k}: differs in {}", fields.join(", ")));
+            }
+            Some(_) => {}
+        }
+    }
+    for k in got.keys().filter(|k| !want.contains_key(*k)) {
+        out.push(format!("not in the unsharded study: {k}"));
+    }
+    out
+}
+
+/// `summary.json` without what depends on timing: keys that end in `seconds`, and `threads`.
+fn untimed_summary(out: &Path) -> Result<Value, String> {
+    fn strip(v: &mut Value) {
+        match v {
+            Value::Object(m) => {
+                m.retain(|k, _| !k.ends_with("seconds") && k != "threads");
+                m.values_mut().for_each(strip);
+            }
+            Value::Array(a) => a.iter_mut().for_each(strip),
+            _ => {}
+        }
+    }
+    let path = out.join("summary.json");
+    let text =
+        std::fs::read_to_string(&path).map_err(|e| format!("reading {}: {e}", path.display()))?;
+    let mut v: Value =
+        serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+    strip(&mut v);
+    Ok(v)
+}
+
+fn remove_dir(path: &Path) -> Result<(), String> {
+    match std::fs::remove_dir_all(path) {
+        Ok(()) => Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
+        Err(e) => Err(format!("removing {}: {e}", path.display())),
+    }
+}
+
+/// Runs the check; Ok only if the array's merged records equal the unsharded study's.
+pub fn check(options: &Options) -> Result<(), String> {
+    if options.shards == 0 || options.cpus_per_task == 0 {
+        return Err("--shards and --cpus-per-task must be at least 1".into());
+    }
+    let root = repo_root();
+    // The binary cargo just built for `cargo xtask`: the array runs exactly this build.
+    let exe = std::env::current_exe().map_err(|e| format!("locating this binary: {e}"))?;
+    let nodes =
+        command_output(Command::new("sinfo").args(["-h", "-o", "%D %c %t"])).map_err(|e| {
+            format!(
+                "no Slurm to submit to ({e}); on one machine start one with `sudo \
+                 scripts/slurm-single-node.sh start`"
+            )
+        })?;
+    eprintln!("cluster-check: Slurm partitions (nodes, CPUs, state): {nodes}");
+    let dir = if options.dir.is_absolute() {
+        options.dir.clone()
+    } else {
+        root.join(&options.dir)
+    };
+    let (unsharded, sharded, logs) = (dir.join("unsharded"), dir.join("sharded"), dir.join("logs"));
+    for d in [&unsharded, &sharded, &logs] {
+        remove_dir(d)?;
+    }
+    std::fs::create_dir_all(&logs).map_err(|e| format!("creating {}: {e}", logs.display()))?;
+
+    // 1. The unsharded study, here, on all cores.
+    let jobs = std::thread::available_parallelism().map_or(1, |n| n.get());
+    eprintln!(
+        "cluster-check: 1/3 the unsharded study ({}) in {}",
+        options.study.join(" "),
+        unsharded.display()
+    );
+    let t = Instant::now();
+    let status = Command::new(&exe)
+        .arg("reproduce")
+        .args(&options.study)
+        .arg("--out")
+        .arg(&unsharded)
+        .args(["--jobs", &jobs.to_string()])
+        .status()
+        .map_err(|e| format!("running {}: {e}", exe.display()))?;
+    if !status.success() {
+        return Err(format!("the unsharded study failed: {status}"));
+    }
+    let unsharded_wall = t.elapsed();
+
+    // 2. The array and its merge job, as docs/cluster.md submits them.
+    let scripts = root.join("scripts");
+    let sbatch = |args: &[String], script: &str, extra: &[String]| -> Result<String, String> {
+        let mut cmd = Command::new("sbatch");
+        cmd.arg("--parsable")
+            .args(args)
+            .arg(scripts.join(script))
+            .args(extra)
+            .current_dir(&root)
+            .env("FWPI_OUT", &sharded)
+            .env("FWPI_XTASK", &exe);
+        eprintln!(
+            "cluster-check:   FWPI_OUT={} sbatch {} scripts/{script} {}",
+            sharded.display(),
+            args.join(" "),
+            extra.join(" ")
+        );
+        job_id(&command_output(&mut cmd)?)
+    };
+    eprintln!(
+        "cluster-check: 2/3 a job array of {} shards, {} CPU(s) each, then the merge job",
+        options.shards, options.cpus_per_task
+    );
+    let t = Instant::now();
+    let array = sbatch(
+        &[
+            format!("--array=0-{}", options.shards - 1),
+            format!("--cpus-per-task={}", options.cpus_per_task),
+            "--job-name=fwpi-check".into(),
+            format!("--output={}/shard-%a.out", logs.display()),
+        ],
+        "fwpi-array.sbatch",
+        &options.study,
+    )?;
+    let merge = sbatch(
+        &[
+            format!("--dependency=afterok:{array}"),
+            "--kill-on-invalid-dep=yes".into(),
+            "--job-name=fwpi-check-merge".into(),
+            format!("--output={}/merge.out", logs.display()),
+        ],
+        "fwpi-merge.sbatch",
+        &[],
+    )?;
+    eprintln!("cluster-check:   array job {array}, merge job {merge}; waiting");
+    let mut last_note = Instant::now();
+    let merge_state = loop {
+        let states = job_states(&merge)?;
+        let state = states.first().map_or("?".to_string(), |s| s.0.clone());
+        if finished(&state) {
+            break states.first().cloned().unwrap_or_default();
+        }
+        if t.elapsed() > options.timeout {
+            // Only the two jobs this check submitted.
+            let _ = Command::new("scancel").args([&array, &merge]).status();
+            return Err(format!(
+                "timed out after {}: jobs {array} and {merge} cancelled; logs in {}",
+                duration(options.timeout),
+                logs.display()
+            ));
+        }
+        if last_note.elapsed() > Duration::from_secs(15) {
+            let tasks = job_states(&array).unwrap_or_default();
+            let mut count: BTreeMap<&str, usize> = BTreeMap::new();
+            for (s, _) in &tasks {
+                *count.entry(s.as_str()).or_default() += 1;
+            }
+            eprintln!(
+                "cluster-check:   {} elapsed: array tasks {count:?}, merge {state}",
+                duration(t.elapsed())
+            );
+            last_note = Instant::now();
+        }
+        std::thread::sleep(Duration::from_secs(2));
+    };
+    let array_wall = t.elapsed();
+    let tasks = job_states(&array)?;
+    let bad: Vec<String> = tasks
+        .iter()
+        .filter(|(s, code)| s != "COMPLETED" || code != "0:0")
+        .map(|(s, code)| format!("{s} (exit {code})"))
+        .collect();
+    if !bad.is_empty() || merge_state.0 != "COMPLETED" || merge_state.1 != "0:0" {
+        return Err(format!(
+            "array tasks not all completed ({}), merge job {} (exit {}); logs in {}",
+            if bad.is_empty() {
+                "they did".to_string()
+            } else {
+                bad.join(", ")
+            },
+            merge_state.0,
+            merge_state.1,
+            logs.display()
+        ));
+    }
+
+    // 3. The comparison.
+    eprintln!("cluster-check: 3/3 comparing the merged records with the unsharded ones");
+    let want = untimed_records(&unsharded)?;
+    let got = untimed_records(&sharded)?;
+    let mut problems = differences(&want, &got);
+    let loaded = load_records(&sharded)?;
+    for f in &loaded.files {
+        let name = f.file_name().and_then(|n| n.to_str()).unwrap_or("");
+        if !name.starts_with("runs.shard-")
+            || !name.ends_with(&format!("-of-{}.jsonl", options.shards))
+        {
+            problems.push(format!(
+                "{}: not a file of this array's shards",
+                f.display()
+            ));
+        }
+    }
+    let shard_study = |i: usize| -> Option<Study> {
+        let path = sharded.join(format!("study.shard-{i}-of-{}.json", options.shards));
+        serde_json::from_str(&std::fs::read_to_string(path).ok()?).ok()
+    };
+    let mut shard_walls = Vec::new();
+    for i in 0..options.shards {
+        match shard_study(i) {
+            Some(s) => shard_walls.push(s.wall_seconds().unwrap_or(0.0)),
+            None => problems.push(format!("shard {i} left no study.shard-{i}-of-N.json")),
+        }
+    }
+    if load_study(&sharded)?.is_none() {
+        problems.push("the merge found no study files".into());
+    }
+    if untimed_summary(&unsharded)? != untimed_summary(&sharded)? {
+        problems.push("summary.json differs (timings aside)".into());
+    }
+    let run_seconds: f64 = loaded.records.iter().map(|r| r.seconds).sum();
+    let longest = loaded.records.iter().map(|r| r.seconds).fold(0.0, f64::max);
+    eprintln!(
+        "cluster-check: {} records; unsharded {} on {jobs} threads; array of {} × {} CPU(s) {} \
+         from submission to merged report; shards {} each; runs {:.0} s in all, the longest {:.1} s",
+        want.len(),
+        duration(unsharded_wall),
+        options.shards,
+        options.cpus_per_task,
+        duration(array_wall),
+        shard_walls
+            .iter()
+            .map(|s| format!("{s:.0} s"))
+            .collect::<Vec<_>>()
+            .join(", "),
+        run_seconds,
+        longest,
+    );
+    if want.is_empty() {
+        problems.push("the study has no records".into());
+    }
+    if problems.is_empty() {
+        eprintln!(
+            "cluster-check: passed: the array's merged records equal the unsharded study's \
+             (timings aside)"
+        );
+        Ok(())
+    } else {
+        for p in problems.iter().take(20) {
+            eprintln!("  {p}");
+        }
+        Err(format!(
+            "cluster-check failed: {} difference(s); outputs in {}",
+            problems.len(),
+            dir.display()
+        ))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    #[test]
+    fn differences_name_runs_and_fields() {
+        let want: BTreeMap<String, Value> = [
+            ("a".to_string(), json!({"metric": 1.0, "steps": 3})),
+            ("b".to_string(), json!({"metric": 2.0})),
+        ]
+        .into();
+        assert!(differences(&want, &want).is_empty());
+        let got: BTreeMap<String, Value> = [
+            ("a".to_string(), json!({"metric": 1.5, "steps": 3})),
+            ("c".to_string(), json!({"metric": 2.0})),
+        ]
+        .into();
+        assert_eq!(
+            differences(&want, &got),
+            [
+                "a: differs in metric",
+                "missing from the array's results: b",
+                "not in the unsharded study: c"
+            ]
+        );
+    }
+
+    #[test]
+    fn sbatch_job_ids() {
+        assert_eq!(job_id("42\n").unwrap(), "42");
+        assert_eq!(job_id("42;cluster").unwrap(), "42");
+        assert!(job_id("Submitted batch job 42").is_err());
+    }
+}
