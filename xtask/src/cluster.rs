@@ -126,7 +126,7 @@ fn untimed_records(out: &Path) -> Result<BTreeMap<String, Value>, String> {
         .collect()
 }
 
-/// The differences between two sets of records ("" if none), at most a few of each kind.
+/// The differences between two sets of records, by run key (empty if none).
 pub fn differences(want: &BTreeMap<String, Value>, got: &BTreeMap<String, Value>) -> Vec<String> {
     let mut out = Vec::new();
     for (k, w) in want {
@@ -155,7 +155,9 @@ pub fn differences(want: &BTreeMap<String, Value>, got: &BTreeMap<String, Value>
     out
 }
 
-/// `summary.json` without what depends on timing: keys that end in `seconds`, and `threads`.
+/// `summary.json` without what depends on timing: keys that end in `seconds`, `threads`, and of
+/// the paper's claims those that weigh timings (claim (vi): is the fleet model cheaper to fit
+/// than icm), of which only the id is kept.
 fn untimed_summary(out: &Path) -> Result<Value, String> {
     fn strip(v: &mut Value) {
         match v {
@@ -173,7 +175,38 @@ fn untimed_summary(out: &Path) -> Result<Value, String> {
     let mut v: Value =
         serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
     strip(&mut v);
+    if let Some(Value::Array(claims)) = v.get_mut("claims") {
+        for c in claims {
+            if c.to_string().contains("seconds")
+                && let Value::Object(m) = c
+            {
+                m.retain(|k, _| k == "id" || k == "planner");
+            }
+        }
+    }
     Ok(v)
+}
+
+/// The paths (`summary.json/experiments/icm/…`) at which `a` and `b` differ, the deepest ones.
+fn json_differences(a: &Value, b: &Value, path: &str, out: &mut Vec<String>) {
+    match (a, b) {
+        (Value::Object(x), Value::Object(y)) => {
+            let keys: std::collections::BTreeSet<&String> = x.keys().chain(y.keys()).collect();
+            for k in keys {
+                match (x.get(k), y.get(k)) {
+                    (Some(p), Some(q)) => json_differences(p, q, &format!("{path}/{k}"), out),
+                    _ => out.push(format!("{path}/{k}")),
+                }
+            }
+        }
+        (Value::Array(x), Value::Array(y)) if x.len() == y.len() => {
+            for (i, (p, q)) in x.iter().zip(y).enumerate() {
+                json_differences(p, q, &format!("{path}/{i}"), out);
+            }
+        }
+        _ if a != b => out.push(path.to_string()),
+        _ => {}
+    }
 }
 
 fn remove_dir(path: &Path) -> Result<(), String> {
@@ -359,9 +392,18 @@ pub fn check(options: &Options) -> Result<(), String> {
     if load_study(&sharded)?.is_none() {
         problems.push("the merge found no study files".into());
     }
-    if untimed_summary(&unsharded)? != untimed_summary(&sharded)? {
-        problems.push("summary.json differs (timings aside)".into());
-    }
+    let mut paths = Vec::new();
+    json_differences(
+        &untimed_summary(&unsharded)?,
+        &untimed_summary(&sharded)?,
+        "summary.json",
+        &mut paths,
+    );
+    problems.extend(
+        paths
+            .into_iter()
+            .map(|p| format!("{p} differs (timings aside)")),
+    );
     let run_seconds: f64 = loaded.records.iter().map(|r| r.seconds).sum();
     let longest = loaded.records.iter().map(|r| r.seconds).fold(0.0, f64::max);
     eprintln!(
@@ -427,6 +469,15 @@ mod tests {
                 "not in the unsharded study: c"
             ]
         );
+    }
+
+    #[test]
+    fn json_differences_are_paths() {
+        let a = json!({"x": {"y": [1, 2]}, "z": 1});
+        let b = json!({"x": {"y": [1, 3]}, "w": 1});
+        let mut out = Vec::new();
+        json_differences(&a, &b, "s", &mut out);
+        assert_eq!(out, ["s/w", "s/x/y/1", "s/z"]);
     }
 
     #[test]
