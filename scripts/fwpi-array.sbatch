@@ -25,6 +25,14 @@ set -euo pipefail
 xtask=${FWPI_XTASK:-${SLURM_SUBMIT_DIR:-.}/target/release/xtask}
 out=${FWPI_OUT:-results}
 shards=${FWPI_SHARDS:-${SLURM_ARRAY_TASK_COUNT:?not an array task: submit with sbatch --array=0-N}}
+# Task numbers other than 0..count−1 mean an array of some tasks only (a resubmission): the
+# task count is then not the study's N, and guessing would deal the runs out anew.
+if [[ -z ${FWPI_SHARDS:-} && (${SLURM_ARRAY_TASK_MIN:-0} != 0 ||
+    ${SLURM_ARRAY_TASK_MAX:-0} != $((SLURM_ARRAY_TASK_COUNT - 1))) ]]; then
+    echo "fwpi: array tasks ${SLURM_ARRAY_TASK_MIN}-${SLURM_ARRAY_TASK_MAX} are not 0-$((SLURM_ARRAY_TASK_COUNT - 1)):" \
+        "when resubmitting some tasks, set FWPI_SHARDS to the number of shards of the study" >&2
+    exit 2
+fi
 
 echo "fwpi shard $SLURM_ARRAY_TASK_ID/$shards on $(hostname), ${SLURM_CPUS_PER_TASK:-1} CPUs" >&2
 exec "$xtask" reproduce "$@" --out "$out" --shard "$SLURM_ARRAY_TASK_ID/$shards" \
