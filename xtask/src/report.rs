@@ -563,7 +563,8 @@ pub struct TargetStats {
     pub negative_depths: Vec<f64>,
     /// Mean of the value GP's mean predictive variance over the grid.
     pub mean_value_mean_variance: Option<f64>,
-    /// The seed of the best run (lowest metric, or highest where higher is better).
+    /// The seed of the best run (lowest metric, or highest where higher is better; the lowest
+    /// such seed on a tie).
     pub best_seed: Option<u64>,
     /// The best run's metric.
     pub best_metric: Option<f64>,
@@ -571,14 +572,20 @@ pub struct TargetStats {
     pub best_value_mean_variance: Option<f64>,
     /// Runs whose metric is not finite (left out of the quantiles).
     pub non_finite_metrics: usize,
-    /// The finite metrics, in record order (for the figures).
+    /// The finite metrics, in seed order (for the figures).
     #[serde(skip)]
     pub metrics: Vec<f64>,
 }
 
 impl TargetStats {
-    /// The statistics of `records` (one case, one target type).
+    /// The statistics of `records` (one case, one target type), taken in seed order whatever the
+    /// order they were read in: runs finish in a different order on every parallel, resumed or
+    /// sharded invocation, and sums of floats (the means) and ties for the best run would
+    /// otherwise depend on it.
     pub fn of(records: &[&RunRecord], lower_is_better: bool, expected_runs: Option<usize>) -> Self {
+        let mut records = records.to_vec();
+        records.sort_by(|a, b| a.seed.cmp(&b.seed).then_with(|| a.key().cmp(&b.key())));
+        let records = records.as_slice();
         let metrics: Vec<f64> = records
             .iter()
             .map(|r| r.metric)

@@ -259,6 +259,52 @@ fn summary_nests_sensitivity_by_level_and_icm_by_benchmark() {
 }
 
 #[test]
+fn the_summary_does_not_depend_on_the_order_of_the_records() {
+    // Metrics whose float sum depends on the order of addition, and a tie for the best run.
+    let mut records: Vec<RunRecord> = (0..12)
+        .map(|seed| {
+            let metric = [0.1, 1e16, 0.3, -1e16, 7.0, 0.2][seed as usize % 6] + 1e-3 * seed as f64;
+            record(
+                "mountain-car",
+                "mountain-car",
+                TargetType::Fleet,
+                seed,
+                None,
+                metric,
+                None,
+            )
+        })
+        .collect();
+    for seed in [12, 13] {
+        records.push(record(
+            "mountain-car",
+            "mountain-car",
+            TargetType::Single,
+            seed,
+            None,
+            5.0,
+            None,
+        ));
+    }
+    let want = report::summarise(&records, None).to_json();
+    assert_eq!(
+        want["experiments"]["mountain-car"]["single"]["best_seed"],
+        12
+    );
+    // Reading order as runs finish in parallel, or as shard files are merged.
+    for order in [
+        (0..records.len()).rev().collect::<Vec<_>>(),
+        (0..records.len())
+            .step_by(2)
+            .chain((1..records.len()).step_by(2))
+            .collect(),
+    ] {
+        let shuffled: Vec<RunRecord> = order.iter().map(|&i| records[i].clone()).collect();
+        assert_eq!(report::summarise(&shuffled, None).to_json(), want);
+    }
+}
+
+#[test]
 fn shard_files_merge_and_the_first_record_of_a_key_wins() {
     let out = temp_dir("shards");
     let mc = |seed, metric| {
