@@ -115,6 +115,9 @@ enum Command {
         /// The planners, as for reproduce: paper, stable or both.
         #[arg(long, default_value = "both")]
         planner: String,
+        /// Seeds 0..N−1 for every case and target type (default: the quick study's two).
+        #[arg(long)]
+        runs: Option<usize>,
         /// Working directory, on a file system the nodes share (relative: to the repository).
         #[arg(long, default_value = "target/cluster-check")]
         dir: PathBuf,
@@ -279,6 +282,7 @@ fn run(cli: Cli) -> Result<(), String> {
             cpus_per_task,
             experiments,
             planner,
+            runs,
             dir,
             timeout_minutes,
         } => {
@@ -287,6 +291,9 @@ fn run(cli: Cli) -> Result<(), String> {
             let mut study = vec!["--quick".to_string(), "--planner".into(), planner];
             for e in experiments {
                 study.extend(["--experiment".into(), e]);
+            }
+            if let Some(n) = runs {
+                study.extend(["--runs".into(), n.to_string()]);
             }
             cluster::check(&cluster::Options {
                 shards,
