@@ -262,10 +262,11 @@ fn run(cli: Cli) -> Result<(), String> {
             }
             let inv = reproduce::reproduce(&options)?;
             eprintln!(
-                "{} runs in {:.1} s on {} threads ({} failed); results in {}",
+                "{} runs in {:.1} s on {} thread{} ({} failed); results in {}",
                 inv.runs_done,
                 inv.wall_seconds,
                 inv.threads,
+                if inv.threads == 1 { "" } else { "s" },
                 inv.runs_failed,
                 options.out.display()
             );
