@@ -10,7 +10,6 @@ use faer::{Mat, MatRef};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{GpError, Result, ensure_finite_matrix, ensure_positive};
-use crate::fastmath::se_from_sq_dist;
 
 /// The squared-exponential kernel with automatic relevance determination (one length scale per
 /// input dimension).
@@ -95,11 +94,31 @@ impl SquaredExponential {
     /// part is zero. For consumers that read one triangle only (Cholesky factorisations, the
     /// likelihood gradient): mirroring is a strided pass over the whole matrix.
     pub fn gram_lower_unchecked(&self, x: MatRef<'_, f64>) -> Mat<f64> {
-        let mut k = scaled_sq_dist_lower(x, &self.lengthscales);
-        for j in 0..k.nrows() {
-            se_from_sq_dist(&mut k.col_as_slice_mut(j)[j..], self.variance);
-        }
+        let mut k = Mat::zeros(x.nrows(), x.nrows());
+        self.gram_lower_into(x, &mut k);
         k
+    }
+
+    /// [`SquaredExponential::gram_lower_unchecked`] written into `out` (strictly upper part zeroed),
+    /// bit for bit the same values. `out` keeps its allocation when it already has the shape
+    /// n × n, so repeated likelihood evaluations do not allocate; otherwise it is replaced.
+    pub fn gram_lower_into(&self, x: MatRef<'_, f64>, out: &mut Mat<f64>) {
+        let n = x.nrows();
+        ensure_shape(out, n, n);
+        let (lengthscales, s2) = (&self.lengthscales[..], self.variance);
+        with_columns(x, |xc| {
+            crate::simd::dispatch(
+                #[inline(always)]
+                || {
+                    for j in 0..n {
+                        let col = out.col_as_slice_mut(j);
+                        col[..j].fill(0.0);
+                        sq_dist_column(&mut col[j..], xc, j, x, j, lengthscales);
+                        se_column(&mut col[j..], s2);
+                    }
+                },
+            )
+        });
     }
 
     /// The cross-covariance K(A, B): `a.nrows() × b.nrows()`.
@@ -111,11 +130,30 @@ impl SquaredExponential {
 
     /// K(A, B) without validation; the caller guarantees matching, finite inputs.
     pub fn cross_unchecked(&self, a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
-        let mut k = scaled_sq_dist(a, b, &self.lengthscales);
-        for j in 0..k.ncols() {
-            se_from_sq_dist(k.col_as_slice_mut(j), self.variance);
-        }
+        let mut k = Mat::zeros(a.nrows(), b.nrows());
+        self.cross_into(a, b, &mut k);
         k
+    }
+
+    /// [`SquaredExponential::cross_unchecked`] written into `out`, bit for bit the same values.
+    /// `out` keeps its allocation when it already has the shape `a.nrows() × b.nrows()`;
+    /// otherwise it is replaced.
+    pub fn cross_into(&self, a: MatRef<'_, f64>, b: MatRef<'_, f64>, out: &mut Mat<f64>) {
+        let (na, nb) = (a.nrows(), b.nrows());
+        ensure_shape(out, na, nb);
+        let (lengthscales, s2) = (&self.lengthscales[..], self.variance);
+        with_columns(a, |ac| {
+            crate::simd::dispatch(
+                #[inline(always)]
+                || {
+                    for j in 0..nb {
+                        let col = out.col_as_slice_mut(j);
+                        sq_dist_column(col, ac, 0, b, j, lengthscales);
+                        se_column(col, s2);
+                    }
+                },
+            )
+        });
     }
 
     /// Prior variance k(x, x) = s² at every input.
@@ -195,6 +233,68 @@ pub fn scaled_sq_dist_lower(x: MatRef<'_, f64>, lengthscales: &[f64]) -> Mat<f64
     )
 }
 
+/// Replaces `m` by an `nrows × ncols` zero matrix unless it has that shape already.
+fn ensure_shape(m: &mut Mat<f64>, nrows: usize, ncols: usize) {
+    if m.nrows() != nrows || m.ncols() != ncols {
+        *m = Mat::zeros(nrows, ncols);
+    }
+}
+
+/// Input columns as slices: one input dimension of every sample.
+type Columns<'a> = MatRef<'a, f64, usize, usize, faer::ContiguousFwd>;
+
+/// Runs `f` on `x` with contiguous columns: `x` itself when they are (every `Mat`), else on a
+/// column-major copy.
+fn with_columns<R>(x: MatRef<'_, f64>, f: impl FnOnce(Columns<'_>) -> R) -> R {
+    if let Some(c) = x.try_as_col_major() {
+        return f(c);
+    }
+    let owned = x.to_owned();
+    match owned.as_ref().try_as_col_major() {
+        Some(c) => f(c),
+        // An owned `Mat` is column-major by construction.
+        None => unreachable!("faer matrices have unit row stride"),
+    }
+}
+
+/// out_i = Σ_d (a_{start+i,d}/l_d − b_{j,d}/l_d)² for i = 0..out.len(), accumulated dimension
+/// by dimension with the same operations as [`scaled_sq_dist`] (the first dimension assigns
+/// r², which equals 0 + r² exactly), so the values agree bit for bit.
+#[inline(always)]
+fn sq_dist_column(
+    out: &mut [f64],
+    a: Columns<'_>,
+    start: usize,
+    b: MatRef<'_, f64>,
+    j: usize,
+    lengthscales: &[f64],
+) {
+    for (d, &l) in lengthscales.iter().enumerate() {
+        let inv_l = 1.0 / l;
+        let bj = b[(j, d)] * inv_l;
+        let ad = &a.col(d).as_slice()[start..];
+        if d == 0 {
+            for (o, &ai) in out.iter_mut().zip(ad) {
+                let r = ai * inv_l - bj;
+                *o = r * r;
+            }
+        } else {
+            for (o, &ai) in out.iter_mut().zip(ad) {
+                let r = ai * inv_l - bj;
+                *o += r * r;
+            }
+        }
+    }
+}
+
+/// v ← s² exp(−½ v), as [`crate::fastmath::se_from_sq_dist`] (inlined into the caller's dispatch).
+#[inline(always)]
+fn se_column(values: &mut [f64], s2: f64) {
+    for v in values {
+        *v = s2 * crate::fastmath::exp(-0.5 * *v);
+    }
+}
+
 /// Builds an `n × d` input matrix from rows, checking that all rows have the same length and
 /// every value is finite.
 pub fn matrix_from_rows(rows: &[Vec<f64>]) -> Result<Mat<f64>> {
@@ -211,4 +311,72 @@ pub fn matrix_from_rows(rows: &[Vec<f64>]) -> Result<Mat<f64>> {
     let m = Mat::from_fn(rows.len(), ncols, |i, j| rows[i][j]);
     ensure_finite_matrix("rows", m.as_ref())?;
     Ok(m)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn inputs(n: usize, d: usize, seed: u64) -> Mat<f64> {
+        // A small LCG: varied inputs, not statistical quality.
+        let mut s = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+        Mat::from_fn(n, d, |_, _| {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64 * 4.0 - 2.0
+        })
+    }
+
+    fn same_bits(a: &Mat<f64>, b: &Mat<f64>) -> bool {
+        (a.nrows(), a.ncols()) == (b.nrows(), b.ncols())
+            && (0..a.ncols())
+                .all(|j| (0..a.nrows()).all(|i| a[(i, j)].to_bits() == b[(i, j)].to_bits()))
+    }
+
+    #[test]
+    fn into_variants_reuse_buffers_and_match_the_allocating_ones() {
+        let k = SquaredExponential::new(0.7, vec![0.3, 1.1, 2.0]).unwrap();
+        let (a, b) = (inputs(13, 3, 1), inputs(6, 3, 2));
+        // Garbage of the right shape, then a wrong shape: both give the same values.
+        let mut out = Mat::from_fn(13, 6, |i, j| (i * j) as f64 - 3.0);
+        k.cross_into(a.as_ref(), b.as_ref(), &mut out);
+        assert!(same_bits(&out, &k.cross_unchecked(a.as_ref(), b.as_ref())));
+        let mut out = Mat::zeros(2, 2);
+        k.cross_into(a.as_ref(), b.as_ref(), &mut out);
+        assert!(same_bits(&out, &k.cross_unchecked(a.as_ref(), b.as_ref())));
+
+        let mut lower = Mat::from_fn(13, 13, |_, _| f64::NAN);
+        k.gram_lower_into(a.as_ref(), &mut lower);
+        let full = k.gram_unchecked(a.as_ref());
+        for j in 0..13 {
+            for i in 0..13 {
+                let want = if i >= j { full[(i, j)] } else { 0.0 };
+                assert_eq!(lower[(i, j)].to_bits(), want.to_bits());
+            }
+        }
+
+        // A row-major view (non-unit row stride) is read correctly.
+        let at = Mat::from_fn(3, 13, |i, j| a[(j, i)]);
+        assert!(same_bits(
+            &k.cross_unchecked(at.transpose(), b.as_ref()),
+            &k.cross_unchecked(a.as_ref(), b.as_ref())
+        ));
+        assert!(same_bits(&k.gram_lower_unchecked(at.transpose()), &lower));
+    }
+
+    #[test]
+    fn kernel_values_follow_the_definition() {
+        let k = SquaredExponential::new(1.3, vec![0.5, 2.0]).unwrap();
+        let (a, b) = (inputs(4, 2, 3), inputs(5, 2, 4));
+        let c = k.cross_unchecked(a.as_ref(), b.as_ref());
+        for i in 0..4 {
+            for j in 0..5 {
+                let r0 = (a[(i, 0)] - b[(j, 0)]) / 0.5;
+                let r1 = (a[(i, 1)] - b[(j, 1)]) / 2.0;
+                let want = 1.3 * (-0.5 * (r0 * r0 + r1 * r1)).exp();
+                assert!((c[(i, j)] - want).abs() <= 1e-14 * want.max(1e-300));
+            }
+        }
+    }
 }
