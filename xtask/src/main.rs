@@ -105,8 +105,11 @@ enum BenchCommand {
         #[arg(long, default_value = "results")]
         out: PathBuf,
         /// Largest fleet to time.
-        #[arg(long, default_value_t = 128)]
+        #[arg(long, default_value_t = 1000)]
         max_members: usize,
+        /// Fail when a speed goal is missed.
+        #[arg(long)]
+        check: bool,
     },
 }
 
@@ -236,8 +239,13 @@ fn run(cli: Cli) -> Result<(), String> {
             Ok(())
         }
         Command::Bench {
-            command: BenchCommand::FleetScaling { out, max_members },
-        } => bench::fleet_scaling(&out, max_members),
+            command:
+                BenchCommand::FleetScaling {
+                    out,
+                    max_members,
+                    check,
+                },
+        } => bench::fleet_scaling(&out, max_members, check),
         Command::Env {
             command: EnvCommand::Step { name, member },
         } => envs::cli::step_json_lines(

@@ -17,17 +17,31 @@
 //! ```
 //!
 //! Sources are uncoupled (G[s,s'] = 0), so only the (t,t), (s,t) and (s,s) blocks of C⁻¹ are
-//! needed: cost O(Σ_s N_s³ + N_t Σ_s N_s² + N_t² Σ_s N_s + N_t³), linear in the fleet size.
+//! needed: cost O(Σ_s N_s³ + N_t Σ_s N_s² + N_t² Σ_s N_s + N_t³), linear in the fleet size. G
+//! itself is then kept as its diagonal and the target's row ([`CoregMatrix::Arrowhead`]), and the
+//! gradient's block sums likewise ([`BlockSums::Arrowhead`]): nothing of size M × M is formed.
 //!
 //! Jitter: both solvers run the same policy on the whole matrix (C + jI with j from
 //! [`gp_core::JitterPolicy::candidates`] of mean(diag C)); the block solver adds the same j to A and
 //! every D_s, which is exactly C + jI. So the two agree whenever they both succeed, and they
 //! succeed together up to round-off.
+//!
+//! Repeated evaluations: an optimiser factorises C for hundreds of parameter vectors on the same
+//! data. [`CoregFactor::refactor`] does that in the storage of the previous factor, so the block
+//! solver allocates nothing per evaluation but a few small scratch buffers. Its numbers are those
+//! of [`CoregFactor::new`] bit for bit: the same faer routines run on matrices of the same shapes
+//! in the same order.
 
 use std::sync::Arc;
 
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::linalg::cholesky::llt;
 use faer::linalg::matmul::matmul;
-use faer::{Accum, Mat, MatRef, Par};
+use faer::linalg::triangular_solve::{
+    solve_lower_triangular_in_place, solve_upper_triangular_in_place,
+};
+use faer::{Accum, Conj, Mat, MatRef, Par};
+use gp_core::kernel::packed_column;
 use gp_core::{CholeskyFactor, JitterPolicy, Prediction, SquaredExponential};
 use serde::{Deserialize, Serialize};
 
@@ -44,12 +58,256 @@ pub enum SolverKind {
     Block,
 }
 
+/// A coregionalization matrix G (M × M, symmetric PSD) in the form a solver takes it.
+#[derive(Debug, Clone, PartialEq)]
+pub enum CoregMatrix {
+    /// Every entry: any G.
+    Dense(Mat<f64>),
+    /// A G that couples the centre member to every other member and no two others to each
+    /// other (the sparse fleet kernel's, centred on its target): O(M) numbers.
+    Arrowhead(Arrowhead),
+}
+
+/// An arrowhead G: its diagonal and the centre's row, every other entry zero.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Arrowhead {
+    centre: usize,
+    diagonal: Vec<f64>,
+    centre_row: Vec<f64>,
+}
+
+impl Arrowhead {
+    /// G with diagonal `diagonal` and G[c,b] = G[b,c] = `centre_row[b]` for the centre c
+    /// (`centre_row[c]` is ignored: G[c,c] is `diagonal[c]`).
+    pub fn new(centre: usize, diagonal: Vec<f64>, mut centre_row: Vec<f64>) -> Result<Self> {
+        let m = diagonal.len();
+        if centre >= m {
+            return Err(FleetError::TargetOutOfRange {
+                target: centre,
+                members: m,
+            });
+        }
+        if centre_row.len() != m {
+            return Err(FleetError::DimensionMismatch {
+                what: "arrowhead centre row against its diagonal".into(),
+                expected: m,
+                found: centre_row.len(),
+            });
+        }
+        centre_row[centre] = diagonal[centre];
+        Ok(Self {
+            centre,
+            diagonal,
+            centre_row,
+        })
+    }
+
+    /// The centre member (the target of a fleet kernel).
+    pub fn centre(&self) -> usize {
+        self.centre
+    }
+
+    /// G[a,a] for every member.
+    pub fn diagonal(&self) -> &[f64] {
+        &self.diagonal
+    }
+
+    /// The centre's row of G.
+    pub fn centre_row(&self) -> &[f64] {
+        &self.centre_row
+    }
+
+    fn get(&self, a: usize, b: usize) -> f64 {
+        if a == b {
+            self.diagonal[a]
+        } else if a == self.centre {
+            self.centre_row[b]
+        } else if b == self.centre {
+            self.centre_row[a]
+        } else {
+            0.0
+        }
+    }
+}
+
+impl CoregMatrix {
+    /// Number of members M.
+    pub fn members(&self) -> usize {
+        match self {
+            Self::Dense(g) => g.nrows(),
+            Self::Arrowhead(a) => a.diagonal.len(),
+        }
+    }
+
+    /// G[a,b].
+    pub fn get(&self, a: usize, b: usize) -> f64 {
+        match self {
+            Self::Dense(g) => g[(a, b)],
+            Self::Arrowhead(h) => h.get(a, b),
+        }
+    }
+
+    /// G as an M × M matrix.
+    pub fn to_dense(&self) -> Mat<f64> {
+        match self {
+            Self::Dense(g) => g.clone(),
+            Self::Arrowhead(h) => {
+                let m = h.diagonal.len();
+                Mat::from_fn(m, m, |a, b| h.get(a, b))
+            }
+        }
+    }
+
+    fn into_dense(self) -> Mat<f64> {
+        match self {
+            Self::Dense(g) => g,
+            other => other.to_dense(),
+        }
+    }
+
+    /// The arrowhead form centred on `target`, or why G is not one.
+    fn into_arrowhead(self, target: usize) -> Result<Arrowhead> {
+        let g = match self {
+            Self::Arrowhead(h) if h.centre == target => return Ok(h),
+            other => other.into_dense(),
+        };
+        let m = g.nrows();
+        for a in 0..m {
+            for b in 0..m {
+                if a != b && a != target && b != target && g[(a, b)] != 0.0 {
+                    return Err(FleetError::NotArrowhead {
+                        a,
+                        b,
+                        value: g[(a, b)],
+                    });
+                }
+            }
+        }
+        Arrowhead::new(
+            target,
+            (0..m).map(|a| g[(a, a)]).collect(),
+            (0..m).map(|b| g[(target, b)]).collect(),
+        )
+    }
+}
+
+impl From<Mat<f64>> for CoregMatrix {
+    fn from(g: Mat<f64>) -> Self {
+        Self::Dense(g)
+    }
+}
+
+impl From<Arrowhead> for CoregMatrix {
+    fn from(h: Arrowhead) -> Self {
+        Self::Arrowhead(h)
+    }
+}
+
+/// The block sums T[a,b] = Σ_{i∈a, j∈b} Q_ij K_ij of a gradient (symmetric in a, b).
+#[derive(Debug, Clone, PartialEq)]
+pub enum BlockSums {
+    /// Every ordered pair of members (the dense solver).
+    Dense(Mat<f64>),
+    /// The block solver's: T[a,a] for every member and T[c,s] = T[s,c] between the centre
+    /// (target) and every source. Entries between two sources are not computed and read as 0
+    /// (∂G is zero there for a fleet kernel).
+    Arrowhead {
+        /// The target.
+        centre: usize,
+        /// T[a,a].
+        diagonal: Vec<f64>,
+        /// T[c,b] (entry c unused: T[c,c] is in `diagonal`).
+        centre_row: Vec<f64>,
+    },
+}
+
+impl BlockSums {
+    fn dense(members: usize) -> Self {
+        Self::Dense(Mat::zeros(members, members))
+    }
+
+    fn arrowhead(centre: usize, members: usize) -> Self {
+        Self::Arrowhead {
+            centre,
+            diagonal: vec![0.0; members],
+            centre_row: vec![0.0; members],
+        }
+    }
+
+    /// Number of members M.
+    pub fn members(&self) -> usize {
+        match self {
+            Self::Dense(t) => t.nrows(),
+            Self::Arrowhead { diagonal, .. } => diagonal.len(),
+        }
+    }
+
+    /// T[a,b].
+    pub fn get(&self, a: usize, b: usize) -> f64 {
+        match self {
+            Self::Dense(t) => t[(a, b)],
+            Self::Arrowhead {
+                centre,
+                diagonal,
+                centre_row,
+            } => {
+                if a == b {
+                    diagonal[a]
+                } else if a == *centre {
+                    centre_row[b]
+                } else if b == *centre {
+                    centre_row[a]
+                } else {
+                    0.0
+                }
+            }
+        }
+    }
+
+    /// T as an M × M matrix.
+    pub fn to_dense(&self) -> Mat<f64> {
+        let m = self.members();
+        Mat::from_fn(m, m, |a, b| self.get(a, b))
+    }
+
+    /// Adds `v` to T[a,b] and T[b,a].
+    fn add(&mut self, a: usize, b: usize, v: f64) {
+        match self {
+            Self::Dense(t) => {
+                t[(a, b)] += v;
+                if a != b {
+                    t[(b, a)] += v;
+                }
+            }
+            Self::Arrowhead {
+                centre,
+                diagonal,
+                centre_row,
+            } => {
+                if a == b {
+                    diagonal[a] += v;
+                } else {
+                    // One of the two is the centre (the block solver forms no other blocks).
+                    let other = if a == *centre { b } else { a };
+                    centre_row[other] += v;
+                }
+            }
+        }
+    }
+}
+
+impl From<Mat<f64>> for BlockSums {
+    fn from(t: Mat<f64>) -> Self {
+        Self::Dense(t)
+    }
+}
+
 /// The gradient pieces of a factorised coregionalized GP.
 #[derive(Debug, Clone, PartialEq)]
 pub struct GradientParts {
-    /// T[a,b] = Σ_{i∈a, j∈b} Q_ij K_ij for every ordered pair of members (symmetric; entries
-    /// between uncoupled sources are left at 0 by the block solver, where ∂G is 0 too).
-    pub block_sums: Mat<f64>,
+    /// T[a,b] = Σ_{i∈a, j∈b} Q_ij K_ij for every ordered pair of members (the block solver
+    /// computes only the pairs G can couple; see [`BlockSums`]).
+    pub block_sums: BlockSums,
     /// ∂ log p / ∂l_d.
     pub lengthscales: Vec<f64>,
     /// ∂ log p / ∂σ².
@@ -61,7 +319,7 @@ pub struct GradientParts {
 pub struct CoregFactor {
     data: Arc<FleetData>,
     target: usize,
-    g: Mat<f64>,
+    g: CoregMatrix,
     kernel: SquaredExponential,
     noise: f64,
     jitter: f64,
@@ -82,18 +340,75 @@ enum Inner {
     Block(Box<BlockParts>),
 }
 
+/// The block solver's matrices. Every one has its final shape from the start and is overwritten
+/// in place by each factorisation, so [`CoregFactor::refactor`] reuses them.
+///
+/// Cholesky factors keep L in their lower triangle; the strictly upper part is scratch (faer's
+/// factorisation writes there, and its solves and inverses read the lower triangle only). Gram
+/// matrices of one member are packed lower triangles (gp-core's `packed_column`).
 #[derive(Debug, Clone)]
 struct BlockParts {
-    /// Unit-variance SE blocks: K_tt, and per member K_st (N_s × N_t), K_ss. K_tt and K_ss hold
-    /// their lower triangles only (strictly upper part zero).
-    k_tt: Mat<f64>,
-    k_st: Vec<Option<Mat<f64>>>,
-    k_ss: Vec<Option<Mat<f64>>>,
-    /// Per source: Cholesky of D_s and V_s = L_s⁻¹ B_s.
-    d: Vec<Option<CholeskyFactor>>,
-    v: Vec<Option<Mat<f64>>>,
-    /// Cholesky of the Schur complement S.
-    schur: CholeskyFactor,
+    /// Unit-variance SE Gram matrix of the target, K_tt (packed lower triangle).
+    k_tt: Vec<f64>,
+    /// Cholesky factor L_S of the Schur complement.
+    schur: Mat<f64>,
+    /// N_t × 1 right-hand side of the target's solve.
+    rhs_t: Mat<f64>,
+    /// The sources with samples, in member order.
+    sources: Vec<SourceBlock>,
+}
+
+/// One source's blocks.
+#[derive(Debug, Clone)]
+struct SourceBlock {
+    member: usize,
+    /// K_st (N_s × N_t).
+    k_st: Mat<f64>,
+    /// K_ss (packed lower triangle).
+    k_ss: Vec<f64>,
+    /// Cholesky factor L_s of D_s.
+    l: Mat<f64>,
+    /// V_s = L_s⁻¹ B_s (N_s × N_t).
+    v: Mat<f64>,
+    /// N_s × 1: z_s = D_s⁻¹ y_s.
+    z: Mat<f64>,
+    /// N_s × 1: D_s⁻¹ B_s α_t.
+    w: Mat<f64>,
+}
+
+impl BlockParts {
+    fn new(data: &FleetData, target: usize) -> Self {
+        let nt = data.n_samples(target);
+        let sources = (0..data.members())
+            .filter(|&s| s != target && data.n_samples(s) > 0)
+            .map(|member| {
+                let ns = data.n_samples(member);
+                SourceBlock {
+                    member,
+                    k_st: Mat::zeros(ns, nt),
+                    k_ss: Vec::new(),
+                    l: Mat::zeros(ns, ns),
+                    v: Mat::zeros(ns, nt),
+                    z: Mat::zeros(ns, 1),
+                    w: Mat::zeros(ns, 1),
+                }
+            })
+            .collect();
+        Self {
+            k_tt: Vec::new(),
+            schur: Mat::zeros(nt, nt),
+            rhs_t: Mat::zeros(nt, 1),
+            sources,
+        }
+    }
+
+    /// The largest block dimension.
+    fn max_dim(&self) -> usize {
+        self.sources
+            .iter()
+            .map(|s| s.l.nrows())
+            .fold(self.schur.nrows(), usize::max)
+    }
 }
 
 fn ln_2pi() -> f64 {
@@ -104,73 +419,170 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
-fn mean_diag(data: &FleetData, g: MatRef<'_, f64>, noise: f64) -> f64 {
+fn mean_diag(data: &FleetData, g_diag: impl Fn(usize) -> f64, noise: f64) -> f64 {
     let n = data.total_samples() as f64;
     (0..data.members())
-        .map(|m| data.n_samples(m) as f64 * g[(m, m)])
+        .map(|m| data.n_samples(m) as f64 * g_diag(m))
         .sum::<f64>()
         / n
         + noise
 }
 
+/// Cholesky factorisation in place of the matrix whose lower triangle `a` holds: what
+/// [`CholeskyFactor::try_exact`] does (the same faer routine, so the same L), without copying.
+/// On success `a`'s lower triangle holds L and true is returned; false when the matrix is not
+/// numerically positive definite. The strictly upper part is neither read nor kept.
+fn cholesky_in_place(a: &mut Mat<f64>, stack: &mut MemStack) -> bool {
+    let ok = llt::factor::cholesky_in_place(
+        a.as_mut(),
+        Default::default(),
+        Par::Seq,
+        stack,
+        Default::default(),
+    )
+    .is_ok();
+    ok && factor_is_finite(a.as_ref())
+}
+
+fn cholesky_scratch(dim: usize) -> StackReq {
+    llt::factor::cholesky_in_place_scratch::<f64>(dim, Par::Seq, Default::default())
+}
+
+fn factor_is_finite(l: MatRef<'_, f64>) -> bool {
+    (0..l.nrows()).all(|i| {
+        let d = l[(i, i)];
+        d.is_finite() && d > 0.0
+    }) && (0..l.ncols()).all(|j| (j..l.nrows()).all(|i| l[(i, j)].is_finite()))
+}
+
+/// log det(L Lᵀ) = 2 Σ log L_ii.
+fn log_det(l: &Mat<f64>) -> f64 {
+    2.0 * (0..l.nrows()).map(|i| l[(i, i)].ln()).sum::<f64>()
+}
+
+/// Solves (L Lᵀ) x = b in place for the N × 1 matrix `b` (as faer's Llt solve).
+fn llt_solve(l: &Mat<f64>, b: &mut Mat<f64>) {
+    llt::solve::solve_in_place_with_conj(
+        l.as_ref(),
+        Conj::No,
+        b.as_mut(),
+        Par::Seq,
+        MemStack::new(&mut []),
+    );
+}
+
+/// (L Lᵀ)⁻¹ into the lower triangle of `out` (its strictly upper part is left alone).
+fn llt_inverse_lower(l: &Mat<f64>, out: &mut Mat<f64>, stack: &mut MemStack) {
+    llt::inverse::inverse(out.as_mut(), l.as_ref(), Par::Seq, stack);
+}
+
+fn inverse_scratch(dim: usize) -> StackReq {
+    llt::inverse::inverse_scratch::<f64>(dim, Par::Seq)
+}
+
+/// (L Lᵀ)⁻¹ as a dense symmetric matrix (as faer's Llt inverse).
+fn llt_inverse(l: &Mat<f64>, stack: &mut MemStack) -> Mat<f64> {
+    let n = l.nrows();
+    let mut out = Mat::zeros(n, n);
+    llt_inverse_lower(l, &mut out, stack);
+    for j in 0..n {
+        for i in 0..j {
+            out[(i, j)] = out[(j, i)];
+        }
+    }
+    out
+}
+
 impl CoregFactor {
-    /// Factorises C for `data` with coregionalization matrix `g` (M × M, symmetric PSD), unit
-    /// SE length scales `lengthscales` and noise variance `noise`.
+    /// Factorises C for `data` with coregionalization matrix `g` (M × M, symmetric PSD: a dense
+    /// `Mat` or a [`CoregMatrix`]), unit SE length scales `lengthscales` and noise variance
+    /// `noise`.
     pub fn new(
         data: Arc<FleetData>,
         target: usize,
-        g: Mat<f64>,
+        g: impl Into<CoregMatrix>,
         lengthscales: &[f64],
         noise: f64,
         solver: SolverKind,
         jitter: &JitterPolicy,
     ) -> Result<Self> {
-        let m = data.members();
-        if target >= m {
-            return Err(FleetError::TargetOutOfRange { target, members: m });
-        }
-        if data.n_samples(target) == 0 {
-            return Err(FleetError::EmptyTarget { target });
-        }
-        if g.nrows() != m || g.ncols() != m {
-            return Err(FleetError::DimensionMismatch {
-                what: "coregionalization matrix against members".into(),
-                expected: m,
-                found: g.nrows(),
-            });
-        }
-        if lengthscales.len() != data.dims() {
-            return Err(FleetError::DimensionMismatch {
-                what: "length scales against input dimensions".into(),
-                expected: data.dims(),
-                found: lengthscales.len(),
-            });
-        }
-        if !(noise.is_finite() && noise >= 0.0) {
-            return Err(FleetError::InvalidParameter {
-                name: "noise variance".into(),
-                value: noise,
-                reason: "must be finite and non-negative".into(),
-            });
-        }
-        let kernel = SquaredExponential::unit(lengthscales.to_vec())?;
-        match solver {
-            SolverKind::Dense => Self::dense(data, target, g, kernel, noise, jitter),
-            SolverKind::Block => {
-                for a in 0..m {
-                    for b in 0..m {
-                        if a != b && a != target && b != target && g[(a, b)] != 0.0 {
-                            return Err(FleetError::NotArrowhead {
-                                a,
-                                b,
-                                value: g[(a, b)],
-                            });
-                        }
-                    }
-                }
-                Self::block(data, target, g, kernel, noise, jitter)
-            }
-        }
+        let spec = Spec::new(&data, target, g.into(), lengthscales, noise, solver)?;
+        Ok(spec.build(data, jitter, None, false)?.0)
+    }
+
+    /// [`CoregFactor::new`] and [`CoregFactor::gradient_parts`] in one (the same numbers): the
+    /// block solver then visits each source's blocks twice instead of four times, which matters
+    /// once a large fleet's blocks outgrow the caches.
+    pub fn new_with_gradient(
+        data: Arc<FleetData>,
+        target: usize,
+        g: impl Into<CoregMatrix>,
+        lengthscales: &[f64],
+        noise: f64,
+        solver: SolverKind,
+        jitter: &JitterPolicy,
+    ) -> Result<(Self, GradientParts)> {
+        let spec = Spec::new(&data, target, g.into(), lengthscales, noise, solver)?;
+        let (f, parts) = spec.build(data, jitter, None, true)?;
+        Ok((
+            f,
+            parts.unwrap_or_else(|| unreachable!("asked for the gradient")),
+        ))
+    }
+
+    /// Factorises C again on the same data, target and solver for another G, length scales and
+    /// noise variance, in this factor's storage: the result of [`CoregFactor::new`] bit for bit,
+    /// without allocating the block solver's matrices again (an optimiser's evaluations). On
+    /// error the storage is dropped.
+    pub fn refactor(
+        self,
+        g: impl Into<CoregMatrix>,
+        lengthscales: &[f64],
+        noise: f64,
+        jitter: &JitterPolicy,
+    ) -> Result<Self> {
+        Ok(self
+            .rebuild(g.into(), lengthscales, noise, jitter, false)?
+            .0)
+    }
+
+    /// [`CoregFactor::refactor`] and [`CoregFactor::gradient_parts`] in one, as
+    /// [`CoregFactor::new_with_gradient`]: what an optimiser's objective calls.
+    pub fn refactor_with_gradient(
+        self,
+        g: impl Into<CoregMatrix>,
+        lengthscales: &[f64],
+        noise: f64,
+        jitter: &JitterPolicy,
+    ) -> Result<(Self, GradientParts)> {
+        let (f, parts) = self.rebuild(g.into(), lengthscales, noise, jitter, true)?;
+        Ok((
+            f,
+            parts.unwrap_or_else(|| unreachable!("asked for the gradient")),
+        ))
+    }
+
+    fn rebuild(
+        self,
+        g: CoregMatrix,
+        lengthscales: &[f64],
+        noise: f64,
+        jitter: &JitterPolicy,
+        gradient: bool,
+    ) -> Result<(Self, Option<GradientParts>)> {
+        let spec = Spec::new(
+            &self.data,
+            self.target,
+            g,
+            lengthscales,
+            noise,
+            self.solver(),
+        )?;
+        let reuse = match self.inner {
+            Inner::Block(parts) => Some((parts, self.alpha)),
+            Inner::Dense { .. } => None,
+        };
+        spec.build(self.data, jitter, reuse, gradient)
     }
 
     fn dense(
@@ -205,7 +617,7 @@ impl CoregFactor {
             jitter: factor.jitter(),
             data,
             target,
-            g,
+            g: CoregMatrix::Dense(g),
             kernel,
             noise,
             alpha,
@@ -218,119 +630,135 @@ impl CoregFactor {
         })
     }
 
+    /// The block solver. Pass 1 visits each source once per jitter attempt: its kernel blocks
+    /// (first attempt only), D_s = L_s L_sᵀ, V_s, its share of S, z_s = D_s⁻¹ y_s and its share
+    /// of the target's right-hand side. Pass 2, once α_t is known, visits each source again for
+    /// α_s and, with `gradient`, its gradient blocks. The order of every accumulation (S, the
+    /// right-hand side, the block sums) is the member order, whichever pass does it.
     fn block(
         data: Arc<FleetData>,
         target: usize,
-        g: Mat<f64>,
+        g: Arrowhead,
         kernel: SquaredExponential,
         noise: f64,
         jitter: &JitterPolicy,
-    ) -> Result<Self> {
+        reuse: Option<(Box<BlockParts>, Vec<Vec<f64>>)>,
+        gradient: bool,
+    ) -> Result<(Self, Option<GradientParts>)> {
         let m = data.members();
         let t = target;
         let xt = data.x(t);
         let nt = xt.nrows();
+        let (mut p, mut alpha) = match reuse {
+            Some(r) => r,
+            None => (
+                Box::new(BlockParts::new(&data, t)),
+                (0..m).map(|a| vec![0.0; data.n_samples(a)]).collect(),
+            ),
+        };
         // Lower triangles only: the factorisations and the gradient read no more.
-        let k_tt = kernel.gram_lower_unchecked(xt);
-        let mut k_st = vec![None; m];
-        let mut k_ss = vec![None; m];
-        for s in (0..m).filter(|&s| s != t && data.n_samples(s) > 0) {
-            k_st[s] = Some(kernel.cross_unchecked(data.x(s), xt));
-            k_ss[s] = Some(kernel.gram_lower_unchecked(data.x(s)));
-        }
-
-        let md = mean_diag(&data, g.as_ref(), noise);
+        kernel.gram_lower_packed_into(xt, &mut p.k_tt);
+        let md = mean_diag(&data, |a| g.diagonal[a], noise);
+        let g_tt = g.diagonal[t];
+        let scratch = cholesky_scratch(p.max_dim()).or(inverse_scratch(p.max_dim()));
+        let mut buffer = MemBuffer::new(scratch);
+        let stack = MemStack::new(&mut buffer);
+        // Sources whose kernel blocks are up to date (an attempt can stop early).
+        let mut kernels_ready = 0;
         let mut last = 0.0;
         let mut found = None;
         'candidates: for j in jitter.candidates(md) {
             last = j;
-            let mut d = vec![None; m];
-            let mut v = vec![None; m];
-            let mut schur = k_tt.clone();
-            scale_in_place(&mut schur, g[(t, t)]);
-            add_to_diagonal(&mut schur, noise + j);
-            for s in 0..m {
-                let (Some(kst), Some(kss)) = (&k_st[s], &k_ss[s]) else {
-                    continue;
-                };
-                let (gss, gts) = (g[(s, s)], g[(t, s)]);
-                let mut ds = kss.clone();
-                scale_in_place(&mut ds, gss);
-                add_to_diagonal(&mut ds, noise + j);
-                let Some(fs) = CholeskyFactor::try_exact(ds.as_ref()) else {
+            // A = g_tt K_tt + (σ² + j) I, then S = A − Σ_s V_sᵀ V_s.
+            let shift = noise + j;
+            scale_lower_into(&mut p.schur, &p.k_tt, g_tt, shift);
+            // y_t − Σ_s B_sᵀ z_s.
+            p.rhs_t.col_as_slice_mut(0).copy_from_slice(data.y(t));
+            for (i, sb) in p.sources.iter_mut().enumerate() {
+                let xs = data.x(sb.member);
+                if i >= kernels_ready {
+                    kernel.cross_into(xs, xt, &mut sb.k_st);
+                    kernel.gram_lower_packed_into(xs, &mut sb.k_ss);
+                    kernels_ready = i + 1;
+                }
+                let (gss, gts) = (g.diagonal[sb.member], g.centre_row[sb.member]);
+                scale_lower_into(&mut sb.l, &sb.k_ss, gss, shift);
+                if !cholesky_in_place(&mut sb.l, stack) {
                     continue 'candidates;
-                };
-                let mut vs = kst.clone();
-                scale_in_place(&mut vs, gts);
-                fs.solve_lower_in_place(vs.as_mut());
+                }
+                for c in 0..nt {
+                    let (src, dst) = (sb.k_st.col_as_slice(c), sb.v.col_as_slice_mut(c));
+                    for (d, s) in dst.iter_mut().zip(src) {
+                        *d = s * gts;
+                    }
+                }
+                solve_lower_triangular_in_place(sb.l.as_ref(), sb.v.as_mut(), Par::Seq);
                 matmul(
-                    schur.as_mut(),
+                    p.schur.as_mut(),
                     Accum::Add,
-                    vs.transpose(),
-                    vs.as_ref(),
+                    sb.v.transpose(),
+                    sb.v.as_ref(),
                     -1.0,
                     Par::Seq,
                 );
-                d[s] = Some(fs);
-                v[s] = Some(vs);
+                sb.z.col_as_slice_mut(0).copy_from_slice(data.y(sb.member));
+                llt_solve(&sb.l, &mut sb.z);
+                subtract_cross_dots(
+                    p.rhs_t.col_as_slice_mut(0),
+                    &sb.k_st,
+                    sb.z.col_as_slice(0),
+                    gts,
+                );
             }
-            let Some(fs) = CholeskyFactor::try_exact(schur.as_ref()) else {
+            if !cholesky_in_place(&mut p.schur, stack) {
                 continue;
-            };
-            found = Some((d, v, fs.with_jitter(j), j));
+            }
+            found = Some(j);
             break;
         }
-        let Some((d, v, schur, j)) = found else {
+        let Some(j) = found else {
             return Err(jitter.failure(data.total_samples(), last).into());
         };
 
-        // α = C⁻¹ y by block elimination: z_s = D_s⁻¹ y_s, α_t = S⁻¹ (y_t − Σ B_sᵀ z_s),
-        // α_s = z_s − D_s⁻¹ B_s α_t.
-        let mut rhs_t = data.y(t).to_vec();
-        let mut z = vec![Vec::new(); m];
-        for s in 0..m {
-            if let (Some(ds), Some(kst)) = (&d[s], &k_st[s]) {
-                let zs = ds.solve_vec(data.y(s));
-                let gts = g[(t, s)];
-                for b in 0..nt {
-                    rhs_t[b] -= gts * dot(kst.col_as_slice(b), &zs);
-                }
-                z[s] = zs;
-            }
-        }
-        let alpha_t = schur.solve_vec(&rhs_t);
-        let mut alpha = vec![Vec::new(); m];
-        for s in 0..m {
-            if let (Some(ds), Some(kst)) = (&d[s], &k_st[s]) {
-                let gts = g[(t, s)];
-                let b_alpha: Vec<f64> = (0..kst.nrows())
-                    .map(|a| gts * (0..nt).map(|b| kst[(a, b)] * alpha_t[b]).sum::<f64>())
-                    .collect();
-                let corr = ds.solve_vec(&b_alpha);
-                alpha[s] = z[s].iter().zip(&corr).map(|(a, b)| a - b).collect();
+        // α_t = S⁻¹ (y_t − Σ B_sᵀ z_s), then per source α_s = z_s − D_s⁻¹ B_s α_t.
+        llt_solve(&p.schur, &mut p.rhs_t);
+        // α_t out of the list while the sources' entries are written (put back below).
+        let mut alpha_t = std::mem::take(&mut alpha[t]);
+        alpha_t.copy_from_slice(p.rhs_t.col_as_slice(0));
+        let mut grad = gradient.then(|| {
+            let mut acc = Accumulator::new(BlockSums::arrowhead(t, m), data.dims(), p.max_dim());
+            let s_inv = target_gradient(&data, t, &p, &alpha_t, g_tt, stack, &mut acc);
+            (acc, s_inv, GradientScratch::new())
+        });
+        for sb in &mut p.sources {
+            let gts = g.centre_row[sb.member];
+            source_alpha(sb, &alpha_t, gts, &mut alpha[sb.member]);
+            if let Some((acc, s_inv, scratch)) = &mut grad {
+                let q = SourceQ {
+                    alpha_s: &alpha[sb.member],
+                    alpha_t: &alpha_t,
+                    s_inv: s_inv.as_ref(),
+                    g_st: gts,
+                    g_ss: g.diagonal[sb.member],
+                };
+                source_gradient(&data, t, sb, &q, stack, scratch, acc);
             }
         }
         alpha[t] = alpha_t;
-        let log_det =
-            schur.log_det() + d.iter().flatten().map(CholeskyFactor::log_det).sum::<f64>();
-        Ok(Self {
+        let log_det = log_det(&p.schur) + p.sources.iter().map(|sb| log_det(&sb.l)).sum::<f64>();
+        let parts = grad.map(|(acc, _, _)| acc.finish(kernel.lengthscales()));
+        let factor = Self {
             data,
             target,
-            g,
+            g: CoregMatrix::Arrowhead(g),
             kernel,
             noise,
             jitter: j,
             log_det,
             alpha,
-            inner: Inner::Block(Box::new(BlockParts {
-                k_tt,
-                k_st,
-                k_ss,
-                d,
-                v,
-                schur,
-            })),
-        })
+            inner: Inner::Block(p),
+        };
+        Ok((factor, parts))
     }
 
     /// The data the factor was built on.
@@ -338,9 +766,17 @@ impl CoregFactor {
         &self.data
     }
 
-    /// The coregionalization matrix.
-    pub fn g(&self) -> MatRef<'_, f64> {
-        self.g.as_ref()
+    /// The coregionalization matrix (arrowhead for the block solver, dense for the dense one).
+    pub fn g(&self) -> &CoregMatrix {
+        &self.g
+    }
+
+    /// The factorisation in use.
+    pub fn solver(&self) -> SolverKind {
+        match self.inner {
+            Inner::Dense { .. } => SolverKind::Dense,
+            Inner::Block(_) => SolverKind::Block,
+        }
     }
 
     /// The noise variance σ² (without jitter).
@@ -369,9 +805,7 @@ impl CoregFactor {
 
     /// The gradient pieces (needs the relevant blocks of C⁻¹: an O(N³)-per-block step).
     pub fn gradient_parts(&self) -> GradientParts {
-        let m = self.data.members();
         let dims = self.data.dims();
-        let mut acc = Accumulator::new(m, dims);
         match &self.inner {
             Inner::Dense {
                 offsets,
@@ -379,6 +813,11 @@ impl CoregFactor {
                 k,
                 factor,
             } => {
+                let m = self.data.members();
+                let CoregMatrix::Dense(g) = &self.g else {
+                    unreachable!("the dense solver keeps G dense")
+                };
+                let mut acc = Accumulator::new(BlockSums::dense(m), dims, stacked_x.nrows());
                 let c_inv = factor.inverse();
                 for a in 0..m {
                     for b in 0..=a {
@@ -402,75 +841,35 @@ impl CoregFactor {
                             c_inv: cb,
                             sign: 1.0,
                         };
-                        acc.add_block(a, b, &q, kb, xa, xb, self.g[(a, b)]);
+                        acc.add_block(a, b, &q, KBlock::Full(kb), xa, xb, g[(a, b)]);
                     }
                 }
+                acc.finish(self.kernel.lengthscales())
             }
-            Inner::Block(p) => self.block_gradient(p, &mut acc),
-        }
-        acc.finish(self.kernel.lengthscales())
-    }
-
-    fn block_gradient(&self, p: &BlockParts, acc: &mut Accumulator) {
-        let m = self.data.members();
-        let t = self.target;
-        let nt = self.data.n_samples(t);
-        let s_inv = p.schur.inverse();
-        let at = &self.alpha[t];
-        let xt = self.data.x(t);
-        let q_tt = QBlock {
-            alpha_a: at,
-            alpha_b: at,
-            c_inv: s_inv.as_ref(),
-            sign: 1.0,
-        };
-        acc.add_block(t, t, &q_tt, p.k_tt.as_ref(), xt, xt, self.g[(t, t)]);
-        for s in 0..m {
-            let (Some(ds), Some(vs), Some(kst), Some(kss)) =
-                (&p.d[s], &p.v[s], &p.k_st[s], &p.k_ss[s])
-            else {
-                continue;
-            };
-            let ns = kss.nrows();
-            // E_s = D_s⁻¹ B_s = L_s⁻ᵀ V_s; F_s = E_s S⁻¹ = −[C⁻¹]_st.
-            let mut e = vs.clone();
-            ds.solve_lower_transpose_in_place(e.as_mut());
-            let mut f = Mat::<f64>::zeros(ns, nt);
-            matmul(
-                f.as_mut(),
-                Accum::Replace,
-                e.as_ref(),
-                s_inv.as_ref(),
-                1.0,
-                Par::Seq,
-            );
-            // [C⁻¹]_ss = D_s⁻¹ + F_s E_sᵀ.
-            let mut c_ss = ds.inverse();
-            matmul(
-                c_ss.as_mut(),
-                Accum::Add,
-                f.as_ref(),
-                e.transpose(),
-                1.0,
-                Par::Seq,
-            );
-            let a_s = &self.alpha[s];
-            let xs = self.data.x(s);
-            // [C⁻¹]_st = −F_s.
-            let q_st = QBlock {
-                alpha_a: a_s,
-                alpha_b: at,
-                c_inv: f.as_ref(),
-                sign: -1.0,
-            };
-            acc.add_block(s, t, &q_st, kst.as_ref(), xs, xt, self.g[(s, t)]);
-            let q_ss = QBlock {
-                alpha_a: a_s,
-                alpha_b: a_s,
-                c_inv: c_ss.as_ref(),
-                sign: 1.0,
-            };
-            acc.add_block(s, s, &q_ss, kss.as_ref(), xs, xs, self.g[(s, s)]);
+            Inner::Block(p) => {
+                let t = self.target;
+                let CoregMatrix::Arrowhead(g) = &self.g else {
+                    unreachable!("the block solver keeps G as an arrowhead")
+                };
+                let m = self.data.members();
+                let mut acc = Accumulator::new(BlockSums::arrowhead(t, m), dims, p.max_dim());
+                let mut buffer = MemBuffer::new(inverse_scratch(p.max_dim()));
+                let stack = MemStack::new(&mut buffer);
+                let at = &self.alpha[t];
+                let s_inv = target_gradient(&self.data, t, p, at, g.diagonal[t], stack, &mut acc);
+                let mut scratch = GradientScratch::new();
+                for sb in &p.sources {
+                    let q = SourceQ {
+                        alpha_s: &self.alpha[sb.member],
+                        alpha_t: at,
+                        s_inv: s_inv.as_ref(),
+                        g_st: g.centre_row[sb.member],
+                        g_ss: g.diagonal[sb.member],
+                    };
+                    source_gradient(&self.data, t, sb, &q, stack, &mut scratch, &mut acc);
+                }
+                acc.finish(self.kernel.lengthscales())
+            }
         }
     }
 
@@ -486,7 +885,7 @@ impl CoregFactor {
         gp_core::error::ensure_finite_matrix("test inputs", x_star)?;
         let t = self.target;
         let ms = x_star.nrows();
-        let g_tt = self.g[(t, t)];
+        let g_tt = self.g.get(t, t);
         let mut mean = vec![0.0; ms];
         let mut variance = vec![g_tt; ms];
         match &self.inner {
@@ -498,7 +897,7 @@ impl CoregFactor {
             } => {
                 let mut ks = self.kernel.cross_unchecked(stacked_x.as_ref(), x_star);
                 for a in 0..self.data.members() {
-                    let gta = self.g[(t, a)];
+                    let gta = self.g.get(t, a);
                     for j in 0..ms {
                         for v in &mut ks.col_as_slice_mut(j)[offsets[a]..offsets[a + 1]] {
                             *v *= gta;
@@ -525,19 +924,18 @@ impl CoregFactor {
                     }
                     mean[j] = dot(u.col_as_slice(j), &self.alpha[t]);
                 }
-                for s in 0..self.data.members() {
-                    let (Some(ds), Some(vs)) = (&p.d[s], &p.v[s]) else {
-                        continue;
-                    };
-                    let gts = self.g[(t, s)];
-                    let mut ks = self.kernel.cross_unchecked(self.data.x(s), x_star);
+                let mut ks = Mat::zeros(0, 0);
+                for sb in &p.sources {
+                    let s = sb.member;
+                    let gts = self.g.get(t, s);
+                    self.kernel.cross_into(self.data.x(s), x_star, &mut ks);
                     for j in 0..ms {
                         for v in ks.col_as_slice_mut(j) {
                             *v *= gts;
                         }
                         mean[j] += dot(ks.col_as_slice(j), &self.alpha[s]);
                     }
-                    ds.solve_lower_in_place(ks.as_mut());
+                    solve_lower_triangular_in_place(sb.l.as_ref(), ks.as_mut(), Par::Seq);
                     for j in 0..ms {
                         let c = ks.col_as_slice(j);
                         variance[j] -= dot(c, c);
@@ -545,13 +943,13 @@ impl CoregFactor {
                     matmul(
                         u.as_mut(),
                         Accum::Add,
-                        vs.transpose(),
+                        sb.v.transpose(),
                         ks.as_ref(),
                         -1.0,
                         Par::Seq,
                     );
                 }
-                p.schur.solve_lower_in_place(u.as_mut());
+                solve_lower_triangular_in_place(p.schur.as_ref(), u.as_mut(), Par::Seq);
                 for j in 0..ms {
                     let c = u.col_as_slice(j);
                     variance[j] -= dot(c, c);
@@ -564,6 +962,253 @@ impl CoregFactor {
         }
         Ok(Prediction { mean, variance })
     }
+}
+
+/// Validated inputs of a factorisation.
+struct Spec {
+    target: usize,
+    g: CoregMatrix,
+    kernel: SquaredExponential,
+    noise: f64,
+    solver: SolverKind,
+}
+
+impl Spec {
+    fn new(
+        data: &FleetData,
+        target: usize,
+        g: CoregMatrix,
+        lengthscales: &[f64],
+        noise: f64,
+        solver: SolverKind,
+    ) -> Result<Self> {
+        let m = data.members();
+        if target >= m {
+            return Err(FleetError::TargetOutOfRange { target, members: m });
+        }
+        if data.n_samples(target) == 0 {
+            return Err(FleetError::EmptyTarget { target });
+        }
+        let (g_rows, g_cols) = match &g {
+            CoregMatrix::Dense(g) => (g.nrows(), g.ncols()),
+            CoregMatrix::Arrowhead(h) => (h.diagonal.len(), h.centre_row.len()),
+        };
+        if g_rows != m || g_cols != m {
+            return Err(FleetError::DimensionMismatch {
+                what: "coregionalization matrix against members".into(),
+                expected: m,
+                found: g_rows,
+            });
+        }
+        if lengthscales.len() != data.dims() {
+            return Err(FleetError::DimensionMismatch {
+                what: "length scales against input dimensions".into(),
+                expected: data.dims(),
+                found: lengthscales.len(),
+            });
+        }
+        if !(noise.is_finite() && noise >= 0.0) {
+            return Err(FleetError::InvalidParameter {
+                name: "noise variance".into(),
+                value: noise,
+                reason: "must be finite and non-negative".into(),
+            });
+        }
+        let kernel = SquaredExponential::unit(lengthscales.to_vec())?;
+        Ok(Self {
+            target,
+            g,
+            kernel,
+            noise,
+            solver,
+        })
+    }
+
+    fn build(
+        self,
+        data: Arc<FleetData>,
+        jitter: &JitterPolicy,
+        reuse: Option<(Box<BlockParts>, Vec<Vec<f64>>)>,
+        gradient: bool,
+    ) -> Result<(CoregFactor, Option<GradientParts>)> {
+        let Self {
+            target,
+            g,
+            kernel,
+            noise,
+            solver,
+        } = self;
+        match solver {
+            SolverKind::Dense => {
+                let f = CoregFactor::dense(data, target, g.into_dense(), kernel, noise, jitter)?;
+                let parts = gradient.then(|| f.gradient_parts());
+                Ok((f, parts))
+            }
+            SolverKind::Block => {
+                let g = g.into_arrowhead(target)?;
+                CoregFactor::block(data, target, g, kernel, noise, jitter, reuse, gradient)
+            }
+        }
+    }
+}
+
+/// rhs_b −= g_ts · K_st[:, b] · z for every target sample b.
+fn subtract_cross_dots(rhs: &mut [f64], k_st: &Mat<f64>, z: &[f64], g_ts: f64) {
+    for (b, r) in rhs.iter_mut().enumerate() {
+        *r -= g_ts * dot(k_st.col_as_slice(b), z);
+    }
+}
+
+/// α_s = z_s − D_s⁻¹ B_s α_t, into `alpha_s` (B_s α_t built in `sb.w`).
+fn source_alpha(sb: &mut SourceBlock, alpha_t: &[f64], g_ts: f64, alpha_s: &mut [f64]) {
+    // Each row of B_s α_t is a sum over the target's samples in order (as an iterator sum,
+    // from −0), accumulated column by column for contiguous reads.
+    let w = sb.w.col_as_slice_mut(0);
+    w.fill(-0.0);
+    for (b, &ab) in alpha_t.iter().enumerate() {
+        for (wa, &k) in w.iter_mut().zip(sb.k_st.col_as_slice(b)) {
+            *wa += k * ab;
+        }
+    }
+    for wa in w.iter_mut() {
+        *wa *= g_ts;
+    }
+    llt_solve(&sb.l, &mut sb.w);
+    for ((a, z), c) in alpha_s
+        .iter_mut()
+        .zip(sb.z.col_as_slice(0))
+        .zip(sb.w.col_as_slice(0))
+    {
+        *a = z - c;
+    }
+}
+
+/// The target's block of the gradient; returns S⁻¹ (dense symmetric) for the sources' blocks.
+fn target_gradient(
+    data: &FleetData,
+    t: usize,
+    p: &BlockParts,
+    alpha_t: &[f64],
+    g_tt: f64,
+    stack: &mut MemStack,
+    acc: &mut Accumulator,
+) -> Mat<f64> {
+    let s_inv = llt_inverse(&p.schur, stack);
+    let q_tt = QBlock {
+        alpha_a: alpha_t,
+        alpha_b: alpha_t,
+        c_inv: s_inv.as_ref(),
+        sign: 1.0,
+    };
+    let xt = data.x(t);
+    acc.add_block(t, t, &q_tt, KBlock::Lower(&p.k_tt), xt, xt, g_tt);
+    s_inv
+}
+
+/// What one source's gradient blocks need besides its own matrices.
+struct SourceQ<'a> {
+    alpha_s: &'a [f64],
+    alpha_t: &'a [f64],
+    s_inv: MatRef<'a, f64>,
+    g_st: f64,
+    g_ss: f64,
+}
+
+/// E_s, F_s and [C⁻¹]_ss of the last source size seen (reused while sizes repeat).
+struct GradientScratch {
+    e: Mat<f64>,
+    f: Mat<f64>,
+    c_ss: Mat<f64>,
+}
+
+impl GradientScratch {
+    fn new() -> Self {
+        Self {
+            e: Mat::zeros(0, 0),
+            f: Mat::zeros(0, 0),
+            c_ss: Mat::zeros(0, 0),
+        }
+    }
+}
+
+/// One source's (s,t) and (s,s) gradient blocks.
+fn source_gradient(
+    data: &FleetData,
+    t: usize,
+    sb: &SourceBlock,
+    q: &SourceQ<'_>,
+    stack: &mut MemStack,
+    scratch: &mut GradientScratch,
+    acc: &mut Accumulator,
+) {
+    let (ns, nt) = sb.k_st.shape();
+    if scratch.c_ss.nrows() != ns || scratch.e.ncols() != nt {
+        *scratch = GradientScratch {
+            e: Mat::zeros(ns, nt),
+            f: Mat::zeros(ns, nt),
+            c_ss: Mat::zeros(ns, ns),
+        };
+    }
+    let GradientScratch { e, f, c_ss } = scratch;
+    // E_s = D_s⁻¹ B_s = L_s⁻ᵀ V_s; F_s = E_s S⁻¹ = −[C⁻¹]_st.
+    e.copy_from(&sb.v);
+    solve_upper_triangular_in_place(sb.l.transpose(), e.as_mut(), Par::Seq);
+    matmul(
+        f.as_mut(),
+        Accum::Replace,
+        e.as_ref(),
+        q.s_inv,
+        1.0,
+        Par::Seq,
+    );
+    // [C⁻¹]_ss = D_s⁻¹ + F_s E_sᵀ; the gradient reads its lower triangle only, and the strictly
+    // upper part of the buffer is scratch.
+    llt_inverse_lower(&sb.l, c_ss, stack);
+    matmul(
+        c_ss.as_mut(),
+        Accum::Add,
+        f.as_ref(),
+        e.transpose(),
+        1.0,
+        Par::Seq,
+    );
+    let (s, xs, xt) = (sb.member, data.x(sb.member), data.x(t));
+    // [C⁻¹]_st = −F_s.
+    let q_st = QBlock {
+        alpha_a: q.alpha_s,
+        alpha_b: q.alpha_t,
+        c_inv: f.as_ref(),
+        sign: -1.0,
+    };
+    acc.add_block(s, t, &q_st, KBlock::Full(sb.k_st.as_ref()), xs, xt, q.g_st);
+    let q_ss = QBlock {
+        alpha_a: q.alpha_s,
+        alpha_b: q.alpha_s,
+        c_inv: c_ss.as_ref(),
+        sign: 1.0,
+    };
+    acc.add_block(s, s, &q_ss, KBlock::Lower(&sb.k_ss), xs, xs, q.g_ss);
+}
+
+/// The lower triangle of factor · K + shift · I into `dst`, for K a packed lower triangle (the
+/// strictly upper part of `dst` is left alone).
+fn scale_lower_into(dst: &mut Mat<f64>, packed: &[f64], factor: f64, shift: f64) {
+    let n = dst.nrows();
+    for j in 0..n {
+        let (s, d) = (&packed[packed_column(n, j)], dst.col_as_slice_mut(j));
+        for (dv, sv) in d[j..].iter_mut().zip(s) {
+            *dv = sv * factor;
+        }
+        d[j] += shift;
+    }
+}
+
+/// The unit SE block of a gradient block: a (view of a) full matrix, or a diagonal block's
+/// packed lower triangle.
+#[derive(Clone, Copy)]
+enum KBlock<'a> {
+    Full(MatRef<'a, f64>),
+    Lower(&'a [f64]),
 }
 
 /// A block of Q = ααᵀ − C⁻¹, given by its α pieces and the block of C⁻¹ (times `sign`).
@@ -581,33 +1226,25 @@ fn contiguous(c: faer::ColRef<'_, f64>) -> &[f64] {
         .as_slice()
 }
 
-fn scale_in_place(m: &mut Mat<f64>, factor: f64) {
-    for j in 0..m.ncols() {
-        for v in m.col_as_slice_mut(j) {
-            *v *= factor;
-        }
-    }
-}
-
-fn add_to_diagonal(m: &mut Mat<f64>, value: f64) {
-    for i in 0..m.nrows().min(m.ncols()) {
-        m[(i, i)] += value;
-    }
-}
-
 /// Accumulates T[a,b] and the length-scale sums block by block.
 struct Accumulator {
-    block_sums: Mat<f64>,
+    block_sums: BlockSums,
     ls_sums: Vec<f64>,
     trace_q: f64,
+    /// Scratch: one column of Q ∘ K, and the per-dimension sums of one block.
+    qk: Vec<f64>,
+    r_sum: Vec<f64>,
 }
 
 impl Accumulator {
-    fn new(members: usize, dims: usize) -> Self {
+    /// For blocks of at most `max_rows` rows.
+    fn new(block_sums: BlockSums, dims: usize, max_rows: usize) -> Self {
         Self {
-            block_sums: Mat::zeros(members, members),
+            block_sums,
             ls_sums: vec![0.0; dims],
             trace_q: 0.0,
+            qk: vec![0.0; max_rows],
+            r_sum: vec![0.0; dims],
         }
     }
 
@@ -618,20 +1255,19 @@ impl Accumulator {
         a: usize,
         b: usize,
         q: &QBlock<'_>,
-        k: MatRef<'_, f64>,
+        k: KBlock<'_>,
         xa: MatRef<'_, f64>,
         xb: MatRef<'_, f64>,
         g_ab: f64,
     ) {
-        let (na, nb) = (k.nrows(), k.ncols());
+        let (na, nb) = (xa.nrows(), xb.nrows());
         let dims = self.ls_sums.len();
         let diagonal = a == b;
         let mut t_sum = 0.0;
-        let mut r_sum = vec![0.0; dims];
-        let xa_cols: Vec<Vec<f64>> = (0..dims)
-            .map(|d| (0..na).map(|i| xa[(i, d)]).collect())
-            .collect();
-        let mut qk = vec![0.0; na];
+        let r_sum = &mut self.r_sum[..];
+        r_sum.fill(0.0);
+        let qk = &mut self.qk[..na];
+        let trace_q = &mut self.trace_q;
         let sign = q.sign;
         gp_core::simd::dispatch(
             #[inline(always)]
@@ -641,37 +1277,35 @@ impl Accumulator {
                     let start = if diagonal { j } else { 0 };
                     let ab = q.alpha_b[j];
                     let c_col = &contiguous(q.c_inv.col(j))[start..];
-                    let k_col = &contiguous(k.col(j))[start..];
+                    let k_col = match k {
+                        KBlock::Full(k) => &contiguous(k.col(j))[start..],
+                        // Column j of a packed triangle starts at row j (= start).
+                        KBlock::Lower(packed) => &packed[packed_column(na, j)],
+                    };
                     let alpha_a = &q.alpha_a[start..];
                     let qk = &mut qk[start..];
                     let col = gp_core::reduce::q_times_k(qk, alpha_a, ab, sign, c_col, k_col);
                     let mult = if diagonal {
                         t_sum += 2.0 * col - qk[0];
-                        self.trace_q += alpha_a[0] * ab - sign * c_col[0];
+                        *trace_q += alpha_a[0] * ab - sign * c_col[0];
                         2.0
                     } else {
                         t_sum += col;
                         1.0
                     };
-                    for (d, xcol) in xa_cols.iter().enumerate() {
+                    for d in 0..dims {
+                        let xcol = &contiguous(xa.col(d))[start..];
                         let xj = xb[(j, d)];
-                        let s = gp_core::reduce::weighted_sq_dev(qk, &xcol[start..], xj);
+                        let s = gp_core::reduce::weighted_sq_dev(qk, xcol, xj);
                         r_sum[d] += mult * s;
                     }
                 }
             },
         );
-        if diagonal {
-            self.block_sums[(a, a)] += t_sum;
-            for d in 0..dims {
-                self.ls_sums[d] += g_ab * r_sum[d];
-            }
-        } else {
-            self.block_sums[(a, b)] += t_sum;
-            self.block_sums[(b, a)] += t_sum;
-            for d in 0..dims {
-                self.ls_sums[d] += 2.0 * g_ab * r_sum[d];
-            }
+        self.block_sums.add(a, b, t_sum);
+        let mult = if diagonal { 1.0 } else { 2.0 };
+        for d in 0..dims {
+            self.ls_sums[d] += mult * g_ab * self.r_sum[d];
         }
     }
 

@@ -20,6 +20,7 @@ use faer::{Mat, MatRef};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{FleetError, Result, ensure_finite};
+use crate::factor::{Arrowhead, BlockSums};
 
 fn check_len(what: &str, expected: usize, found: usize) -> Result<()> {
     if expected == found {
@@ -223,6 +224,23 @@ impl FleetKernel {
         g
     }
 
+    /// G as its diagonal and the target's row (the entries of [`FleetKernel::g`], O(M) numbers):
+    /// what the block solver takes.
+    pub fn arrowhead(&self) -> Arrowhead {
+        let m = self.members();
+        let t = self.target;
+        let mut diagonal = self.kappa.clone();
+        let mut row = vec![0.0; m];
+        for k in 0..m.saturating_sub(1) {
+            let s = self.source_member(k);
+            let (wt, ws) = (self.w_target[k], self.w_source[k]);
+            diagonal[t] += wt * wt;
+            diagonal[s] += ws * ws;
+            row[s] = wt * ws;
+        }
+        Arrowhead::new(t, diagonal, row).expect("a fleet kernel's target is one of its members")
+    }
+
     /// corr(G).
     pub fn correlation(&self) -> Mat<f64> {
         correlation(self.g().as_ref())
@@ -299,20 +317,20 @@ impl FleetKernel {
 
     /// ½ Σ_ab T[a,b] ∂G[a,b]/∂θ for every coregionalization parameter, from the symmetric block
     /// sums T (see the module docs).
-    pub fn g_gradient(&self, t_sums: MatRef<'_, f64>) -> Vec<f64> {
+    pub fn g_gradient(&self, t_sums: &BlockSums) -> Vec<f64> {
         let m = self.members();
         let t = self.target;
         let mut g = Vec::with_capacity(self.n_g_params());
         for k in 0..m - 1 {
             let s = self.source_member(k);
-            g.push(t_sums[(t, t)] * self.w_target[k] + t_sums[(t, s)] * self.w_source[k]);
+            g.push(t_sums.get(t, t) * self.w_target[k] + t_sums.get(t, s) * self.w_source[k]);
         }
         for k in 0..m - 1 {
             let s = self.source_member(k);
-            g.push(t_sums[(s, s)] * self.w_source[k] + t_sums[(t, s)] * self.w_target[k]);
+            g.push(t_sums.get(s, s) * self.w_source[k] + t_sums.get(t, s) * self.w_target[k]);
         }
         for i in 0..m {
-            g.push(0.5 * t_sums[(i, i)]);
+            g.push(0.5 * t_sums.get(i, i));
         }
         g
     }
@@ -435,16 +453,16 @@ impl IcmKernel {
     }
 
     /// ½ Σ_ab T[a,b] ∂G[a,b]/∂θ: (T W)[i,j] for W and ½ T[i,i] for κ.
-    pub fn g_gradient(&self, t_sums: MatRef<'_, f64>) -> Vec<f64> {
+    pub fn g_gradient(&self, t_sums: &BlockSums) -> Vec<f64> {
         let m = self.members();
         let mut g = Vec::with_capacity(self.n_g_params());
         for i in 0..m {
             for j in 0..m {
-                g.push((0..m).map(|b| t_sums[(i, b)] * self.w[b * m + j]).sum());
+                g.push((0..m).map(|b| t_sums.get(i, b) * self.w[b * m + j]).sum());
             }
         }
         for i in 0..m {
-            g.push(0.5 * t_sums[(i, i)]);
+            g.push(0.5 * t_sums.get(i, i));
         }
         g
     }

@@ -58,7 +58,7 @@ pub mod model;
 
 pub use data::FleetData;
 pub use error::{FleetError, Result};
-pub use factor::{CoregFactor, GradientParts, SolverKind};
+pub use factor::{Arrowhead, BlockSums, CoregFactor, CoregMatrix, GradientParts, SolverKind};
 pub use kernel::{FleetKernel, IcmKernel, correlation};
 pub use model::{
     CoregFitConfig, CoregGp, CoregGradient, CoregKernel, FleetGp, FleetGradient, IcmGp,

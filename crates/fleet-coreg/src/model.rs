@@ -11,6 +11,7 @@
 //! draw length scales log-uniformly in 0.1–10× each input dimension's standard deviation and
 //! scale weights and κ to the variance of each member's outputs.
 
+use std::cell::RefCell;
 use std::sync::Arc;
 
 use faer::{Mat, MatRef};
@@ -24,7 +25,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::data::FleetData;
 use crate::error::{FleetError, Result};
-use crate::factor::{CoregFactor, SolverKind};
+use crate::factor::{BlockSums, CoregFactor, CoregMatrix, SolverKind};
 use crate::kernel::{FleetKernel, IcmKernel, correlation};
 
 /// What a coregionalization matrix must provide to be fitted.
@@ -35,6 +36,10 @@ pub trait CoregKernel: Clone + std::fmt::Debug {
     fn lengthscales(&self) -> &[f64];
     /// The coregionalization matrix G.
     fn g(&self) -> Mat<f64>;
+    /// G in the form the solvers take: dense unless the kernel knows a sparser one.
+    fn coreg_matrix(&self) -> CoregMatrix {
+        CoregMatrix::Dense(self.g())
+    }
     /// Coregionalization parameters in the kernel's own order.
     fn g_params(&self) -> Vec<f64>;
     /// Name and optimiser transform of each coregionalization parameter.
@@ -42,7 +47,7 @@ pub trait CoregKernel: Clone + std::fmt::Debug {
     /// The same kernel shape with other parameters.
     fn with_params(&self, g_params: &[f64], lengthscales: Vec<f64>) -> Result<Self>;
     /// ½ Σ_ab T[a,b] ∂G[a,b]/∂θ per coregionalization parameter.
-    fn g_gradient(&self, block_sums: MatRef<'_, f64>) -> Vec<f64>;
+    fn g_gradient(&self, block_sums: &BlockSums) -> Vec<f64>;
     /// Coregionalization parameters of a random start, scaled to per-member output variances.
     fn random_g_params(&self, output_variance: &[f64], rng: &mut dyn rand::Rng) -> Vec<f64>;
     /// The solvers this kernel allows.
@@ -58,6 +63,9 @@ impl CoregKernel for FleetKernel {
     }
     fn g(&self) -> Mat<f64> {
         FleetKernel::g(self)
+    }
+    fn coreg_matrix(&self) -> CoregMatrix {
+        CoregMatrix::Arrowhead(self.arrowhead())
     }
     fn g_params(&self) -> Vec<f64> {
         FleetKernel::g_params(self)
@@ -80,7 +88,7 @@ impl CoregKernel for FleetKernel {
     fn with_params(&self, g_params: &[f64], lengthscales: Vec<f64>) -> Result<Self> {
         FleetKernel::with_params(self, g_params, lengthscales)
     }
-    fn g_gradient(&self, block_sums: MatRef<'_, f64>) -> Vec<f64> {
+    fn g_gradient(&self, block_sums: &BlockSums) -> Vec<f64> {
         FleetKernel::g_gradient(self, block_sums)
     }
     fn random_g_params(&self, v: &[f64], rng: &mut dyn rand::Rng) -> Vec<f64> {
@@ -128,7 +136,7 @@ impl CoregKernel for IcmKernel {
     fn with_params(&self, g_params: &[f64], lengthscales: Vec<f64>) -> Result<Self> {
         IcmKernel::with_params(self, g_params, lengthscales)
     }
-    fn g_gradient(&self, block_sums: MatRef<'_, f64>) -> Vec<f64> {
+    fn g_gradient(&self, block_sums: &BlockSums) -> Vec<f64> {
         IcmKernel::g_gradient(self, block_sums)
     }
     fn random_g_params(&self, v: &[f64], rng: &mut dyn rand::Rng) -> Vec<f64> {
@@ -240,7 +248,7 @@ impl<K: CoregKernel> CoregGp<K> {
         let factor = CoregFactor::new(
             data,
             target,
-            kernel.g(),
+            kernel.coreg_matrix(),
             kernel.lengthscales(),
             noise_variance,
             solver,
@@ -341,25 +349,36 @@ impl<K: CoregKernel> CoregGp<K> {
             starts.push(pack(&ls, &g, noise));
         }
 
+        // The optimiser evaluates the likelihood hundreds of times on the same data: each
+        // evaluation refactorises in the storage of the previous one (same numbers, no
+        // allocation of the block matrices). A failed evaluation drops the storage.
+        let previous: RefCell<Option<CoregFactor>> = RefCell::new(None);
         let objective = |p: &[f64]| -> gp_core::Result<(f64, Vec<f64>)> {
             let kernel = initial
                 .with_params(&p[dims..dims + n_g], p[..dims].to_vec())
                 .map_err(to_gp_error)?;
-            let factor = CoregFactor::new(
-                data.clone(),
-                target,
-                kernel.g(),
-                kernel.lengthscales(),
-                p[dims + n_g],
-                config.solver,
-                &config.jitter,
-            )
+            let (g, noise) = (kernel.coreg_matrix(), p[dims + n_g]);
+            let (factor, parts) = match previous.borrow_mut().take() {
+                Some(f) => {
+                    f.refactor_with_gradient(g, kernel.lengthscales(), noise, &config.jitter)
+                }
+                None => CoregFactor::new_with_gradient(
+                    data.clone(),
+                    target,
+                    g,
+                    kernel.lengthscales(),
+                    noise,
+                    config.solver,
+                    &config.jitter,
+                ),
+            }
             .map_err(to_gp_error)?;
-            let parts = factor.gradient_parts();
             let mut grad = parts.lengthscales;
-            grad.extend(kernel.g_gradient(parts.block_sums.as_ref()));
+            grad.extend(kernel.g_gradient(&parts.block_sums));
             grad.push(parts.noise_variance);
-            Ok((factor.log_marginal_likelihood(), grad))
+            let value = factor.log_marginal_likelihood();
+            *previous.borrow_mut() = Some(factor);
+            Ok((value, grad))
         };
         let optimisation = maximise(&objective, &space, &starts, &config.optimiser)?;
         let p = &optimisation.params;
@@ -453,7 +472,7 @@ impl<K: CoregKernel> CoregGp<K> {
     pub fn gradient(&self) -> CoregGradient {
         let parts = self.factor.gradient_parts();
         CoregGradient {
-            g_params: self.kernel.g_gradient(parts.block_sums.as_ref()),
+            g_params: self.kernel.g_gradient(&parts.block_sums),
             lengthscales: parts.lengthscales,
             noise_variance: parts.noise_variance,
         }

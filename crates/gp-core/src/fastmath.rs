@@ -55,6 +55,15 @@ pub fn se_from_sq_dist(values: &mut [f64], s2: f64) {
     )
 }
 
+/// [`se_from_sq_dist`] inlined into a caller that runs under [`crate::simd::dispatch_wide`]
+/// (long slices: one 512-bit vector per step where the CPU has them).
+#[inline(always)]
+pub fn se_in_place(values: &mut [f64], s2: f64) {
+    for v in values {
+        *v = s2 * exp(-0.5 * *v);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -79,6 +88,19 @@ mod tests {
         }
         assert!(worst <= 2, "worst distance {worst} ulp");
         assert_eq!(exp(0.0), 1.0);
+    }
+
+    #[test]
+    fn every_dispatch_path_gives_the_same_bits() {
+        let v: Vec<f64> = (0..1000).map(|i| i as f64 * 0.731 - 40.0).collect();
+        let (mut a, mut b) = (v.clone(), v.clone());
+        se_from_sq_dist(&mut a, 0.7);
+        crate::simd::dispatch_wide(|| se_in_place(&mut b, 0.7));
+        for ((x, y), z) in v.iter().zip(&a).zip(&b) {
+            let plain = 0.7 * exp(-0.5 * x);
+            assert_eq!(plain.to_bits(), y.to_bits());
+            assert_eq!(plain.to_bits(), z.to_bits());
+        }
     }
 
     #[test]

@@ -105,20 +105,35 @@ impl SquaredExponential {
     pub fn gram_lower_into(&self, x: MatRef<'_, f64>, out: &mut Mat<f64>) {
         let n = x.nrows();
         ensure_shape(out, n, n);
-        let (lengthscales, s2) = (&self.lengthscales[..], self.variance);
-        with_columns(x, |xc| {
-            crate::simd::dispatch(
-                #[inline(always)]
-                || {
-                    for j in 0..n {
-                        let col = out.col_as_slice_mut(j);
-                        col[..j].fill(0.0);
-                        sq_dist_column(&mut col[j..], xc, j, x, j, lengthscales);
-                        se_column(&mut col[j..], s2);
-                    }
-                },
-            )
-        });
+        let mut packed = Vec::new();
+        self.gram_lower_packed_into(x, &mut packed);
+        for j in 0..n {
+            let col = out.col_as_slice_mut(j);
+            col[..j].fill(0.0);
+            col[j..].copy_from_slice(&packed[packed_column(n, j)]);
+        }
+    }
+
+    /// The lower triangle of K(X, X) packed column by column (column j, rows j..n, at
+    /// [`packed_column`]`(n, j)`), without validation, into `out` (its allocation is kept): the
+    /// values of [`SquaredExponential::gram_lower_unchecked`] bit for bit, in half the memory.
+    pub fn gram_lower_packed_into(&self, x: MatRef<'_, f64>, out: &mut Vec<f64>) {
+        let n = x.nrows();
+        let s2 = self.variance;
+        let scaled = scaled_columns(x, &self.lengthscales);
+        out.clear();
+        out.reserve(n * (n + 1) / 2);
+        // One long exp loop over the packed triangle instead of n short ones (the columns of a
+        // triangle are mostly loop tail).
+        crate::simd::dispatch_wide(
+            #[inline(always)]
+            || {
+                for j in 0..n {
+                    sq_dist_column(out, &scaled, n, j, |d| scaled[d * n + j]);
+                }
+                crate::fastmath::se_in_place(out, s2);
+            },
+        );
     }
 
     /// The cross-covariance K(A, B): `a.nrows() × b.nrows()`.
@@ -141,19 +156,27 @@ impl SquaredExponential {
     pub fn cross_into(&self, a: MatRef<'_, f64>, b: MatRef<'_, f64>, out: &mut Mat<f64>) {
         let (na, nb) = (a.nrows(), b.nrows());
         ensure_shape(out, na, nb);
+        if na == 0 {
+            return;
+        }
         let (lengthscales, s2) = (&self.lengthscales[..], self.variance);
-        with_columns(a, |ac| {
-            crate::simd::dispatch(
-                #[inline(always)]
-                || {
-                    for j in 0..nb {
-                        let col = out.col_as_slice_mut(j);
-                        sq_dist_column(col, ac, 0, b, j, lengthscales);
-                        se_column(col, s2);
-                    }
-                },
-            )
-        });
+        let scaled = scaled_columns(a, lengthscales);
+        // Packed as in `gram_lower_packed_into`: one exp loop without per-column tails.
+        let mut packed = Vec::with_capacity(na * nb);
+        crate::simd::dispatch_wide(
+            #[inline(always)]
+            || {
+                for j in 0..nb {
+                    sq_dist_column(&mut packed, &scaled, na, 0, |d| {
+                        b[(j, d)] * (1.0 / lengthscales[d])
+                    });
+                }
+                crate::fastmath::se_in_place(&mut packed, s2);
+                for (j, col) in packed.chunks_exact(na).enumerate() {
+                    out.col_as_slice_mut(j).copy_from_slice(col);
+                }
+            },
+        );
     }
 
     /// Prior variance k(x, x) = s² at every input.
@@ -240,59 +263,53 @@ fn ensure_shape(m: &mut Mat<f64>, nrows: usize, ncols: usize) {
     }
 }
 
-/// Input columns as slices: one input dimension of every sample.
-type Columns<'a> = MatRef<'a, f64, usize, usize, faer::ContiguousFwd>;
-
-/// Runs `f` on `x` with contiguous columns: `x` itself when they are (every `Mat`), else on a
-/// column-major copy.
-fn with_columns<R>(x: MatRef<'_, f64>, f: impl FnOnce(Columns<'_>) -> R) -> R {
-    if let Some(c) = x.try_as_col_major() {
-        return f(c);
-    }
-    let owned = x.to_owned();
-    match owned.as_ref().try_as_col_major() {
-        Some(c) => f(c),
-        // An owned `Mat` is column-major by construction.
-        None => unreachable!("faer matrices have unit row stride"),
-    }
-}
-
-/// out_i = Σ_d (a_{start+i,d}/l_d − b_{j,d}/l_d)² for i = 0..out.len(), accumulated dimension
-/// by dimension with the same operations as [`scaled_sq_dist`] (the first dimension assigns
-/// r², which equals 0 + r² exactly), so the values agree bit for bit.
-#[inline(always)]
-fn sq_dist_column(
-    out: &mut [f64],
-    a: Columns<'_>,
-    start: usize,
-    b: MatRef<'_, f64>,
-    j: usize,
-    lengthscales: &[f64],
-) {
+/// x_id / l_d for every sample and dimension, dimension after dimension (`n` values each): the
+/// scaled coordinates of [`scaled_sq_dist`], computed once per call.
+fn scaled_columns(x: MatRef<'_, f64>, lengthscales: &[f64]) -> Vec<f64> {
+    let n = x.nrows();
+    let mut out = Vec::with_capacity(n * lengthscales.len());
     for (d, &l) in lengthscales.iter().enumerate() {
         let inv_l = 1.0 / l;
-        let bj = b[(j, d)] * inv_l;
-        let ad = &a.col(d).as_slice()[start..];
+        out.extend((0..n).map(|i| x[(i, d)] * inv_l));
+    }
+    out
+}
+
+/// Appends Σ_d (a_{i,d} − c_d)² for i = start..n to `out`, with `scaled` the scaled inputs a
+/// ([`scaled_columns`], `n` samples) and c_d = `point(d)` a scaled point, accumulated
+/// dimension by dimension with the operations of [`scaled_sq_dist`] (the first dimension
+/// gives r², which equals 0 + r² exactly), so the values agree bit for bit.
+#[inline(always)]
+fn sq_dist_column(
+    out: &mut Vec<f64>,
+    scaled: &[f64],
+    n: usize,
+    start: usize,
+    point: impl Fn(usize) -> f64,
+) {
+    let at = out.len();
+    for (d, ad) in scaled.chunks_exact(n).enumerate() {
+        let c = point(d);
+        let ad = &ad[start..];
         if d == 0 {
-            for (o, &ai) in out.iter_mut().zip(ad) {
-                let r = ai * inv_l - bj;
-                *o = r * r;
-            }
+            out.extend(ad.iter().map(|&ai| {
+                let r = ai - c;
+                r * r
+            }));
         } else {
-            for (o, &ai) in out.iter_mut().zip(ad) {
-                let r = ai * inv_l - bj;
+            for (o, &ai) in out[at..].iter_mut().zip(ad) {
+                let r = ai - c;
                 *o += r * r;
             }
         }
     }
 }
 
-/// v ← s² exp(−½ v), as [`crate::fastmath::se_from_sq_dist`] (inlined into the caller's dispatch).
-#[inline(always)]
-fn se_column(values: &mut [f64], s2: f64) {
-    for v in values {
-        *v = s2 * crate::fastmath::exp(-0.5 * *v);
-    }
+/// Where column j of a packed n × n lower triangle lies (rows j..n, column after column).
+pub fn packed_column(n: usize, j: usize) -> std::ops::Range<usize> {
+    // Columns 0..j hold n + (n − 1) + … + (n − j + 1) = j·n − j(j − 1)/2 entries.
+    let start = j * n - j * j.saturating_sub(1) / 2;
+    start..start + (n - j)
 }
 
 /// Builds an `n × d` input matrix from rows, checking that all rows have the same length and
@@ -353,6 +370,16 @@ mod tests {
             for i in 0..13 {
                 let want = if i >= j { full[(i, j)] } else { 0.0 };
                 assert_eq!(lower[(i, j)].to_bits(), want.to_bits());
+            }
+        }
+
+        let mut packed = vec![1.0; 3];
+        k.gram_lower_packed_into(a.as_ref(), &mut packed);
+        assert_eq!(packed.len(), 13 * 14 / 2);
+        for j in 0..13 {
+            let col = &packed[packed_column(13, j)];
+            for (i, v) in (j..13).zip(col) {
+                assert_eq!(v.to_bits(), full[(i, j)].to_bits());
             }
         }
 

@@ -29,3 +29,30 @@ pub fn dispatch<R>(f: impl FnOnce() -> R) -> R {
 unsafe fn with_avx2_fma<R>(f: impl FnOnce() -> R) -> R {
     f()
 }
+
+/// As [`dispatch`], preferring AVX-512F (512-bit vectors, 32 registers) where the CPU has it.
+/// For loops measured to gain from it (long, vectorised, register-hungry: kernel exponentials,
+/// the fleet gradient's sums); short loops can lose. Lane-split sums ([`crate::reduce`]) fix
+/// their order of additions themselves and every operation is exactly rounded, so all three
+/// paths give the same bits.
+#[inline(always)]
+pub fn dispatch_wide<R>(f: impl FnOnce() -> R) -> R {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx512f")
+            && std::is_x86_feature_detected!("avx2")
+            && std::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: the CPU supports all three (checked just above).
+            return unsafe { with_avx512(f) };
+        }
+    }
+    dispatch(f)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2,fma")]
+#[inline]
+unsafe fn with_avx512<R>(f: impl FnOnce() -> R) -> R {
+    f()
+}
