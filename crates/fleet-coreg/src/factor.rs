@@ -326,6 +326,8 @@ pub struct CoregFactor {
     log_det: f64,
     /// α = C⁻¹y, split per member.
     alpha: Vec<Vec<f64>>,
+    /// yᵀα, summed over the members in order.
+    quad: f64,
     inner: Inner,
 }
 
@@ -374,6 +376,8 @@ struct SourceBlock {
     z: Mat<f64>,
     /// N_s × 1: D_s⁻¹ B_s α_t.
     w: Mat<f64>,
+    /// log |D_s| (taken while L_s is in cache).
+    log_det: f64,
 }
 
 impl BlockParts {
@@ -391,6 +395,7 @@ impl BlockParts {
                     v: Mat::zeros(ns, nt),
                     z: Mat::zeros(ns, 1),
                     w: Mat::zeros(ns, 1),
+                    log_det: 0.0,
                 }
             })
             .collect();
@@ -417,6 +422,11 @@ fn ln_2pi() -> f64 {
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// yᵀα = Σ_m y_mᵀ α_m in member order.
+fn quadratic_form(data: &FleetData, alpha: &[Vec<f64>]) -> f64 {
+    (0..data.members()).map(|m| dot(data.y(m), &alpha[m])).sum()
 }
 
 fn mean_diag(data: &FleetData, g_diag: impl Fn(usize) -> f64, noise: f64) -> f64 {
@@ -448,11 +458,18 @@ fn cholesky_scratch(dim: usize) -> StackReq {
     llt::factor::cholesky_in_place_scratch::<f64>(dim, Par::Seq, Default::default())
 }
 
+/// Positive finite diagonal, finite lower triangle (the test of gp-core's factor), without early
+/// exits so that the loop vectorises.
 fn factor_is_finite(l: MatRef<'_, f64>) -> bool {
-    (0..l.nrows()).all(|i| {
-        let d = l[(i, i)];
-        d.is_finite() && d > 0.0
-    }) && (0..l.ncols()).all(|j| (j..l.nrows()).all(|i| l[(i, j)].is_finite()))
+    let mut ok = true;
+    for j in 0..l.ncols().min(l.nrows()) {
+        let d = l[(j, j)];
+        ok &= d.is_finite() && d > 0.0;
+        for v in &contiguous(l.col(j))[j..] {
+            ok &= v.is_finite();
+        }
+    }
+    ok
 }
 
 /// log det(L Lᵀ) = 2 Σ log L_ii.
@@ -609,12 +626,13 @@ impl CoregFactor {
         });
         let factor = CholeskyFactor::new(c.as_ref(), jitter)?;
         let alpha_all = factor.solve_vec(&y);
-        let alpha = (0..m)
+        let alpha: Vec<Vec<f64>> = (0..m)
             .map(|a| alpha_all[offsets[a]..offsets[a + 1]].to_vec())
             .collect();
         Ok(Self {
             log_det: factor.log_det(),
             jitter: factor.jitter(),
+            quad: quadratic_form(&data, &alpha),
             data,
             target,
             g: CoregMatrix::Dense(g),
@@ -686,6 +704,7 @@ impl CoregFactor {
                 if !cholesky_in_place(&mut sb.l, stack) {
                     continue 'candidates;
                 }
+                sb.log_det = log_det(&sb.l);
                 for c in 0..nt {
                     let (src, dst) = (sb.k_st.col_as_slice(c), sb.v.col_as_slice_mut(c));
                     for (d, s) in dst.iter_mut().zip(src) {
@@ -730,9 +749,14 @@ impl CoregFactor {
             let s_inv = target_gradient(&data, t, &p, &alpha_t, g_tt, stack, &mut acc);
             (acc, s_inv, GradientScratch::new())
         });
+        // y_mᵀ α_m per member (−0 for one without samples, as an empty sum), each taken while
+        // α_m is in cache; summed in member order below.
+        let mut y_alpha = vec![-0.0; m];
+        y_alpha[t] = dot(data.y(t), &alpha_t);
         for sb in &mut p.sources {
             let gts = g.centre_row[sb.member];
             source_alpha(sb, &alpha_t, gts, &mut alpha[sb.member]);
+            y_alpha[sb.member] = dot(data.y(sb.member), &alpha[sb.member]);
             if let Some((acc, s_inv, scratch)) = &mut grad {
                 let q = SourceQ {
                     alpha_s: &alpha[sb.member],
@@ -745,7 +769,8 @@ impl CoregFactor {
             }
         }
         alpha[t] = alpha_t;
-        let log_det = log_det(&p.schur) + p.sources.iter().map(|sb| log_det(&sb.l)).sum::<f64>();
+        let log_det = log_det(&p.schur) + p.sources.iter().map(|sb| sb.log_det).sum::<f64>();
+        let quad = y_alpha.iter().sum::<f64>();
         let parts = grad.map(|(acc, _, _)| acc.finish(kernel.lengthscales()));
         let factor = Self {
             data,
@@ -756,6 +781,7 @@ impl CoregFactor {
             jitter: j,
             log_det,
             alpha,
+            quad,
             inner: Inner::Block(p),
         };
         Ok((factor, parts))
@@ -796,11 +822,8 @@ impl CoregFactor {
 
     /// log p(y) = −½ yᵀα − ½ log|C| − (N/2) log 2π.
     pub fn log_marginal_likelihood(&self) -> f64 {
-        let quad: f64 = (0..self.data.members())
-            .map(|m| dot(self.data.y(m), &self.alpha[m]))
-            .sum();
         let n = self.data.total_samples() as f64;
-        -0.5 * quad - 0.5 * self.log_det - 0.5 * n * ln_2pi()
+        -0.5 * self.quad - 0.5 * self.log_det - 0.5 * n * ln_2pi()
     }
 
     /// The gradient pieces (needs the relevant blocks of C⁻¹: an O(N³)-per-block step).
@@ -1054,8 +1077,25 @@ impl Spec {
 
 /// rhs_b −= g_ts · K_st[:, b] · z for every target sample b.
 fn subtract_cross_dots(rhs: &mut [f64], k_st: &Mat<f64>, z: &[f64], g_ts: f64) {
-    for (b, r) in rhs.iter_mut().enumerate() {
-        *r -= g_ts * dot(k_st.col_as_slice(b), z);
+    // Each dot product is one serial sum (as `dot`); four side by side keep the adder busy
+    // instead of waiting on one chain.
+    let nt = rhs.len();
+    let mut b = 0;
+    while b + 4 <= nt {
+        let cols = [0, 1, 2, 3].map(|o| k_st.col_as_slice(b + o));
+        let mut acc = [-0.0f64; 4];
+        for (i, &zi) in z.iter().enumerate() {
+            for o in 0..4 {
+                acc[o] += cols[o][i] * zi;
+            }
+        }
+        for o in 0..4 {
+            rhs[b + o] -= g_ts * acc[o];
+        }
+        b += 4;
+    }
+    for b in b..nt {
+        rhs[b] -= g_ts * dot(k_st.col_as_slice(b), z);
     }
 }
 
@@ -1226,6 +1266,54 @@ fn contiguous(c: faer::ColRef<'_, f64>) -> &[f64] {
         .as_slice()
 }
 
+/// One block of the gradient: Q, K and the two members' inputs.
+struct BlockInputs<'a> {
+    q: &'a QBlock<'a>,
+    k: KBlock<'a>,
+    xa: MatRef<'a, f64>,
+    xb: MatRef<'a, f64>,
+    diagonal: bool,
+}
+
+impl BlockInputs<'_> {
+    /// Column j of C⁻¹ and of K from the first row read: diagonal blocks use their lower
+    /// triangle (rows i ≥ j) only and count off-diagonal entries twice.
+    #[inline(always)]
+    fn column(&self, j: usize) -> (usize, &[f64], &[f64]) {
+        let start = if self.diagonal { j } else { 0 };
+        let c_col = &contiguous(self.q.c_inv.col(j))[start..];
+        let k_col = match self.k {
+            KBlock::Full(k) => &contiguous(k.col(j))[start..],
+            // Column j of a packed triangle starts at row j (= start).
+            KBlock::Lower(packed) => &packed[packed_column(self.xa.nrows(), j)],
+        };
+        (start, c_col, k_col)
+    }
+
+    /// Adds column j's share of T (its sum `col` of Q ∘ K, first entry `first`) and of tr Q,
+    /// and returns the weight of the column's length-scale sums.
+    #[inline(always)]
+    fn count(
+        &self,
+        col: f64,
+        first: f64,
+        ab: f64,
+        c_col: &[f64],
+        alpha_a: &[f64],
+        t_sum: &mut f64,
+        trace_q: &mut f64,
+    ) -> f64 {
+        if self.diagonal {
+            *t_sum += 2.0 * col - first;
+            *trace_q += alpha_a[0] * ab - self.q.sign * c_col[0];
+            2.0
+        } else {
+            *t_sum += col;
+            1.0
+        }
+    }
+}
+
 /// Accumulates T[a,b] and the length-scale sums block by block.
 struct Accumulator {
     block_sums: BlockSums,
@@ -1260,53 +1348,51 @@ impl Accumulator {
         xb: MatRef<'_, f64>,
         g_ab: f64,
     ) {
-        let (na, nb) = (xa.nrows(), xb.nrows());
-        let dims = self.ls_sums.len();
         let diagonal = a == b;
+        let block = BlockInputs {
+            q,
+            k,
+            xa,
+            xb,
+            diagonal,
+        };
+        let t_sum = self.separate_columns(&block);
+        self.block_sums.add(a, b, t_sum);
+        let mult = if diagonal { 1.0 } else { 2.0 };
+        for d in 0..self.ls_sums.len() {
+            self.ls_sums[d] += mult * g_ab * self.r_sum[d];
+        }
+    }
+
+    /// Column by column: T's share of the block (returned), the trace of Q (diagonal blocks) and
+    /// the per-dimension sums into `r_sum` (a column of Q ∘ K, then one pass per dimension).
+    fn separate_columns(&mut self, blk: &BlockInputs<'_>) -> f64 {
+        let (na, nb, q) = (blk.xa.nrows(), blk.xb.nrows(), blk.q);
+        let dims = self.ls_sums.len();
         let mut t_sum = 0.0;
         let r_sum = &mut self.r_sum[..];
         r_sum.fill(0.0);
         let qk = &mut self.qk[..na];
         let trace_q = &mut self.trace_q;
-        let sign = q.sign;
-        gp_core::simd::dispatch(
+        gp_core::simd::dispatch_wide(
             #[inline(always)]
             || {
                 for j in 0..nb {
-                    // Diagonal blocks: the lower triangle (i ≥ j) only, off-diagonal entries count twice.
-                    let start = if diagonal { j } else { 0 };
+                    let (start, c_col, k_col) = blk.column(j);
                     let ab = q.alpha_b[j];
-                    let c_col = &contiguous(q.c_inv.col(j))[start..];
-                    let k_col = match k {
-                        KBlock::Full(k) => &contiguous(k.col(j))[start..],
-                        // Column j of a packed triangle starts at row j (= start).
-                        KBlock::Lower(packed) => &packed[packed_column(na, j)],
-                    };
                     let alpha_a = &q.alpha_a[start..];
                     let qk = &mut qk[start..];
-                    let col = gp_core::reduce::q_times_k(qk, alpha_a, ab, sign, c_col, k_col);
-                    let mult = if diagonal {
-                        t_sum += 2.0 * col - qk[0];
-                        *trace_q += alpha_a[0] * ab - sign * c_col[0];
-                        2.0
-                    } else {
-                        t_sum += col;
-                        1.0
-                    };
+                    let col = gp_core::reduce::q_times_k(qk, alpha_a, ab, q.sign, c_col, k_col);
+                    let mult = blk.count(col, qk[0], ab, c_col, alpha_a, &mut t_sum, trace_q);
                     for d in 0..dims {
-                        let xcol = &contiguous(xa.col(d))[start..];
-                        let xj = xb[(j, d)];
-                        let s = gp_core::reduce::weighted_sq_dev(qk, xcol, xj);
+                        let xcol = &contiguous(blk.xa.col(d))[start..];
+                        let s = gp_core::reduce::weighted_sq_dev(qk, xcol, blk.xb[(j, d)]);
                         r_sum[d] += mult * s;
                     }
                 }
             },
         );
-        self.block_sums.add(a, b, t_sum);
-        let mult = if diagonal { 1.0 } else { 2.0 };
-        for d in 0..dims {
-            self.ls_sums[d] += mult * g_ab * self.r_sum[d];
-        }
+        t_sum
     }
 
     fn finish(self, lengthscales: &[f64]) -> GradientParts {

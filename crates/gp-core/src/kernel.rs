@@ -119,21 +119,32 @@ impl SquaredExponential {
     /// values of [`SquaredExponential::gram_lower_unchecked`] bit for bit, in half the memory.
     pub fn gram_lower_packed_into(&self, x: MatRef<'_, f64>, out: &mut Vec<f64>) {
         let n = x.nrows();
-        let s2 = self.variance;
-        let scaled = scaled_columns(x, &self.lengthscales);
+        let (lengthscales, s2) = (&self.lengthscales[..], self.variance);
         out.clear();
         out.reserve(n * (n + 1) / 2);
-        // One long exp loop over the packed triangle instead of n short ones (the columns of a
-        // triangle are mostly loop tail).
-        crate::simd::dispatch_wide(
-            #[inline(always)]
-            || {
-                for j in 0..n {
-                    sq_dist_column(out, &scaled, n, j, |d| scaled[d * n + j]);
-                }
-                crate::fastmath::se_in_place(out, s2);
-            },
-        );
+        with_columns(x, |xc| {
+            // One long exp loop over the packed triangle instead of n short ones (the columns
+            // of a triangle are mostly loop tail).
+            crate::simd::dispatch_wide(
+                #[inline(always)]
+                || {
+                    for (d, &l) in lengthscales.iter().enumerate() {
+                        let (xd, inv_l) = (xc.col(d).as_slice(), 1.0 / l);
+                        let mut at = 0;
+                        for j in 0..n {
+                            let c = xd[j] * inv_l;
+                            if d == 0 {
+                                out.extend(xd[j..].iter().map(|&a| sq_dev(a, inv_l, c)));
+                            } else {
+                                accumulate_sq_dev(&mut out[at..at + n - j], &xd[j..], inv_l, c);
+                            }
+                            at += n - j;
+                        }
+                    }
+                    crate::fastmath::se_in_place(out, s2);
+                },
+            )
+        });
     }
 
     /// The cross-covariance K(A, B): `a.nrows() × b.nrows()`.
@@ -156,27 +167,31 @@ impl SquaredExponential {
     pub fn cross_into(&self, a: MatRef<'_, f64>, b: MatRef<'_, f64>, out: &mut Mat<f64>) {
         let (na, nb) = (a.nrows(), b.nrows());
         ensure_shape(out, na, nb);
-        if na == 0 {
-            return;
-        }
         let (lengthscales, s2) = (&self.lengthscales[..], self.variance);
-        let scaled = scaled_columns(a, lengthscales);
-        // Packed as in `gram_lower_packed_into`: one exp loop without per-column tails.
-        let mut packed = Vec::with_capacity(na * nb);
-        crate::simd::dispatch_wide(
-            #[inline(always)]
-            || {
-                for j in 0..nb {
-                    sq_dist_column(&mut packed, &scaled, na, 0, |d| {
-                        b[(j, d)] * (1.0 / lengthscales[d])
-                    });
-                }
-                crate::fastmath::se_in_place(&mut packed, s2);
-                for (j, col) in packed.chunks_exact(na).enumerate() {
-                    out.col_as_slice_mut(j).copy_from_slice(col);
-                }
-            },
-        );
+        with_columns(a, |ac| {
+            crate::simd::dispatch_wide(
+                #[inline(always)]
+                || {
+                    for (d, &l) in lengthscales.iter().enumerate() {
+                        let (ad, inv_l) = (ac.col(d).as_slice(), 1.0 / l);
+                        for j in 0..nb {
+                            let c = b[(j, d)] * inv_l;
+                            let col = out.col_as_slice_mut(j);
+                            if d == 0 {
+                                for (o, &ai) in col.iter_mut().zip(ad) {
+                                    *o = sq_dev(ai, inv_l, c);
+                                }
+                            } else {
+                                accumulate_sq_dev(col, ad, inv_l, c);
+                            }
+                        }
+                    }
+                    for j in 0..nb {
+                        crate::fastmath::se_in_place(out.col_as_slice_mut(j), s2);
+                    }
+                },
+            )
+        });
     }
 
     /// Prior variance k(x, x) = s² at every input.
@@ -263,45 +278,37 @@ fn ensure_shape(m: &mut Mat<f64>, nrows: usize, ncols: usize) {
     }
 }
 
-/// x_id / l_d for every sample and dimension, dimension after dimension (`n` values each): the
-/// scaled coordinates of [`scaled_sq_dist`], computed once per call.
-fn scaled_columns(x: MatRef<'_, f64>, lengthscales: &[f64]) -> Vec<f64> {
-    let n = x.nrows();
-    let mut out = Vec::with_capacity(n * lengthscales.len());
-    for (d, &l) in lengthscales.iter().enumerate() {
-        let inv_l = 1.0 / l;
-        out.extend((0..n).map(|i| x[(i, d)] * inv_l));
+/// Input columns as slices: one input dimension of every sample.
+type Columns<'a> = MatRef<'a, f64, usize, usize, faer::ContiguousFwd>;
+
+/// Runs `f` on `x` with contiguous columns: `x` itself when they are (every `Mat`), else on a
+/// column-major copy.
+fn with_columns<R>(x: MatRef<'_, f64>, f: impl FnOnce(Columns<'_>) -> R) -> R {
+    if let Some(c) = x.try_as_col_major() {
+        return f(c);
     }
-    out
+    let owned = x.to_owned();
+    match owned.as_ref().try_as_col_major() {
+        Some(c) => f(c),
+        // An owned `Mat` is column-major by construction.
+        None => unreachable!("faer matrices have unit row stride"),
+    }
 }
 
-/// Appends Σ_d (a_{i,d} − c_d)² for i = start..n to `out`, with `scaled` the scaled inputs a
-/// ([`scaled_columns`], `n` samples) and c_d = `point(d)` a scaled point, accumulated
-/// dimension by dimension with the operations of [`scaled_sq_dist`] (the first dimension
-/// gives r², which equals 0 + r² exactly), so the values agree bit for bit.
+/// (a/l − c)² with c a scaled coordinate: one dimension's term of [`scaled_sq_dist`], with the
+/// same operations (a · (1/l), then the difference), so the same bits. The first dimension's
+/// term equals 0 + r² exactly, which is how the distances start there.
 #[inline(always)]
-fn sq_dist_column(
-    out: &mut Vec<f64>,
-    scaled: &[f64],
-    n: usize,
-    start: usize,
-    point: impl Fn(usize) -> f64,
-) {
-    let at = out.len();
-    for (d, ad) in scaled.chunks_exact(n).enumerate() {
-        let c = point(d);
-        let ad = &ad[start..];
-        if d == 0 {
-            out.extend(ad.iter().map(|&ai| {
-                let r = ai - c;
-                r * r
-            }));
-        } else {
-            for (o, &ai) in out[at..].iter_mut().zip(ad) {
-                let r = ai - c;
-                *o += r * r;
-            }
-        }
+fn sq_dev(a: f64, inv_l: f64, c: f64) -> f64 {
+    let r = a * inv_l - c;
+    r * r
+}
+
+/// out_i += (a_i/l − c)² (the later dimensions of [`scaled_sq_dist`]).
+#[inline(always)]
+fn accumulate_sq_dev(out: &mut [f64], a: &[f64], inv_l: f64, c: f64) {
+    for (o, &ai) in out.iter_mut().zip(a) {
+        *o += sq_dev(ai, inv_l, c);
     }
 }
 
