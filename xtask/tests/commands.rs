@@ -1,4 +1,5 @@
-//! The xtask commands as a user runs them: `gp eval`, `gp fit` against GPy's fixture, `env step`.
+//! The xtask commands as a user runs them: `gp eval`, `gp fit` against GPy's fixture, `env step`,
+//! `reproduce --print-config`, `bench fleet-scaling`.
 
 use std::io::Write;
 use std::process::{Command, Stdio};
@@ -200,4 +201,45 @@ fn reproduce_selects_experiments_by_planner() {
             .unwrap_err()
             .contains("--planner")
     );
+}
+
+#[test]
+fn bench_fleet_scaling_writes_rows_fixture_and_goals() {
+    // The smallest fleets only: this checks the command and its output, not the speed.
+    let dir = std::env::temp_dir().join(format!("fwpi-bench-test-{}", std::process::id()));
+    let out_dir = dir.to_str().unwrap();
+    let (ok, _, err) = xtask(
+        &[
+            "bench",
+            "fleet-scaling",
+            "--max-members",
+            "3",
+            "--out",
+            out_dir,
+        ],
+        "",
+    );
+    assert!(ok, "{err}");
+    let report: Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.join("bench/fleet_scaling.json")).unwrap(),
+    )
+    .unwrap();
+    std::fs::remove_dir_all(&dir).unwrap();
+    let rows = report["rows"].as_array().unwrap();
+    let members: Vec<u64> = rows
+        .iter()
+        .map(|r| r["members"].as_u64().unwrap())
+        .collect();
+    assert_eq!(members, [2, 3]);
+    for row in rows.iter().chain([&report["fixture"]]) {
+        for key in ["block_seconds", "block_first_seconds", "dense_seconds"] {
+            assert!(row[key].as_f64().unwrap() > 0.0, "{key} in {row}");
+        }
+    }
+    assert_eq!(report["fixture"]["samples"].as_u64(), Some(220));
+    // Without M = 1000 only the fixture goal can be judged.
+    let goals = report["goals"].as_array().unwrap();
+    assert_eq!(goals.len(), 1);
+    assert_eq!(goals[0]["limit"].as_f64(), Some(200e-6));
+    assert!(goals[0]["met"].is_boolean());
 }

@@ -28,9 +28,11 @@
 //!
 //! Repeated evaluations: an optimiser factorises C for hundreds of parameter vectors on the same
 //! data. [`CoregFactor::refactor`] does that in the storage of the previous factor, so the block
-//! solver allocates nothing per evaluation but a few small scratch buffers. Its numbers are those
-//! of [`CoregFactor::new`] bit for bit: the same faer routines run on matrices of the same shapes
-//! in the same order.
+//! solver allocates per evaluation only scratch of one block's size, and
+//! [`CoregFactor::refactor_with_gradient`] also visits each source's blocks twice rather than
+//! four times (a large fleet's blocks do not stay in cache between visits). The numbers are those
+//! of [`CoregFactor::new`] and [`CoregFactor::gradient_parts`] bit for bit: the same faer routines
+//! run on matrices of the same shapes, and every sum is formed in the same order.
 
 use std::sync::Arc;
 
