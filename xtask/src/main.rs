@@ -142,8 +142,11 @@ enum BenchCommand {
         #[arg(long, default_value = "results")]
         out: PathBuf,
         /// Largest fleet to time.
-        #[arg(long, default_value_t = 128)]
+        #[arg(long, default_value_t = 1000)]
         max_members: usize,
+        /// Fail when a speed goal is missed.
+        #[arg(long)]
+        check: bool,
     },
     /// Where a run's time goes: mean seconds per stage for each benchmark under both planners,
     /// fleet and single targets, one run after the other on one thread.
@@ -320,8 +323,13 @@ fn run(cli: Cli) -> Result<(), String> {
             })
         }
         Command::Bench {
-            command: BenchCommand::FleetScaling { out, max_members },
-        } => bench::fleet_scaling(&out, max_members),
+            command:
+                BenchCommand::FleetScaling {
+                    out,
+                    max_members,
+                    check,
+                },
+        } => bench::fleet_scaling(&out, max_members, check),
         Command::Bench {
             command: BenchCommand::Runs { out, seeds, only },
         } => run_stages::run_stages(&out, seeds, only.as_deref()),

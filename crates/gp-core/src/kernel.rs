@@ -137,6 +137,72 @@ impl SquaredExponential {
         Ok(k)
     }
 
+    /// [`SquaredExponential::cross_unchecked`] written into `out`, bit for bit the same values.
+    /// `out` keeps its allocation when it already has the shape `a.nrows() × b.nrows()`;
+    /// otherwise it is replaced.
+    pub fn cross_into(&self, a: MatRef<'_, f64>, b: MatRef<'_, f64>, out: &mut Mat<f64>) {
+        let (na, nb) = (a.nrows(), b.nrows());
+        ensure_shape(out, na, nb);
+        let (lengthscales, s2) = (&self.lengthscales[..], self.variance);
+        with_columns(a, |ac| {
+            crate::simd::dispatch_wide(
+                #[inline(always)]
+                || {
+                    for (d, &l) in lengthscales.iter().enumerate() {
+                        let (ad, inv_l) = (ac.col(d).as_slice(), 1.0 / l);
+                        for j in 0..nb {
+                            let c = b[(j, d)] * inv_l;
+                            let col = out.col_as_slice_mut(j);
+                            if d == 0 {
+                                for (o, &ai) in col.iter_mut().zip(ad) {
+                                    *o = sq_dev(ai, inv_l, c);
+                                }
+                            } else {
+                                accumulate_sq_dev(col, ad, inv_l, c);
+                            }
+                        }
+                    }
+                    for j in 0..nb {
+                        crate::fastmath::se_in_place(out.col_as_slice_mut(j), s2);
+                    }
+                },
+            )
+        });
+    }
+
+    /// The lower triangle of K(X, X) packed column by column (column j, rows j..n, at
+    /// [`packed_column`]`(n, j)`), without validation, into `out` (its allocation is kept): the
+    /// values of [`SquaredExponential::gram_lower_unchecked`] bit for bit, in half the memory.
+    pub fn gram_lower_packed_into(&self, x: MatRef<'_, f64>, out: &mut Vec<f64>) {
+        let n = x.nrows();
+        let (lengthscales, s2) = (&self.lengthscales[..], self.variance);
+        out.clear();
+        out.reserve(n * (n + 1) / 2);
+        with_columns(x, |xc| {
+            // One long exp loop over the packed triangle instead of n short ones (the columns
+            // of a triangle are mostly loop tail).
+            crate::simd::dispatch_wide(
+                #[inline(always)]
+                || {
+                    for (d, &l) in lengthscales.iter().enumerate() {
+                        let (xd, inv_l) = (xc.col(d).as_slice(), 1.0 / l);
+                        let mut at = 0;
+                        for j in 0..n {
+                            let c = xd[j] * inv_l;
+                            if d == 0 {
+                                out.extend(xd[j..].iter().map(|&a| sq_dev(a, inv_l, c)));
+                            } else {
+                                accumulate_sq_dev(&mut out[at..at + n - j], &xd[j..], inv_l, c);
+                            }
+                            at += n - j;
+                        }
+                    }
+                    crate::fastmath::se_in_place(out, s2);
+                },
+            )
+        });
+    }
+
     /// Prior variance k(x, x) = s² at every input.
     pub fn diag(&self) -> f64 {
         self.variance
@@ -304,4 +370,138 @@ pub fn matrix_from_rows(rows: &[Vec<f64>]) -> Result<Mat<f64>> {
     let m = Mat::from_fn(rows.len(), ncols, |i, j| rows[i][j]);
     ensure_finite_matrix("rows", m.as_ref())?;
     Ok(m)
+}
+
+/// Replaces `m` by an `nrows × ncols` zero matrix unless it has that shape already.
+fn ensure_shape(m: &mut Mat<f64>, nrows: usize, ncols: usize) {
+    if m.nrows() != nrows || m.ncols() != ncols {
+        *m = Mat::zeros(nrows, ncols);
+    }
+}
+
+/// Input columns as slices: one input dimension of every sample.
+type Columns<'a> = MatRef<'a, f64, usize, usize, faer::ContiguousFwd>;
+
+/// Runs `f` on `x` with contiguous columns: `x` itself when they are (every `Mat`), else on a
+/// column-major copy.
+fn with_columns<R>(x: MatRef<'_, f64>, f: impl FnOnce(Columns<'_>) -> R) -> R {
+    if let Some(c) = x.try_as_col_major() {
+        return f(c);
+    }
+    let owned = x.to_owned();
+    match owned.as_ref().try_as_col_major() {
+        Some(c) => f(c),
+        // An owned `Mat` is column-major by construction.
+        None => unreachable!("faer matrices have unit row stride"),
+    }
+}
+
+/// (a/l − c)² with c a scaled coordinate: one dimension's term of [`scaled_sq_dist`], with the
+/// same operations (a · (1/l), then the difference), so the same bits. The first dimension's
+/// term equals 0 + r² exactly, which is how the distances start there.
+#[inline(always)]
+fn sq_dev(a: f64, inv_l: f64, c: f64) -> f64 {
+    let r = a * inv_l - c;
+    r * r
+}
+
+/// out_i += (a_i/l − c)² (the later dimensions of [`scaled_sq_dist`]).
+#[inline(always)]
+fn accumulate_sq_dev(out: &mut [f64], a: &[f64], inv_l: f64, c: f64) {
+    for (o, &ai) in out.iter_mut().zip(a) {
+        *o += sq_dev(ai, inv_l, c);
+    }
+}
+
+/// Where column j of a packed n × n lower triangle lies (rows j..n, column after column).
+pub fn packed_column(n: usize, j: usize) -> std::ops::Range<usize> {
+    // Columns 0..j hold n + (n − 1) + … + (n − j + 1) = j·n − j(j − 1)/2 entries.
+    let start = j * n - j * j.saturating_sub(1) / 2;
+    start..start + (n - j)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn inputs(n: usize, d: usize, seed: u64) -> Mat<f64> {
+        // A small LCG: varied inputs, not statistical quality.
+        let mut s = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+        Mat::from_fn(n, d, |_, _| {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64 * 4.0 - 2.0
+        })
+    }
+
+    fn same_bits(a: &Mat<f64>, b: &Mat<f64>) -> bool {
+        (a.nrows(), a.ncols()) == (b.nrows(), b.ncols())
+            && (0..a.ncols())
+                .all(|j| (0..a.nrows()).all(|i| a[(i, j)].to_bits() == b[(i, j)].to_bits()))
+    }
+
+    #[test]
+    fn into_variants_reuse_buffers_and_match_the_allocating_ones() {
+        let k = SquaredExponential::new(0.7, vec![0.3, 1.1, 2.0]).unwrap();
+        let (a, b) = (inputs(13, 3, 1), inputs(6, 3, 2));
+        // Garbage of the right shape, then a wrong shape: both give the same values.
+        let mut out = Mat::from_fn(13, 6, |i, j| (i * j) as f64 - 3.0);
+        k.cross_into(a.as_ref(), b.as_ref(), &mut out);
+        assert!(same_bits(
+            &out,
+            &k.cross_unchecked(a.as_ref(), b.as_ref()).unwrap()
+        ));
+        let mut out = Mat::zeros(2, 2);
+        k.cross_into(a.as_ref(), b.as_ref(), &mut out);
+        assert!(same_bits(
+            &out,
+            &k.cross_unchecked(a.as_ref(), b.as_ref()).unwrap()
+        ));
+
+        let lower = k.gram_lower_unchecked(a.as_ref()).unwrap();
+        let full = k.gram_unchecked(a.as_ref()).unwrap();
+        for j in 0..13 {
+            for i in 0..13 {
+                let want = if i >= j { full[(i, j)] } else { 0.0 };
+                assert_eq!(lower[(i, j)].to_bits(), want.to_bits());
+            }
+        }
+
+        let mut packed = vec![1.0; 3];
+        k.gram_lower_packed_into(a.as_ref(), &mut packed);
+        assert_eq!(packed.len(), 13 * 14 / 2);
+        for j in 0..13 {
+            let col = &packed[packed_column(13, j)];
+            for (i, v) in (j..13).zip(col) {
+                assert_eq!(v.to_bits(), full[(i, j)].to_bits());
+            }
+        }
+
+        // A row-major view (non-unit row stride) is read correctly.
+        let at = Mat::from_fn(3, 13, |i, j| a[(j, i)]);
+        assert!(same_bits(
+            &k.cross_unchecked(at.transpose(), b.as_ref()).unwrap(),
+            &k.cross_unchecked(a.as_ref(), b.as_ref()).unwrap()
+        ));
+        assert!(same_bits(
+            &k.gram_lower_unchecked(at.transpose()).unwrap(),
+            &lower
+        ));
+    }
+
+    #[test]
+    fn kernel_values_follow_the_definition() {
+        let k = SquaredExponential::new(1.3, vec![0.5, 2.0]).unwrap();
+        let (a, b) = (inputs(4, 2, 3), inputs(5, 2, 4));
+        let c = k.cross_unchecked(a.as_ref(), b.as_ref()).unwrap();
+        for i in 0..4 {
+            for j in 0..5 {
+                let r0 = (a[(i, 0)] - b[(j, 0)]) / 0.5;
+                let r1 = (a[(i, 1)] - b[(j, 1)]) / 2.0;
+                let want = 1.3 * (-0.5 * (r0 * r0 + r1 * r1)).exp();
+                assert!((c[(i, j)] - want).abs() <= 1e-14 * want.max(1e-300));
+            }
+        }
+    }
 }
