@@ -11,6 +11,10 @@
 //! - the fixture shape ≤ 200 µs per evaluation;
 //! - M = 1000 ≤ 100 ms, and at most 9× M = 128 (linear: 1000 / 128 = 7.8).
 //!
+//! The work per source is constant, but M = 128's blocks (about 6.5 MB) stay in the last-level
+//! cache between the solver's two passes over the sources and M = 1000's (about 50 MB) do not, so
+//! the ratio measures the memory hierarchy as much as the algorithm.
+//!
 //! Writes `results/bench/fleet_scaling.json`: {"rows": [{"members", "samples", "dense_seconds",
 //! "block_seconds", "block_first_seconds"}], "fixture": {…}, "goals": [{"goal", "value",
 //! "limit", "met"}]}. Times are the best of several evaluations (wall clock: other processes
@@ -159,9 +163,10 @@ fn time_reused(data: &Arc<FleetData>, kernel: &FleetKernel, reps: usize) -> Resu
     Ok(best)
 }
 
-/// Repetitions for a block timing: about a second in all, between 5 and 2000.
+/// Repetitions for a block timing: about a second in all, between 10 and 2000 (the best of
+/// fewer than 10 large-fleet evaluations still carries the noise of a busy machine).
 fn block_reps(samples: usize) -> usize {
-    (200_000 / samples.max(1)).clamp(5, 2000)
+    (200_000 / samples.max(1)).clamp(10, 2000)
 }
 
 fn ms(seconds: f64) -> String {
