@@ -79,8 +79,8 @@ pub struct Arrowhead {
 }
 
 impl Arrowhead {
-    /// G with diagonal `diagonal` and G[c,b] = G[b,c] = `centre_row[b]` for the centre c
-    /// (`centre_row[c]` is ignored: G[c,c] is `diagonal[c]`).
+    /// G with diagonal `diagonal` and `G[c,b] = G[b,c] = centre_row[b]` for the centre c
+    /// (`centre_row[c]` is ignored: `G[c,c]` is `diagonal[c]`).
     pub fn new(centre: usize, diagonal: Vec<f64>, mut centre_row: Vec<f64>) -> Result<Self> {
         let m = diagonal.len();
         if centre >= m {
@@ -109,7 +109,7 @@ impl Arrowhead {
         self.centre
     }
 
-    /// G[a,a] for every member.
+    /// `G[a,a]` for every member.
     pub fn diagonal(&self) -> &[f64] {
         &self.diagonal
     }
@@ -141,7 +141,7 @@ impl CoregMatrix {
         }
     }
 
-    /// G[a,b].
+    /// `G[a,b]`.
     pub fn get(&self, a: usize, b: usize) -> f64 {
         match self {
             Self::Dense(g) => g[(a, b)],
@@ -205,20 +205,20 @@ impl From<Arrowhead> for CoregMatrix {
     }
 }
 
-/// The block sums T[a,b] = Σ_{i∈a, j∈b} Q_ij K_ij of a gradient (symmetric in a, b).
+/// The block sums `T[a,b] = Σ_{i∈a, j∈b} Q_ij K_ij` of a gradient (symmetric in a, b).
 #[derive(Debug, Clone, PartialEq)]
 pub enum BlockSums {
     /// Every ordered pair of members (the dense solver).
     Dense(Mat<f64>),
-    /// The block solver's: T[a,a] for every member and T[c,s] = T[s,c] between the centre
+    /// The block solver's: `T[a,a]` for every member and `T[c,s] = T[s,c]` between the centre
     /// (target) and every source. Entries between two sources are not computed and read as 0
     /// (∂G is zero there for a fleet kernel).
     Arrowhead {
         /// The target.
         centre: usize,
-        /// T[a,a].
+        /// `T[a,a]`.
         diagonal: Vec<f64>,
-        /// T[c,b] (entry c unused: T[c,c] is in `diagonal`).
+        /// `T[c,b]` (entry c unused: `T[c,c]` is in `diagonal`).
         centre_row: Vec<f64>,
     },
 }
@@ -244,7 +244,7 @@ impl BlockSums {
         }
     }
 
-    /// T[a,b].
+    /// `T[a,b]`.
     pub fn get(&self, a: usize, b: usize) -> f64 {
         match self {
             Self::Dense(t) => t[(a, b)],
@@ -307,7 +307,7 @@ impl From<Mat<f64>> for BlockSums {
 /// The gradient pieces of a factorised coregionalized GP.
 #[derive(Debug, Clone, PartialEq)]
 pub struct GradientParts {
-    /// T[a,b] = Σ_{i∈a, j∈b} Q_ij K_ij for every ordered pair of members (the block solver
+    /// `T[a,b] = Σ_{i∈a, j∈b} Q_ij K_ij` for every ordered pair of members (the block solver
     /// computes only the pairs G can couple; see [`BlockSums`]).
     pub block_sums: BlockSums,
     /// ∂ log p / ∂l_d.
