@@ -130,7 +130,7 @@ impl Progress {
         }
     }
 
-    /// The current line (see [`line`]).
+    /// The current line (see [`line()`]).
     pub fn line(&self) -> String {
         line(
             self.done.load(Ordering::Relaxed),

@@ -1,6 +1,6 @@
 //! Factorising the covariance of a coregionalized GP: dense, or arrowhead blocks.
 //!
-//! C[(a,i), (b,j)] = G[a,b] k_SE(x_ai, x_bj) + σ² δ. Both solvers give the log marginal
+//! C[(a,i), (b,j)] = G\[a,b\] k_SE(x_ai, x_bj) + σ² δ. Both solvers give the log marginal
 //! likelihood, the pieces of its gradient (block sums T, length-scale and noise derivatives) and
 //! the target's predictive distribution.
 //!

@@ -14,7 +14,7 @@
 //! a full M × M matrix W (M² + M parameters).
 //!
 //! Gradients go through T[a, b] = Σ_{i∈a, j∈b} Q_ij K_ij with Q = ααᵀ − C⁻¹ (all ordered pairs of
-//! member blocks): ∂ log p / ∂θ = ½ Σ_{a,b} T[a,b] ∂G[a,b]/∂θ.
+//! member blocks): ∂ log p / ∂θ = ½ Σ_{a,b} T\[a,b\] ∂G\[a,b\]/∂θ.
 
 use faer::{Mat, MatRef};
 use serde::{Deserialize, Serialize};
@@ -315,7 +315,7 @@ impl FleetKernel {
         out
     }
 
-    /// ½ Σ_ab T[a,b] ∂G[a,b]/∂θ for every coregionalization parameter, from the symmetric block
+    /// ½ Σ_ab T\[a,b\] ∂G\[a,b\]/∂θ for every coregionalization parameter, from the symmetric block
     /// sums T (see the module docs).
     pub fn g_gradient(&self, t_sums: &BlockSums) -> Vec<f64> {
         let m = self.members();
@@ -452,7 +452,7 @@ impl IcmKernel {
         out
     }
 
-    /// ½ Σ_ab T[a,b] ∂G[a,b]/∂θ: (T W)[i,j] for W and ½ T[i,i] for κ.
+    /// ½ Σ_ab T\[a,b\] ∂G\[a,b\]/∂θ: (T W)\[i,j\] for W and ½ T\[i,i\] for κ.
     pub fn g_gradient(&self, t_sums: &BlockSums) -> Vec<f64> {
         let m = self.members();
         let mut g = Vec::with_capacity(self.n_g_params());

@@ -46,7 +46,7 @@ pub trait CoregKernel: Clone + std::fmt::Debug {
     fn g_param_transforms(&self) -> Vec<(String, Transform)>;
     /// The same kernel shape with other parameters.
     fn with_params(&self, g_params: &[f64], lengthscales: Vec<f64>) -> Result<Self>;
-    /// ½ Σ_ab T[a,b] ∂G[a,b]/∂θ per coregionalization parameter.
+    /// ½ Σ_ab T\[a,b\] ∂G\[a,b\]/∂θ per coregionalization parameter.
     fn g_gradient(&self, block_sums: &BlockSums) -> Vec<f64>;
     /// Coregionalization parameters of a random start, scaled to per-member output variances.
     fn random_g_params(&self, output_variance: &[f64], rng: &mut dyn rand::Rng) -> Vec<f64>;

@@ -9,7 +9,7 @@
 //! 2. fit one transition model per state dimension ([`fit_dimension`], for a [`TargetType`]:
 //!    single, joint, fleet or icm);
 //! 3. run policy iteration on a Latin-hypercube support set ([`learn`], Algorithm 1);
-//! 4. act greedily with the value GP ([`Agent::act`]) and score a rollout ([`rollout`],
+//! 4. act greedily with the value GP ([`Agent::act`]) and score a rollout ([`rollout()`],
 //!    [`Metric`]).
 //!
 //! The paper's experiments are data ([`Experiment`], [`Benchmark`]): change a field to run a

@@ -48,7 +48,7 @@ pub fn rollout(agent: &Agent, env: &dyn Env, start: Vec<f64>, max_steps: usize) 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Metric {
-    /// Σ_t ‖s_t[dims] − goal‖² over the states reached after each step, `horizon` steps; each
+    /// Σ_t ‖s_t\[dims\] − goal‖² over the states reached after each step, `horizon` steps; each
     /// step missing after termination adds `padding` (mountain car: 0, the goal was reached;
     /// cart-pole: 2.4² + 0.20944², the pole fell). Lower is better.
     SumSquaredDistance {
