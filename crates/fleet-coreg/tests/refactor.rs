@@ -125,6 +125,24 @@ fn refactor_and_arrowhead_give_the_bits_of_a_fresh_dense_g_factorisation() {
                 .unwrap();
             assert_eq!(f.solver(), solver);
             assert_eq!(bits(&f, &k3), want, "{sizes:?} {solver:?} refactor");
+            // The fused paths (gradient from the factorisation's own passes) give the gradient
+            // of `gradient_parts` bit for bit.
+            let (f, parts) = f
+                .refactor_with_gradient(k1.g(), k1.lengthscales(), noise, &jitter)
+                .unwrap();
+            assert_eq!(parts, f.gradient_parts(), "{sizes:?} {solver:?} refactor_with_gradient");
+            let (fresh, parts) = CoregFactor::new_with_gradient(
+                data.clone(),
+                target,
+                k1.arrowhead(),
+                k1.lengthscales(),
+                noise,
+                solver,
+                &jitter,
+            )
+            .unwrap();
+            assert_eq!(parts, fresh.gradient_parts(), "{sizes:?} {solver:?} new_with_gradient");
+            assert_eq!(bits(&fresh, &k1), bits(&f, &k1), "{sizes:?} {solver:?} fused");
         }
     }
 }
