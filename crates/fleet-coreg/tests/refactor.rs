@@ -130,7 +130,11 @@ fn refactor_and_arrowhead_give_the_bits_of_a_fresh_dense_g_factorisation() {
             let (f, parts) = f
                 .refactor_with_gradient(k1.g(), k1.lengthscales(), noise, &jitter)
                 .unwrap();
-            assert_eq!(parts, f.gradient_parts(), "{sizes:?} {solver:?} refactor_with_gradient");
+            assert_eq!(
+                parts,
+                f.gradient_parts(),
+                "{sizes:?} {solver:?} refactor_with_gradient"
+            );
             let (fresh, parts) = CoregFactor::new_with_gradient(
                 data.clone(),
                 target,
@@ -141,8 +145,16 @@ fn refactor_and_arrowhead_give_the_bits_of_a_fresh_dense_g_factorisation() {
                 &jitter,
             )
             .unwrap();
-            assert_eq!(parts, fresh.gradient_parts(), "{sizes:?} {solver:?} new_with_gradient");
-            assert_eq!(bits(&fresh, &k1), bits(&f, &k1), "{sizes:?} {solver:?} fused");
+            assert_eq!(
+                parts,
+                fresh.gradient_parts(),
+                "{sizes:?} {solver:?} new_with_gradient"
+            );
+            assert_eq!(
+                bits(&fresh, &k1),
+                bits(&f, &k1),
+                "{sizes:?} {solver:?} fused"
+            );
         }
     }
 }
