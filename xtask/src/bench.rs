@@ -115,13 +115,14 @@ fn new_factor(
 }
 
 /// Likelihood and gradient of a factor, as the optimiser's objective computes them.
-fn evaluate(f: &CoregFactor, kernel: &FleetKernel) {
-    let parts = f.gradient_parts();
+fn evaluate(f: &CoregFactor, kernel: &FleetKernel) -> Result<(), String> {
+    let parts = f.gradient_parts().map_err(|e| e.to_string())?;
     std::hint::black_box((
         f.log_marginal_likelihood(),
         kernel.g_gradient(&parts.block_sums),
         parts,
     ));
+    Ok(())
 }
 
 /// Seconds of one evaluation from scratch: the best of `reps`.
@@ -135,7 +136,7 @@ fn time_fresh(
     for _ in 0..reps {
         let start = Instant::now();
         let f = new_factor(data, kernel, solver)?;
-        evaluate(&f, kernel);
+        evaluate(&f, kernel)?;
         best = best.min(start.elapsed().as_secs_f64());
     }
     Ok(best)
@@ -145,7 +146,7 @@ fn time_fresh(
 /// the best of `reps`, after one warm-up evaluation.
 fn time_reused(data: &Arc<FleetData>, kernel: &FleetKernel, reps: usize) -> Result<f64, String> {
     let mut f = new_factor(data, kernel, SolverKind::Block)?;
-    evaluate(&f, kernel);
+    evaluate(&f, kernel)?;
     let mut best = f64::INFINITY;
     for _ in 0..reps {
         let start = Instant::now();
@@ -157,7 +158,7 @@ fn time_reused(data: &Arc<FleetData>, kernel: &FleetKernel, reps: usize) -> Resu
                 &JitterPolicy::default(),
             )
             .map_err(|e| e.to_string())?;
-        evaluate(&f, kernel);
+        evaluate(&f, kernel)?;
         best = best.min(start.elapsed().as_secs_f64());
     }
     Ok(best)

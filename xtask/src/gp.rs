@@ -137,7 +137,7 @@ fn params<T: for<'de> Deserialize<'de>>(input: &Input) -> Result<T, String> {
 }
 
 fn fleet_output(gp: &FleetGp, x_star: &Mat<f64>, with_params: bool) -> Result<Output, String> {
-    let g = gp.fleet_gradient();
+    let g = gp.fleet_gradient().map_err(|e| e.to_string())?;
     let p = gp.predict(x_star.as_ref()).map_err(|e| e.to_string())?;
     let k = gp.kernel();
     Ok(Output {
@@ -160,7 +160,7 @@ fn fleet_output(gp: &FleetGp, x_star: &Mat<f64>, with_params: bool) -> Result<Ou
 }
 
 fn icm_output(gp: &IcmGp, x_star: &Mat<f64>, with_params: bool) -> Result<Output, String> {
-    let g = gp.gradient();
+    let g = gp.gradient().map_err(|e| e.to_string())?;
     let m = gp.kernel().members();
     let p = gp.predict(x_star.as_ref()).map_err(|e| e.to_string())?;
     let k = gp.kernel();

@@ -48,7 +48,10 @@ fn fleet(sizes: &[usize], seed: u64) -> (Arc<FleetData>, FleetKernel) {
 }
 
 fn summary(f: &CoregFactor, kernel: &FleetKernel) -> f64 {
-    let parts = f.gradient_parts();
+    // The benchmark fleets are far too small for C⁻¹ to fail to allocate.
+    let parts = f
+        .gradient_parts()
+        .expect("the gradient of a benchmark fleet");
     f.log_marginal_likelihood() + kernel.g_gradient(&parts.block_sums)[0] + parts.lengthscales[0]
 }
 

@@ -839,8 +839,10 @@ impl CoregFactor {
         -0.5 * self.quad - 0.5 * self.log_det - 0.5 * n * ln_2pi()
     }
 
-    /// The gradient pieces (needs the relevant blocks of C⁻¹: an O(N³)-per-block step).
-    pub fn gradient_parts(&self) -> GradientParts {
+    /// The gradient pieces (needs the relevant blocks of C⁻¹: an O(N³)-per-block step; the
+    /// dense solver's C⁻¹ is allocated fallibly, [`FleetError::Gp`] with gp-core's allocation
+    /// error when it cannot be had).
+    pub fn gradient_parts(&self) -> Result<GradientParts> {
         let dims = self.data.dims();
         match &self.inner {
             Inner::Dense {
@@ -854,7 +856,7 @@ impl CoregFactor {
                     unreachable!("the dense solver keeps G dense")
                 };
                 let mut acc = Accumulator::new(BlockSums::dense(m), dims, stacked_x.nrows());
-                let c_inv = factor.inverse();
+                let c_inv = factor.inverse()?;
                 for a in 0..m {
                     for b in 0..=a {
                         let (ra, rb) = (offsets[a]..offsets[a + 1], offsets[b]..offsets[b + 1]);
@@ -880,7 +882,7 @@ impl CoregFactor {
                         acc.add_block(a, b, &q, KBlock::Full(kb), xa, xb, g[(a, b)]);
                     }
                 }
-                acc.finish(self.kernel.lengthscales())
+                Ok(acc.finish(self.kernel.lengthscales()))
             }
             Inner::Block(p) => {
                 let t = self.target;
@@ -904,7 +906,7 @@ impl CoregFactor {
                     };
                     source_gradient(&self.data, t, sb, &q, stack, &mut scratch, &mut acc);
                 }
-                acc.finish(self.kernel.lengthscales())
+                Ok(acc.finish(self.kernel.lengthscales()))
             }
         }
     }
@@ -1077,7 +1079,11 @@ impl Spec {
         match solver {
             SolverKind::Dense => {
                 let f = CoregFactor::dense(data, target, g.into_dense(), kernel, noise, jitter)?;
-                let parts = gradient.then(|| f.gradient_parts());
+                let parts = if gradient {
+                    Some(f.gradient_parts()?)
+                } else {
+                    None
+                };
                 Ok((f, parts))
             }
             SolverKind::Block => {

@@ -468,14 +468,15 @@ impl<K: CoregKernel> CoregGp<K> {
         self.factor.log_marginal_likelihood()
     }
 
-    /// ∂ log p(y) / ∂θ for every parameter.
-    pub fn gradient(&self) -> CoregGradient {
-        let parts = self.factor.gradient_parts();
-        CoregGradient {
+    /// ∂ log p(y) / ∂θ for every parameter ([`FleetError::Gp`] with gp-core's allocation error
+    /// when the dense solver's C⁻¹ cannot be allocated).
+    pub fn gradient(&self) -> Result<CoregGradient> {
+        let parts = self.factor.gradient_parts()?;
+        Ok(CoregGradient {
             g_params: self.kernel.g_gradient(&parts.block_sums),
             lengthscales: parts.lengthscales,
             noise_variance: parts.noise_variance,
-        }
+        })
     }
 
     /// Latent predictive mean and variance of the target at the rows of `x_star`.
@@ -560,8 +561,8 @@ impl FleetGp {
     }
 
     /// The gradient split by parameter kind.
-    pub fn fleet_gradient(&self) -> FleetGradient {
-        let g = self.gradient();
+    pub fn fleet_gradient(&self) -> Result<FleetGradient> {
+        let g = self.gradient()?;
         let n = self.kernel.members() - 1;
         let kappa = g.g_params[2 * n..].to_vec();
         let alpha = self
@@ -571,14 +572,14 @@ impl FleetGp {
             .zip(&kappa)
             .map(|(a, gk)| 2.0 * a * gk)
             .collect();
-        FleetGradient {
+        Ok(FleetGradient {
             lengthscales: g.lengthscales,
             w_target: g.g_params[..n].to_vec(),
             w_source: g.g_params[n..2 * n].to_vec(),
             kappa,
             alpha,
             noise_variance: g.noise_variance,
-        }
+        })
     }
 }
 

@@ -78,7 +78,7 @@ fn eval_matches_gpy_at_fixed_hyperparameters() {
         let lml = gp.log_marginal_likelihood();
         let want = expected["log_marginal_likelihood"].as_f64().unwrap();
         assert!(rel(lml, want) < 1e-8, "{solver:?}: lml {lml} vs GPy {want}");
-        let g = gp.fleet_gradient();
+        let g = gp.fleet_gradient().unwrap();
         for (key, got) in [
             ("lengthscales", &g.lengthscales),
             ("w_target", &g.w_target),

@@ -102,7 +102,7 @@ proptest! {
         let tol = if block.jitter() > 0.0 || noise < 1e-3 { 1e-5 } else { 1e-9 };
         let (lb, ld) = (block.log_marginal_likelihood(), dense.log_marginal_likelihood());
         prop_assert!(rel_close(lb, ld, tol), "lml block {lb} dense {ld}");
-        let (gb, gd) = (block.gradient(), dense.gradient());
+        let (gb, gd) = (block.gradient().unwrap(), dense.gradient().unwrap());
         let grad_tol = if tol > 1e-9 { 1e-3 } else { 1e-7 };
         for (a, b) in gb.lengthscales.iter().chain(&gb.g_params).chain([&gb.noise_variance])
             .zip(gd.lengthscales.iter().chain(&gd.g_params).chain([&gd.noise_variance]))
@@ -178,7 +178,7 @@ fn fleet_gradient_matches_finite_differences_for_every_parameter_kind() {
                 &JitterPolicy::none(),
             )
             .unwrap();
-            let grad = gp.fleet_gradient();
+            let grad = gp.fleet_gradient().unwrap();
             let (ls, gp0) = (kernel.lengthscales().to_vec(), kernel.g_params());
             fd_check("lengthscales", &grad.lengthscales, &ls, |x| {
                 lml(x, &gp0, noise)
@@ -241,7 +241,7 @@ fn icm_gradient_matches_finite_differences() {
         &JitterPolicy::none(),
     )
     .unwrap();
-    let grad = gp.gradient();
+    let grad = gp.gradient().unwrap();
     let (ls, g0) = (kernel.lengthscales().to_vec(), kernel.g_params());
     fd_check("icm lengthscales", &grad.lengthscales, &ls, |x| lml(x, &g0));
     fd_check("icm W and kappa", &grad.g_params, &g0, |x| lml(&ls, x));

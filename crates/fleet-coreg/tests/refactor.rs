@@ -48,7 +48,7 @@ fn kernel(rng: &mut ChaCha8Rng, m: usize, target: usize, dims: usize) -> FleetKe
 fn bits(f: &CoregFactor, k: &FleetKernel) -> Vec<u64> {
     let mut out = vec![f.log_marginal_likelihood().to_bits(), f.jitter().to_bits()];
     out.extend(f.alpha().iter().flatten().map(|v| v.to_bits()));
-    let parts = f.gradient_parts();
+    let parts = f.gradient_parts().unwrap();
     let m = k.members();
     out.extend(
         (0..m)
@@ -119,7 +119,7 @@ fn refactor_and_arrowhead_give_the_bits_of_a_fresh_dense_g_factorisation() {
             let f = f
                 .refactor(k2.g(), k2.lengthscales(), 2.0 * noise + 1e-3, &jitter)
                 .unwrap();
-            let _ = f.gradient_parts();
+            let _ = f.gradient_parts().unwrap();
             let f = f
                 .refactor(k3.arrowhead(), k3.lengthscales(), noise, &jitter)
                 .unwrap();
@@ -132,7 +132,7 @@ fn refactor_and_arrowhead_give_the_bits_of_a_fresh_dense_g_factorisation() {
                 .unwrap();
             assert_eq!(
                 parts,
-                f.gradient_parts(),
+                f.gradient_parts().unwrap(),
                 "{sizes:?} {solver:?} refactor_with_gradient"
             );
             let (fresh, parts) = CoregFactor::new_with_gradient(
@@ -147,7 +147,7 @@ fn refactor_and_arrowhead_give_the_bits_of_a_fresh_dense_g_factorisation() {
             .unwrap();
             assert_eq!(
                 parts,
-                fresh.gradient_parts(),
+                fresh.gradient_parts().unwrap(),
                 "{sizes:?} {solver:?} new_with_gradient"
             );
             assert_eq!(

@@ -237,12 +237,14 @@ impl CholeskyFactor {
     }
 
     /// The inverse (L Lᵀ)⁻¹ as a dense symmetric matrix (two n × n matrices: the result and
-    /// L⁻¹). [`CholeskyFactor::for_each_inverse_block`] gives the same numbers a block of
+    /// L⁻¹, both allocated fallibly: [`GpError::Allocation`] when they cannot be had).
+    /// [`CholeskyFactor::for_each_inverse_block`] gives the same numbers to round-off a block of
     /// columns at a time.
-    pub fn inverse(&self) -> Mat<f64> {
+    pub fn inverse(&self) -> Result<Mat<f64>> {
         let n = self.dim();
-        let mut out = Mat::<f64>::zeros(n, n);
-        let mut scratch = MemBuffer::new(llt::inverse::inverse_scratch::<f64>(n, Par::Seq));
+        let mut out = try_zeros(n, n, "the inverse covariance C⁻¹")?;
+        let mut scratch = MemBuffer::try_new(llt::inverse::inverse_scratch::<f64>(n, Par::Seq))
+            .map_err(|_| allocation_error("the scratch space of C⁻¹", n, n))?;
         llt::inverse::inverse(
             out.as_mut(),
             self.l.as_ref(),
@@ -255,7 +257,7 @@ impl CholeskyFactor {
                 out[(i, j)] = out[(j, i)];
             }
         }
-        out
+        Ok(out)
     }
 
     /// Calls `f(j0, block)` for consecutive blocks of at most `width` columns of C⁻¹ =

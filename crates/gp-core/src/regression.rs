@@ -247,7 +247,7 @@ impl ExactGp {
     /// [`ExactGp::gradient`] with C⁻¹ from faer's dense inverse: the numbers every fit up to
     /// [`DENSE_INVERSE_MAX`] points has always seen (the blocks agree to round-off, not bits).
     fn gradient_dense_inverse(&self) -> Result<LmlGradient> {
-        let c_inv = self.factor.inverse();
+        let c_inv = self.factor.inverse()?;
         let mut sums = self.gradient_sums();
         sums.add_block(0, c_inv.as_ref());
         Ok(sums.finish(&self.kernel))
@@ -460,7 +460,7 @@ mod tests {
     fn dense_gradient(gp: &ExactGp) -> (Vec<f64>, Vec<f64>) {
         let x = gp.inputs();
         let n = x.nrows();
-        let c_inv = gp.factor().inverse();
+        let c_inv = gp.factor().inverse().unwrap();
         let mut dc = gp.kernel().gram_derivatives(x).unwrap();
         dc.push(Mat::identity(n, n));
         let a = gp.alpha();
@@ -510,7 +510,7 @@ mod tests {
                 &kernel,
                 gram.as_ref(),
                 gp.alpha(),
-                gp.factor().inverse().as_ref(),
+                gp.factor().inverse().unwrap().as_ref(),
             ));
             for width in [1, 3, 64, INVERSE_BLOCK_WIDTH] {
                 let blocks = flat(&gp.gradient_in_blocks(width).unwrap());

@@ -349,7 +349,7 @@ impl ValueGp {
         let x = support.matrix();
         let kernel = SquaredExponential::new(signal_variance, lengthscales.clone())?;
         let gp = ExactGp::fit(x.as_ref(), values, kernel, noise_variance, jitter)?;
-        let k_inv = gp.factor().inverse();
+        let k_inv = gp.factor().inverse()?;
         let beta = gp.alpha().to_vec();
         Ok(Self {
             function: ValueFunction {
