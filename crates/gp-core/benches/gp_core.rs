@@ -23,18 +23,7 @@ fn bench(c: &mut Criterion) {
             .map(|i| (x[(i, 0)]).sin() + 0.5 * x[(i, 1)] * x[(i, 2)])
             .collect();
         let kernel = SquaredExponential::new(1.0, vec![0.8, 1.2, 1.5]).unwrap();
-        group.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
-            b.iter(|| {
-                log_marginal_likelihood_and_gradient(
-                    x.as_ref(),
-                    &y,
-                    &kernel,
-                    1e-2,
-                    &JitterPolicy::default(),
-                )
-                .unwrap()
-            })
-        });
+        bench_lml(&mut group, &x, &y, &kernel);
     }
     group.finish();
 }
@@ -52,19 +41,33 @@ fn bench_large(c: &mut Criterion) {
         .map(|i| x[(i, 0)].sin() + 0.1 * rng.random::<f64>())
         .collect();
     let kernel = SquaredExponential::new(1.0, vec![0.8]).unwrap();
-    group.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
-        b.iter(|| {
-            log_marginal_likelihood_and_gradient(
-                x.as_ref(),
-                &y,
-                &kernel,
-                1e-2,
-                &JitterPolicy::default(),
-            )
-            .unwrap()
-        })
-    });
+    bench_lml(&mut group, &x, &y, &kernel);
     group.finish();
+}
+
+/// Times the log likelihood + gradient at noise 1e-2, labelled by the number of points.
+fn bench_lml(
+    group: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    x: &Mat<f64>,
+    y: &[f64],
+    kernel: &SquaredExponential,
+) {
+    group.bench_with_input(
+        BenchmarkId::from_parameter(x.nrows()),
+        &x.nrows(),
+        |b, _| {
+            b.iter(|| {
+                log_marginal_likelihood_and_gradient(
+                    x.as_ref(),
+                    y,
+                    kernel,
+                    1e-2,
+                    &JitterPolicy::default(),
+                )
+                .unwrap()
+            })
+        },
+    );
 }
 
 criterion_group!(benches, bench, bench_large);

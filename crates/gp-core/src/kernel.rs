@@ -130,15 +130,14 @@ impl SquaredExponential {
     /// K(A, B) without validation; the caller guarantees matching, finite inputs. Fails only
     /// when the matrix cannot be allocated.
     pub fn cross_unchecked(&self, a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Result<Mat<f64>> {
-        let mut k = scaled_sq_dist(a, b, &self.lengthscales)?;
-        for j in 0..k.ncols() {
-            se_from_sq_dist(k.col_as_slice_mut(j), self.variance);
-        }
+        let (na, nb) = (a.nrows(), b.nrows());
+        let mut k = crate::alloc::try_zeros(na, nb, "a cross-covariance K(A, B)")?;
+        self.cross_into(a, b, &mut k);
         Ok(k)
     }
 
-    /// [`SquaredExponential::cross_unchecked`] written into `out`, bit for bit the same values.
-    /// `out` keeps its allocation when it already has the shape `a.nrows() × b.nrows()`;
+    /// K(A, B) without validation, written into `out` (what [`SquaredExponential::cross_unchecked`]
+    /// returns in a new matrix). `out` keeps its allocation when it already has the shape `a.nrows() × b.nrows()`;
     /// otherwise it is replaced.
     pub fn cross_into(&self, a: MatRef<'_, f64>, b: MatRef<'_, f64>, out: &mut Mat<f64>) {
         let (na, nb) = (a.nrows(), b.nrows());
@@ -237,57 +236,6 @@ impl SquaredExponential {
         }
         Ok(out)
     }
-}
-
-/// Σ_d (a_id − b_jd)² / l_d² for every pair of rows, accumulated per dimension. Fails only when
-/// the `a.nrows() × b.nrows()` matrix cannot be allocated.
-pub fn scaled_sq_dist(
-    a: MatRef<'_, f64>,
-    b: MatRef<'_, f64>,
-    lengthscales: &[f64],
-) -> Result<Mat<f64>> {
-    let (na, nb) = (a.nrows(), b.nrows());
-    let mut out = crate::alloc::try_zeros(na, nb, "a cross-covariance K(A, B)")?;
-    crate::simd::dispatch(
-        #[inline(always)]
-        || {
-            let mut col_a = vec![0.0; na];
-            for (d, &l) in lengthscales.iter().enumerate() {
-                let inv_l = 1.0 / l;
-                for (i, c) in col_a.iter_mut().enumerate() {
-                    *c = a[(i, d)] * inv_l;
-                }
-                for j in 0..nb {
-                    let bj = b[(j, d)] * inv_l;
-                    for (o, &ai) in out.col_as_slice_mut(j).iter_mut().zip(&col_a) {
-                        let r = ai - bj;
-                        *o += r * r;
-                    }
-                }
-            }
-        },
-    );
-    Ok(out)
-}
-
-/// The lower triangle (diagonal included) of [`scaled_sq_dist`]`(x, x)`; the upper part is
-/// zero. Fails only when the n × n matrix cannot be allocated.
-pub fn scaled_sq_dist_lower(x: MatRef<'_, f64>, lengthscales: &[f64]) -> Result<Mat<f64>> {
-    let n = x.nrows();
-    let mut out = crate::alloc::try_zeros(n, n, "a matrix of squared distances")?;
-    scaled_sq_dist_lower_into(x, lengthscales, out.as_mut());
-    Ok(out)
-}
-
-/// Writes the lower triangle of [`scaled_sq_dist`]`(x, x)` into that of `out` (n × n); the
-/// strictly upper part is left alone.
-fn scaled_sq_dist_lower_into(x: MatRef<'_, f64>, lengthscales: &[f64], out: MatMut<'_, f64>) {
-    let inputs = ScaledInputs::new(x, lengthscales);
-    fill_lower_columns(
-        out,
-        #[inline(always)]
-        |j, col| inputs.sq_dist_column(j, col),
-    );
 }
 
 /// Calls `f(j, column)` with rows j.. of every column j of the square matrix `m`, run with the
@@ -396,16 +344,17 @@ fn with_columns<R>(x: MatRef<'_, f64>, f: impl FnOnce(Columns<'_>) -> R) -> R {
     }
 }
 
-/// (a/l − c)² with c a scaled coordinate: one dimension's term of [`scaled_sq_dist`], with the
-/// same operations (a · (1/l), then the difference), so the same bits. The first dimension's
-/// term equals 0 + r² exactly, which is how the distances start there.
+/// (a/l − c)² with c a scaled coordinate: one dimension's term of a squared scaled distance
+/// Σ_d (a_d/l_d − b_d/l_d)², with the operations of [`ScaledInputs`] (a · (1/l), then the
+/// difference), so the same bits. The first dimension's term equals 0 + r² exactly, which is
+/// how the distances start there.
 #[inline(always)]
 fn sq_dev(a: f64, inv_l: f64, c: f64) -> f64 {
     let r = a * inv_l - c;
     r * r
 }
 
-/// out_i += (a_i/l − c)² (the later dimensions of [`scaled_sq_dist`]).
+/// out_i += (a_i/l − c)² (the later dimensions of a squared scaled distance).
 #[inline(always)]
 fn accumulate_sq_dev(out: &mut [f64], a: &[f64], inv_l: f64, c: f64) {
     for (o, &ai) in out.iter_mut().zip(a) {

@@ -310,35 +310,6 @@ impl BlockSums<'_> {
     }
 }
 
-/// ½ tr((ααᵀ − C⁻¹) ∂C/∂θ) for the SE-ARD kernel plus white noise, given K (only its strictly
-/// lower triangle is read: the diagonal is s², so C may be passed in its place), α and C⁻¹.
-///
-/// Only the lower triangle is visited: Q = ααᵀ − C⁻¹ and every ∂C/∂θ are symmetric.
-/// [`ExactGp::gradient`] computes the same sums without K or C⁻¹ in memory.
-pub fn se_gradient(
-    x: MatRef<'_, f64>,
-    kernel: &SquaredExponential,
-    gram: MatRef<'_, f64>,
-    alpha: &[f64],
-    c_inv: MatRef<'_, f64>,
-) -> LmlGradient {
-    let n = x.nrows();
-    let s2 = kernel.variance();
-    let mut sums = SeGradientSums::new(x);
-    let (mut c_buf, mut k_buf) = (Vec::new(), Vec::new());
-    crate::simd::dispatch(
-        #[inline(always)]
-        || {
-            for j in 0..n {
-                let c_col = &column(c_inv, j, &mut c_buf)[j..];
-                let k_col = &column(gram, j, &mut k_buf)[j + 1..];
-                sums.add_column(j, alpha, s2, c_col, k_col);
-            }
-        },
-    );
-    sums.finish(kernel)
-}
-
 /// The running sums of ½ tr(Q ∂C/∂θ), Q = ααᵀ − C⁻¹, fed the lower triangle one column at a
 /// time, in column order (so that every way of producing the columns adds in the same order).
 struct SeGradientSums {
@@ -438,6 +409,35 @@ mod tests {
     use super::*;
     use rand::{RngExt, SeedableRng};
     use rand_chacha::ChaCha8Rng;
+
+    /// ½ tr((ααᵀ − C⁻¹) ∂C/∂θ) for the SE-ARD kernel plus white noise, given K (only its strictly
+    /// lower triangle is read: the diagonal is s², so C may be passed in its place), α and C⁻¹.
+    ///
+    /// Only the lower triangle is visited: Q = ααᵀ − C⁻¹ and every ∂C/∂θ are symmetric.
+    /// What `ExactGp::gradient` computed before it went blockwise, kept as a reference.
+    fn se_gradient(
+        x: MatRef<'_, f64>,
+        kernel: &SquaredExponential,
+        gram: MatRef<'_, f64>,
+        alpha: &[f64],
+        c_inv: MatRef<'_, f64>,
+    ) -> LmlGradient {
+        let n = x.nrows();
+        let s2 = kernel.variance();
+        let mut sums = SeGradientSums::new(x);
+        let (mut c_buf, mut k_buf) = (Vec::new(), Vec::new());
+        crate::simd::dispatch(
+            #[inline(always)]
+            || {
+                for j in 0..n {
+                    let c_col = &column(c_inv, j, &mut c_buf)[j..];
+                    let k_col = &column(gram, j, &mut k_buf)[j + 1..];
+                    sums.add_column(j, alpha, s2, c_col, k_col);
+                }
+            },
+        );
+        sums.finish(kernel)
+    }
 
     /// A random SE-ARD problem: inputs in [−2, 2]^D, smooth targets plus noise.
     fn problem(seed: u64, n: usize, dims: usize) -> (Mat<f64>, Vec<f64>, SquaredExponential, f64) {
