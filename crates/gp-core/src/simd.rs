@@ -25,15 +25,22 @@ pub fn set_enabled(enabled: bool) {
 pub fn dispatch<R>(f: impl FnOnce() -> R) -> R {
     #[cfg(target_arch = "x86_64")]
     {
-        if ENABLED.load(Ordering::Relaxed)
-            && std::is_x86_feature_detected!("avx2")
-            && std::is_x86_feature_detected!("fma")
-        {
+        if avx2_fma() {
             // SAFETY: the CPU supports both features (checked just above).
             return unsafe { with_avx2_fma(f) };
         }
     }
     f()
+}
+
+/// Whether the fast paths are on and the CPU has AVX2 and FMA (the standard library caches the
+/// detection).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn avx2_fma() -> bool {
+    ENABLED.load(Ordering::Relaxed)
+        && std::is_x86_feature_detected!("avx2")
+        && std::is_x86_feature_detected!("fma")
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -52,11 +59,7 @@ unsafe fn with_avx2_fma<R>(f: impl FnOnce() -> R) -> R {
 pub fn dispatch_wide<R>(f: impl FnOnce() -> R) -> R {
     #[cfg(target_arch = "x86_64")]
     {
-        if ENABLED.load(Ordering::Relaxed)
-            && std::is_x86_feature_detected!("avx512f")
-            && std::is_x86_feature_detected!("avx2")
-            && std::is_x86_feature_detected!("fma")
-        {
+        if avx2_fma() && std::is_x86_feature_detected!("avx512f") {
             // SAFETY: the CPU supports all three (checked just above).
             return unsafe { with_avx512(f) };
         }
