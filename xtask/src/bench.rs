@@ -101,7 +101,7 @@ fn new_factor(
     data: &Arc<FleetData>,
     kernel: &FleetKernel,
     solver: SolverKind,
-) -> Result<CoregFactor, String> {
+) -> anyhow::Result<CoregFactor> {
     CoregFactor::new(
         data.clone(),
         0,
@@ -111,12 +111,12 @@ fn new_factor(
         solver,
         &JitterPolicy::default(),
     )
-    .map_err(|e| e.to_string())
+    .map_err(anyhow::Error::from)
 }
 
 /// Likelihood and gradient of a factor, as the optimiser's objective computes them.
-fn evaluate(f: &CoregFactor, kernel: &FleetKernel) -> Result<(), String> {
-    let parts = f.gradient_parts().map_err(|e| e.to_string())?;
+fn evaluate(f: &CoregFactor, kernel: &FleetKernel) -> anyhow::Result<()> {
+    let parts = f.gradient_parts().map_err(anyhow::Error::from)?;
     std::hint::black_box((
         f.log_marginal_likelihood(),
         kernel.g_gradient(&parts.block_sums),
@@ -131,7 +131,7 @@ fn time_fresh(
     kernel: &FleetKernel,
     solver: SolverKind,
     reps: usize,
-) -> Result<f64, String> {
+) -> anyhow::Result<f64> {
     let mut best = f64::INFINITY;
     for _ in 0..reps {
         let start = Instant::now();
@@ -144,7 +144,7 @@ fn time_fresh(
 
 /// Seconds of one optimiser-style block evaluation (refactorised in the previous one's storage):
 /// the best of `reps`, after one warm-up evaluation.
-fn time_reused(data: &Arc<FleetData>, kernel: &FleetKernel, reps: usize) -> Result<f64, String> {
+fn time_reused(data: &Arc<FleetData>, kernel: &FleetKernel, reps: usize) -> anyhow::Result<f64> {
     let mut f = new_factor(data, kernel, SolverKind::Block)?;
     evaluate(&f, kernel)?;
     let mut best = f64::INFINITY;
@@ -157,7 +157,7 @@ fn time_reused(data: &Arc<FleetData>, kernel: &FleetKernel, reps: usize) -> Resu
                 NOISE,
                 &JitterPolicy::default(),
             )
-            .map_err(|e| e.to_string())?;
+            .map_err(anyhow::Error::from)?;
         evaluate(&f, kernel)?;
         best = best.min(start.elapsed().as_secs_f64());
     }
@@ -174,7 +174,7 @@ fn ms(seconds: f64) -> String {
     format!("{:.3} ms", seconds * 1e3)
 }
 
-pub fn fleet_scaling(out_dir: &Path, max_members: usize, check: bool) -> Result<(), String> {
+pub fn fleet_scaling(out_dir: &Path, max_members: usize, check: bool) -> anyhow::Result<()> {
     let mut rows = Vec::new();
     let mut dense_estimate = 0.0f64;
     let mut last_dense: Option<(usize, f64)> = None;
@@ -269,7 +269,8 @@ pub fn fleet_scaling(out_dir: &Path, max_members: usize, check: bool) -> Result<
     }
 
     let dir = out_dir.join("bench");
-    std::fs::create_dir_all(&dir).map_err(|e| format!("creating {}: {e}", dir.display()))?;
+    std::fs::create_dir_all(&dir)
+        .map_err(|e| anyhow::anyhow!("creating {}: {e}", dir.display()))?;
     let path = dir.join("fleet_scaling.json");
     let missed = goals.iter().filter(|g| !g.met).count();
     let report = Report {
@@ -279,12 +280,12 @@ pub fn fleet_scaling(out_dir: &Path, max_members: usize, check: bool) -> Result<
     };
     std::fs::write(
         &path,
-        serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?,
+        serde_json::to_string_pretty(&report).map_err(anyhow::Error::from)?,
     )
-    .map_err(|e| format!("writing {}: {e}", path.display()))?;
+    .map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))?;
     eprintln!("wrote {}", path.display());
     if check && missed > 0 {
-        return Err(format!("{missed} speed goal(s) missed"));
+        return Err(anyhow::anyhow!("{missed} speed goal(s) missed"));
     }
     Ok(())
 }

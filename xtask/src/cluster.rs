@@ -14,7 +14,7 @@ use std::time::{Duration, Instant};
 use serde_json::Value;
 
 use crate::progress::duration;
-use crate::report::{Study, load_records, load_study, run_key};
+use fwpi::study::{RunRecord, Study, load_records, load_study};
 
 /// What to check.
 #[derive(Debug, Clone)]
@@ -41,13 +41,13 @@ fn repo_root() -> PathBuf {
         .map_or_else(|| PathBuf::from("."), Path::to_path_buf)
 }
 
-fn command_output(cmd: &mut Command) -> Result<String, String> {
+fn command_output(cmd: &mut Command) -> anyhow::Result<String> {
     let shown = format!("{cmd:?}");
     let out = cmd
         .output()
-        .map_err(|e| format!("{shown}: {e} (is Slurm installed and on PATH?)"))?;
+        .map_err(|e| anyhow::anyhow!("{shown}: {e} (is Slurm installed and on PATH?)"))?;
     if !out.status.success() {
-        return Err(format!(
+        return Err(anyhow::anyhow!(
             "{shown}: {}: {}",
             out.status,
             String::from_utf8_lossy(&out.stderr).trim()
@@ -57,17 +57,17 @@ fn command_output(cmd: &mut Command) -> Result<String, String> {
 }
 
 /// `sbatch --parsable` prints `ID` or `ID;CLUSTER`.
-fn job_id(parsable: &str) -> Result<String, String> {
+fn job_id(parsable: &str) -> anyhow::Result<String> {
     let id = parsable.split(';').next().unwrap_or("").trim();
     if id.is_empty() || !id.bytes().all(|b| b.is_ascii_digit()) {
-        return Err(format!("sbatch printed {parsable:?}, not a job id"));
+        return Err(anyhow::anyhow!("sbatch printed {parsable:?}, not a job id"));
     }
     Ok(id.to_string())
 }
 
 /// The states of a job's tasks (one for a plain job, one per task for an array) from
 /// `scontrol show job -o`, as (JobState, ExitCode) pairs.
-fn job_states(id: &str) -> Result<Vec<(String, String)>, String> {
+fn job_states(id: &str) -> anyhow::Result<Vec<(String, String)>> {
     let text = command_output(Command::new("scontrol").args(["show", "job", "-o", id]))?;
     let field = |line: &str, name: &str| {
         line.split_whitespace()
@@ -96,8 +96,8 @@ fn finished(state: &str) -> bool {
 }
 
 /// A record as JSON without its timings.
-fn untimed(r: &fwpi::RunRecord) -> Result<Value, String> {
-    let mut v = serde_json::to_value(r).map_err(|e| e.to_string())?;
+fn untimed(r: &RunRecord) -> anyhow::Result<Value> {
+    let mut v = serde_json::to_value(r).map_err(anyhow::Error::from)?;
     if let Value::Object(m) = &mut v {
         for f in TIMING_FIELDS {
             m.remove(f);
@@ -108,10 +108,10 @@ fn untimed(r: &fwpi::RunRecord) -> Result<Value, String> {
 
 /// Every record of a study directory by run key, timings removed; errors on duplicates,
 /// unreadable lines and runs that failed, which a clean check must not have.
-fn untimed_records(out: &Path) -> Result<BTreeMap<String, Value>, String> {
+fn untimed_records(out: &Path) -> anyhow::Result<BTreeMap<String, Value>> {
     let loaded = load_records(out)?;
     if loaded.duplicates > 0 || !loaded.skipped_lines.is_empty() || !loaded.failures.is_empty() {
-        return Err(format!(
+        return Err(anyhow::anyhow!(
             "{}: {} duplicate records, {} unreadable lines, {} failed runs",
             out.display(),
             loaded.duplicates,
@@ -122,7 +122,7 @@ fn untimed_records(out: &Path) -> Result<BTreeMap<String, Value>, String> {
     loaded
         .records
         .iter()
-        .map(|r| Ok((run_key(r), untimed(r)?)))
+        .map(|r| Ok((r.key().to_string(), untimed(r)?)))
         .collect()
 }
 
@@ -158,7 +158,7 @@ pub fn differences(want: &BTreeMap<String, Value>, got: &BTreeMap<String, Value>
 /// `summary.json` without what depends on timing: keys that end in `seconds`, `threads`, and of
 /// the paper's claims those that weigh timings (claim (vi): is the fleet model cheaper to fit
 /// than icm), of which only the id is kept.
-fn untimed_summary(out: &Path) -> Result<Value, String> {
+fn untimed_summary(out: &Path) -> anyhow::Result<Value> {
     fn strip(v: &mut Value) {
         match v {
             Value::Object(m) => {
@@ -170,10 +170,10 @@ fn untimed_summary(out: &Path) -> Result<Value, String> {
         }
     }
     let path = out.join("summary.json");
-    let text =
-        std::fs::read_to_string(&path).map_err(|e| format!("reading {}: {e}", path.display()))?;
+    let text = std::fs::read_to_string(&path)
+        .map_err(|e| anyhow::anyhow!("reading {}: {e}", path.display()))?;
     let mut v: Value =
-        serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+        serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     strip(&mut v);
     if let Some(Value::Array(claims)) = v.get_mut("claims") {
         for c in claims {
@@ -209,25 +209,27 @@ fn json_differences(a: &Value, b: &Value, path: &str, out: &mut Vec<String>) {
     }
 }
 
-fn remove_dir(path: &Path) -> Result<(), String> {
+fn remove_dir(path: &Path) -> anyhow::Result<()> {
     match std::fs::remove_dir_all(path) {
         Ok(()) => Ok(()),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
-        Err(e) => Err(format!("removing {}: {e}", path.display())),
+        Err(e) => Err(anyhow::anyhow!("removing {}: {e}", path.display())),
     }
 }
 
 /// Runs the check; Ok only if the array's merged records equal the unsharded study's.
-pub fn check(options: &Options) -> Result<(), String> {
+pub fn check(options: &Options) -> anyhow::Result<()> {
     if options.shards == 0 || options.cpus_per_task == 0 {
-        return Err("--shards and --cpus-per-task must be at least 1".into());
+        return Err(anyhow::anyhow!(
+            "--shards and --cpus-per-task must be at least 1"
+        ));
     }
     let root = repo_root();
     // The binary cargo just built for `cargo xtask`: the array runs exactly this build.
-    let exe = std::env::current_exe().map_err(|e| format!("locating this binary: {e}"))?;
+    let exe = std::env::current_exe().map_err(|e| anyhow::anyhow!("locating this binary: {e}"))?;
     let nodes =
         command_output(Command::new("sinfo").args(["-h", "-o", "%D %c %t"])).map_err(|e| {
-            format!(
+            anyhow::anyhow!(
                 "no Slurm to submit to ({e}); on one machine start one with `sudo \
                  scripts/slurm-single-node.sh start`"
             )
@@ -242,7 +244,8 @@ pub fn check(options: &Options) -> Result<(), String> {
     for d in [&unsharded, &sharded, &logs] {
         remove_dir(d)?;
     }
-    std::fs::create_dir_all(&logs).map_err(|e| format!("creating {}: {e}", logs.display()))?;
+    std::fs::create_dir_all(&logs)
+        .map_err(|e| anyhow::anyhow!("creating {}: {e}", logs.display()))?;
 
     // 1. The unsharded study, here, on all cores.
     let jobs = std::thread::available_parallelism().map_or(1, |n| n.get());
@@ -259,15 +262,15 @@ pub fn check(options: &Options) -> Result<(), String> {
         .arg(&unsharded)
         .args(["--jobs", &jobs.to_string()])
         .status()
-        .map_err(|e| format!("running {}: {e}", exe.display()))?;
+        .map_err(|e| anyhow::anyhow!("running {}: {e}", exe.display()))?;
     if !status.success() {
-        return Err(format!("the unsharded study failed: {status}"));
+        return Err(anyhow::anyhow!("the unsharded study failed: {status}"));
     }
     let unsharded_wall = t.elapsed();
 
     // 2. The array and its merge job, as docs/cluster.md submits them.
     let scripts = root.join("scripts");
-    let sbatch = |args: &[String], script: &str, extra: &[String]| -> Result<String, String> {
+    let sbatch = |args: &[String], script: &str, extra: &[String]| -> anyhow::Result<String> {
         let mut cmd = Command::new("sbatch");
         cmd.arg("--parsable")
             .args(args)
@@ -320,7 +323,7 @@ pub fn check(options: &Options) -> Result<(), String> {
         if t.elapsed() > options.timeout {
             // Only the two jobs this check submitted.
             let _ = Command::new("scancel").args([&array, &merge]).status();
-            return Err(format!(
+            return Err(anyhow::anyhow!(
                 "timed out after {}: jobs {array} and {merge} cancelled; logs in {}",
                 duration(options.timeout),
                 logs.display()
@@ -348,7 +351,7 @@ pub fn check(options: &Options) -> Result<(), String> {
         .map(|(s, code)| format!("{s} (exit {code})"))
         .collect();
     if !bad.is_empty() || merge_state.0 != "COMPLETED" || merge_state.1 != "0:0" {
-        return Err(format!(
+        return Err(anyhow::anyhow!(
             "array tasks not all completed ({}), merge job {} (exit {}); logs in {}",
             if bad.is_empty() {
                 "they did".to_string()
@@ -435,7 +438,7 @@ pub fn check(options: &Options) -> Result<(), String> {
         for p in problems.iter().take(20) {
             eprintln!("  {p}");
         }
-        Err(format!(
+        Err(anyhow::anyhow!(
             "cluster-check failed: {} difference(s); outputs in {}",
             problems.len(),
             dir.display()

@@ -77,8 +77,8 @@ pub struct Output {
     correlation: Option<Vec<Vec<f64>>>,
 }
 
-fn parse(text: &str) -> Result<Input, String> {
-    serde_json::from_str(text).map_err(|e| format!("invalid input JSON: {e}"))
+fn parse(text: &str) -> anyhow::Result<Input> {
+    serde_json::from_str(text).map_err(|e| anyhow::anyhow!("invalid input JSON: {e}"))
 }
 
 fn rows(m: &Mat<f64>) -> Vec<Vec<f64>> {
@@ -87,36 +87,36 @@ fn rows(m: &Mat<f64>) -> Vec<Vec<f64>> {
         .collect()
 }
 
-fn data_of(input: &Input) -> Result<FleetData, String> {
+fn data_of(input: &Input) -> anyhow::Result<FleetData> {
     let members: Vec<(Vec<Vec<f64>>, Vec<f64>)> = input
         .members
         .iter()
         .map(|m| (m.x.clone(), m.y.clone()))
         .collect();
-    FleetData::from_rows(&members).map_err(|e| e.to_string())
+    FleetData::from_rows(&members).map_err(anyhow::Error::from)
 }
 
-fn test_inputs(input: &Input, dims: usize) -> Result<Mat<f64>, String> {
+fn test_inputs(input: &Input, dims: usize) -> anyhow::Result<Mat<f64>> {
     if input.test_x.is_empty() {
         return Ok(Mat::zeros(0, dims));
     }
-    gp_core::matrix_from_rows(&input.test_x).map_err(|e| format!("test_x: {e}"))
+    gp_core::matrix_from_rows(&input.test_x).map_err(|e| anyhow::anyhow!("test_x: {e}"))
 }
 
-fn solver_of(input: &Input) -> Result<SolverKind, String> {
+fn solver_of(input: &Input) -> anyhow::Result<SolverKind> {
     match input.solver.as_deref() {
         None | Some("block") => Ok(SolverKind::Block),
         Some("dense") => Ok(SolverKind::Dense),
-        Some(other) => Err(format!("unknown solver {other:?} (block or dense)")),
+        Some(other) => Err(anyhow::anyhow!("unknown solver {other:?} (block or dense)")),
     }
 }
 
 /// The plain-GP training set of `single` (the target's samples) or `joint` (all pooled).
-fn plain_training_set(input: &Input, data: &FleetData) -> Result<(Mat<f64>, Vec<f64>), String> {
+fn plain_training_set(input: &Input, data: &FleetData) -> anyhow::Result<(Mat<f64>, Vec<f64>)> {
     match input.model.as_str() {
         "single" => {
             if input.target >= data.members() {
-                return Err(format!(
+                return Err(anyhow::anyhow!(
                     "target {} out of range for {} members",
                     input.target,
                     data.members()
@@ -131,14 +131,18 @@ fn plain_training_set(input: &Input, data: &FleetData) -> Result<(Mat<f64>, Vec<
     }
 }
 
-fn params<T: for<'de> Deserialize<'de>>(input: &Input) -> Result<T, String> {
-    let p = input.params.clone().ok_or("eval needs \"params\"")?;
-    serde_json::from_value(p).map_err(|e| format!("invalid params for model {}: {e}", input.model))
+fn params<T: for<'de> Deserialize<'de>>(input: &Input) -> anyhow::Result<T> {
+    let p = input
+        .params
+        .clone()
+        .ok_or_else(|| anyhow::anyhow!("eval needs \"params\""))?;
+    serde_json::from_value(p)
+        .map_err(|e| anyhow::anyhow!("invalid params for model {}: {e}", input.model))
 }
 
-fn fleet_output(gp: &FleetGp, x_star: &Mat<f64>, with_params: bool) -> Result<Output, String> {
-    let g = gp.fleet_gradient().map_err(|e| e.to_string())?;
-    let p = gp.predict(x_star.as_ref()).map_err(|e| e.to_string())?;
+fn fleet_output(gp: &FleetGp, x_star: &Mat<f64>, with_params: bool) -> anyhow::Result<Output> {
+    let g = gp.fleet_gradient().map_err(anyhow::Error::from)?;
+    let p = gp.predict(x_star.as_ref()).map_err(anyhow::Error::from)?;
     let k = gp.kernel();
     Ok(Output {
         model: "fleet".into(),
@@ -159,10 +163,10 @@ fn fleet_output(gp: &FleetGp, x_star: &Mat<f64>, with_params: bool) -> Result<Ou
     })
 }
 
-fn icm_output(gp: &IcmGp, x_star: &Mat<f64>, with_params: bool) -> Result<Output, String> {
-    let g = gp.gradient().map_err(|e| e.to_string())?;
+fn icm_output(gp: &IcmGp, x_star: &Mat<f64>, with_params: bool) -> anyhow::Result<Output> {
+    let g = gp.gradient().map_err(anyhow::Error::from)?;
     let m = gp.kernel().members();
-    let p = gp.predict(x_star.as_ref()).map_err(|e| e.to_string())?;
+    let p = gp.predict(x_star.as_ref()).map_err(anyhow::Error::from)?;
     let k = gp.kernel();
     let w_rows = |v: &[f64]| v.chunks(m).map(<[f64]>::to_vec).collect::<Vec<_>>();
     Ok(Output {
@@ -186,9 +190,9 @@ fn plain_output(
     gp: &ExactGp,
     x_star: &Mat<f64>,
     with_params: bool,
-) -> Result<Output, String> {
-    let g = gp.gradient().map_err(|e| e.to_string())?;
-    let p = gp.predict(x_star.as_ref()).map_err(|e| e.to_string())?;
+) -> anyhow::Result<Output> {
+    let g = gp.gradient().map_err(anyhow::Error::from)?;
+    let p = gp.predict(x_star.as_ref()).map_err(anyhow::Error::from)?;
     Ok(Output {
         model: model.into(),
         log_marginal_likelihood: gp.log_marginal_likelihood(),
@@ -205,7 +209,7 @@ fn plain_output(
 
 /// `gp eval`: everything at the given hyperparameters (no jitter is added in eval: the given
 /// noise variance goes onto the diagonal exactly, or the command fails).
-pub fn eval(text: &str) -> Result<Output, String> {
+pub fn eval(text: &str) -> anyhow::Result<Output> {
     let input = parse(text)?;
     let data = data_of(&input)?;
     let x_star = test_inputs(&input, data.dims())?;
@@ -222,7 +226,7 @@ pub fn eval(text: &str) -> Result<Output, String> {
                 &p.alpha,
                 p.lengthscales,
             )
-            .map_err(|e| e.to_string())?;
+            .map_err(anyhow::Error::from)?;
             let gp = FleetGp::new(
                 data,
                 input.target,
@@ -231,14 +235,14 @@ pub fn eval(text: &str) -> Result<Output, String> {
                 solver_of(&input)?,
                 &exact,
             )
-            .map_err(|e| e.to_string())?;
+            .map_err(anyhow::Error::from)?;
             fleet_output(&gp, &x_star, false)
         }
         "icm" => {
             let p: IcmParams = params(&input)?;
             let m = data.members();
             let kernel = IcmKernel::new(m, p.w.concat(), p.kappa, p.lengthscales)
-                .map_err(|e| e.to_string())?;
+                .map_err(anyhow::Error::from)?;
             let gp = IcmGp::new(
                 data,
                 input.target,
@@ -247,26 +251,26 @@ pub fn eval(text: &str) -> Result<Output, String> {
                 SolverKind::Dense,
                 &exact,
             )
-            .map_err(|e| e.to_string())?;
+            .map_err(anyhow::Error::from)?;
             icm_output(&gp, &x_star, false)
         }
         "single" | "joint" => {
             let p: PlainParams = params(&input)?;
             let (x, y) = plain_training_set(&input, &data)?;
             let kernel =
-                SquaredExponential::new(p.variance, p.lengthscales).map_err(|e| e.to_string())?;
+                SquaredExponential::new(p.variance, p.lengthscales).map_err(anyhow::Error::from)?;
             let gp = ExactGp::fit(x.as_ref(), &y, kernel, input.noise_variance, &exact)
-                .map_err(|e| e.to_string())?;
+                .map_err(anyhow::Error::from)?;
             plain_output(&input.model, &gp, &x_star, false)
         }
-        other => Err(format!(
+        other => Err(anyhow::anyhow!(
             "unknown model {other:?} (fleet, icm, single or joint)"
         )),
     }
 }
 
 /// `gp fit`: evidence maximisation at the fixed noise variance, then `eval` at the optimum.
-pub fn fit(text: &str, restarts: usize, seed: u64) -> Result<Output, String> {
+pub fn fit(text: &str, restarts: usize, seed: u64) -> anyhow::Result<Output> {
     let input = parse(text)?;
     let data = data_of(&input)?;
     let x_star = test_inputs(&input, data.dims())?;
@@ -281,12 +285,12 @@ pub fn fit(text: &str, restarts: usize, seed: u64) -> Result<Output, String> {
     match input.model.as_str() {
         "fleet" => {
             let gp =
-                FleetGp::fit(data, input.target, &config, &mut rng).map_err(|e| e.to_string())?;
+                FleetGp::fit(data, input.target, &config, &mut rng).map_err(anyhow::Error::from)?;
             fleet_output(&gp, &x_star, true)
         }
         "icm" => {
             let gp =
-                IcmGp::fit(data, input.target, &config, &mut rng).map_err(|e| e.to_string())?;
+                IcmGp::fit(data, input.target, &config, &mut rng).map_err(anyhow::Error::from)?;
             icm_output(&gp, &x_star, true)
         }
         "single" | "joint" => {
@@ -298,10 +302,10 @@ pub fn fit(text: &str, restarts: usize, seed: u64) -> Result<Output, String> {
                 ..Default::default()
             };
             let fitted = gp_core::fit_hyperparameters(x.as_ref(), &y, &cfg, &mut rng)
-                .map_err(|e| e.to_string())?;
+                .map_err(anyhow::Error::from)?;
             plain_output(&input.model, &fitted.gp, &x_star, true)
         }
-        other => Err(format!(
+        other => Err(anyhow::anyhow!(
             "unknown model {other:?} (fleet, icm, single or joint)"
         )),
     }

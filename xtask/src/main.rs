@@ -1,13 +1,4 @@
-//! `cargo xtask`: fwpi's task runner.
-//!
-//! - `cargo xtask gp eval FILE` / `cargo xtask gp fit FILE`: conformance with other GP libraries
-//!   (JSON in, JSON out; see `docs/architecture.md`).
-//! - `cargo xtask env step NAME --member K`: the true dynamics of a fleet member over JSON lines.
-//! - `cargo xtask bench fleet-scaling`: dense against block fleet likelihoods as the fleet grows.
-//! - `cargo xtask bench runs`: where a run's time goes, stage by stage.
-//! - `cargo xtask reproduce`: every experiment of the paper; `cargo xtask report`: summary, report, figures.
-//! - `cargo xtask cluster-check`: the Slurm job array of `docs/cluster.md` against an unsharded
-//!   study (needs a running Slurm; not part of `cargo test`).
+//! `cargo xtask`: the command line over the [`xtask`] library's modules.
 
 use std::io::{BufReader, Write};
 use std::path::PathBuf;
@@ -16,14 +7,7 @@ use std::time::Duration;
 
 use clap::{Parser, Subcommand};
 
-mod bench;
-mod cluster;
-mod figures;
-mod gp;
-mod progress;
-mod report;
-mod reproduce;
-mod run_stages;
+use xtask::{bench, cluster, gp, report, reproduce, run_stages};
 
 // GP fits allocate and free large matrices in tight loops; mimalloc is measured ~30% faster
 // than glibc's allocator on them (the value-GP likelihood at 200 support points).
@@ -196,15 +180,16 @@ enum EnvCommand {
     },
 }
 
-fn read_input(file: &PathBuf) -> Result<String, String> {
+fn read_input(file: &PathBuf) -> anyhow::Result<String> {
     if file.as_os_str() == "-" {
-        std::io::read_to_string(std::io::stdin()).map_err(|e| format!("reading stdin: {e}"))
+        std::io::read_to_string(std::io::stdin()).map_err(|e| anyhow::anyhow!("reading stdin: {e}"))
     } else {
-        std::fs::read_to_string(file).map_err(|e| format!("reading {}: {e}", file.display()))
+        std::fs::read_to_string(file)
+            .map_err(|e| anyhow::anyhow!("reading {}: {e}", file.display()))
     }
 }
 
-fn run(cli: Cli) -> Result<(), String> {
+fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Gp { command } => {
             let out = match command {
@@ -216,8 +201,8 @@ fn run(cli: Cli) -> Result<(), String> {
                 } => gp::fit(&read_input(&file)?, restarts, seed)?,
             };
             let mut stdout = std::io::stdout().lock();
-            serde_json::to_writer_pretty(&mut stdout, &out).map_err(|e| e.to_string())?;
-            writeln!(stdout).map_err(|e| e.to_string())
+            serde_json::to_writer_pretty(&mut stdout, &out).map_err(anyhow::Error::from)?;
+            writeln!(stdout).map_err(anyhow::Error::from)
         }
         Command::Reproduce {
             experiments,
@@ -233,7 +218,7 @@ fn run(cli: Cli) -> Result<(), String> {
             print_config,
         } => {
             if !(progress_interval.is_finite() && progress_interval > 0.0) {
-                return Err(format!(
+                return Err(anyhow::anyhow!(
                     "--progress-interval {progress_interval}: expected a positive number of seconds"
                 ));
             }
@@ -260,8 +245,8 @@ fn run(cli: Cli) -> Result<(), String> {
                 let experiments = reproduce::select(&options)?;
                 let mut stdout = std::io::stdout().lock();
                 serde_json::to_writer_pretty(&mut stdout, &experiments)
-                    .map_err(|e| e.to_string())?;
-                return writeln!(stdout).map_err(|e| e.to_string());
+                    .map_err(anyhow::Error::from)?;
+                return writeln!(stdout).map_err(anyhow::Error::from);
             }
             let inv = reproduce::reproduce(&options)?;
             eprintln!(
@@ -341,7 +326,7 @@ fn run(cli: Cli) -> Result<(), String> {
             BufReader::new(std::io::stdin().lock()),
             std::io::stdout().lock(),
         )
-        .map_err(|e| e.to_string()),
+        .map_err(anyhow::Error::from),
     }
 }
 
@@ -349,7 +334,7 @@ fn main() -> ExitCode {
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e}");
+            eprintln!("error: {e:#}");
             ExitCode::FAILURE
         }
     }

@@ -12,19 +12,16 @@
 //! because appends from several machines to one file are not atomic on NFS. `cargo xtask
 //! report` reads them all.
 
-use std::collections::HashSet;
-use std::fs::OpenOptions;
-use std::io::{BufRead, BufReader, IsTerminal, Write};
-use std::path::{Path, PathBuf};
+use std::io::IsTerminal;
+use std::path::PathBuf;
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-use fwpi::{Experiment, Planner, RunRecord, RunSpec};
+use fwpi::{Experiment, Planner};
 
 use crate::progress::{self, Progress};
-use crate::report::{Invocation, Study, run_files};
+use fwpi::study::{Failure, Invocation, RunSpec, StudyWriter};
 use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
 
 /// What to run.
 #[derive(Debug, Clone)]
@@ -50,16 +47,6 @@ pub struct Options {
     pub quiet: bool,
     /// Time between plain progress lines when standard error is not a terminal.
     pub progress_interval: Duration,
-}
-
-/// A run that ended in an error (appended to `OUT/<experiment>/failures.jsonl`, or the shard's
-/// `failures.shard-I-of-N.jsonl`; it is retried on the next invocation).
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct Failure {
-    /// The run.
-    pub run: RunSpec,
-    /// The error.
-    pub error: String,
 }
 
 /// The quick study: two seeds of everything, three sensitivity levels, two sample counts per
@@ -88,24 +75,25 @@ pub fn quick_experiments() -> Vec<Experiment> {
 }
 
 /// Parses `--planner`: paper, stable or both.
-pub fn parse_planners(s: &str) -> Result<Vec<Planner>, String> {
+pub fn parse_planners(s: &str) -> anyhow::Result<Vec<Planner>> {
     match s {
         "both" => Ok(Planner::ALL.to_vec()),
         other => other
             .parse::<Planner>()
             .map(|p| vec![p])
-            .map_err(|_| format!("--planner {other:?}: expected paper, stable or both")),
+            .map_err(|_| anyhow::anyhow!("--planner {other:?}: expected paper, stable or both")),
     }
 }
 
 /// The experiments `options` selects (built-in, quick or from `--config`, with `--runs`).
-pub fn select(options: &Options) -> Result<Vec<Experiment>, String> {
+pub fn select(options: &Options) -> anyhow::Result<Vec<Experiment>> {
     let pool = match &options.config {
         Some(path) => {
             let text = std::fs::read_to_string(path)
-                .map_err(|e| format!("reading {}: {e}", path.display()))?;
-            serde_json::from_str::<Vec<Experiment>>(&text)
-                .map_err(|e| format!("{}: not a list of experiments: {e}", path.display()))?
+                .map_err(|e| anyhow::anyhow!("reading {}: {e}", path.display()))?;
+            serde_json::from_str::<Vec<Experiment>>(&text).map_err(|e| {
+                anyhow::anyhow!("{}: not a list of experiments: {e}", path.display())
+            })?
         }
         None if options.quick => quick_experiments(),
         None => Experiment::all(),
@@ -136,7 +124,7 @@ pub fn select(options: &Options) -> Result<Vec<Experiment>, String> {
                 .collect();
             if found.is_empty() {
                 let names: Vec<&str> = planned.iter().map(|e| e.name.as_str()).collect();
-                return Err(format!(
+                return Err(anyhow::anyhow!(
                     "unknown experiment {name:?} for the selected planners (one of {})",
                     names.join(", ")
                 ));
@@ -157,33 +145,6 @@ pub fn select(options: &Options) -> Result<Vec<Experiment>, String> {
     Ok(chosen)
 }
 
-/// Keys of the runs recorded in every `runs*.jsonl` of an experiment directory.
-pub fn recorded_keys(dir: &Path) -> Result<HashSet<String>, String> {
-    let mut keys = HashSet::new();
-    for path in run_files(dir) {
-        let file =
-            std::fs::File::open(&path).map_err(|e| format!("reading {}: {e}", path.display()))?;
-        for (i, line) in BufReader::new(file).lines().enumerate() {
-            let line = line.map_err(|e| format!("reading {}: {e}", path.display()))?;
-            if line.trim().is_empty() {
-                continue;
-            }
-            // A line cut short by an interruption is ignored (and its run redone).
-            match serde_json::from_str::<RunRecord>(&line) {
-                Ok(r) => {
-                    keys.insert(r.key());
-                }
-                Err(_) => eprintln!(
-                    "warning: {}:{}: unreadable line ignored",
-                    path.display(),
-                    i + 1
-                ),
-            }
-        }
-    }
-    Ok(keys)
-}
-
 /// Whether the run numbered `index` (counting the runs of the selected experiments in order,
 /// from 0) belongs to `shard` (None: the whole study). Round robin rather than contiguous blocks:
 /// the experiments differ in cost by a factor of a hundred, and dealing the runs out like cards
@@ -192,50 +153,8 @@ pub fn in_shard(index: usize, shard: Option<(usize, usize)>) -> bool {
     shard.is_none_or(|(i, n)| n > 0 && index % n == i)
 }
 
-/// `STEM.EXT`, or `STEM.shard-I-of-N.EXT` for a shard: the files a shard writes are its own.
-pub fn shard_file_name(stem: &str, ext: &str, shard: Option<(usize, usize)>) -> String {
-    match shard {
-        Some((i, n)) => format!("{stem}.shard-{i}-of-{n}.{ext}"),
-        None => format!("{stem}.{ext}"),
-    }
-}
-
-fn runs_file(out: &Path, experiment: &str, shard: Option<(usize, usize)>) -> PathBuf {
-    out.join(experiment)
-        .join(shard_file_name("runs", "jsonl", shard))
-}
-
-fn failures_file(out: &Path, experiment: &str, shard: Option<(usize, usize)>) -> PathBuf {
-    out.join(experiment)
-        .join(shard_file_name("failures", "jsonl", shard))
-}
-
-/// An interrupted write can leave a last line without its newline; the next record must not be
-/// glued to it.
-fn end_with_newline(path: &Path) -> Result<(), String> {
-    let Ok(bytes) = std::fs::read(path) else {
-        return Ok(());
-    };
-    if bytes.last().is_some_and(|&b| b != b'\n') {
-        append_line(path, "")?;
-    }
-    Ok(())
-}
-
-fn append_line(path: &Path, line: &str) -> Result<(), String> {
-    let mut f = OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(path)
-        .map_err(|e| format!("opening {}: {e}", path.display()))?;
-    // One write of the whole line: a concurrent reader never sees half a record.
-    f.write_all(format!("{line}\n").as_bytes())
-        .and_then(|_| f.flush())
-        .map_err(|e| format!("writing {}: {e}", path.display()))
-}
-
 /// Runs the study; returns the number of runs performed.
-pub fn reproduce(options: &Options) -> Result<Invocation, String> {
+pub fn reproduce(options: &Options) -> anyhow::Result<Invocation> {
     let started = Instant::now();
     if let Some((i, n)) = options.shard {
         check_shard(i, n)?;
@@ -244,12 +163,13 @@ pub fn reproduce(options: &Options) -> Result<Invocation, String> {
     let mut todo: Vec<(usize, RunSpec)> = Vec::new();
     let mut index = 0usize;
     let mut skipped = 0usize;
+    let writer = StudyWriter::new(&options.out, options.shard);
     for (k, e) in experiments.iter().enumerate() {
-        let dir = options.out.join(&e.name);
-        std::fs::create_dir_all(&dir)
-            .map_err(|err| format!("creating {}: {err}", dir.display()))?;
-        end_with_newline(&runs_file(&options.out, &e.name, options.shard))?;
-        let done = recorded_keys(&dir)?;
+        let (done, unreadable) = writer.open_experiment(&e.name)?;
+        for line in unreadable {
+            // A line cut short by an interruption: its run is redone.
+            eprintln!("warning: {line}: unreadable line ignored");
+        }
         for spec in e.run_specs() {
             let mine = in_shard(index, options.shard);
             index += 1;
@@ -268,6 +188,7 @@ pub fn reproduce(options: &Options) -> Result<Invocation, String> {
     // A batch job's log should say first of all what it is doing and where the results go.
     bar.println(start_message(
         options,
+        &writer,
         &experiments,
         todo.len(),
         skipped,
@@ -276,10 +197,10 @@ pub fn reproduce(options: &Options) -> Result<Invocation, String> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(options.jobs.max(1))
         .build()
-        .map_err(|e| e.to_string())?;
+        .map_err(anyhow::Error::from)?;
     let write_lock = Mutex::new(());
     let failed = Mutex::new(0usize);
-    let first_error: Mutex<Option<String>> = Mutex::new(None);
+    let first_error: Mutex<Option<fwpi::FwpiError>> = Mutex::new(None);
     bar.run(options.progress_interval, || {
         pool.install(|| {
             // One job per run: runs take from 0.05 s to 10 s, and rayon's adaptive splitting would
@@ -294,12 +215,7 @@ pub fn reproduce(options: &Options) -> Result<Invocation, String> {
                     .expect("no thread panics while holding the lock");
                 let ok = result.is_ok();
                 let written = match result {
-                    Ok(out) => {
-                        let line = serde_json::to_string(&out.record).map_err(|e| e.to_string());
-                        line.and_then(|l| {
-                            append_line(&runs_file(&options.out, &e.name, options.shard), &l)
-                        })
-                    }
+                    Ok(out) => writer.append_record(&out.record),
                     Err(err) => {
                         *failed.lock().expect("lock") += 1;
                         let f = Failure {
@@ -307,14 +223,7 @@ pub fn reproduce(options: &Options) -> Result<Invocation, String> {
                             error: err.to_string(),
                         };
                         bar.println(format!("run failed: {}: {}", spec.key(), f.error));
-                        serde_json::to_string(&f)
-                            .map_err(|e| e.to_string())
-                            .and_then(|l| {
-                                append_line(
-                                    &failures_file(&options.out, &e.name, options.shard),
-                                    &l,
-                                )
-                            })
+                        writer.append_failure(&f)
                     }
                 };
                 if let Err(msg) = written {
@@ -326,8 +235,8 @@ pub fn reproduce(options: &Options) -> Result<Invocation, String> {
             })
         })
     });
-    if let Some(msg) = first_error.into_inner().expect("lock") {
-        return Err(msg);
+    if let Some(err) = first_error.into_inner().expect("lock") {
+        return Err(err.into());
     }
     let invocation = Invocation {
         wall_seconds: started.elapsed().as_secs_f64(),
@@ -338,28 +247,14 @@ pub fn reproduce(options: &Options) -> Result<Invocation, String> {
         quick: options.quick,
         shard: options.shard.map(|(i, n)| format!("{i}/{n}")),
     };
-    // Each shard keeps its own invocation list: shards finishing at the same moment would
-    // otherwise read and rewrite one study.json over each other and lose invocations.
-    let study_path = options
-        .out
-        .join(shard_file_name("study", "json", options.shard));
-    let mut study: Study = match std::fs::read_to_string(&study_path) {
-        Ok(text) => serde_json::from_str(&text)
-            .map_err(|e| format!("{}: {e} (not overwriting it)", study_path.display()))?,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Study::default(),
-        Err(e) => return Err(format!("reading {}: {e}", study_path.display())),
-    };
-    study.invocations.push(invocation.clone());
-    write_atomically(
-        &study_path,
-        &serde_json::to_string_pretty(&study).map_err(|e| e.to_string())?,
-    )?;
+    writer.record_invocation(&invocation)?;
     Ok(invocation)
 }
 
 /// What an invocation is about to do, and where its records go.
 fn start_message(
     options: &Options,
+    writer: &StudyWriter,
     experiments: &[Experiment],
     todo: usize,
     skipped: usize,
@@ -380,32 +275,20 @@ fn start_message(
         plural(todo, "run"),
         plural(experiments.len(), "experiment"),
         plural(options.jobs.max(1), "thread"),
-        runs_file(&options.out, "<experiment>", options.shard).display(),
-        failures_file(&options.out, "<experiment>", options.shard).display(),
+        writer.runs_file("<experiment>").display(),
+        writer.failures_file("<experiment>").display(),
     )
 }
 
-/// Writes `text` to a temporary file beside `path` and renames it over `path`, so that a reader
-/// (or an interruption) never meets half a file.
-fn write_atomically(path: &Path, text: &str) -> Result<(), String> {
-    let name = path
-        .file_name()
-        .and_then(|n| n.to_str())
-        .ok_or_else(|| format!("{}: not a file name", path.display()))?;
-    let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
-    std::fs::write(&tmp, text).map_err(|e| format!("writing {}: {e}", tmp.display()))?;
-    std::fs::rename(&tmp, path).map_err(|e| format!("writing {}: {e}", path.display()))
-}
-
 /// 0 ≤ I < N: shards are numbered from 0, as Slurm numbers the tasks of `--array=0-(N−1)`.
-fn check_shard(i: usize, n: usize) -> Result<(), String> {
+fn check_shard(i: usize, n: usize) -> anyhow::Result<()> {
     if n == 0 {
-        return Err(format!(
+        return Err(anyhow::anyhow!(
             "--shard {i}/{n}: N (the number of shards) must be at least 1"
         ));
     }
     if i >= n {
-        return Err(format!(
+        return Err(anyhow::anyhow!(
             "--shard {i}/{n}: I must be below N (shards are numbered 0 to {}; a Slurm array \
              for N shards is --array=0-{})",
             n - 1,
@@ -416,13 +299,15 @@ fn check_shard(i: usize, n: usize) -> Result<(), String> {
 }
 
 /// Parses "I/N" with 0 ≤ I < N.
-pub fn parse_shard(s: &str) -> Result<(usize, usize), String> {
+pub fn parse_shard(s: &str) -> anyhow::Result<(usize, usize)> {
     let (i, n) = s
         .split_once('/')
-        .ok_or_else(|| format!("--shard {s:?}: expected I/N, e.g. 0/4"))?;
+        .ok_or_else(|| anyhow::anyhow!("--shard {s:?}: expected I/N, e.g. 0/4"))?;
     let number = |part: &str, what: &str| {
         part.trim().parse::<usize>().map_err(|_| {
-            format!("--shard {s:?}: {what} {part:?} is not a whole number ≥ 0 (expected I/N)")
+            anyhow::anyhow!(
+                "--shard {s:?}: {what} {part:?} is not a whole number ≥ 0 (expected I/N)"
+            )
         })
     };
     let (i, n) = (number(i, "I")?, number(n, "N")?);
@@ -448,7 +333,7 @@ mod tests {
             quiet: true,
             progress_interval: Duration::from_secs(10),
         };
-        let keys: Vec<String> = select(&options)
+        let keys: Vec<fwpi::study::RunKey> = select(&options)
             .unwrap()
             .iter()
             .flat_map(|e| e.run_specs())
@@ -478,8 +363,8 @@ mod tests {
 
     #[test]
     fn bad_shards_are_errors() {
-        assert_eq!(parse_shard("1/4"), Ok((1, 4)));
-        assert_eq!(parse_shard(" 0 / 1 "), Ok((0, 1)));
+        assert_eq!(parse_shard("1/4").unwrap(), (1, 4));
+        assert_eq!(parse_shard(" 0 / 1 ").unwrap(), (0, 1));
         for (bad, says) in [
             ("3/2", "I must be below N"),
             ("2/2", "I must be below N"),
@@ -490,21 +375,8 @@ mod tests {
             ("3", "expected I/N"),
             ("", "expected I/N"),
         ] {
-            let err = parse_shard(bad).unwrap_err();
+            let err = parse_shard(bad).unwrap_err().to_string();
             assert!(err.contains(says), "{bad:?}: {err}");
         }
-    }
-
-    #[test]
-    fn shard_files_are_the_shards_own() {
-        assert_eq!(shard_file_name("runs", "jsonl", None), "runs.jsonl");
-        assert_eq!(
-            shard_file_name("runs", "jsonl", Some((2, 5))),
-            "runs.shard-2-of-5.jsonl"
-        );
-        assert_eq!(
-            shard_file_name("study", "json", Some((0, 1))),
-            "study.shard-0-of-1.json"
-        );
     }
 }

@@ -76,7 +76,7 @@ fn table(rows: &[Row]) -> String {
 
 /// Times `seeds` runs of every run type whose benchmark name contains `filter`, one after the
 /// other on this thread.
-pub fn run_stages(out: &Path, seeds: u64, filter: Option<&str>) -> Result<(), String> {
+pub fn run_stages(out: &Path, seeds: u64, filter: Option<&str>) -> anyhow::Result<()> {
     let mut rows = Vec::new();
     for benchmark in benchmarks() {
         if filter.is_some_and(|f| !benchmark.name.contains(f)) {
@@ -90,7 +90,7 @@ pub fn run_stages(out: &Path, seeds: u64, filter: Option<&str>) -> Result<(), St
             let mut runs = Vec::new();
             for seed in 0..seeds {
                 let output = run("bench", &case, target, seed)
-                    .map_err(|e| format!("{} seed {seed}: {e}", benchmark.name))?;
+                    .map_err(|e| anyhow::anyhow!("{} seed {seed}: {e}", benchmark.name))?;
                 runs.push(output.stages);
             }
             let row = Row {
@@ -113,10 +113,10 @@ pub fn run_stages(out: &Path, seeds: u64, filter: Option<&str>) -> Result<(), St
     }
     println!("{}", table(&rows));
     let dir = out.join("bench");
-    std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    std::fs::create_dir_all(&dir).map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))?;
     let path = dir.join("run_stages.json");
-    let json = serde_json::to_string_pretty(&rows).map_err(|e| e.to_string())?;
-    std::fs::write(&path, json).map_err(|e| format!("{}: {e}", path.display()))?;
+    let json = serde_json::to_string_pretty(&rows).map_err(anyhow::Error::from)?;
+    std::fs::write(&path, json).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     eprintln!("wrote {}", path.display());
     Ok(())
 }

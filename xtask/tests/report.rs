@@ -1,20 +1,14 @@
 //! `cargo xtask report` from synthetic run records: quantiles, the nesting of summary.json,
 //! merging shard files, the claims, and every figure.
 
-// The modules are shared with the binary; each side uses part of them.
-#![allow(dead_code)]
-
-#[path = "../src/figures.rs"]
-mod figures;
-#[path = "../src/report.rs"]
-mod report;
-
 use std::path::{Path, PathBuf};
 
-use fwpi::{Planner, RunRecord, TargetType};
+use fwpi::study::{self, RunRecord, Verdict, paper, stats};
+use fwpi::{Planner, TargetType};
 use serde_json::Value;
 
-use report::{ReportOptions, Verdict};
+use xtask::plot;
+use xtask::report::{self, ReportOptions};
 
 fn temp_dir(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("fwpi-report-{name}-{}", std::process::id()));
@@ -184,17 +178,17 @@ fn no_recompute() -> ReportOptions {
 #[test]
 fn quantiles_interpolate_linearly_between_order_statistics() {
     // numpy.quantile(x, [0.25, 0.5, 0.75]) for these x.
-    let q = report::quartiles(&[40.0, 7.0, 39.0, 15.0, 41.0, 36.0]).unwrap();
+    let q = stats::quartiles(&[40.0, 7.0, 39.0, 15.0, 41.0, 36.0]).unwrap();
     assert_eq!((q.q1, q.median, q.q3), (20.25, 37.5, 39.75));
-    let q = report::quartiles(&[1.0, 2.0, 3.0, 4.0]).unwrap();
+    let q = stats::quartiles(&[1.0, 2.0, 3.0, 4.0]).unwrap();
     assert_eq!((q.q1, q.median, q.q3), (1.75, 2.5, 3.25));
-    let q = report::quartiles(&[3.0]).unwrap();
+    let q = stats::quartiles(&[3.0]).unwrap();
     assert_eq!((q.q1, q.median, q.q3), (3.0, 3.0, 3.0));
-    assert!(report::quartiles(&[f64::NAN]).is_none());
-    assert_eq!(report::quantile(&[0.0, 10.0], 0.3), Some(3.0));
-    assert_eq!(report::quantile(&[0.0, 10.0], 1.0), Some(10.0));
+    assert!(stats::quartiles(&[f64::NAN]).is_none());
+    assert_eq!(stats::quantile(&[0.0, 10.0], 0.3), Some(3.0));
+    assert_eq!(stats::quantile(&[0.0, 10.0], 1.0), Some(10.0));
 
-    let b = report::box_stats(&[1.0, 2.0, 3.0, 4.0, 5.0, 100.0, -50.0]).unwrap();
+    let b = stats::box_stats(&[1.0, 2.0, 3.0, 4.0, 5.0, 100.0, -50.0]).unwrap();
     // q1 = 1.5, q3 = 4.5: fences −3 and 9.
     assert_eq!((b.q1, b.median, b.q3), (1.5, 3.0, 4.5));
     assert_eq!((b.whisker_low, b.whisker_high), (1.0, 5.0));
@@ -204,7 +198,7 @@ fn quantiles_interpolate_linearly_between_order_statistics() {
 #[test]
 fn level_labels_are_stable() {
     let labels: Vec<String> = (0..=10)
-        .map(|i| report::level_label((5 + i) as f64 * 1e-4))
+        .map(|i| study::level_label((5 + i) as f64 * 1e-4))
         .collect();
     assert_eq!(
         labels,
@@ -218,7 +212,7 @@ fn level_labels_are_stable() {
 #[test]
 fn summary_nests_sensitivity_by_level_and_icm_by_benchmark() {
     let records = study();
-    let summary = report::summarise(&records, None);
+    let summary = study::summarise(&records, None);
     let json = summary.to_json();
     let e = &json["experiments"];
 
@@ -286,7 +280,7 @@ fn the_summary_does_not_depend_on_the_order_of_the_records() {
             None,
         ));
     }
-    let want = report::summarise(&records, None).to_json();
+    let want = study::summarise(&records, None).to_json();
     assert_eq!(
         want["experiments"]["mountain-car"]["single"]["best_seed"],
         12
@@ -300,7 +294,7 @@ fn the_summary_does_not_depend_on_the_order_of_the_records() {
             .collect(),
     ] {
         let shuffled: Vec<RunRecord> = order.iter().map(|&i| records[i].clone()).collect();
-        assert_eq!(report::summarise(&shuffled, None).to_json(), want);
+        assert_eq!(study::summarise(&shuffled, None).to_json(), want);
     }
 }
 
@@ -352,7 +346,7 @@ fn shard_files_merge_and_the_first_record_of_a_key_wins() {
         &[level(5e-4), level(6e-4), level(5e-4)],
     );
 
-    let loaded = report::load_records(&out).unwrap();
+    let loaded = study::load_records(&out).unwrap();
     assert_eq!(loaded.records.len(), 6);
     assert_eq!(loaded.duplicates, 3);
     assert_eq!(loaded.skipped_lines.len(), 1);
@@ -381,8 +375,8 @@ fn shard_files_merge_and_the_first_record_of_a_key_wins() {
 
 #[test]
 fn claims_hold_on_data_shaped_like_the_paper() {
-    let summary = report::summarise(&study(), None);
-    let claims = report::evaluate_claims(&summary, Planner::Paper);
+    let summary = study::summarise(&study(), None);
+    let claims = study::evaluate_claims(&summary, Planner::Paper);
     assert_eq!(claims.len(), 6);
     for c in &claims {
         assert_eq!(c.verdict, Verdict::Yes, "claim {}: {:?}", c.id, c.evidence);
@@ -407,7 +401,7 @@ fn claims_that_fail_say_so() {
             r.metric = 1.047;
         }
     }
-    let claims = report::evaluate_claims(&report::summarise(&records, None), Planner::Paper);
+    let claims = study::evaluate_claims(&study::summarise(&records, None), Planner::Paper);
     let verdict = |id: &str| claims.iter().find(|c| c.id == id).unwrap();
     for id in ["i", "ii", "iii", "iv", "vi"] {
         let c = verdict(id);
@@ -525,10 +519,10 @@ fn the_report_and_every_figure_come_from_a_synthetic_study() {
     ] {
         assert!(md.contains(needle), "report.md lacks {needle:?}");
     }
-    for d in report::DEVIATIONS {
+    for d in paper::DEVIATIONS {
         assert!(md.contains(d));
     }
-    assert!(report::DEVIATIONS.len() >= 11);
+    assert!(paper::DEVIATIONS.len() >= 11);
 
     for file in [
         "mountain-car_boxplot.svg",
@@ -592,7 +586,7 @@ fn the_value_function_figure_draws_a_grid() {
             (-((px - 0.45).powi(2) + py * py) / 0.5).exp() * 100.0
         })
         .collect();
-    let panel = |title: &str| figures::ValuePanel {
+    let panel = |title: &str| plot::ValuePanel {
         title: title.into(),
         x_label: "position".into(),
         y_label: "velocity / 0.07".into(),
@@ -604,7 +598,7 @@ fn the_value_function_figure_draws_a_grid() {
         goal: Some((0.45, 0.0)),
     };
     let path = out.join("value.svg");
-    figures::value_contours(
+    plot::value_contours(
         &path,
         "value",
         &[panel("joint"), panel("single"), panel("fleet")],
@@ -714,8 +708,8 @@ fn efficiency_study(experiment: &str) -> Vec<RunRecord> {
 #[test]
 fn claims_are_checked_under_each_planner_on_its_own_experiments() {
     let records = stable_study();
-    let summary = report::summarise(&records, None);
-    let stable = report::evaluate_claims(&summary, Planner::Stable);
+    let summary = study::summarise(&records, None);
+    let stable = study::evaluate_claims(&summary, Planner::Stable);
     assert_eq!(stable.len(), 6);
     for c in &stable {
         assert_eq!(c.planner, Planner::Stable);
@@ -726,7 +720,7 @@ fn claims_are_checked_under_each_planner_on_its_own_experiments() {
             c.evidence
         );
     }
-    for c in report::evaluate_claims(&summary, Planner::Paper) {
+    for c in study::evaluate_claims(&summary, Planner::Paper) {
         assert_eq!(
             c.verdict,
             Verdict::NotEvaluated,
@@ -737,20 +731,20 @@ fn claims_are_checked_under_each_planner_on_its_own_experiments() {
     // Both planners' claims when both have runs; the paper planner's alone otherwise.
     let mut both = study();
     both.extend(stable_study());
-    let all = report::evaluate_all_claims(&report::summarise(&both, None));
+    let all = study::evaluate_all_claims(&study::summarise(&both, None));
     assert_eq!(all.len(), 12);
     assert_eq!(
         all.iter().filter(|c| c.planner == Planner::Stable).count(),
         6
     );
-    let paper_only = report::evaluate_all_claims(&report::summarise(&study(), None));
+    let paper_only = study::evaluate_all_claims(&study::summarise(&study(), None));
     assert!(paper_only.len() == 6 && paper_only.iter().all(|c| c.planner == Planner::Paper));
 }
 
 #[test]
 fn the_sample_efficiency_study_nests_by_benchmark_and_sample_count() {
     let records = efficiency_study("sample-efficiency");
-    let summary = report::summarise(&records, None);
+    let summary = study::summarise(&records, None);
     let e = summary.experiment("sample-efficiency").unwrap();
     let keys: Vec<String> = e.cases.iter().map(|c| c.key.clone().unwrap()).collect();
     assert_eq!(
@@ -769,7 +763,7 @@ fn the_sample_efficiency_study_nests_by_benchmark_and_sample_count() {
     assert_eq!(cell["fleet"]["success_rate"], 1.0);
     assert_eq!(cell["single"]["success_rate"], 0.4);
     assert_eq!(cell["joint"]["runs"], 10);
-    assert_eq!(report::level_label(40.0), "40");
+    assert_eq!(study::level_label(40.0), "40");
 }
 
 /// The whole report, value-function recomputation included, of a real study:

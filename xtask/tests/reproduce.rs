@@ -5,7 +5,8 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use fwpi::{Benchmark, Case, Experiment, RunRecord, TargetType};
+use fwpi::study::RunRecord;
+use fwpi::{Benchmark, Case, Experiment, TargetType};
 
 fn tiny_study() -> Vec<Experiment> {
     let cases = |b: Benchmark| {

@@ -28,6 +28,40 @@ pub enum FwpiError {
         /// What failed.
         message: String,
     },
+    /// A study file (runs, failures, study.json) that does not parse or cannot be written as JSON.
+    #[error("{}{}: {source}", path.display(), line.map_or(String::new(), |l| format!(":{l}")))]
+    StudyFile {
+        /// The file.
+        path: std::path::PathBuf,
+        /// The line (1-based), for files of one JSON document per line.
+        line: Option<usize>,
+        /// What serde_json said.
+        #[source]
+        source: serde_json::Error,
+    },
+}
+
+impl FwpiError {
+    /// Reading or writing `path` failed.
+    pub(crate) fn io(path: &std::path::Path, error: std::io::Error) -> Self {
+        FwpiError::Io {
+            path: path.display().to_string(),
+            message: error.to_string(),
+        }
+    }
+
+    /// `path` (at `line`) is not the JSON a study writes.
+    pub(crate) fn study_file(
+        path: &std::path::Path,
+        line: Option<usize>,
+        source: serde_json::Error,
+    ) -> Self {
+        FwpiError::StudyFile {
+            path: path.to_path_buf(),
+            line,
+            source,
+        }
+    }
 }
 
 /// Result alias of fwpi.

@@ -20,6 +20,7 @@ use crate::dynamics::TargetType;
 use crate::error::{FwpiError, Result};
 use crate::planner::{Planner, StablePlanner};
 use crate::rollout::{Metric, Success, rollout};
+use crate::study::{RunRecord, RunSpec};
 
 /// Which fleet a benchmark uses.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -543,115 +544,6 @@ impl Experiment {
             }
         }
         specs
-    }
-}
-
-/// Identifies one run.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RunSpec {
-    /// Experiment name.
-    pub experiment: String,
-    /// Index of the case in the experiment.
-    pub case: usize,
-    /// Benchmark name.
-    pub benchmark: String,
-    /// Sensitivity level.
-    pub level: Option<f64>,
-    /// Target type.
-    pub target: TargetType,
-    /// Seed.
-    pub seed: u64,
-}
-
-impl RunSpec {
-    /// A key that identifies the run across files (experiment, benchmark, level, target, seed).
-    pub fn key(&self) -> String {
-        format!(
-            "{}|{}|{}|{}|{}",
-            self.experiment,
-            self.benchmark,
-            self.level.map_or("-".to_string(), |l| format!("{l:e}")),
-            self.target,
-            self.seed
-        )
-    }
-}
-
-/// The record of one finished run (one line of `runs.jsonl`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RunRecord {
-    /// Experiment name.
-    pub experiment: String,
-    /// Benchmark name.
-    pub benchmark: String,
-    /// The planner configuration.
-    #[serde(default)]
-    pub planner: Planner,
-    /// Target type.
-    pub target: TargetType,
-    /// Seed.
-    pub seed: u64,
-    /// Sensitivity level (source A power).
-    pub level: Option<f64>,
-    /// The metric of the rollout.
-    pub metric: f64,
-    /// Whether the rollout succeeded (None where there is no criterion).
-    pub success: Option<bool>,
-    /// Steps of the rollout.
-    pub steps: usize,
-    /// Policy-iteration iterations.
-    pub iterations: usize,
-    /// Whether policy iteration converged.
-    pub converged: bool,
-    /// Whether an evaluation produced non-finite values.
-    pub diverged: bool,
-    /// Whether ρ(γP) ≥ 1 was seen.
-    pub contraction_violated: bool,
-    /// Whether a final support value is negative although every reward is ≥ 0.
-    #[serde(default)]
-    pub negative_values: bool,
-    /// ρ(γP) at the last iteration.
-    pub spectral_radius: Option<f64>,
-    /// Largest ‖γP‖_∞ over the iterations.
-    pub max_norm_bound: f64,
-    /// Smallest final support value.
-    pub min_support_value: f64,
-    /// Largest final support value.
-    #[serde(default)]
-    pub max_support_value: f64,
-    /// Wall time of the run.
-    pub seconds: f64,
-    /// Wall time of the transition-model fits.
-    pub fit_seconds: f64,
-    /// Wall time of policy iteration.
-    pub policy_iteration_seconds: f64,
-    /// Fleet and icm: corr(G) per output dimension.
-    pub correlation: Option<Vec<Vec<Vec<f64>>>>,
-    /// Mean predictive variance of the value GP over a 100 × 100 grid of the first two support
-    /// dimensions (others at the centre of their bounds).
-    pub value_mean_variance: f64,
-    /// Jitter each transition model needed.
-    pub model_jitter: Vec<f64>,
-    /// Absorbing support points.
-    pub absorbing_support_points: usize,
-    /// Rollout start and final state.
-    pub start_state: Vec<f64>,
-    /// Final state of the rollout.
-    pub final_state: Vec<f64>,
-}
-
-impl RunRecord {
-    /// The run's key, as [`RunSpec::key`] makes it (experiment, benchmark, level, target, seed).
-    pub fn key(&self) -> String {
-        RunSpec {
-            experiment: self.experiment.clone(),
-            case: 0,
-            benchmark: self.benchmark.clone(),
-            level: self.level,
-            target: self.target,
-            seed: self.seed,
-        }
-        .key()
     }
 }
 

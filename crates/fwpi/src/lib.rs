@@ -41,6 +41,7 @@ pub mod error;
 pub mod experiment;
 pub mod planner;
 pub mod rollout;
+pub mod study;
 
 pub use agent::{
     Agent, Diagnostics, GoalInPlanning, LearnConfig, SavedAgent, Timings, learn,
@@ -52,8 +53,7 @@ pub use dynamics::{
 };
 pub use error::{FwpiError, Result};
 pub use experiment::{
-    Benchmark, Case, Experiment, FleetSpec, RunOutput, RunRecord, RunSpec, StageSeconds,
-    SupportSpec, run, value_grid,
+    Benchmark, Case, Experiment, FleetSpec, RunOutput, StageSeconds, SupportSpec, run, value_grid,
 };
 pub use planner::{Planner, StablePlanner};
 pub use rollout::{Metric, Rollout, Success, rollout};

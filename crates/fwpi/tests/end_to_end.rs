@@ -80,7 +80,7 @@ fn the_same_seed_gives_the_same_run() {
     };
     let a = run("tiny", &case, TargetType::Fleet, 5).unwrap().record;
     let b = run("tiny", &case, TargetType::Fleet, 5).unwrap().record;
-    let strip = |mut r: fwpi::RunRecord| {
+    let strip = |mut r: fwpi::study::RunRecord| {
         r.seconds = 0.0;
         r.fit_seconds = 0.0;
         r.policy_iteration_seconds = 0.0;

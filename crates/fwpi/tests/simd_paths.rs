@@ -3,7 +3,8 @@
 //! multiply–add rounds once in hardware and in software, and nothing else differs. This test
 //! runs the same small studies on both paths (its own test binary: the switch is process-wide).
 
-use fwpi::{Benchmark, Case, RunRecord, TargetType, run};
+use fwpi::study::RunRecord;
+use fwpi::{Benchmark, Case, TargetType, run};
 
 fn records() -> Vec<RunRecord> {
     let benchmarks = [

@@ -1,0 +1,105 @@
+//! What the paper and its reference code published, and where this reproduction departs from
+//! them.
+
+use crate::TargetType;
+
+/// Wind farm, target row, both yaws 0 (experiments.md): the power of current practice in MW.
+pub const CURRENT_PRACTICE_MW: f64 = 1.027371;
+/// Wind farm, target row, best integer yaws (±29°, 0°): the optimum power in MW.
+pub const OPTIMUM_MW: f64 = 1.047888;
+
+/// The paper's success rates, joint / single / fleet (experiments.md).
+pub const PAPER_SUCCESS: [(&str, [(TargetType, f64); 3]); 2] = [
+    (
+        "mountain-car",
+        [
+            (TargetType::Joint, 0.64),
+            (TargetType::Single, 0.80),
+            (TargetType::Fleet, 0.86),
+        ],
+    ),
+    (
+        "cart-pole",
+        [
+            (TargetType::Joint, 0.38),
+            (TargetType::Single, 0.74),
+            (TargetType::Fleet, 0.86),
+        ],
+    ),
+];
+
+/// The paper's mean predictive variance over the value surface of the best mountain-car runs
+/// (labelled "std" in the paper).
+pub const PAPER_VALUE_VARIANCE: [(TargetType, f64); 3] = [
+    (TargetType::Joint, 590.0),
+    (TargetType::Single, 3906.0),
+    (TargetType::Fleet, 115.0),
+];
+
+/// The fleet success rate the paper reports on mountain car and cart-pole.
+pub const PAPER_FLEET_SUCCESS: f64 = 0.86;
+/// What the reference implementation gives on this machine type (experiments.md).
+pub const REFERENCE_TABLE: &str = "\
+| benchmark | target | median metric | success | median seconds (fit / policy iteration) |
+|---|---|---|---|---|
+| mountain car | single | 78.1 | 5/8 | 5.3 (0.10 / 4.1) |
+| mountain car | joint | 210.4 | 0/8 | 6.5 (0.34 / 5.0) |
+| mountain car | fleet | 89.7 | 4/8 | 7.8 (1.73 / 4.9) |
+| cart-pole | single | 1105.8 | 0/8 | 8.4 (0.24 / 6.6) |
+| cart-pole | joint | 1062.4 | 0/8 | 7.7 (0.33 / 5.8) |
+| cart-pole | fleet | 1100.1 | 1/8 | 9.5 (1.38 / 6.5) |
+
+Policy iteration converged in 1 of its 48 runs (the change in support values oscillates between
+1e−6 and 1e6). Its fleet target rows of corr(G) on mountain car averaged [1, 0.90, −0.35]
+(Δposition) and [1, 0.90, −0.27] (Δvelocity).
+";
+
+/// Every way this reproduction departs from the paper's text or its reference code.
+pub const DEVIATIONS: &[&str] = &[
+    "Mountain car rollouts start at x ~ U(−0.6, −0.4), v = 0 (gym's reset), seeded per run; the \
+     paper states a fixed start (−0.5, 0).",
+    "Cart-pole: the reference code set the pole mass after gym had computed the total mass and \
+     the pole's mass-length, so only one term of the dynamics saw it; fwpi uses the physics as \
+     written (the member's pole mass in every term).",
+    "Cart-pole support points lie over the paper's wider ranges x ∈ ±4.8, ẋ ∈ ±2, θ ∈ ±0.42, \
+     θ̇ ∈ ±2 (transition samples stay in the reference code's small box), so the planner sees the \
+     failure region; the reference code used the small box for both.",
+    "Wind farm: the two turbines are 500 m apart; the paper's text says 100 m, but its published \
+     numbers come from 500 m (at 100 m the downstream rotor sits in the near wake and yaw \
+     steering gains nothing).",
+    "Cart-pole failure states (|x| > 2.4 or |θ| > 0.20944) are absorbing with value 0 in \
+     planning; neither the paper nor its code does this. The study is reported with it \
+     (`cart-pole`) and without it (`cart-pole-no-termination`).",
+    "Policy improvement uses the raw support values, not standardised ones (maths.md §3); the \
+     reference code's scale slip (standardised values in the improvement step) is not copied.",
+    "The reward is the normalised Gaussian exp(−‖s − goal‖²/(2σ_R²)) as in the reference code, \
+     not the paper's form with a 1/√(2πσ_R) prefactor.",
+    "Transition GPs: one start from the reference initialisation (κ = 0.5, w = 0.5·N(0,1)/√(M−1), \
+     l = 1, on the raw outputs), argmin's L-BFGS with a More–Thuente line search up to 1000 \
+     iterations, where the reference makes one GPy optimize() call (scipy's L-BFGS-B). Fitting \
+     on standardised outputs is an option (off): on 25 mountain-car seeds it left fleet at 19/25 \
+     successes (18/25 without) but dropped single from 19/25 to 13/25.",
+    "The L-BFGS first step is scaled by 1/‖g₀‖ as scipy's L-BFGS-B does (without it the value \
+     GP fit jumped to the length-scale bound).",
+    "Value-GP refits: every refit starts from c² = 1, λ = 1 as in the reference; fwpi's warm \
+     start from the previous iteration's hyperparameters is an option, off by default (it kept \
+     ARD length scales stuck at the bound the first fit ran to). Experiments that turn it on are \
+     listed below.",
+    "Seeds are our own, 0..N−1, with one ChaCha8 stream per run drawn in the order support \
+     points, batches (member by member), model initialisations, rollout start; the paper's \
+     seeds and numpy streams are not reproduced.",
+];
+
+/// The success rate the paper reports for target type `t` on `benchmark` (cart-pole without
+/// termination is the paper's cart-pole), if it reports one.
+pub fn paper_success(benchmark: &str, t: TargetType) -> Option<f64> {
+    let b = if benchmark == "cart-pole-no-termination" {
+        "cart-pole"
+    } else {
+        benchmark
+    };
+    PAPER_SUCCESS
+        .iter()
+        .find(|(name, _)| *name == b)
+        .and_then(|(_, rates)| rates.iter().find(|(k, _)| *k == t).map(|(_, r)| *r))
+}

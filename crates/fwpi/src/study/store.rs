@@ -1,0 +1,375 @@
+//! The study directory on disk: the one place that knows its format.
+//!
+//! `OUT/<experiment>/runs.jsonl` holds one [`RunRecord`] per line, `failures.jsonl` one
+//! [`Failure`] per line; a shard `I/N` writes `runs.shard-I-of-N.jsonl` and
+//! `failures.shard-I-of-N.jsonl` instead, and its invocation to `OUT/study.shard-I-of-N.json`
+//! beside `OUT/study.json`. Reading merges them: a run key seen twice keeps its first record,
+//! `runs.jsonl` first, then the shards in name order.
+
+use std::collections::{BTreeMap, HashSet};
+use std::fs::OpenOptions;
+use std::io::{BufRead, BufReader, Write};
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use super::record::{RunKey, RunRecord, RunSpec};
+use crate::Experiment;
+use crate::error::{FwpiError, Result};
+
+/// One invocation of `reproduce` as recorded in `OUT/study.json` (unknown fields ignored,
+/// missing ones defaulted).
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(default)]
+pub struct Invocation {
+    /// Wall time.
+    pub wall_seconds: f64,
+    /// Worker threads.
+    pub threads: usize,
+    /// Experiments covered.
+    pub experiments: Vec<String>,
+    /// Runs performed.
+    pub runs_done: usize,
+    /// Runs that failed.
+    pub runs_failed: usize,
+    /// Whether it was the quick study.
+    pub quick: bool,
+    /// The shard, "I/N".
+    pub shard: Option<String>,
+}
+
+/// `OUT/study.json`.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(default)]
+pub struct Study {
+    /// Invocations in order.
+    pub invocations: Vec<Invocation>,
+}
+
+impl Study {
+    /// Total wall time of the invocations (shards on different machines add up too).
+    pub fn wall_seconds(&self) -> Option<f64> {
+        (!self.invocations.is_empty())
+            .then(|| self.invocations.iter().map(|i| i.wall_seconds).sum())
+    }
+
+    /// The most threads any invocation used.
+    pub fn threads(&self) -> Option<usize> {
+        self.invocations.iter().map(|i| i.threads).max()
+    }
+
+    /// Whether any invocation was the quick study.
+    pub fn quick(&self) -> bool {
+        self.invocations.iter().any(|i| i.quick)
+    }
+}
+
+/// Reads `OUT/study.json` and the shards' `OUT/study.shard-I-of-N.json` (in that order, the
+/// shards by name), their invocations in one list; Ok(None) if there is none of them.
+pub fn load_study(out: &Path) -> Result<Option<Study>> {
+    let mut paths: Vec<PathBuf> = std::fs::read_dir(out)
+        .map(|entries| {
+            entries
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| {
+                    p.file_name()
+                        .and_then(|n| n.to_str())
+                        .is_some_and(|n| n.starts_with("study.shard-") && n.ends_with(".json"))
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    paths.sort();
+    paths.insert(0, out.join("study.json"));
+    let mut study: Option<Study> = None;
+    for path in paths {
+        match std::fs::read_to_string(&path) {
+            Ok(text) => {
+                let part: Study = serde_json::from_str(&text)
+                    .map_err(|source| FwpiError::study_file(&path, None, source))?;
+                study
+                    .get_or_insert_with(Study::default)
+                    .invocations
+                    .extend(part.invocations);
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => return Err(FwpiError::io(&path, e)),
+        }
+    }
+    Ok(study)
+}
+
+/// The records of a study directory.
+#[derive(Debug, Clone, Default)]
+pub struct Loaded {
+    /// Unique records, in reading order.
+    pub records: Vec<RunRecord>,
+    /// Files read.
+    pub files: Vec<PathBuf>,
+    /// Records dropped because their run key was already seen.
+    pub duplicates: usize,
+    /// Lines that did not parse ("file:line: error"), e.g. a line cut short by an interruption.
+    pub skipped_lines: Vec<String>,
+    /// Runs of `failures*.jsonl` that never produced a record (run key → last error).
+    pub failures: BTreeMap<RunKey, String>,
+}
+
+/// The `runs*.jsonl` files of an experiment directory: `runs.jsonl` first, then the others
+/// (shards) in name order.
+pub fn run_files(dir: &Path) -> Vec<PathBuf> {
+    jsonl_files(dir, "runs")
+}
+
+/// `STEM*.jsonl` in `dir`: `STEM.jsonl` first, then the others (shards) in name order.
+fn jsonl_files(dir: &Path, stem: &str) -> Vec<PathBuf> {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Vec::new();
+    };
+    let main = format!("{stem}.jsonl");
+    let mut files: Vec<PathBuf> = entries
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.is_file()
+                && p.file_name()
+                    .and_then(|n| n.to_str())
+                    .is_some_and(|n| n.starts_with(stem) && n.ends_with(".jsonl"))
+        })
+        .collect();
+    files.sort_by_key(|p| (p.file_name().is_none_or(|n| n != main.as_str()), p.clone()));
+    files
+}
+
+/// A run that ended in an error: one line of `failures.jsonl` (the run is retried on the next
+/// invocation).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Failure {
+    /// The run.
+    pub run: RunSpec,
+    /// The error.
+    pub error: String,
+}
+
+/// Reads every `OUT/*/runs*.jsonl` (known experiments first, in [`Experiment::all`] order, then
+/// other directories by name), deduplicating by run key (first occurrence wins).
+pub fn load_records(out: &Path) -> Result<Loaded> {
+    let entries = std::fs::read_dir(out).map_err(|e| FwpiError::io(out, e))?;
+    let known: Vec<String> = Experiment::all().into_iter().map(|e| e.name).collect();
+    let mut dirs: Vec<PathBuf> = entries
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.is_dir())
+        .collect();
+    dirs.sort_by_key(|d| {
+        let name = d
+            .file_name()
+            .and_then(|n| n.to_str())
+            .unwrap_or("")
+            .to_string();
+        (
+            known.iter().position(|k| *k == name).unwrap_or(known.len()),
+            name,
+        )
+    });
+    let mut loaded = Loaded::default();
+    let mut seen = HashSet::new();
+    let mut failure_lines: Vec<(RunKey, String)> = Vec::new();
+    for dir in dirs {
+        for path in run_files(&dir) {
+            let file = std::fs::File::open(&path).map_err(|e| FwpiError::io(&path, e))?;
+            for (i, line) in BufReader::new(file).lines().enumerate() {
+                let line = line.map_err(|e| FwpiError::io(&path, e))?;
+                if line.trim().is_empty() {
+                    continue;
+                }
+                match serde_json::from_str::<RunRecord>(&line) {
+                    Ok(r) => {
+                        if seen.insert(r.key()) {
+                            loaded.records.push(r);
+                        } else {
+                            loaded.duplicates += 1;
+                        }
+                    }
+                    Err(e) => {
+                        loaded
+                            .skipped_lines
+                            .push(format!("{}:{}: {e}", path.display(), i + 1))
+                    }
+                }
+            }
+            loaded.files.push(path);
+        }
+        for path in jsonl_files(&dir, "failures") {
+            let Ok(text) = std::fs::read_to_string(&path) else {
+                continue;
+            };
+            for line in text.lines().filter(|l| !l.trim().is_empty()) {
+                if let Ok(f) = serde_json::from_str::<Failure>(line) {
+                    failure_lines.push((f.run.key(), f.error));
+                }
+            }
+        }
+    }
+    for (key, error) in failure_lines {
+        if !seen.contains(&key) {
+            loaded.failures.insert(key, error);
+        }
+    }
+    Ok(loaded)
+}
+
+/// The keys of the runs recorded in every `runs*.jsonl` of an experiment directory, and the
+/// lines that did not parse ("file:line"; a line cut short by an interruption: its run is
+/// redone).
+pub fn recorded_keys(dir: &Path) -> Result<(HashSet<RunKey>, Vec<String>)> {
+    let mut keys = HashSet::new();
+    let mut unreadable = Vec::new();
+    for path in run_files(dir) {
+        let file = std::fs::File::open(&path).map_err(|e| FwpiError::io(&path, e))?;
+        for (i, line) in BufReader::new(file).lines().enumerate() {
+            let line = line.map_err(|e| FwpiError::io(&path, e))?;
+            if line.trim().is_empty() {
+                continue;
+            }
+            match serde_json::from_str::<RunRecord>(&line) {
+                Ok(r) => {
+                    keys.insert(r.key());
+                }
+                Err(_) => unreadable.push(format!("{}:{}", path.display(), i + 1)),
+            }
+        }
+    }
+    Ok((keys, unreadable))
+}
+
+/// `STEM.EXT`, or `STEM.shard-I-of-N.EXT` for shard I of N: the files a shard writes are its own.
+pub fn shard_file_name(stem: &str, ext: &str, shard: Option<(usize, usize)>) -> String {
+    match shard {
+        Some((i, n)) => format!("{stem}.shard-{i}-of-{n}.{ext}"),
+        None => format!("{stem}.{ext}"),
+    }
+}
+
+/// The writing side of a study directory, for one invocation (one shard, or the whole study).
+#[derive(Debug, Clone)]
+pub struct StudyWriter {
+    out: PathBuf,
+    shard: Option<(usize, usize)>,
+}
+
+impl StudyWriter {
+    /// Writes into `out`, as shard `shard` (I, N) of the study or as the whole study (None).
+    pub fn new(out: impl Into<PathBuf>, shard: Option<(usize, usize)>) -> Self {
+        Self {
+            out: out.into(),
+            shard,
+        }
+    }
+
+    /// The runs file this invocation appends to for `experiment`.
+    pub fn runs_file(&self, experiment: &str) -> PathBuf {
+        self.out
+            .join(experiment)
+            .join(shard_file_name("runs", "jsonl", self.shard))
+    }
+
+    /// The failures file this invocation appends to for `experiment`.
+    pub fn failures_file(&self, experiment: &str) -> PathBuf {
+        self.out
+            .join(experiment)
+            .join(shard_file_name("failures", "jsonl", self.shard))
+    }
+
+    /// The study file this invocation records itself in.
+    pub fn study_file(&self) -> PathBuf {
+        self.out.join(shard_file_name("study", "json", self.shard))
+    }
+
+    /// Creates the directory of `experiment` and returns the keys already recorded there (by any
+    /// invocation or shard) with the unreadable lines met. An interrupted write can leave the last
+    /// line without its newline: one is added, so that the next record is not glued to it.
+    pub fn open_experiment(&self, experiment: &str) -> Result<(HashSet<RunKey>, Vec<String>)> {
+        let dir = self.out.join(experiment);
+        std::fs::create_dir_all(&dir).map_err(|e| FwpiError::io(&dir, e))?;
+        let runs = self.runs_file(experiment);
+        if let Ok(bytes) = std::fs::read(&runs)
+            && bytes.last().is_some_and(|&b| b != b'\n')
+        {
+            append_line(&runs, "")?;
+        }
+        recorded_keys(&dir)
+    }
+
+    /// Appends `record` to its experiment's runs file.
+    pub fn append_record(&self, record: &RunRecord) -> Result<()> {
+        let path = self.runs_file(&record.experiment);
+        let line = serde_json::to_string(record)
+            .map_err(|source| FwpiError::study_file(&path, None, source))?;
+        append_line(&path, &line)
+    }
+
+    /// Appends `failure` to its experiment's failures file.
+    pub fn append_failure(&self, failure: &Failure) -> Result<()> {
+        let path = self.failures_file(&failure.run.experiment);
+        let line = serde_json::to_string(failure)
+            .map_err(|source| FwpiError::study_file(&path, None, source))?;
+        append_line(&path, &line)
+    }
+
+    /// Adds `invocation` to this invocation's study file, written atomically (a reader or an
+    /// interruption never meets half a file). Each shard keeps its own file: shards finishing at
+    /// the same moment would otherwise read and rewrite one study.json over each other and lose
+    /// invocations. A study file that does not parse is an error and is left as it is.
+    pub fn record_invocation(&self, invocation: &Invocation) -> Result<()> {
+        let path = self.study_file();
+        let mut study: Study = match std::fs::read_to_string(&path) {
+            Ok(text) => serde_json::from_str(&text)
+                .map_err(|source| FwpiError::study_file(&path, None, source))?,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Study::default(),
+            Err(e) => return Err(FwpiError::io(&path, e)),
+        };
+        study.invocations.push(invocation.clone());
+        let text = serde_json::to_string_pretty(&study)
+            .map_err(|source| FwpiError::study_file(&path, None, source))?;
+        write_atomically(&path, &text)
+    }
+}
+
+fn append_line(path: &Path, line: &str) -> Result<()> {
+    let mut f = OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+        .map_err(|e| FwpiError::io(path, e))?;
+    // One write of the whole line: a concurrent reader never sees half a record.
+    f.write_all(format!("{line}\n").as_bytes())
+        .and_then(|_| f.flush())
+        .map_err(|e| FwpiError::io(path, e))
+}
+
+/// Writes `text` to a temporary file beside `path`, then renames it over `path`.
+fn write_atomically(path: &Path, text: &str) -> Result<()> {
+    let name = path
+        .file_name()
+        .and_then(|n| n.to_str())
+        .unwrap_or("study.json");
+    let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
+    std::fs::write(&tmp, text).map_err(|e| FwpiError::io(&tmp, e))?;
+    std::fs::rename(&tmp, path).map_err(|e| FwpiError::io(path, e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shard_files_are_the_shards_own() {
+        assert_eq!(shard_file_name("runs", "jsonl", None), "runs.jsonl");
+        assert_eq!(
+            shard_file_name("runs", "jsonl", Some((2, 5))),
+            "runs.shard-2-of-5.jsonl"
+        );
+        assert_eq!(
+            shard_file_name("study", "json", Some((0, 1))),
+            "study.shard-0-of-1.json"
+        );
+    }
+}

@@ -1,0 +1,20 @@
+//! `cargo xtask`: fwpi's task runner, as a library of commands (the binary is a thin clap
+//! front end over these modules; the tests call them directly).
+//!
+//! - `cargo xtask gp eval FILE` / `cargo xtask gp fit FILE`: conformance with other GP libraries
+//!   (JSON in, JSON out; see `docs/architecture.md`).
+//! - `cargo xtask env step NAME --member K`: the true dynamics of a fleet member over JSON lines.
+//! - `cargo xtask bench fleet-scaling`: dense against block fleet likelihoods as the fleet grows.
+//! - `cargo xtask bench runs`: where a run's time goes, stage by stage.
+//! - `cargo xtask reproduce`: every experiment of the paper; `cargo xtask report`: summary, report, figures.
+//! - `cargo xtask cluster-check`: the Slurm job array of `docs/cluster.md` against an unsharded
+//!   study (needs a running Slurm; not part of `cargo test`).
+
+pub mod bench;
+pub mod cluster;
+pub mod gp;
+pub mod plot;
+pub mod progress;
+pub mod report;
+pub mod reproduce;
+pub mod run_stages;
