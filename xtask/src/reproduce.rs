@@ -17,7 +17,7 @@ use std::path::PathBuf;
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-use fwpi::{Experiment, Planner};
+use fwpi::{BenchmarkName, Experiment, ExperimentName, Planner};
 
 use crate::progress::{self, Progress};
 use fwpi::study::{Failure, Invocation, RunSpec, StudyWriter};
@@ -59,13 +59,13 @@ pub fn quick_experiments() -> Vec<Experiment> {
         .into_iter()
         .map(|mut e| {
             e.runs = 2;
-            let base = e.name.trim_end_matches(Planner::Stable.suffix());
-            if base == "sensitivity" {
+            let kind = ExperimentName::of(&e.name).map(|(kind, _)| kind);
+            if kind == Some(ExperimentName::Sensitivity) {
                 e.cases.retain(|c| keep(&[5e-4, 1e-3, 1.5e-3], c.level));
             }
-            if base == "sample-efficiency" {
-                e.cases.retain(|c| match c.benchmark.name.as_str() {
-                    "mountain-car" => keep(&[3.0, 20.0], c.level),
+            if kind == Some(ExperimentName::SampleEfficiency) {
+                e.cases.retain(|c| match c.benchmark.name {
+                    BenchmarkName::MountainCar => keep(&[3.0, 20.0], c.level),
                     _ => keep(&[2.0, 5.0], c.level),
                 });
             }

@@ -79,7 +79,7 @@ fn table(rows: &[Row]) -> String {
 pub fn run_stages(out: &Path, seeds: u64, filter: Option<&str>) -> anyhow::Result<()> {
     let mut rows = Vec::new();
     for benchmark in benchmarks() {
-        if filter.is_some_and(|f| !benchmark.name.contains(f)) {
+        if filter.is_some_and(|f| !benchmark.name.name().contains(f)) {
             continue;
         }
         for target in [TargetType::Fleet, TargetType::Single] {
@@ -94,7 +94,7 @@ pub fn run_stages(out: &Path, seeds: u64, filter: Option<&str>) -> anyhow::Resul
                 runs.push(output.stages);
             }
             let row = Row {
-                benchmark: benchmark.name.clone(),
+                benchmark: benchmark.name.to_string(),
                 planner: benchmark.planner,
                 target,
                 seeds: (0..seeds).collect(),

@@ -33,7 +33,7 @@ fn record(
     let coregionalized = matches!(target, TargetType::Fleet | TargetType::Icm);
     RunRecord {
         experiment: experiment.into(),
-        benchmark: benchmark.into(),
+        benchmark: benchmark.parse().unwrap(),
         planner: if experiment.ends_with("-stable") {
             Planner::Stable
         } else {

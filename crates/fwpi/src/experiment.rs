@@ -18,6 +18,7 @@ use serde::{Deserialize, Serialize};
 use crate::agent::{Agent, LearnConfig, learn, learn_with_true_dynamics};
 use crate::dynamics::TargetType;
 use crate::error::{FwpiError, Result};
+use crate::names::{BenchmarkName, ExperimentName};
 use crate::planner::{Planner, StablePlanner};
 use crate::rollout::{Metric, Success, rollout};
 use crate::study::{RunRecord, RunSpec};
@@ -91,8 +92,8 @@ impl SupportSpec {
 /// One benchmark with every constant of a run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Benchmark {
-    /// Benchmark name (`mountain-car`, `cart-pole`, `wind-farm`).
-    pub name: String,
+    /// Which benchmark it is (`mountain-car`, `cart-pole`, `wind-farm`).
+    pub name: BenchmarkName,
     /// The fleet.
     pub fleet: FleetSpec,
     /// Samples per member (target first); None keeps the fleet's default.
@@ -123,11 +124,20 @@ fn pi_config(max_iterations: usize, tolerance: f64) -> PolicyIterationConfig {
 }
 
 impl Benchmark {
+    /// The benchmark `name` as the paper runs it.
+    pub fn paper(name: BenchmarkName) -> Self {
+        match name {
+            BenchmarkName::MountainCar => Self::mountain_car(),
+            BenchmarkName::CartPole => Self::cart_pole(),
+            BenchmarkName::WindFarm => Self::wind_farm(),
+        }
+    }
+
     /// Mountain car (experiments.md): 20/100/100 samples, 200 support points, 21 actions, at
     /// most 20 iterations with tolerance 1e−5, 200 steps, sum of squared distances to (0.45, 0).
     pub fn mountain_car() -> Self {
         Self {
-            name: "mountain-car".into(),
+            name: BenchmarkName::MountainCar,
             fleet: FleetSpec::MountainCar,
             samples: None,
             planner: Planner::Paper,
@@ -161,7 +171,7 @@ impl Benchmark {
     pub fn cart_pole() -> Self {
         let theta = 12.0 * 2.0 * std::f64::consts::PI / 360.0;
         Self {
-            name: "cart-pole".into(),
+            name: BenchmarkName::CartPole,
             fleet: FleetSpec::CartPole,
             samples: None,
             planner: Planner::Paper,
@@ -192,7 +202,7 @@ impl Benchmark {
     /// 10 iterations, 50 steps from (0°, 0°), power in MW after the last step.
     pub fn wind_farm() -> Self {
         Self {
-            name: "wind-farm".into(),
+            name: BenchmarkName::WindFarm,
             fleet: FleetSpec::WindFarm,
             samples: None,
             planner: Planner::Paper,
@@ -311,9 +321,9 @@ pub struct Experiment {
 const BASELINES: [TargetType; 3] = [TargetType::Joint, TargetType::Single, TargetType::Fleet];
 
 impl Experiment {
-    fn single_case(name: &str, description: &str, benchmark: Benchmark) -> Self {
+    fn single_case(name: ExperimentName, description: &str, benchmark: Benchmark) -> Self {
         Self {
-            name: name.into(),
+            name: name.name().into(),
             description: description.into(),
             cases: vec![Case {
                 benchmark,
@@ -328,7 +338,7 @@ impl Experiment {
     /// Mountain car, joint / single / fleet, 50 runs.
     pub fn mountain_car() -> Self {
         Self::single_case(
-            "mountain-car",
+            ExperimentName::MountainCar,
             "fleet of 3 mountain cars (paper, Fig. 1a)",
             Benchmark::mountain_car(),
         )
@@ -337,7 +347,7 @@ impl Experiment {
     /// Cart-pole with absorbing failure states, joint / single / fleet, 50 runs.
     pub fn cart_pole() -> Self {
         Self::single_case(
-            "cart-pole",
+            ExperimentName::CartPole,
             "fleet of 3 cart-poles, failure states absorbing in planning (paper, Fig. 1b)",
             Benchmark::cart_pole(),
         )
@@ -346,7 +356,7 @@ impl Experiment {
     /// Cart-pole as GPRL is published (no termination in planning), 50 runs.
     pub fn cart_pole_without_termination() -> Self {
         Self::single_case(
-            "cart-pole-no-termination",
+            ExperimentName::CartPoleNoTermination,
             "cart-pole without absorbing failure states (GPRL as published)",
             Benchmark::cart_pole_without_termination(),
         )
@@ -355,7 +365,7 @@ impl Experiment {
     /// The wind farm, joint / single / fleet, 50 runs.
     pub fn wind_farm() -> Self {
         Self::single_case(
-            "wind-farm",
+            ExperimentName::WindFarm,
             "fleet of 8 two-turbine rows (paper, Fig. 4)",
             Benchmark::wind_farm(),
         )
@@ -364,7 +374,7 @@ impl Experiment {
     /// The sensitivity study: source A power (5 + i)·1e−4, i = 0..10 (supplement, Appendix B).
     pub fn sensitivity() -> Self {
         Self {
-            name: "sensitivity".into(),
+            name: ExperimentName::Sensitivity.name().into(),
             description: "mountain car with source A power 5e-4 … 15e-4 (supplement, Appendix B)"
                 .into(),
             cases: (0..=10)
@@ -387,7 +397,7 @@ impl Experiment {
     /// Appendix D).
     pub fn icm() -> Self {
         Self {
-            name: "icm".into(),
+            name: ExperimentName::Icm.name().into(),
             description: "fleet (sparse) against full-rank ICM (supplement, Appendix D)".into(),
             cases: vec![
                 Case {
@@ -409,7 +419,7 @@ impl Experiment {
     /// diagnostic that separates the value stage from the transition model.
     pub fn oracle() -> Self {
         Self {
-            name: "oracle".into(),
+            name: ExperimentName::Oracle.name().into(),
             description:
                 "GPRL with the target's true dynamics as a zero-variance model (diagnostic)".into(),
             cases: vec![
@@ -443,7 +453,7 @@ impl Experiment {
             })
         };
         Self {
-            name: "sample-efficiency".into(),
+            name: ExperimentName::SampleEfficiency.name().into(),
             description: "success against the target's sample count (mountain car, cart-pole)"
                 .into(),
             cases: cases(Benchmark::mountain_car, [3, 5, 10, 20, 40])
@@ -500,7 +510,7 @@ impl Experiment {
     pub fn stable_study() -> Vec<Self> {
         Self::paper_study()
             .into_iter()
-            .filter(|e| e.name != "cart-pole-no-termination")
+            .filter(|e| e.name != ExperimentName::CartPoleNoTermination.name())
             .map(|e| e.under(Planner::Stable))
             .collect()
     }
@@ -535,7 +545,7 @@ impl Experiment {
                     specs.push(RunSpec {
                         experiment: self.name.clone(),
                         case: case_index,
-                        benchmark: case.benchmark.name.clone(),
+                        benchmark: case.benchmark.name,
                         level: case.level,
                         target,
                         seed,
@@ -623,7 +633,7 @@ pub fn run(experiment: &str, case: &Case, target: TargetType, seed: u64) -> Resu
     let d = &agent.diagnostics;
     let record = RunRecord {
         experiment: experiment.to_string(),
-        benchmark: b.name.clone(),
+        benchmark: b.name,
         planner: b.planner,
         target,
         seed,

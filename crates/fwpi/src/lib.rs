@@ -39,6 +39,7 @@ pub mod agent;
 pub mod dynamics;
 pub mod error;
 pub mod experiment;
+mod names;
 pub mod planner;
 pub mod rollout;
 pub mod study;
@@ -55,6 +56,7 @@ pub use error::{FwpiError, Result};
 pub use experiment::{
     Benchmark, Case, Experiment, FleetSpec, RunOutput, StageSeconds, SupportSpec, run, value_grid,
 };
+pub use names::{BenchmarkName, ExperimentName};
 pub use planner::{Planner, StablePlanner};
 pub use rollout::{Metric, Rollout, Success, rollout};
 

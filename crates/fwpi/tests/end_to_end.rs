@@ -62,7 +62,7 @@ fn every_benchmark_and_target_type_runs_end_to_end() {
                     "an oracle agent cannot be saved"
                 );
             }
-            if case.benchmark.name == "cart-pole" {
+            if case.benchmark.name == fwpi::BenchmarkName::CartPole {
                 assert!(
                     r.absorbing_support_points > 0,
                     "the wide support box reaches the failure region"

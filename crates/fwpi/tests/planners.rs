@@ -113,7 +113,7 @@ fn the_sample_efficiency_study_has_the_target_sample_count_as_its_level() {
         .map(|c| {
             let samples = c.benchmark.fleet().unwrap().samples;
             assert_eq!(samples[0] as f64, c.level.unwrap());
-            (c.benchmark.name.clone(), c.level.unwrap(), samples[1])
+            (c.benchmark.name.to_string(), c.level.unwrap(), samples[1])
         })
         .collect();
     let mc: Vec<f64> = cells

@@ -6,9 +6,9 @@ use std::path::Path;
 use fwpi::study::paper::{CURRENT_PRACTICE_MW, OPTIMUM_MW};
 use fwpi::study::{
     CaseSummary, ExperimentSummary, Summary, TARGET_ORDER, TargetStats, base_name, dim_name,
-    member_labels, metric_label, named, num, opt_num, output_dim_names,
+    experiment_metric_label, member_labels, metric_label, num, opt_num, output_dim_names,
 };
-use fwpi::{Experiment, Metric, Planner, TargetType};
+use fwpi::{BenchmarkName, Experiment, ExperimentName, Metric, Planner, TargetType};
 
 use super::ReportOptions;
 use crate::plot::{
@@ -85,22 +85,26 @@ pub fn write_figures(
         Err(e) => figure_errors.push(format!("{e:#}")),
     };
     // The planners with runs of experiment `base`, and their experiments.
-    let under_planners = |base: &str| -> Vec<(Planner, &ExperimentSummary)> {
+    let under_planners = |base: ExperimentName| -> Vec<(Planner, &ExperimentSummary)> {
         Planner::ALL
             .into_iter()
-            .filter_map(|p| summary.experiment(&named(base, p)).map(|e| (p, e)))
+            .filter_map(|p| summary.experiment(&base.under(p)).map(|e| (p, e)))
             .collect()
     };
 
     // (a) Box plots of the flat benchmarks, one panel per planner.
-    for name in [
-        "mountain-car",
-        "cart-pole",
-        "cart-pole-no-termination",
-        "wind-farm",
+    for (experiment, benchmark) in [
+        (ExperimentName::MountainCar, BenchmarkName::MountainCar),
+        (ExperimentName::CartPole, BenchmarkName::CartPole),
+        (
+            ExperimentName::CartPoleNoTermination,
+            BenchmarkName::CartPole,
+        ),
+        (ExperimentName::WindFarm, BenchmarkName::WindFarm),
     ] {
-        let wind = name == "wind-farm";
-        let panels: Vec<BoxPanel> = under_planners(name)
+        let name = experiment.name();
+        let wind = benchmark == BenchmarkName::WindFarm;
+        let panels: Vec<BoxPanel> = under_planners(experiment)
             .into_iter()
             .filter_map(|(planner, e)| {
                 let case = e.flat()?;
@@ -119,7 +123,7 @@ pub fn write_figures(
                 Some(BoxPanel {
                     title: planner_title(planner).into(),
                     x_label: "target type".into(),
-                    y_label: metric_label(name),
+                    y_label: metric_label(benchmark),
                     groups,
                     ref_lines: if wind {
                         vec![
@@ -159,9 +163,13 @@ pub fn write_figures(
     }
 
     // (b) Mean corr(G) of the fleet target, per planner.
-    for base in ["mountain-car", "cart-pole", "wind-farm"] {
+    for (base, benchmark) in [
+        (ExperimentName::MountainCar, BenchmarkName::MountainCar),
+        (ExperimentName::CartPole, BenchmarkName::CartPole),
+        (ExperimentName::WindFarm, BenchmarkName::WindFarm),
+    ] {
         for (planner, e) in under_planners(base) {
-            let name = named(base, planner);
+            let name = base.under(planner);
             let Some(c) = e
                 .flat()
                 .and_then(|c| c.target(TargetType::Fleet))
@@ -169,7 +177,7 @@ pub fn write_figures(
             else {
                 continue;
             };
-            let dims = output_dim_names(base);
+            let dims = output_dim_names(benchmark);
             let maps: Vec<Heatmap> = c
                 .iter()
                 .enumerate()
@@ -205,9 +213,9 @@ pub fn write_figures(
 
     // (c) Value functions of the best mountain-car runs, per planner.
     if options.value_contours {
-        for (planner, e) in under_planners("mountain-car") {
+        for (planner, e) in under_planners(ExperimentName::MountainCar) {
             let Some(case) = e.flat() else { continue };
-            let name = named("mountain-car", planner);
+            let name = ExperimentName::MountainCar.under(planner);
             let (panels, mut notes) = value_panels(&name, case, options.value_grid.max(2));
             warnings.append(&mut notes);
             if panels.is_empty() {
@@ -237,8 +245,8 @@ pub fn write_figures(
     }
 
     // (d) Sensitivity, per planner.
-    for (planner, e) in under_planners("sensitivity") {
-        let name = named("sensitivity", planner);
+    for (planner, e) in under_planners(ExperimentName::Sensitivity) {
+        let name = ExperimentName::Sensitivity.under(planner);
         let targets: Vec<TargetType> = TARGET_ORDER
             .iter()
             .copied()
@@ -276,7 +284,7 @@ pub fn write_figures(
         let panel = BoxPanel {
             title: "metric".into(),
             x_label: "source A power".into(),
-            y_label: metric_label("sensitivity"),
+            y_label: experiment_metric_label(ExperimentName::Sensitivity.name()),
             groups,
             ref_lines: Vec::new(),
             target_legend: true,
@@ -303,15 +311,15 @@ pub fn write_figures(
     }
 
     // (e) ICM against fleet, per planner.
-    for (planner, e) in under_planners("icm") {
-        let name = named("icm", planner);
+    for (planner, e) in under_planners(ExperimentName::Icm) {
+        let name = ExperimentName::Icm.under(planner);
         let panels: Vec<BoxPanel> = e
             .cases
             .iter()
             .map(|c| BoxPanel {
-                title: c.key.clone().unwrap_or(c.benchmark.clone()),
+                title: c.key.clone().unwrap_or(c.benchmark.to_string()),
                 x_label: "target type".into(),
-                y_label: metric_label(&c.benchmark),
+                y_label: metric_label(c.benchmark),
                 groups: c
                     .targets
                     .iter()
@@ -356,8 +364,8 @@ pub fn write_figures(
     }
 
     // (f) Sample efficiency: success and median metric against the target's sample count.
-    let efficiency = under_planners("sample-efficiency");
-    for bench in ["mountain-car", "cart-pole"] {
+    let efficiency = under_planners(ExperimentName::SampleEfficiency);
+    for bench in [BenchmarkName::MountainCar, BenchmarkName::CartPole] {
         let mut success_lines = Vec::new();
         let mut median_lines = Vec::new();
         for (planner, e) in &efficiency {
@@ -428,7 +436,7 @@ pub fn write_figures(
                 "{bench}: success rate and median metric against the target's sample count, per \
                  target type and planner"
             ),
-            "sample-efficiency",
+            ExperimentName::SampleEfficiency.name(),
             true,
         );
     }

@@ -10,11 +10,11 @@ use fwpi::study::{
     CLEAR_CORRELATION, CLEAR_MEDIAN, CLEAR_SUCCESS, SIMILAR_MEDIAN, SIMILAR_SUCCESS,
 };
 use fwpi::study::{
-    Claim, ExperimentSummary, Loaded, Nesting, Study, Summary, TARGET_ORDER, TargetStats,
-    base_name, dim_name, fixed2, level_label, metric_label, named, num, opt_num, output_dim_names,
+    Claim, ExperimentSummary, Loaded, Nesting, Study, Summary, TARGET_ORDER, TargetStats, dim_name,
+    experiment_metric_label, fixed2, level_label, metric_label, num, opt_num, output_dim_names,
     pct, plain, stats::quartiles,
 };
-use fwpi::{Experiment, Planner, StablePlanner, TargetType, envs};
+use fwpi::{BenchmarkName, Experiment, ExperimentName, Planner, StablePlanner, TargetType, envs};
 
 use super::figures::{Figure, planner_title};
 use crate::plot;
@@ -80,7 +80,7 @@ fn targets_table(md: &mut String, e: &ExperimentSummary) {
     let show_paper = e.cases.iter().any(|c| {
         c.targets
             .iter()
-            .any(|(t, _)| paper_success(&c.benchmark, *t).is_some())
+            .any(|(t, _)| paper_success(c.benchmark, *t).is_some())
     }) && e.nesting == Nesting::Flat;
     let mut header = Vec::new();
     if let Some(k) = key_header {
@@ -104,7 +104,7 @@ fn targets_table(md: &mut String, e: &ExperimentSummary) {
     let _ = writeln!(md, "| {} |", header.join(" | "));
     let _ = writeln!(md, "|{}", "---|".repeat(header.len()));
     for c in &e.cases {
-        let dims = output_dim_names(&c.benchmark);
+        let dims = output_dim_names(c.benchmark);
         for (t, s) in &c.targets {
             let mut row = Vec::new();
             if key_header.is_some() {
@@ -123,7 +123,7 @@ fn targets_table(md: &mut String, e: &ExperimentSummary) {
             row.push(metric_cell(s));
             row.push(success_cell(s));
             if show_paper {
-                row.push(pct(paper_success(&c.benchmark, *t)));
+                row.push(pct(paper_success(c.benchmark, *t)));
             }
             row.push(correlation_cell(s, &dims));
             row.push(format!(
@@ -193,9 +193,9 @@ fn stable_planner_section(md: &mut String, summary: &Summary) {
         "| benchmark | support | value GP (held) | noise | action held | goal states | iterations |\n|---|---|---|---|---|---|---|"
     );
     for (bench, plan) in [
-        ("mountain-car", StablePlanner::mountain_car()),
-        ("cart-pole", StablePlanner::cart_pole()),
-        ("wind-farm", StablePlanner::wind_farm()),
+        (BenchmarkName::MountainCar, StablePlanner::mountain_car()),
+        (BenchmarkName::CartPole, StablePlanner::cart_pole()),
+        (BenchmarkName::WindFarm, StablePlanner::wind_farm()),
     ] {
         let pi = &plan.policy_iteration;
         let gp = match &pi.value_gp.hyperparameters {
@@ -362,17 +362,25 @@ pub(super) fn render(
             format!("{} (median {})", pct(s.success_rate), opt_num(s.median))
         })
     };
-    for name in ["mountain-car", "cart-pole", "cart-pole-no-termination"] {
+    for (experiment, benchmark) in [
+        (ExperimentName::MountainCar, BenchmarkName::MountainCar),
+        (ExperimentName::CartPole, BenchmarkName::CartPole),
+        (
+            ExperimentName::CartPoleNoTermination,
+            BenchmarkName::CartPole,
+        ),
+    ] {
+        let name = experiment.name();
         for t in [TargetType::Joint, TargetType::Single, TargetType::Fleet] {
-            let stable = if name == "cart-pole-no-termination" {
+            let stable = if experiment == ExperimentName::CartPoleNoTermination {
                 "— (no such variant)".to_string()
             } else {
-                success_of(&named(name, Planner::Stable), t)
+                success_of(&experiment.under(Planner::Stable), t)
             };
             let _ = writeln!(
                 md,
                 "| {name} | {t} | {} | {} | {stable} |",
-                pct(paper_success(name, t)),
+                pct(paper_success(benchmark, t)),
                 success_of(name, t),
             );
         }
@@ -407,8 +415,8 @@ pub(super) fn render(
         let (paper, stable) = if t == TargetType::Oracle {
             let oracle = |p: Planner| {
                 summary
-                    .experiment(&named("oracle", p))
-                    .and_then(|e| e.case("wind-farm"))
+                    .experiment(&ExperimentName::Oracle.under(p))
+                    .and_then(|e| e.case(BenchmarkName::WindFarm.name()))
                     .and_then(|c| c.target(t))
                     .and_then(|s| s.median)
                     .map_or("—".into(), |m| format!("{m:.5}"))
@@ -416,8 +424,8 @@ pub(super) fn render(
             (oracle(Planner::Paper), oracle(Planner::Stable))
         } else {
             (
-                power_of("wind-farm", t),
-                power_of(&named("wind-farm", Planner::Stable), t),
+                power_of(&ExperimentName::WindFarm.under(Planner::Paper), t),
+                power_of(&ExperimentName::WindFarm.under(Planner::Stable), t),
             )
         };
         let _ = writeln!(md, "| {t} | {paper} | {stable} |");
@@ -441,7 +449,7 @@ pub(super) fn render(
         let cells: Vec<String> = Planner::ALL
             .into_iter()
             .flat_map(|p| {
-                let s = summary.flat_target(&named("mountain-car", p), t);
+                let s = summary.flat_target(&ExperimentName::MountainCar.under(p), t);
                 [
                     s.and_then(|s| {
                         Some(format!(
@@ -491,13 +499,13 @@ pub(super) fn render(
             "### Under the {} (experiments {})\n",
             planner_title(planner),
             [
-                "mountain-car",
-                "cart-pole",
-                "wind-farm",
-                "sensitivity",
-                "icm"
+                ExperimentName::MountainCar,
+                ExperimentName::CartPole,
+                ExperimentName::WindFarm,
+                ExperimentName::Sensitivity,
+                ExperimentName::Icm,
             ]
-            .map(|b| format!("`{}`", named(b, planner)))
+            .map(|b| format!("`{}`", b.under(planner)))
             .join(", ")
         );
         for c in of {
@@ -540,18 +548,19 @@ pub(super) fn render(
         let metric = if e.nesting == Nesting::Benchmark {
             e.cases
                 .iter()
-                .map(|c| format!("{} {}", c.benchmark, metric_label(&c.benchmark)))
+                .map(|c| format!("{} {}", c.benchmark, metric_label(c.benchmark)))
                 .collect::<Vec<_>>()
                 .join("; ")
         } else {
-            metric_label(&e.name)
+            experiment_metric_label(&e.name)
         };
         let _ = writeln!(md, "{} runs; metric: {metric}.\n", e.runs);
         targets_table(&mut md, e);
-        if base_name(&e.name) == "sample-efficiency" {
+        let kind = ExperimentName::of(&e.name).map(|(kind, _)| kind);
+        if kind == Some(ExperimentName::SampleEfficiency) {
             efficiency_table(&mut md, e);
         }
-        if base_name(&e.name) == "wind-farm"
+        if kind == Some(ExperimentName::WindFarm)
             && let Some(c) = e.flat()
         {
             let _ = writeln!(

@@ -7,11 +7,11 @@
 use serde::Serialize;
 
 use super::format::{num, pct};
-use super::labels::{named, output_dim_names};
+use super::labels::output_dim_names;
 use super::paper::{CURRENT_PRACTICE_MW, OPTIMUM_MW, PAPER_FLEET_SUCCESS};
 use super::summary::{CaseSummary, Summary, TargetStats};
-use crate::Planner;
 use crate::TargetType;
+use crate::{BenchmarkName, ExperimentName, Planner};
 
 /// Claim thresholds: "similar" success rates differ by at most this (fraction of runs) …
 pub const SIMILAR_SUCCESS: f64 = 0.10;
@@ -446,8 +446,8 @@ fn icm_parts(summary: &Summary, experiment: &str) -> Vec<Part> {
         return vec![Part::missing(format!("{experiment}: no runs"))];
     };
     let mut parts = Vec::new();
-    for bench in ["mountain-car", "cart-pole"] {
-        let case = e.case(bench);
+    for bench in [BenchmarkName::MountainCar, BenchmarkName::CartPole] {
+        let case = e.case(bench.name());
         let (Some(f), Some(i)) = (
             case.and_then(|c| c.target(TargetType::Fleet)),
             case.and_then(|c| c.target(TargetType::Icm)),
@@ -524,22 +524,22 @@ fn icm_parts(summary: &Summary, experiment: &str) -> Vec<Part> {
 /// - (vi) icm, per benchmark: fleet and icm similar (as in (v)) and fleet's mean fit seconds
 ///   below icm's.
 pub fn evaluate_claims(summary: &Summary, planner: Planner) -> Vec<Claim> {
-    let name = |base: &str| named(base, planner);
-    let mc_dims = output_dim_names("mountain-car");
+    let name = |e: ExperimentName| e.under(planner);
+    let mc_dims = output_dim_names(BenchmarkName::MountainCar);
     let icm_mc = summary
-        .experiment(&name("icm"))
-        .and_then(|e| e.case("mountain-car"))
+        .experiment(&name(ExperimentName::Icm))
+        .and_then(|e| e.case(BenchmarkName::MountainCar.name()))
         .and_then(|c| c.target(TargetType::Icm));
     let icm_context: Vec<String> = correlation_parts(
         icm_mc,
-        &format!("icm target ({} experiment)", name("icm")),
+        &format!("icm target ({} experiment)", name(ExperimentName::Icm)),
         &mc_dims,
     )
     .into_iter()
     .filter(|p| p.verdict != Verdict::NotEvaluated)
     .map(|p| p.text)
     .collect();
-    let no_termination = ranking_part(summary, &name("cart-pole-no-termination"));
+    let no_termination = ranking_part(summary, &name(ExperimentName::CartPoleNoTermination));
     let no_termination_context = if no_termination.verdict == Verdict::NotEvaluated {
         Vec::new()
     } else {
@@ -552,8 +552,8 @@ pub fn evaluate_claims(summary: &Summary, planner: Planner) -> Vec<Claim> {
             "On mountain car and cart-pole the fleet target has the lowest median metric and \
              the highest success rate, and joint is the worst.",
             vec![
-                ranking_part(summary, &name("mountain-car")),
-                ranking_part(summary, &name("cart-pole")),
+                ranking_part(summary, &name(ExperimentName::MountainCar)),
+                ranking_part(summary, &name(ExperimentName::CartPole)),
             ],
             no_termination_context,
         ),
@@ -563,8 +563,8 @@ pub fn evaluate_claims(summary: &Summary, planner: Planner) -> Vec<Claim> {
             "The fleet target succeeds in at least 86% of the runs on mountain car and on \
              cart-pole.",
             vec![
-                fleet_success_part(summary, &name("mountain-car")),
-                fleet_success_part(summary, &name("cart-pole")),
+                fleet_success_part(summary, &name(ExperimentName::MountainCar)),
+                fleet_success_part(summary, &name(ExperimentName::CartPole)),
             ],
             Vec::new(),
         ),
@@ -573,7 +573,7 @@ pub fn evaluate_claims(summary: &Summary, planner: Planner) -> Vec<Claim> {
             planner,
             "On the wind farm the fleet target ends closest to the optimum and joint near \
              current practice.",
-            vec![wind_part(summary, &name("wind-farm"))],
+            vec![wind_part(summary, &name(ExperimentName::WindFarm))],
             Vec::new(),
         ),
         claim(
@@ -582,8 +582,8 @@ pub fn evaluate_claims(summary: &Summary, planner: Planner) -> Vec<Claim> {
             "On mountain car the target's learned correlation with source A is clearly above \
              that with source B (fleet, mean over runs, every output dimension).",
             correlation_parts(
-                summary.flat_target(&name("mountain-car"), TargetType::Fleet),
-                &format!("{} fleet", name("mountain-car")),
+                summary.flat_target(&name(ExperimentName::MountainCar), TargetType::Fleet),
+                &format!("{} fleet", name(ExperimentName::MountainCar)),
                 &mc_dims,
             ),
             icm_context,
@@ -593,14 +593,14 @@ pub fn evaluate_claims(summary: &Summary, planner: Planner) -> Vec<Claim> {
             planner,
             "Sensitivity: fleet ≈ single at low source-A power, and fleet clearly best as \
              source A approaches the target.",
-            sensitivity_parts(summary, &name("sensitivity")),
+            sensitivity_parts(summary, &name(ExperimentName::Sensitivity)),
             Vec::new(),
         ),
         claim(
             "vi",
             planner,
             "ICM: performance similar to fleet, and fleet cheaper to fit.",
-            icm_parts(summary, &name("icm")),
+            icm_parts(summary, &name(ExperimentName::Icm)),
             Vec::new(),
         ),
     ]

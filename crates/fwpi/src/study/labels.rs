@@ -1,7 +1,7 @@
 //! Names for people: levels, output dimensions, fleet members, metrics.
 
 use crate::Experiment;
-use crate::{Metric, Planner};
+use crate::{Benchmark, BenchmarkName, Planner};
 use envs::TargetKind;
 
 /// The label of a level: a whole number ≥ 1 (a sample count) as itself (`5`, `40`); a
@@ -25,23 +25,9 @@ pub fn level_label(level: f64) -> String {
     format!("{m}e{exponent}")
 }
 
-/// The name of experiment `base` under `planner` (`mountain-car-stable`).
-pub fn named(base: &str, planner: Planner) -> String {
-    format!("{base}{}", planner.suffix())
-}
-
-/// Names of the transition models' outputs of a known benchmark ("Δposition", …), else
-/// "dimension k".
-pub fn output_dim_names(benchmark: &str) -> Vec<String> {
-    let all = Experiment::all();
-    let Some(case) = all
-        .iter()
-        .flat_map(|e| e.cases.iter())
-        .find(|c| c.benchmark.name == benchmark)
-    else {
-        return Vec::new();
-    };
-    let Ok(fleet) = case.benchmark.fleet() else {
+/// Names of the transition models' outputs of a benchmark ("Δposition", "next yaw", …).
+pub fn output_dim_names(benchmark: BenchmarkName) -> Vec<String> {
+    let Ok(fleet) = Benchmark::paper(benchmark).fleet() else {
         return Vec::new();
     };
     fleet
@@ -70,34 +56,23 @@ pub fn member_labels(m: usize) -> Vec<String> {
         .collect()
 }
 
-/// The metric's axis label for an experiment or benchmark name.
-pub fn metric_label(name: &str) -> String {
-    let all = Experiment::all();
-    let benchmark = all
+/// The metric's axis label of a benchmark.
+pub fn metric_label(benchmark: BenchmarkName) -> String {
+    match benchmark {
+        BenchmarkName::WindFarm => "final power (MW), higher is better".into(),
+        BenchmarkName::MountainCar => "Σ_t ‖(x, v/0.07) − goal‖², lower is better".into(),
+        BenchmarkName::CartPole => "Σ_t (x² + θ²), failed steps padded, lower is better".into(),
+    }
+}
+
+/// The metric's axis label of an experiment: its first benchmark's, or "metric" for an
+/// experiment that is not a built-in one.
+pub fn experiment_metric_label(name: &str) -> String {
+    Experiment::all()
         .iter()
         .find(|e| e.name == name)
         .and_then(|e| e.cases.first())
-        .map(|c| &c.benchmark)
-        .or_else(|| {
-            all.iter()
-                .flat_map(|e| e.cases.iter())
-                .map(|c| &c.benchmark)
-                .find(|b| b.name == name)
-        });
-    match benchmark {
-        Some(b) if b.name == "wind-farm" => "final power (MW), higher is better".into(),
-        Some(b) if b.name == "mountain-car" => "Σ_t ‖(x, v/0.07) − goal‖², lower is better".into(),
-        Some(b) if b.name == "cart-pole" => {
-            "Σ_t (x² + θ²), failed steps padded, lower is better".into()
-        }
-        Some(b) => match &b.metric {
-            Metric::SumSquaredDistance { .. } => {
-                "Σ squared distance to the goal, lower is better".into()
-            }
-            Metric::FinalValue { .. } => "final value, higher is better".into(),
-        },
-        None => "metric".into(),
-    }
+        .map_or_else(|| "metric".into(), |c| metric_label(c.benchmark.name))
 }
 
 /// An experiment's name without the planner suffix (`mountain-car-stable` → `mountain-car`).

@@ -35,7 +35,8 @@ pub use claims::{
 };
 pub use format::{fixed2, num, opt_num, pct, plain};
 pub use labels::{
-    base_name, dim_name, level_label, member_labels, metric_label, named, output_dim_names,
+    base_name, dim_name, experiment_metric_label, level_label, member_labels, metric_label,
+    output_dim_names,
 };
 pub use record::{RunKey, RunRecord, RunSpec};
 pub use store::{

@@ -1,7 +1,7 @@
 //! What the paper and its reference code published, and where this reproduction departs from
 //! them.
 
-use crate::TargetType;
+use crate::{BenchmarkName, TargetType};
 
 /// Wind farm, target row, both yaws 0 (experiments.md): the power of current practice in MW.
 pub const CURRENT_PRACTICE_MW: f64 = 1.027371;
@@ -9,9 +9,9 @@ pub const CURRENT_PRACTICE_MW: f64 = 1.027371;
 pub const OPTIMUM_MW: f64 = 1.047888;
 
 /// The paper's success rates, joint / single / fleet (experiments.md).
-pub const PAPER_SUCCESS: [(&str, [(TargetType, f64); 3]); 2] = [
+pub const PAPER_SUCCESS: [(BenchmarkName, [(TargetType, f64); 3]); 2] = [
     (
-        "mountain-car",
+        BenchmarkName::MountainCar,
         [
             (TargetType::Joint, 0.64),
             (TargetType::Single, 0.80),
@@ -19,7 +19,7 @@ pub const PAPER_SUCCESS: [(&str, [(TargetType, f64); 3]); 2] = [
         ],
     ),
     (
-        "cart-pole",
+        BenchmarkName::CartPole,
         [
             (TargetType::Joint, 0.38),
             (TargetType::Single, 0.74),
@@ -90,16 +90,10 @@ pub const DEVIATIONS: &[&str] = &[
      seeds and numpy streams are not reproduced.",
 ];
 
-/// The success rate the paper reports for target type `t` on `benchmark` (cart-pole without
-/// termination is the paper's cart-pole), if it reports one.
-pub fn paper_success(benchmark: &str, t: TargetType) -> Option<f64> {
-    let b = if benchmark == "cart-pole-no-termination" {
-        "cart-pole"
-    } else {
-        benchmark
-    };
+/// The success rate the paper reports for target type `t` on `benchmark`, if it reports one.
+pub fn paper_success(benchmark: BenchmarkName, t: TargetType) -> Option<f64> {
     PAPER_SUCCESS
         .iter()
-        .find(|(name, _)| *name == b)
+        .find(|(name, _)| *name == benchmark)
         .and_then(|(_, rates)| rates.iter().find(|(k, _)| *k == t).map(|(_, r)| *r))
 }

@@ -6,7 +6,7 @@ use std::fmt;
 use serde::{Deserialize, Serialize};
 
 use crate::Planner;
-use crate::TargetType;
+use crate::{BenchmarkName, TargetType};
 
 /// Identifies one run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -15,8 +15,8 @@ pub struct RunSpec {
     pub experiment: String,
     /// Index of the case in the experiment.
     pub case: usize,
-    /// Benchmark name.
-    pub benchmark: String,
+    /// Benchmark.
+    pub benchmark: BenchmarkName,
     /// Sensitivity level.
     pub level: Option<f64>,
     /// Target type.
@@ -30,7 +30,7 @@ impl RunSpec {
     pub fn key(&self) -> RunKey {
         RunKey {
             experiment: self.experiment.clone(),
-            benchmark: self.benchmark.clone(),
+            benchmark: self.benchmark,
             level: self.level,
             target: self.target,
             seed: self.seed,
@@ -48,8 +48,8 @@ impl RunSpec {
 pub struct RunKey {
     /// Experiment name.
     pub experiment: String,
-    /// Benchmark name.
-    pub benchmark: String,
+    /// Benchmark.
+    pub benchmark: BenchmarkName,
     /// The case's level, if it has one.
     pub level: Option<f64>,
     /// Target type.
@@ -60,10 +60,10 @@ pub struct RunKey {
 
 impl RunKey {
     // Levels compare by their bits: a key is an identity, not a quantity (and f64 is not Eq).
-    fn parts(&self) -> (&str, &str, Option<u64>, TargetType, u64) {
+    fn parts(&self) -> (&str, BenchmarkName, Option<u64>, TargetType, u64) {
         (
             &self.experiment,
-            &self.benchmark,
+            self.benchmark,
             self.level.map(f64::to_bits),
             self.target,
             self.seed,
@@ -120,8 +120,8 @@ impl fmt::Display for RunKey {
 pub struct RunRecord {
     /// Experiment name.
     pub experiment: String,
-    /// Benchmark name.
-    pub benchmark: String,
+    /// Benchmark.
+    pub benchmark: BenchmarkName,
     /// The planner configuration.
     #[serde(default)]
     pub planner: Planner,
@@ -183,7 +183,7 @@ impl RunRecord {
     pub fn key(&self) -> RunKey {
         RunKey {
             experiment: self.experiment.clone(),
-            benchmark: self.benchmark.clone(),
+            benchmark: self.benchmark,
             level: self.level,
             target: self.target,
             seed: self.seed,

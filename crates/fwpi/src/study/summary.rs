@@ -7,8 +7,8 @@ use super::labels::level_label;
 use super::record::RunRecord;
 use super::stats::{mean, mean_correlation, quartiles, rate};
 use super::store::Study;
-use crate::Experiment;
 use crate::TargetType;
+use crate::{Benchmark, BenchmarkName, Experiment};
 
 /// Target types in the order of every table and figure.
 pub const TARGET_ORDER: [TargetType; 5] = [
@@ -187,8 +187,8 @@ pub enum Nesting {
 pub struct CaseSummary {
     /// The key in `summary.json` (None for a flat experiment).
     pub key: Option<String>,
-    /// Benchmark name (of the first record).
-    pub benchmark: String,
+    /// Benchmark (of the first record).
+    pub benchmark: BenchmarkName,
     /// Sensitivity level.
     pub level: Option<f64>,
     /// Per target type, in [`TARGET_ORDER`].
@@ -294,16 +294,6 @@ impl Summary {
     }
 }
 
-fn benchmark_lower_is_better(benchmark: &str) -> bool {
-    Experiment::all()
-        .iter()
-        .flat_map(|e| e.cases.iter())
-        .find(|c| c.benchmark.name == benchmark)
-        .map_or(benchmark != "wind-farm", |c| {
-            c.benchmark.metric.lower_is_better()
-        })
-}
-
 /// Groups `records` by experiment, case and target type and computes the statistics.
 pub fn summarise(records: &[RunRecord], study: Option<&Study>) -> Summary {
     let all = Experiment::all();
@@ -348,7 +338,7 @@ pub fn summarise(records: &[RunRecord], study: Option<&Study>) -> Summary {
                 match nesting {
                     Nesting::Flat => None,
                     Nesting::Level => Some(level_key(r.level)),
-                    Nesting::Benchmark => Some(r.benchmark.clone()),
+                    Nesting::Benchmark => Some(r.benchmark.to_string()),
                     Nesting::BenchmarkLevel => {
                         Some(format!("{} {}", r.benchmark, level_key(r.level)))
                     }
@@ -367,7 +357,7 @@ pub fn summarise(records: &[RunRecord], study: Option<&Study>) -> Summary {
                     d.cases.iter().position(|c| match nesting {
                         Nesting::Flat => true,
                         Nesting::Level => c.level.map(level_label) == *k,
-                        Nesting::Benchmark => Some(&c.benchmark.name) == k.as_ref(),
+                        Nesting::Benchmark => Some(c.benchmark.name.to_string()) == *k,
                         Nesting::BenchmarkLevel => {
                             Some(format!("{} {}", c.benchmark.name, level_key(c.level))) == *k
                         }
@@ -384,7 +374,7 @@ pub fn summarise(records: &[RunRecord], study: Option<&Study>) -> Summary {
                 a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2))
             });
             let lower_is_better = def.and_then(|d| d.cases.first()).map_or_else(
-                || benchmark_lower_is_better(&recs[0].benchmark),
+                || Benchmark::paper(recs[0].benchmark).metric.lower_is_better(),
                 |c| c.benchmark.metric.lower_is_better(),
             );
             let cases = keys
@@ -401,7 +391,7 @@ pub fn summarise(records: &[RunRecord], study: Option<&Study>) -> Summary {
                     targets.sort_by_key(|t| TARGET_ORDER.iter().position(|x| x == t));
                     CaseSummary {
                         key: key.clone(),
-                        benchmark: first.benchmark.clone(),
+                        benchmark: first.benchmark,
                         level: first.level,
                         targets: targets
                             .into_iter()
