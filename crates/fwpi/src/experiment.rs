@@ -1,4 +1,4 @@
-//! The paper's experiments as data (experiments.md), and one run of them.
+//! The paper's experiments as data (docs/experiments.md), and one run of them.
 //!
 //! A run: seeded generator → support points (centred LHS over the support bounds) → one batch
 //! per member (member order, target first) → transition models (model initialisations) →
@@ -133,7 +133,7 @@ impl Benchmark {
         }
     }
 
-    /// Mountain car (experiments.md): 20/100/100 samples, 200 support points, 21 actions, at
+    /// Mountain car (docs/experiments.md §3): 20/100/100 samples, 200 support points, 21 actions, at
     /// most 20 iterations with tolerance 1e−5, 200 steps, sum of squared distances to (0.45, 0).
     pub fn mountain_car() -> Self {
         Self {
@@ -165,7 +165,7 @@ impl Benchmark {
         }
     }
 
-    /// Cart-pole (experiments.md): 5/50/50 samples, 300 support points over the paper's ranges,
+    /// Cart-pole (docs/experiments.md §4.1): 5/50/50 samples, 300 support points over the paper's ranges,
     /// failure states absorbing at value 0 for planning, at most 10 iterations with tolerance
     /// 1e−10, 200 steps, Σ(x² + θ²) padded with 2.4² + 0.20944² per missing step.
     pub fn cart_pole() -> Self {
@@ -198,7 +198,7 @@ impl Benchmark {
         b
     }
 
-    /// Wind farm (experiments.md): 8 rows × 50 samples, 300 support points, 9 yaw actions,
+    /// Wind farm (docs/experiments.md §5): 8 rows × 50 samples, 300 support points, 9 yaw actions,
     /// 10 iterations, 50 steps from (0°, 0°), power in MW after the last step.
     pub fn wind_farm() -> Self {
         Self {

@@ -472,7 +472,7 @@ pub(super) fn render(
         md,
         "### The reference implementation (Python, GPy 1.15, numpy 2) on this machine type, seeds 1–8\n"
     );
-    let _ = writeln!(md, "For context (from the design notes, experiments.md):\n");
+    let _ = writeln!(md, "For context (docs/experiments.md §13.3):\n");
     md.push_str(REFERENCE_TABLE);
     md.push('\n');
 

@@ -3,12 +3,12 @@
 
 use crate::{BenchmarkName, TargetType};
 
-/// Wind farm, target row, both yaws 0 (experiments.md): the power of current practice in MW.
+/// Wind farm, target row, both yaws 0 (docs/experiments.md §5): the power of current practice in MW.
 pub const CURRENT_PRACTICE_MW: f64 = 1.027371;
 /// Wind farm, target row, best integer yaws (±29°, 0°): the optimum power in MW.
 pub const OPTIMUM_MW: f64 = 1.047888;
 
-/// The paper's success rates, joint / single / fleet (experiments.md).
+/// The paper's success rates, joint / single / fleet (docs/experiments.md §13.1).
 pub const PAPER_SUCCESS: [(BenchmarkName, [(TargetType, f64); 3]); 2] = [
     (
         BenchmarkName::MountainCar,
@@ -38,7 +38,7 @@ pub const PAPER_VALUE_VARIANCE: [(TargetType, f64); 3] = [
 
 /// The fleet success rate the paper reports on mountain car and cart-pole.
 pub const PAPER_FLEET_SUCCESS: f64 = 0.86;
-/// What the reference implementation gives on this machine type (experiments.md).
+/// What the reference implementation gives on this machine type (docs/experiments.md §13.3).
 pub const REFERENCE_TABLE: &str = "\
 | benchmark | target | median metric | success | median seconds (fit / policy iteration) |
 |---|---|---|---|---|
@@ -70,7 +70,7 @@ pub const DEVIATIONS: &[&str] = &[
     "Cart-pole failure states (|x| > 2.4 or |θ| > 0.20944) are absorbing with value 0 in \
      planning; neither the paper nor its code does this. The study is reported with it \
      (`cart-pole`) and without it (`cart-pole-no-termination`).",
-    "Policy improvement uses the raw support values, not standardised ones (maths.md §3); the \
+    "Policy improvement uses the raw support values, not standardised ones (docs/derivations.md §6.4); the \
      reference code's scale slip (standardised values in the improvement step) is not copied.",
     "The reward is the normalised Gaussian exp(−‖s − goal‖²/(2σ_R²)) as in the reference code, \
      not the paper's form with a 1/√(2πσ_R) prefactor.",
