@@ -193,7 +193,7 @@ impl ScalarModel for SharedModel {
     fn predict_scalar(&self, inputs: MatRef<'_, f64>) -> gprl::Result<Prediction> {
         self.0
             .predict(inputs)
-            .map_err(|e| gprl::GprlError::Model(e.to_string()))
+            .map_err(|e| gprl::GprlError::Model(Box::new(e)))
     }
 }
 
@@ -432,7 +432,7 @@ impl gprl::TransitionModel for TrueDynamics {
             let next = self
                 .0
                 .step(&s, &a)
-                .map_err(|e| gprl::GprlError::Model(e.to_string()))?;
+                .map_err(|e| gprl::GprlError::Model(Box::new(e)))?;
             for j in 0..d {
                 mean[(i, j)] = next[j];
             }

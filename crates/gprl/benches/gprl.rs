@@ -70,8 +70,8 @@ fn bench(c: &mut Criterion) {
     let reward = Reward::new(vec![0, 1], vec![0.45, 0.0], vec![0.05, 0.05]).unwrap();
     let table = TransitionTable::new(&model, &support, &actions, &reward).unwrap();
     let values: Vec<f64> = support.points().iter().map(|p| reward.at(p)).collect();
-    let vcfg = ValueGpConfig::default();
-    let vgp = ValueGp::fit(&support, &values, &vcfg, None, &mut rng).unwrap();
+    let vcfg = ValueGpConfig::default().check(&support).unwrap();
+    let vgp = ValueGp::fit(&vcfg, &values, None, &mut rng).unwrap();
     let absorbing = vec![false; 200];
 
     let mut group = c.benchmark_group("gprl");
@@ -88,27 +88,11 @@ fn bench(c: &mut Criterion) {
             let acts = greedy_actions(&table, &vgp, 0.99, &absorbing).unwrap();
             let (p, r) = evaluation_system(&table, &vgp, &acts, &absorbing, 0.0);
             let v = solve_evaluation(p.as_ref(), &r, 0.99);
-            ValueGp::fit(
-                &support,
-                &v,
-                &vcfg,
-                Some(&vgp),
-                &mut ChaCha8Rng::seed_from_u64(1),
-            )
-            .unwrap()
+            ValueGp::fit(&vcfg, &v, Some(&vgp), &mut ChaCha8Rng::seed_from_u64(1)).unwrap()
         })
     });
     group.bench_function("value_gp_fit_200", |b| {
-        b.iter(|| {
-            ValueGp::fit(
-                &support,
-                &values,
-                &vcfg,
-                None,
-                &mut ChaCha8Rng::seed_from_u64(1),
-            )
-            .unwrap()
-        })
+        b.iter(|| ValueGp::fit(&vcfg, &values, None, &mut ChaCha8Rng::seed_from_u64(1)).unwrap())
     });
     for (name, warm) in [
         ("full_20_iterations", false),

@@ -3,7 +3,7 @@
 use thiserror::Error;
 
 /// What can go wrong in policy iteration.
-#[derive(Debug, Clone, PartialEq, Error)]
+#[derive(Debug, Error)]
 pub enum GprlError {
     /// An error of the GP machinery (value GP fit, Cholesky, ...).
     #[error(transparent)]
@@ -45,9 +45,14 @@ pub enum GprlError {
         /// The value.
         value: f64,
     },
-    /// The transition model itself failed.
+    /// The transition model itself failed; the source is the model's own error (a
+    /// [`TransitionModel`](crate::TransitionModel) or [`ScalarModel`](crate::ScalarModel)
+    /// implemented elsewhere wraps its error here).
     #[error("transition model failed: {0}")]
-    Model(String),
+    Model(#[source] Box<dyn std::error::Error + Send + Sync>),
+    /// The eigenvalue solver behind [`spectral_radius`](crate::spectral_radius) failed.
+    #[error("eigenvalue computation failed: {0:?}")]
+    Eigenvalues(faer::linalg::evd::EvdError),
     /// The policy evaluation system (I − γP) v = r is singular.
     #[error("policy evaluation: (I − γP) is numerically singular at iteration {iteration}")]
     SingularEvaluation {

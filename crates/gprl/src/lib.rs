@@ -56,25 +56,26 @@
 
 #![warn(missing_docs)]
 
-pub mod error;
-pub mod iteration;
-pub mod model;
-pub mod policy;
-pub mod reward;
-pub mod support;
-pub mod value;
+mod error;
+mod iteration;
+mod model;
+mod policy;
+mod reward;
+mod support;
+mod value;
 
 pub use error::{GprlError, Result};
 pub use iteration::{
     Absorbing, Convergence, IterationRecord, Operator, PolicyIterationConfig,
-    PolicyIterationResult, Problem, SpectralRadius, TransitionTable, evaluation_system,
-    evaluation_system_held, greedy_actions, greedy_actions_held, policy_iteration,
-    solve_evaluation, spectral_radius,
+    PolicyIterationResult, Problem, SpectralRadius, TransitionTable, ValidPolicyIteration,
+    evaluation_system, evaluation_system_held, greedy_actions, greedy_actions_held,
+    policy_iteration, solve_evaluation, spectral_radius,
 };
 pub use model::{GaussianStates, IndependentDims, OutputKind, ScalarModel, TransitionModel};
 pub use policy::Policy;
 pub use reward::Reward;
 pub use support::{SupportDesign, SupportSet};
 pub use value::{
-    LengthScales, ValueFunction, ValueGp, ValueGpConfig, ValueHyperparameters, expected_kernel_row,
+    LengthScales, ValidValueGp, ValueFunction, ValueGp, ValueGpConfig, ValueHyperparameters,
+    expected_kernel_row,
 };

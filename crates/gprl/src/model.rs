@@ -158,10 +158,15 @@ impl TransitionModel for IndependentDims {
         for (d, (model, kind)) in self.models.iter().zip(&self.kinds).enumerate() {
             let p = model.predict_scalar(inputs.as_ref())?;
             if p.mean.len() != n || p.variance.len() != n {
-                return Err(GprlError::Model(format!(
-                    "output model {d} returned {} predictions for {n} inputs",
-                    p.mean.len()
-                )));
+                return Err(GprlError::DimensionMismatch {
+                    what: format!("predictions of output model {d} against its inputs"),
+                    expected: n,
+                    found: if p.mean.len() != n {
+                        p.mean.len()
+                    } else {
+                        p.variance.len()
+                    },
+                });
             }
             for i in 0..n {
                 mean[(i, d)] = match kind {

@@ -128,36 +128,83 @@ pub struct ValueGpConfig {
 }
 
 impl ValueGpConfig {
-    /// Checks the settings that do not depend on the support (length scales are checked against
-    /// the support when they are resolved).
-    pub fn validate(&self) -> Result<()> {
+    /// Checks the settings once for value GPs on `support`, before any fit: a noise variance
+    /// finite and ≥ 0, a fixed signal variance positive and finite, fixed length scales
+    /// positive and finite in state units (resolved here against the support box), at least
+    /// one evidence fit before freezing. The per-dimension length-scale bounds of the
+    /// evidence fits (`lengthscale_bounds`, capped by `lengthscale_cap`) are computed here too,
+    /// once for the whole run.
+    pub fn check<'s>(&self, support: &'s SupportSet) -> Result<ValidValueGp<'s>> {
         if !(self.noise_variance.is_finite() && self.noise_variance >= 0.0) {
             return Err(GprlError::InvalidConfig(format!(
                 "the value GP's noise variance must be finite and ≥ 0, got {}",
                 self.noise_variance
             )));
         }
-        match &self.hyperparameters {
-            ValueHyperparameters::Evidence => Ok(()),
+        let fixed = match &self.hyperparameters {
+            ValueHyperparameters::Evidence => None,
             ValueHyperparameters::Fixed {
                 signal_variance, ..
             } if !(signal_variance.is_finite() && *signal_variance > 0.0) => {
-                Err(GprlError::InvalidConfig(format!(
+                return Err(GprlError::InvalidConfig(format!(
                     "a fixed value GP's signal variance must be positive and finite, got \
                      {signal_variance}"
-                )))
+                )));
             }
-            ValueHyperparameters::Fixed { .. } => Ok(()),
-            ValueHyperparameters::FrozenAfter { fits: 0 } => Err(GprlError::InvalidConfig(
-                "a frozen value GP needs at least one evidence fit".into(),
-            )),
-            ValueHyperparameters::FrozenAfter { .. } => Ok(()),
-        }
+            ValueHyperparameters::Fixed {
+                signal_variance,
+                lengthscales,
+            } => Some((*signal_variance, lengthscales.resolve(support.bounds())?)),
+            ValueHyperparameters::FrozenAfter { fits: 0 } => {
+                return Err(GprlError::InvalidConfig(
+                    "a frozen value GP needs at least one evidence fit".into(),
+                ));
+            }
+            ValueHyperparameters::FrozenAfter { .. } => None,
+        };
+        let lengthscale_bounds_per_dim = self.lengthscale_cap.map(|cap| {
+            let (lo, hi) = self.lengthscale_bounds;
+            support
+                .bounds()
+                .iter()
+                .map(|&(a, b)| (lo, hi.min(cap * (b - a)).max(lo * 2.0)))
+                .collect()
+        });
+        Ok(ValidValueGp {
+            support,
+            config: self.clone(),
+            fixed,
+            lengthscale_bounds_per_dim,
+        })
+    }
+}
+
+/// Value-GP settings checked for one support set by [`ValueGpConfig::check`]; every fit of a
+/// run takes them as valid ([`ValueGp::fit`]).
+#[derive(Debug, Clone)]
+pub struct ValidValueGp<'s> {
+    support: &'s SupportSet,
+    config: ValueGpConfig,
+    /// (c², λ in state units) of [`ValueHyperparameters::Fixed`].
+    fixed: Option<(f64, Vec<f64>)>,
+    /// The evidence fits' length-scale bounds per dimension when `lengthscale_cap` is set.
+    lengthscale_bounds_per_dim: Option<Vec<(f64, f64)>>,
+}
+
+impl<'s> ValidValueGp<'s> {
+    /// The support set the settings were checked for.
+    pub fn support(&self) -> &'s SupportSet {
+        self.support
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &ValueGpConfig {
+        &self.config
     }
 
     /// Whether the fit after `gp` keeps `gp`'s hyperparameters (and so its factorisation).
     pub fn holds(&self, gp: &ValueGp) -> bool {
-        match self.hyperparameters {
+        match self.config.hyperparameters {
             ValueHyperparameters::Evidence => false,
             ValueHyperparameters::Fixed { .. } => true,
             ValueHyperparameters::FrozenAfter { fits } => gp.evidence_fits >= fits,
@@ -226,17 +273,17 @@ fn standardise(values: &[f64]) -> (f64, f64, Vec<f64>) {
 }
 
 impl ValueGp {
-    /// Fits the value GP to raw support values (standardised inside) as `config.hyperparameters`
-    /// says. `previous` is the previous fit of the same run: the first start of the evidence fit
-    /// when `config.warm_start` is set, and the GP whose factorisation held hyperparameters reuse
-    /// (it must be on the same support).
+    /// Fits the value GP to raw values at the support states `config` was checked for
+    /// (standardised inside) as its hyperparameter policy says. `previous` is the previous fit
+    /// of the same run: the first start of the evidence fit when `warm_start` is set, and the
+    /// GP whose factorisation held hyperparameters reuse (it must be on the same support).
     pub fn fit<R: Rng + ?Sized>(
-        support: &SupportSet,
+        config: &ValidValueGp<'_>,
         values: &[f64],
-        config: &ValueGpConfig,
         previous: Option<&ValueGp>,
         rng: &mut R,
     ) -> Result<Self> {
+        let support = config.support;
         if values.len() != support.len() {
             return Err(GprlError::DimensionMismatch {
                 what: "support values against support points".into(),
@@ -256,46 +303,35 @@ impl ValueGp {
             }
             return p.with_values(values, (mean, sd));
         }
-        if let ValueHyperparameters::Fixed {
-            signal_variance,
-            lengthscales,
-        } = &config.hyperparameters
-        {
+        let settings = &config.config;
+        if let Some((signal_variance, lengthscales)) = &config.fixed {
             return Self::from_hyperparameters(
                 support,
                 values,
                 *signal_variance,
-                lengthscales.resolve(support.bounds())?,
-                config.noise_variance,
-                &config.jitter,
+                lengthscales.clone(),
+                settings.noise_variance,
+                &settings.jitter,
                 (mean, sd),
             );
         }
         let x = support.matrix();
         let (c2, ls) = match previous {
-            Some(p) if config.warm_start => (
+            Some(p) if settings.warm_start => (
                 p.function.signal_variance,
                 Some(p.function.lengthscales.clone()),
             ),
             _ => (1.0, None),
         };
-        let per_dim = config.lengthscale_cap.map(|cap| {
-            let (lo, hi) = config.lengthscale_bounds;
-            support
-                .bounds()
-                .iter()
-                .map(|&(a, b)| (lo, hi.min(cap * (b - a)).max(lo * 2.0)))
-                .collect::<Vec<_>>()
-        });
         let fit_config = GpFitConfig {
             signal_variance: ParamSetting::Free { initial: c2 },
-            noise_variance: ParamSetting::Fixed(config.noise_variance),
-            lengthscale_bounds: config.lengthscale_bounds,
-            lengthscale_bounds_per_dim: per_dim,
+            noise_variance: ParamSetting::Fixed(settings.noise_variance),
+            lengthscale_bounds: settings.lengthscale_bounds,
+            lengthscale_bounds_per_dim: config.lengthscale_bounds_per_dim.clone(),
             initial_lengthscales: ls,
-            restarts: config.restarts,
-            optimiser: config.optimiser.clone(),
-            jitter: config.jitter,
+            restarts: settings.restarts,
+            optimiser: settings.optimiser.clone(),
+            jitter: settings.jitter,
         };
         let fitted = gp_core::fit_hyperparameters(x.as_ref(), &z, &fit_config, rng)?;
         let mut gp = Self::from_hyperparameters(
@@ -303,8 +339,8 @@ impl ValueGp {
             values,
             fitted.gp.kernel().variance(),
             fitted.gp.kernel().lengthscales().to_vec(),
-            config.noise_variance,
-            &config.jitter,
+            settings.noise_variance,
+            &settings.jitter,
             (mean, sd),
         )?;
         gp.evidence_fits = previous.map_or(0, |p| p.evidence_fits) + 1;

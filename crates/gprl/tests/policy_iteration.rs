@@ -22,7 +22,13 @@ fn fitted_value_gp(seed: u64) -> (SupportSet, ValueGp) {
         .iter()
         .map(|p| (2.0 * p[0]).sin() + 0.3 * p[1] * p[1])
         .collect();
-    let gp = ValueGp::fit(&support, &values, &ValueGpConfig::default(), None, &mut r).unwrap();
+    let gp = ValueGp::fit(
+        &ValueGpConfig::default().check(&support).unwrap(),
+        &values,
+        None,
+        &mut r,
+    )
+    .unwrap();
     (support, gp)
 }
 
@@ -111,7 +117,13 @@ fn evaluation_solves_the_bellman_equation() {
     let reward = Reward::new(vec![0], vec![0.0], vec![0.2]).unwrap();
     let table = TransitionTable::new(&model, &support, &actions, &reward).unwrap();
     let values: Vec<f64> = support.points().iter().map(|p| reward.at(p)).collect();
-    let vgp = ValueGp::fit(&support, &values, &ValueGpConfig::default(), None, &mut r).unwrap();
+    let vgp = ValueGp::fit(
+        &ValueGpConfig::default().check(&support).unwrap(),
+        &values,
+        None,
+        &mut r,
+    )
+    .unwrap();
     let absorbing = vec![false; 80];
     let acts = greedy_actions(&table, &vgp, 0.95, &absorbing).unwrap();
     let (p, rr) = evaluation_system(&table, &vgp, &acts, &absorbing, 0.0);
@@ -261,7 +273,13 @@ fn absorbing_end_of_a_chain_keeps_value_zero() {
     let res = policy_iteration(&plain, &one, &mut r1).unwrap();
     let mut r2 = rng(7);
     let v0: Vec<f64> = support.points().iter().map(|p| reward.at(p)).collect();
-    let vgp = ValueGp::fit(&support, &v0, &ValueGpConfig::default(), None, &mut r2).unwrap();
+    let vgp = ValueGp::fit(
+        &ValueGpConfig::default().check(&support).unwrap(),
+        &v0,
+        None,
+        &mut r2,
+    )
+    .unwrap();
     let table = TransitionTable::new(&model, &support, &actions, &reward).unwrap();
     let none = vec![false; 50];
     let acts = greedy_actions(&table, &vgp, 0.9, &none).unwrap();

@@ -110,11 +110,17 @@ fn fixed_hyperparameters_are_used_as_given_and_refits_share_the_factorisation() 
     let support = SupportSet::grid(&[12, 6], &[(-1.0, 1.0), (0.0, 3.0)]).unwrap();
     let values: Vec<f64> = support.points().iter().map(|p| p[0] * p[1]).collect();
     let config = fixed(0.7, LengthScales::BoxFraction(vec![0.25, 0.5]));
-    let first = ValueGp::fit(&support, &values, &config, None, &mut rng(0)).unwrap();
+    let first = ValueGp::fit(&config.check(&support).unwrap(), &values, None, &mut rng(0)).unwrap();
     assert_eq!(first.signal_variance(), 0.7);
     assert_eq!(first.lengthscales(), &[0.5, 1.5]);
     let absolute = fixed(0.7, LengthScales::Absolute(vec![0.5, 1.5]));
-    let same = ValueGp::fit(&support, &values, &absolute, None, &mut rng(0)).unwrap();
+    let same = ValueGp::fit(
+        &absolute.check(&support).unwrap(),
+        &values,
+        None,
+        &mut rng(0),
+    )
+    .unwrap();
     assert_eq!(same.beta(), first.beta());
     // A refit to other values reuses the factorisation and gives the β of a fresh fit.
     let other: Vec<f64> = support
@@ -122,9 +128,15 @@ fn fixed_hyperparameters_are_used_as_given_and_refits_share_the_factorisation() 
         .iter()
         .map(|p| (p[0] + p[1]).sin())
         .collect();
-    let refit = ValueGp::fit(&support, &other, &config, Some(&first), &mut rng(0)).unwrap();
-    assert!(refit.shares_basis(&first) && config.holds(&refit));
-    let fresh = ValueGp::fit(&support, &other, &config, None, &mut rng(0)).unwrap();
+    let refit = ValueGp::fit(
+        &config.check(&support).unwrap(),
+        &other,
+        Some(&first),
+        &mut rng(0),
+    )
+    .unwrap();
+    assert!(refit.shares_basis(&first) && config.check(&support).unwrap().holds(&refit));
+    let fresh = ValueGp::fit(&config.check(&support).unwrap(), &other, None, &mut rng(0)).unwrap();
     assert!(!fresh.shares_basis(&first));
     for (a, b) in refit.beta().iter().zip(fresh.beta()) {
         assert!((a - b).abs() <= 1e-12 * b.abs().max(1.0), "{a} against {b}");
@@ -140,12 +152,12 @@ fn fixed_hyperparameters_are_used_as_given_and_refits_share_the_factorisation() 
     }
     // Bad fixed settings are errors.
     let bad = fixed(0.7, LengthScales::Absolute(vec![0.5]));
-    assert!(ValueGp::fit(&support, &values, &bad, None, &mut rng(0)).is_err());
+    assert!(bad.check(&support).is_err());
     let bad = fixed(0.7, LengthScales::BoxFraction(vec![0.5, -1.0]));
-    assert!(ValueGp::fit(&support, &values, &bad, None, &mut rng(0)).is_err());
+    assert!(bad.check(&support).is_err());
     assert!(
         fixed(0.0, LengthScales::Absolute(vec![1.0, 1.0]))
-            .validate()
+            .check(&support)
             .is_err()
     );
 }
@@ -159,20 +171,20 @@ fn frozen_hyperparameters_follow_the_evidence_then_hold() {
         hyperparameters: ValueHyperparameters::FrozenAfter { fits: 2 },
         ..ValueGpConfig::default()
     };
-    let a = ValueGp::fit(&support, &f(1.0), &config, None, &mut r).unwrap();
-    assert!(!config.holds(&a));
-    let b = ValueGp::fit(&support, &f(6.0), &config, Some(&a), &mut r).unwrap();
+    let a = ValueGp::fit(&config.check(&support).unwrap(), &f(1.0), None, &mut r).unwrap();
+    assert!(!config.check(&support).unwrap().holds(&a));
+    let b = ValueGp::fit(&config.check(&support).unwrap(), &f(6.0), Some(&a), &mut r).unwrap();
     assert!(!b.shares_basis(&a), "the second fit is an evidence fit");
     assert_ne!(a.lengthscales(), b.lengthscales());
-    assert!(config.holds(&b));
-    let c = ValueGp::fit(&support, &f(2.0), &config, Some(&b), &mut r).unwrap();
+    assert!(config.check(&support).unwrap().holds(&b));
+    let c = ValueGp::fit(&config.check(&support).unwrap(), &f(2.0), Some(&b), &mut r).unwrap();
     assert!(c.shares_basis(&b), "then the hyperparameters are held");
     assert_eq!(c.lengthscales(), b.lengthscales());
     let zero = ValueGpConfig {
         hyperparameters: ValueHyperparameters::FrozenAfter { fits: 0 },
         ..ValueGpConfig::default()
     };
-    assert!(zero.validate().is_err());
+    assert!(zero.check(&support).is_err());
 }
 
 #[test]
@@ -185,7 +197,7 @@ fn the_propagator_gives_the_actions_and_system_of_the_kernel_rows() {
     let table = TransitionTable::new(&model, &support, &actions, &reward).unwrap();
     let values: Vec<f64> = support.points().iter().map(|p| reward.at(p)).collect();
     let config = fixed(1.0, LengthScales::Absolute(vec![0.15]));
-    let gp = ValueGp::fit(&support, &values, &config, None, &mut r).unwrap();
+    let gp = ValueGp::fit(&config.check(&support).unwrap(), &values, None, &mut r).unwrap();
     let m = table.propagator(&gp);
     let mut absorbing = vec![false; 50];
     absorbing[7] = true;
