@@ -335,7 +335,7 @@ fn run(cli: Cli) -> Result<(), String> {
         } => run_stages::run_stages(&out, seeds, only.as_deref()),
         Command::Env {
             command: EnvCommand::Step { name, member },
-        } => envs::cli::step_json_lines(
+        } => envs::step_json_lines(
             &name,
             member,
             BufReader::new(std::io::stdin().lock()),

@@ -22,7 +22,7 @@ use std::fmt::Write as _;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 
-use fwpi::envs::TargetKind;
+use fwpi::gprl::OutputKind;
 use fwpi::{Experiment, Metric, Planner, RunRecord, RunSpec, StablePlanner, TargetType};
 use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value, json};
@@ -1577,9 +1577,9 @@ pub fn output_dim_names(benchmark: &str) -> Vec<String> {
         .target()
         .state_dims()
         .iter()
-        .map(|d| match d.target {
-            TargetKind::Delta => format!("Δ{}", d.name),
-            TargetKind::Absolute => format!("next {}", d.name),
+        .map(|d| match d.output {
+            OutputKind::Delta => format!("Δ{}", d.name),
+            OutputKind::Absolute => format!("next {}", d.name),
         })
         .collect()
 }

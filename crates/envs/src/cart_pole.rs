@@ -1,25 +1,9 @@
 //! Gym's cart-pole with explicit Euler integration and a member-specific pole mass.
 
-use crate::env::{Bounds, Env, RewardSpec, StateDim, TargetKind, Termination, uniform};
+use crate::env::{Bounds, Env, RewardSpec, StateDim, Termination, uniform};
 use crate::error::{EnvError, Result, check_action, check_state, require};
+use gprl::OutputKind;
 use serde::{Deserialize, Serialize};
-
-/// Gravity (m/s²).
-pub const GRAVITY: f64 = 9.8;
-/// Cart mass (kg).
-pub const CART_MASS: f64 = 1.0;
-/// Half the pole length (m).
-pub const HALF_POLE_LENGTH: f64 = 0.5;
-/// Force magnitude (N): the force is `FORCE_MAG · a` for `a ∈ {−1, +1}`.
-pub const FORCE_MAG: f64 = 10.0;
-/// Integration step (s).
-pub const TAU: f64 = 0.02;
-/// The cart leaves the track beyond `|x| > X_THRESHOLD`.
-pub const X_THRESHOLD: f64 = 2.4;
-/// The pole has fallen beyond `|θ| > THETA_THRESHOLD` = 12° (gym's `12 * 2 * pi / 360`).
-pub const THETA_THRESHOLD: f64 = 12.0 * 2.0 * std::f64::consts::PI / 360.0;
-/// The target's pole mass in the paper's fleet.
-pub const TARGET_POLE_MASS: f64 = 0.1;
 
 /// Cart-pole (Barto et al. 1983, gym's `CartPole`) with explicit Euler steps.
 ///
@@ -45,12 +29,29 @@ pub struct CartPole {
 impl Default for CartPole {
     fn default() -> Self {
         Self {
-            pole_mass: TARGET_POLE_MASS,
+            pole_mass: Self::TARGET_POLE_MASS,
         }
     }
 }
 
 impl CartPole {
+    /// Gravity (m/s²).
+    pub const GRAVITY: f64 = 9.8;
+    /// Cart mass (kg).
+    pub const CART_MASS: f64 = 1.0;
+    /// Half the pole length (m).
+    pub const HALF_POLE_LENGTH: f64 = 0.5;
+    /// Force magnitude (N): the force is `FORCE_MAG · a` for `a ∈ {−1, +1}`.
+    pub const FORCE_MAG: f64 = 10.0;
+    /// Integration step (s).
+    pub const TAU: f64 = 0.02;
+    /// The cart leaves the track beyond `|x| > X_THRESHOLD`.
+    pub const X_THRESHOLD: f64 = 2.4;
+    /// The pole has fallen beyond `|θ| > THETA_THRESHOLD` = 12° (gym's `12 * 2 * pi / 360`).
+    pub const THETA_THRESHOLD: f64 = 12.0 * 2.0 * std::f64::consts::PI / 360.0;
+    /// The target's pole mass in the paper's fleet.
+    pub const TARGET_POLE_MASS: f64 = 0.1;
+
     /// A cart-pole with the given pole mass; errors for a negative or non-finite mass.
     pub fn new(pole_mass: f64) -> Result<Self> {
         let env = Self { pole_mass };
@@ -77,7 +78,7 @@ impl Env for CartPole {
     fn state_dims(&self) -> Vec<StateDim> {
         ["x", "x_dot", "theta", "theta_dot"]
             .iter()
-            .map(|n| StateDim::new(n, true, TargetKind::Delta))
+            .map(|n| StateDim::new(n, true, OutputKind::Delta))
             .collect()
     }
 
@@ -120,21 +121,21 @@ impl Env for CartPole {
                 allowed: "[-1] or [1]".to_string(),
             });
         }
-        let force = FORCE_MAG * a;
+        let force = Self::FORCE_MAG * a;
         let (x, x_dot, theta, theta_dot) = (state[0], state[1], state[2], state[3]);
-        let total_mass = CART_MASS + self.pole_mass;
-        let polemass_length = self.pole_mass * HALF_POLE_LENGTH;
+        let total_mass = Self::CART_MASS + self.pole_mass;
+        let polemass_length = self.pole_mass * Self::HALF_POLE_LENGTH;
         // Same operation order as gym's Python (`a * b**2 * c` is `(a * b²) * c`).
         let (sin, cos) = theta.sin_cos();
         let temp = (force + polemass_length * (theta_dot * theta_dot) * sin) / total_mass;
-        let theta_acc = (GRAVITY * sin - cos * temp)
-            / (HALF_POLE_LENGTH * (4.0 / 3.0 - self.pole_mass * (cos * cos) / total_mass));
+        let theta_acc = (Self::GRAVITY * sin - cos * temp)
+            / (Self::HALF_POLE_LENGTH * (4.0 / 3.0 - self.pole_mass * (cos * cos) / total_mass));
         let x_acc = temp - polemass_length * theta_acc * cos / total_mass;
         Ok(vec![
-            x + TAU * x_dot,
-            x_dot + TAU * x_acc,
-            theta + TAU * theta_dot,
-            theta_dot + TAU * theta_acc,
+            x + Self::TAU * x_dot,
+            x_dot + Self::TAU * x_acc,
+            theta + Self::TAU * theta_dot,
+            theta_dot + Self::TAU * theta_acc,
         ])
     }
 
@@ -144,7 +145,8 @@ impl Env for CartPole {
     }
 
     fn is_terminal(&self, state: &[f64]) -> bool {
-        state.len() == 4 && (state[0].abs() > X_THRESHOLD || state[2].abs() > THETA_THRESHOLD)
+        state.len() == 4
+            && (state[0].abs() > Self::X_THRESHOLD || state[2].abs() > Self::THETA_THRESHOLD)
     }
 
     fn termination(&self) -> Termination {

@@ -1,6 +1,7 @@
 //! The [`Env`] trait and the types that describe an environment to a learner.
 
 use crate::error::{EnvError, Result};
+use gprl::OutputKind;
 use rand::RngExt;
 use serde::{Deserialize, Serialize};
 
@@ -26,15 +27,6 @@ pub enum Termination {
     },
 }
 
-/// What a transition model predicts for a state dimension (maths.md §3, last paragraph).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub enum TargetKind {
-    /// The change `s'_d − s_d`; the prediction adds `s_d` back.
-    Delta,
-    /// The next value `s'_d` itself.
-    Absolute,
-}
-
 /// Description of one state dimension.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct StateDim {
@@ -42,17 +34,18 @@ pub struct StateDim {
     pub name: String,
     /// Whether the dimension is an input of the transition model.
     pub model_input: bool,
-    /// Whether the model predicts its change or its next value.
-    pub target: TargetKind,
+    /// Whether the transition model predicts its change or its next value (maths.md §3, last
+    /// paragraph).
+    pub output: OutputKind,
 }
 
 impl StateDim {
     /// A dimension named `name`, given its role in the transition model.
-    pub fn new(name: &str, model_input: bool, target: TargetKind) -> Self {
+    pub fn new(name: &str, model_input: bool, output: OutputKind) -> Self {
         Self {
             name: name.to_string(),
             model_input,
-            target,
+            output,
         }
     }
 }

@@ -60,6 +60,16 @@ pub enum EnvError {
     /// A malformed power/thrust table.
     #[error("invalid power curve: {0}")]
     InvalidPowerCurve(String),
+    /// A field of a power/thrust table that is not a number.
+    #[error("invalid power curve: line {line}: {field:?}: {source}")]
+    PowerCurveNumber {
+        /// 1-based line number.
+        line: usize,
+        /// The field as written.
+        field: String,
+        /// The parser's error.
+        source: std::num::ParseFloatError,
+    },
     /// A yaw vector whose length differs from the number of turbines.
     #[error("{got} yaw angles for a row of {expected} turbines")]
     YawCount {
@@ -91,13 +101,13 @@ pub enum EnvError {
         /// Number of sample counts.
         counts: usize,
     },
-    /// A line of the JSON-lines driver that could not be parsed.
-    #[error("line {line}: invalid JSON input: {message}")]
+    /// A line of the JSON-lines driver that could not be parsed (or its response written).
+    #[error("line {line}: invalid JSON input: {source}")]
     Json {
         /// 1-based line number.
         line: usize,
-        /// The parser's message.
-        message: String,
+        /// The parser's error.
+        source: serde_json::Error,
     },
     /// An error of the environment on a given line of the JSON-lines driver.
     #[error("line {line}: {source}")]

@@ -7,7 +7,7 @@
 //! |---|---|---|---|---|
 //! | `mountain-car` | [`MountainCar`] (gym's continuous mountain car, observation `(x, v/0.07)`) | engine power | 1.5e−3, 1e−3, 1e−4 | 20, 100, 100 |
 //! | `cart-pole` | [`CartPole`] (gym's cart-pole, explicit Euler) | pole mass | 0.1, 0.2, 0.5 | 5, 50, 50 |
-//! | `wind-farm` | [`TurbineRow`] (two NREL 5-MW turbines, Gaussian wake, [`wake`]) | downstream generator efficiency | 1.0, 0.9 ×3, 0.8 ×4 | 50 each |
+//! | `wind-farm` | [`TurbineRow`] (two NREL 5-MW turbines, Gaussian wake, [`WakeRow`]) | downstream generator efficiency | 1.0, 0.9 ×3, 0.8 ×4 | 50 each |
 //!
 //! Everything a learner needs to know about an environment is on the [`Env`] trait: the state
 //! dimensions and, per dimension, whether it is a transition-model input and whether the model
@@ -60,26 +60,31 @@
 //! - Random draws come from the generator the caller passes (`&mut dyn rand::Rng`); the order
 //!   of draws is documented on [`sample_batch`], [`Env::sample_state`] and each `reset`.
 //! - The dynamics are deterministic: the same state and action give the same bits.
-//! - [`cli::step_json_lines`] exposes `step` as a JSON-lines filter, to hold the dynamics
+//! - [`step_json_lines`] exposes `step` as a JSON-lines filter, to hold the dynamics
 //!   against other simulators.
 
 #![warn(missing_docs)]
 
-pub mod cart_pole;
-pub mod cli;
-pub mod env;
-pub mod error;
-pub mod fleet;
-pub mod mountain_car;
-pub mod turbine_row;
-pub mod wake;
+mod cart_pole;
+mod env;
+mod error;
+mod fleet;
+mod json_lines;
+mod mountain_car;
+mod turbine_row;
+mod wake;
 
 pub use cart_pole::CartPole;
-pub use env::{Bounds, Env, RewardSpec, StateDim, TargetKind, Termination, uniform};
+pub use env::{Bounds, Env, RewardSpec, StateDim, Termination, uniform};
 pub use error::{EnvError, Result};
 pub use fleet::{
     Fleet, Transition, cart_pole_fleet, fleet_by_name, mountain_car_fleet,
     mountain_car_sensitivity_fleet, sample_batch, wind_farm_fleet,
 };
+pub use json_lines::{StepRequest, StepResponse, step_json_lines};
 pub use mountain_car::MountainCar;
-pub use turbine_row::{TurbineRow, TurbineRowConfig};
+pub use turbine_row::{TurbineRow, TurbineRowConfig, YawSetting};
+pub use wake::{
+    NREL_5MW_CSV, PowerCurve, PowerCurveTable, Turbine, TurbineOutput, WakeGeometry, WakeParams,
+    WakeRow, WakeRowSpec,
+};

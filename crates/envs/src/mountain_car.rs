@@ -1,19 +1,9 @@
 //! Gym's continuous mountain car, in the observation `(x, v/0.07)`.
 
-use crate::env::{Bounds, Env, RewardSpec, StateDim, TargetKind, Termination, clip, uniform};
+use crate::env::{Bounds, Env, RewardSpec, StateDim, Termination, clip, uniform};
 use crate::error::{Result, check_action, check_state, require};
+use gprl::OutputKind;
 use serde::{Deserialize, Serialize};
-
-/// The speed limit; the observation's second entry is `v / MAX_SPEED`.
-pub const MAX_SPEED: f64 = 0.07;
-/// The left wall.
-pub const MIN_POSITION: f64 = -1.2;
-/// The right end of the track.
-pub const MAX_POSITION: f64 = 0.6;
-/// The goal position (terminal when reached with non-negative velocity).
-pub const GOAL_POSITION: f64 = 0.45;
-/// The target's power in the paper's fleet.
-pub const TARGET_POWER: f64 = 1.5e-3;
 
 /// Gym's `Continuous_MountainCar` with a member-specific engine power.
 ///
@@ -37,12 +27,23 @@ pub struct MountainCar {
 impl Default for MountainCar {
     fn default() -> Self {
         Self {
-            power: TARGET_POWER,
+            power: Self::TARGET_POWER,
         }
     }
 }
 
 impl MountainCar {
+    /// The speed limit; the observation's second entry is `v / MAX_SPEED`.
+    pub const MAX_SPEED: f64 = 0.07;
+    /// The left wall.
+    pub const MIN_POSITION: f64 = -1.2;
+    /// The right end of the track.
+    pub const MAX_POSITION: f64 = 0.6;
+    /// The goal position (terminal when reached with non-negative velocity).
+    pub const GOAL_POSITION: f64 = 0.45;
+    /// The target's power in the paper's fleet.
+    pub const TARGET_POWER: f64 = 1.5e-3;
+
     /// A mountain car with the given power; errors for a negative or non-finite power.
     pub fn new(power: f64) -> Result<Self> {
         let car = Self { power };
@@ -68,8 +69,8 @@ impl Env for MountainCar {
 
     fn state_dims(&self) -> Vec<StateDim> {
         vec![
-            StateDim::new("position", true, TargetKind::Delta),
-            StateDim::new("velocity", true, TargetKind::Delta),
+            StateDim::new("position", true, OutputKind::Delta),
+            StateDim::new("velocity", true, OutputKind::Delta),
         ]
     }
 
@@ -98,7 +99,7 @@ impl Env for MountainCar {
     }
 
     fn state_bounds(&self) -> Option<Bounds> {
-        Some(vec![(MIN_POSITION, MAX_POSITION), (-1.0, 1.0)])
+        Some(vec![(Self::MIN_POSITION, Self::MAX_POSITION), (-1.0, 1.0)])
     }
 
     fn step(&self, state: &[f64], action: &[f64]) -> Result<Vec<f64>> {
@@ -107,15 +108,15 @@ impl Env for MountainCar {
         check_action(self.name(), action, 1)?;
         let force = clip(action[0], -1.0, 1.0);
         let mut x = state[0];
-        let mut v = state[1] * MAX_SPEED;
+        let mut v = state[1] * Self::MAX_SPEED;
         v += force * self.power - 0.0025 * (3.0 * x).cos();
-        v = clip(v, -MAX_SPEED, MAX_SPEED);
+        v = clip(v, -Self::MAX_SPEED, Self::MAX_SPEED);
         x += v;
-        x = clip(x, MIN_POSITION, MAX_POSITION);
-        if x == MIN_POSITION && v < 0.0 {
+        x = clip(x, Self::MIN_POSITION, Self::MAX_POSITION);
+        if x == Self::MIN_POSITION && v < 0.0 {
             v = 0.0;
         }
-        Ok(vec![x, v / MAX_SPEED])
+        Ok(vec![x, v / Self::MAX_SPEED])
     }
 
     /// `x ~ U(−0.6, −0.4)` (one draw, see [`uniform`]), `v = 0`.
@@ -124,7 +125,7 @@ impl Env for MountainCar {
     }
 
     fn is_terminal(&self, state: &[f64]) -> bool {
-        state.len() == 2 && state[0] >= GOAL_POSITION && state[1] >= 0.0
+        state.len() == 2 && state[0] >= Self::GOAL_POSITION && state[1] >= 0.0
     }
 
     fn termination(&self) -> Termination {
@@ -134,7 +135,7 @@ impl Env for MountainCar {
     fn reward(&self) -> RewardSpec {
         RewardSpec {
             dims: vec![0, 1],
-            goal: vec![GOAL_POSITION, 0.0],
+            goal: vec![Self::GOAL_POSITION, 0.0],
             sigma: vec![0.05, 0.05],
         }
     }

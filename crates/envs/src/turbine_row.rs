@@ -1,16 +1,21 @@
-//! A row of two turbines whose yaws are controlled, on the [`crate::wake`] model.
+//! A row of two turbines whose yaws are controlled, on the Gaussian wake model ([`WakeRow`]).
 
-use crate::env::{Bounds, Env, RewardSpec, StateDim, TargetKind, Termination, clip, uniform};
+use crate::env::{Bounds, Env, RewardSpec, StateDim, Termination, clip, uniform};
 use crate::error::{EnvError, Result, check_action, check_state, require};
-use crate::wake::{PowerCurve, Row, Turbine, TurbineOutput, WakeParams};
+use crate::wake::{PowerCurve, Turbine, TurbineOutput, WakeParams, WakeRow};
+use gprl::OutputKind;
 use serde::{Deserialize, Serialize};
 
-/// Yaw limit (degrees); the state's yaws are `yaw / MAX_YAW_DEG`.
-pub const MAX_YAW_DEG: f64 = 45.0;
-/// Unit of the state's power entry (W): 10 kW.
-pub const POWER_UNIT_W: f64 = 1e4;
-/// Half-width of the sampling box of the normalised yaws.
-pub const SAMPLING_YAW: f64 = 0.975;
+/// A pair of yaws of a [`TurbineRow`] with the row's total power there.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct YawSetting {
+    /// Upstream yaw (degrees).
+    pub yaw_up_deg: f64,
+    /// Downstream yaw (degrees).
+    pub yaw_down_deg: f64,
+    /// Total power of the row at these yaws (W).
+    pub power_w: f64,
+}
 
 /// Parameters of a [`TurbineRow`]. The defaults are the paper's target row.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -57,7 +62,7 @@ impl Default for TurbineRowConfig {
 #[serde(try_from = "TurbineRowConfig", into = "TurbineRowConfig")]
 pub struct TurbineRow {
     config: TurbineRowConfig,
-    row: Row,
+    row: WakeRow,
     /// Power at yaws (0, 0) in state units.
     reset_power: f64,
 }
@@ -98,6 +103,13 @@ impl Default for TurbineRow {
 }
 
 impl TurbineRow {
+    /// Yaw limit (degrees); the state's yaws are `yaw / MAX_YAW_DEG`.
+    pub const MAX_YAW_DEG: f64 = 45.0;
+    /// Unit of the state's power entry (W): 10 kW.
+    pub const POWER_UNIT_W: f64 = 1e4;
+    /// Half-width of the sampling box of the normalised yaws.
+    pub const SAMPLING_YAW: f64 = 0.975;
+
     /// The paper's row (500 m, 6 m/s, TI 0.1, shear 0.12, NREL 5-MW) with the given
     /// downstream efficiency.
     pub fn new(downstream_efficiency: f64) -> Result<Self> {
@@ -134,8 +146,8 @@ impl TurbineRow {
                 efficiency: config.downstream_efficiency,
             },
         ];
-        let row = Row::new(config.wake, config.power_curve.clone(), turbines)?;
-        let reset_power = row.total_power(&[0.0, 0.0])? / POWER_UNIT_W;
+        let row = WakeRow::new(config.wake, config.power_curve.clone(), turbines)?;
+        let reset_power = row.total_power(&[0.0, 0.0])? / Self::POWER_UNIT_W;
         Ok(Self {
             config,
             row,
@@ -149,7 +161,7 @@ impl TurbineRow {
     }
 
     /// The wake model of the row.
-    pub fn row(&self) -> &Row {
+    pub fn row(&self) -> &WakeRow {
         &self.row
     }
 
@@ -204,10 +216,49 @@ impl TurbineRow {
     pub fn state_at(&self, yaw_up_deg: f64, yaw_down_deg: f64) -> Result<Vec<f64>> {
         let p = self.total_power_w(yaw_up_deg, yaw_down_deg)?;
         Ok(vec![
-            yaw_up_deg / MAX_YAW_DEG,
-            yaw_down_deg / MAX_YAW_DEG,
-            p / POWER_UNIT_W,
+            yaw_up_deg / Self::MAX_YAW_DEG,
+            yaw_down_deg / Self::MAX_YAW_DEG,
+            p / Self::POWER_UNIT_W,
         ])
+    }
+
+    /// "Current practice": the row's total power (W) with both turbines facing the wind (yaws
+    /// 0°, 0°), the start state of every rollout. 1 027 371.18 W for the paper's target row
+    /// ([`TurbineRow::new`]`(1.0)`).
+    pub fn current_practice_power_w(&self) -> f64 {
+        self.total_power_w(0.0, 0.0).expect("yaws of 0° are valid")
+    }
+
+    /// The best yaws on the integer-degree grid [−45°, 45°]² (the yaws a rollout of ±1° steps
+    /// from (0°, 0°) can reach) and the row's total power there (W).
+    ///
+    /// Scans the upstream yaw, then the downstream yaw, from −45° up; a setting replaces the
+    /// best so far only if its power exceeds it by more than 1 µW, so of settings equal up to
+    /// rounding (a row on the wind's axis is symmetric in each yaw) the first is returned. The
+    /// paper's target row gives (−29°, 0°) and 1 047 887.98 W; (29°, 0°) has the same power.
+    pub fn integer_yaw_optimum(&self) -> YawSetting {
+        let limit = Self::MAX_YAW_DEG as i32;
+        let mut best = YawSetting {
+            yaw_up_deg: 0.0,
+            yaw_down_deg: 0.0,
+            power_w: f64::NEG_INFINITY,
+        };
+        for up in -limit..=limit {
+            for down in -limit..=limit {
+                let (up, down) = (f64::from(up), f64::from(down));
+                let power_w = self
+                    .total_power_w(up, down)
+                    .expect("yaws within ±45° are valid");
+                if power_w > best.power_w + 1e-6 {
+                    best = YawSetting {
+                        yaw_up_deg: up,
+                        yaw_down_deg: down,
+                        power_w,
+                    };
+                }
+            }
+        }
+        best
     }
 
     fn in_grid(action: &[f64]) -> bool {
@@ -222,9 +273,9 @@ impl Env for TurbineRow {
 
     fn state_dims(&self) -> Vec<StateDim> {
         vec![
-            StateDim::new("yaw_up", true, TargetKind::Delta),
-            StateDim::new("yaw_down", true, TargetKind::Delta),
-            StateDim::new("power", false, TargetKind::Absolute),
+            StateDim::new("yaw_up", true, OutputKind::Delta),
+            StateDim::new("yaw_down", true, OutputKind::Delta),
+            StateDim::new("power", false, OutputKind::Absolute),
         ]
     }
 
@@ -250,8 +301,8 @@ impl Env for TurbineRow {
     /// (see [`Env::sample_state`]).
     fn sampling_bounds(&self) -> Bounds {
         vec![
-            (-SAMPLING_YAW, SAMPLING_YAW),
-            (-SAMPLING_YAW, SAMPLING_YAW),
+            (-Self::SAMPLING_YAW, Self::SAMPLING_YAW),
+            (-Self::SAMPLING_YAW, Self::SAMPLING_YAW),
             (50.0, 105.0),
         ]
     }
@@ -277,14 +328,14 @@ impl Env for TurbineRow {
             });
         }
         let up = clip(
-            state[0] * MAX_YAW_DEG + action[0],
-            -MAX_YAW_DEG,
-            MAX_YAW_DEG,
+            state[0] * Self::MAX_YAW_DEG + action[0],
+            -Self::MAX_YAW_DEG,
+            Self::MAX_YAW_DEG,
         );
         let down = clip(
-            state[1] * MAX_YAW_DEG + action[1],
-            -MAX_YAW_DEG,
-            MAX_YAW_DEG,
+            state[1] * Self::MAX_YAW_DEG + action[1],
+            -Self::MAX_YAW_DEG,
+            Self::MAX_YAW_DEG,
         );
         self.state_at(up, down)
     }
@@ -318,11 +369,11 @@ impl Env for TurbineRow {
     /// Two draws (see [`uniform`]): the normalised upstream yaw, then the downstream yaw, each
     /// uniform in ±0.975; the power entry is the wake model's power at those yaws.
     fn sample_state(&self, rng: &mut dyn rand::Rng) -> Vec<f64> {
-        let up = uniform(rng, -SAMPLING_YAW, SAMPLING_YAW);
-        let down = uniform(rng, -SAMPLING_YAW, SAMPLING_YAW);
+        let up = uniform(rng, -Self::SAMPLING_YAW, Self::SAMPLING_YAW);
+        let down = uniform(rng, -Self::SAMPLING_YAW, Self::SAMPLING_YAW);
         let p = self
-            .total_power_w(up * MAX_YAW_DEG, down * MAX_YAW_DEG)
+            .total_power_w(up * Self::MAX_YAW_DEG, down * Self::MAX_YAW_DEG)
             .expect("yaws within ±45° are valid");
-        vec![up, down, p / POWER_UNIT_W]
+        vec![up, down, p / Self::POWER_UNIT_W]
     }
 }

@@ -1,7 +1,7 @@
 //! Mountain car and cart-pole: hand-computed steps, walls, clipping and termination.
 
-use envs::cart_pole::THETA_THRESHOLD;
-use envs::{CartPole, Env, EnvError, MountainCar, TargetKind, Termination, cart_pole_fleet};
+use envs::{CartPole, Env, EnvError, MountainCar, Termination, cart_pole_fleet};
+use gprl::OutputKind;
 
 fn close(got: &[f64], want: &[f64], tol: f64) {
     assert_eq!(got.len(), want.len());
@@ -98,7 +98,7 @@ fn mountain_car_description() {
     assert!(
         car.state_dims()
             .iter()
-            .all(|d| d.model_input && d.target == TargetKind::Delta)
+            .all(|d| d.model_input && d.output == OutputKind::Delta)
     );
     let r = car.reward();
     assert_eq!(
@@ -220,12 +220,15 @@ fn cart_pole_hand_computed_steps_per_pole_mass() {
 #[test]
 fn cart_pole_terminal_thresholds() {
     let env = CartPole::default();
-    assert_eq!(THETA_THRESHOLD, 12.0 * 2.0 * std::f64::consts::PI / 360.0);
-    assert!((THETA_THRESHOLD - 0.20944).abs() < 1e-5);
+    assert_eq!(
+        CartPole::THETA_THRESHOLD,
+        12.0 * 2.0 * std::f64::consts::PI / 360.0
+    );
+    assert!((CartPole::THETA_THRESHOLD - 0.20944).abs() < 1e-5);
     assert!(!env.is_terminal(&[0.0, 0.0, 0.0, 0.0]));
     assert!(!env.is_terminal(&[2.4, 5.0, 0.0, 0.0]));
-    assert!(!env.is_terminal(&[-2.4, 0.0, THETA_THRESHOLD, 0.0]));
-    assert!(!env.is_terminal(&[0.0, 0.0, -THETA_THRESHOLD, 3.0]));
+    assert!(!env.is_terminal(&[-2.4, 0.0, CartPole::THETA_THRESHOLD, 0.0]));
+    assert!(!env.is_terminal(&[0.0, 0.0, -CartPole::THETA_THRESHOLD, 3.0]));
     assert!(env.is_terminal(&[2.4000001, 0.0, 0.0, 0.0]));
     assert!(env.is_terminal(&[-2.4000001, 0.0, 0.0, 0.0]));
     assert!(env.is_terminal(&[0.0, 0.0, 0.2095, 0.0]));

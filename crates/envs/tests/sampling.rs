@@ -163,9 +163,9 @@ fn sample_counts_must_match_members() {
 fn json_lines_driver() {
     let input = "{\"state\": [-0.5, 0.0], \"action\": [1.0]}\n\n{\"state\": [0.44, 1.0], \"action\": [0.3]}\n";
     let mut out = Vec::new();
-    envs::cli::step_json_lines("mountain-car", 0, input.as_bytes(), &mut out).unwrap();
+    envs::step_json_lines("mountain-car", 0, input.as_bytes(), &mut out).unwrap();
     let text = String::from_utf8(out).unwrap();
-    let lines: Vec<envs::cli::StepResponse> = text
+    let lines: Vec<envs::StepResponse> = text
         .lines()
         .map(|l| serde_json::from_str(l).unwrap())
         .collect();
@@ -180,14 +180,14 @@ fn json_lines_driver() {
 
     // Other members and fleets.
     let mut out = Vec::new();
-    envs::cli::step_json_lines(
+    envs::step_json_lines(
         "cart-pole",
         2,
         "{\"state\":[0,0,0.3,0],\"action\":[-1]}".as_bytes(),
         &mut out,
     )
     .unwrap();
-    let r: envs::cli::StepResponse = serde_json::from_slice(&out).unwrap();
+    let r: envs::StepResponse = serde_json::from_slice(&out).unwrap();
     assert_eq!(
         r.next_state,
         cart_pole_fleet().members[2]
@@ -196,14 +196,14 @@ fn json_lines_driver() {
     );
     assert!(r.terminal);
     let mut out = Vec::new();
-    envs::cli::step_json_lines(
+    envs::step_json_lines(
         "wind-farm",
         7,
         "{\"state\":[0,0,0],\"action\":[1,0]}".as_bytes(),
         &mut out,
     )
     .unwrap();
-    let r: envs::cli::StepResponse = serde_json::from_slice(&out).unwrap();
+    let r: envs::StepResponse = serde_json::from_slice(&out).unwrap();
     assert_eq!(
         r.next_state,
         wind_farm_fleet().members[7]
@@ -213,7 +213,7 @@ fn json_lines_driver() {
 
     // Errors name the line.
     let err = |fleet: &str, member: usize, input: &str| {
-        envs::cli::step_json_lines(fleet, member, input.as_bytes(), Vec::new()).unwrap_err()
+        envs::step_json_lines(fleet, member, input.as_bytes(), Vec::new()).unwrap_err()
     };
     let ok = "{\"state\": [-0.5, 0.0], \"action\": [1.0]}\n";
     assert!(matches!(

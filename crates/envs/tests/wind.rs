@@ -1,8 +1,11 @@
 //! The wake model against wind-model.md's check values, symmetries and reference lines, and
 //! the turbine-row environment built on it.
 
-use envs::wake::{NREL_5MW_CSV, PowerCurve, Row, Turbine, WakeParams};
-use envs::{Env, EnvError, TargetKind, Termination, TurbineRow, TurbineRowConfig};
+use envs::{
+    Env, EnvError, NREL_5MW_CSV, PowerCurve, Termination, Turbine, TurbineRow, TurbineRowConfig,
+    WakeParams, WakeRow,
+};
+use gprl::OutputKind;
 
 fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / b.abs()
@@ -133,33 +136,42 @@ fn symmetric_in_each_yaw() {
 #[test]
 fn integer_yaw_optimum_and_current_practice() {
     let r = row(1.0);
-    let mut best = (f64::NEG_INFINITY, 0i32, 0i32);
-    for up in -45..=45 {
-        for down in -45..=45 {
-            let p = r.total_power_w(up as f64, down as f64).unwrap();
-            if p > best.0 + 1e-6 {
-                best = (p, up, down);
-            }
-        }
-    }
+    let best = r.integer_yaw_optimum();
     assert!(
-        best.1.abs() == 29 && best.2 == 0,
+        best.yaw_up_deg.abs() == 29.0 && best.yaw_down_deg == 0.0,
         "optimum at ({}, {})",
-        best.1,
-        best.2
+        best.yaw_up_deg,
+        best.yaw_down_deg
     );
-    assert_rel(best.0, 1047887.978, 1e-9, "optimum");
+    assert_rel(best.power_w, 1047887.978, 1e-9, "optimum");
+    assert_rel(
+        r.total_power_w(best.yaw_up_deg, best.yaw_down_deg).unwrap(),
+        best.power_w,
+        0.0,
+        "power at the optimum's yaws",
+    );
     assert_rel(
         r.total_power_w(-29.0, 0.0).unwrap(),
-        best.0,
+        best.power_w,
         1e-12,
         "mirror optimum",
     );
+    // The same scan written out: no integer yaw pair beats the optimum by more than 1 µW.
+    for up in -45..=45 {
+        for down in -45..=45 {
+            let p = r.total_power_w(f64::from(up), f64::from(down)).unwrap();
+            assert!(p <= best.power_w + 1e-6, "({up}, {down}): {p} W");
+        }
+    }
     assert_rel(
-        r.total_power_w(0.0, 0.0).unwrap(),
+        r.current_practice_power_w(),
         1027371.178,
         1e-9,
         "current practice",
+    );
+    assert_eq!(
+        r.current_practice_power_w(),
+        r.total_power_w(0.0, 0.0).unwrap()
     );
 }
 
@@ -173,15 +185,16 @@ fn efficiency_scales_downstream_power_only() {
 }
 
 #[test]
-fn embedded_table_matches_the_shared_copy() {
-    let shared = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/data/nrel_5mw_power_thrust.csv"
+fn embedded_nrel_5mw_table() {
+    // The table is crates/envs/data/nrel_5mw_power_thrust.csv, embedded at compile time: its
+    // header, first and last knots.
+    let lines: Vec<&str> = NREL_5MW_CSV.lines().collect();
+    assert_eq!(
+        lines[0],
+        "wind_speed_m_s,power_coefficient_cp,thrust_coefficient_ct"
     );
-    match std::fs::read_to_string(shared) {
-        Ok(text) => assert_eq!(text, NREL_5MW_CSV, "crates/envs/data is out of date"),
-        Err(_) => eprintln!("{shared} not found; skipping the comparison"),
-    }
+    assert_eq!(lines[1], "0.0,0.0,1.10610965");
+    assert_eq!(lines.last(), Some(&"30.0,0.0,0.0"));
     let curve = PowerCurve::nrel_5mw();
     let (v, cp, ct) = curve.knots();
     assert_eq!((v.len(), cp.len(), ct.len()), (28, 28, 28));
@@ -205,13 +218,13 @@ fn rows_of_any_length_and_generic_sites() {
     };
     // Order of the turbines in the input does not matter.
     let params = WakeParams::default();
-    let a = Row::new(
+    let a = WakeRow::new(
         params,
         PowerCurve::nrel_5mw(),
         vec![t(0.0), t(500.0), t(1000.0)],
     )
     .unwrap();
-    let b = Row::new(
+    let b = WakeRow::new(
         params,
         PowerCurve::nrel_5mw(),
         vec![t(1000.0), t(0.0), t(500.0)],
@@ -224,7 +237,7 @@ fn rows_of_any_length_and_generic_sites() {
     let p0 = a.powers(&[0.0, 0.0, 0.0]).unwrap();
     assert!(p0[2] < p0[1] && p0[1] < p0[0], "{p0:?}");
     // The two-turbine prefix is unchanged by a third turbine downstream.
-    let two = Row::new(params, PowerCurve::nrel_5mw(), vec![t(0.0), t(500.0)]).unwrap();
+    let two = WakeRow::new(params, PowerCurve::nrel_5mw(), vec![t(0.0), t(500.0)]).unwrap();
     assert_eq!(two.powers(&[10.0, -5.0]).unwrap()[..], pa[..2]);
     // Short spacings (near wake), high and low wind, strong shear: finite, non-negative power.
     for (spacing, wind, shear, ti) in [
@@ -280,11 +293,11 @@ fn near_and_far_wake_join_continuously() {
             y: 0.0,
             efficiency: 1.0,
         };
-        let r = Row::new(params, PowerCurve::nrel_5mw(), vec![t(0.0), t(x)]).unwrap();
+        let r = WakeRow::new(params, PowerCurve::nrel_5mw(), vec![t(0.0), t(x)]).unwrap();
         r.evaluate(&[yaw, 0.0]).unwrap()[1].rotor_speed
     };
     for yaw in [0.0, 20.0] {
-        let ct = Row::new(
+        let ct = WakeRow::new(
             params,
             PowerCurve::nrel_5mw(),
             vec![Turbine {
@@ -316,8 +329,8 @@ fn turbine_row_env() {
     assert_eq!(dims.len(), 3);
     assert!(dims[0].model_input && dims[1].model_input && !dims[2].model_input);
     assert_eq!(
-        dims.iter().map(|d| d.target).collect::<Vec<_>>(),
-        [TargetKind::Delta, TargetKind::Delta, TargetKind::Absolute]
+        dims.iter().map(|d| d.output).collect::<Vec<_>>(),
+        [OutputKind::Delta, OutputKind::Delta, OutputKind::Absolute]
     );
     let actions = r.actions();
     assert_eq!(actions.len(), 9);

@@ -11,7 +11,7 @@
 
 use std::sync::Arc;
 
-use envs::{Env, TargetKind, Transition};
+use envs::{Env, Transition};
 use faer::{Mat, MatRef};
 use fleet_coreg::{CoregFitConfig, FleetData, FleetGp, FleetKernel, IcmGp, IcmKernel, SolverKind};
 use gp_core::{
@@ -219,13 +219,7 @@ impl StateLayout {
                 .filter(|(_, d)| d.model_input)
                 .map(|(i, _)| i)
                 .collect(),
-            kinds: dims
-                .iter()
-                .map(|d| match d.target {
-                    TargetKind::Delta => OutputKind::Delta,
-                    TargetKind::Absolute => OutputKind::Absolute,
-                })
-                .collect(),
+            kinds: dims.iter().map(|d| d.output).collect(),
             action_dim: env.action_dim(),
         }
     }

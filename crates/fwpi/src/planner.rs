@@ -34,7 +34,7 @@
 //! mountain car from parking beside the reward's peak (x ≥ 0.45 ends the episode, the reward
 //! peaks at x = 0.45 with v = 0).
 
-use envs::turbine_row::SAMPLING_YAW;
+use envs::TurbineRow;
 use gprl::{
     Convergence, LengthScales, PolicyIterationConfig, SpectralRadius, SupportDesign, ValueGpConfig,
     ValueHyperparameters,
@@ -171,7 +171,7 @@ impl StablePlanner {
     /// depends on its yaws only (the next power is predicted from them), so the power entry's
     /// length scale is far beyond its range; noise 0.1; actions held for 5 steps (5° yaw moves).
     pub fn wind_farm() -> Self {
-        let spacing = 2.0 * SAMPLING_YAW / 21.0;
+        let spacing = 2.0 * TurbineRow::SAMPLING_YAW / 21.0;
         Self {
             support: SupportSpec {
                 design: SupportDesign::Grid {

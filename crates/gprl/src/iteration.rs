@@ -1,41 +1,4 @@
-//! GP policy iteration (Rasmussen & Kuss 2003, as the paper uses it; docs/derivations.md).
-//!
-//! ```text
-//! v ← R(s_i)                                           (immediate reward at the support points)
-//! fit the value GP to v
-//! repeat
-//!   improvement:  a*_i = argmax_a  r(μ_ia, σ²_ia) + γ W(μ_ia, σ²_ia)ᵀ K_inv v     (first a wins ties)
-//!   evaluation:   P_i = W(μ_ia*, σ²_ia*)ᵀ K_inv,   solve (I − γP) v = r(a*)         (faer LU)
-//!   refit the value GP to v
-//! until converged (the paper: mean((v_new − v_old)²) < tolerance) or the iteration cap
-//! ```
-//!
-//! The same raw v is used in both steps (the reference code used standardised values in the
-//! improvement step, a scale slip not copied here). Support states an environment declares
-//! absorbing (cart-pole's failure states) keep their fixed value: their rows of P are zero and
-//! their r is that value, so the solve returns it there and the value GP carries the drop into
-//! the look-ahead.
-//!
-//! P = W K_inv is not a stochastic matrix: GP interpolation weights have negative lobes, and γP
-//! can have spectral radius ≥ 1, in which case the closed form gives exploding or negative
-//! values. Every iteration reports ‖γP‖_∞ (a cheap upper bound on the spectral radius), the
-//! spectral radius itself when asked, and the smallest support value.
-//!
-//! ## Held hyperparameters
-//!
-//! When the value GP keeps its hyperparameters between fits ([`crate::ValueHyperparameters`]
-//! other than evidence), K_inv and every W(μ_ia, σ²_ia) stay the same for the rest of the run, so
-//! M = W_all K_inv (one row per support state and action) is formed once; improvement is then
-//! Q = r + γ M v (a matrix–vector product) and P is M's rows of the greedy actions.
-//!
-//! ## Held actions (macro-actions)
-//!
-//! With `action_repeat` k > 1 a decision holds its action for k steps: the transition table
-//! predicts k steps ahead, each from the previous step's predicted mean (the variances as the
-//! model propagates them, [`TransitionModel::predict_uncertain`]), its reward is the discounted
-//! sum Σ_{t=1..k} γ^{t−1} r(μ_t, σ²_t) of the steps' expected rewards, and the continuation is
-//! discounted by γ^k. A state's absorbing region is checked at the support states only, not
-//! along a held action's steps.
+//! GP policy iteration: the loop (the maths are on [`policy_iteration`]).
 
 mod config;
 mod evaluation;
@@ -118,6 +81,45 @@ pub struct PolicyIterationResult {
 
 /// Runs GP policy iteration: checks `config` against `problem` once
 /// ([`PolicyIterationConfig::check`]) and runs it ([`ValidPolicyIteration::run`]).
+///
+/// GP policy iteration (Rasmussen & Kuss 2003, as the paper uses it; docs/derivations.md).
+///
+/// ```text
+/// v ← R(s_i)                                           (immediate reward at the support points)
+/// fit the value GP to v
+/// repeat
+///   improvement:  a*_i = argmax_a  r(μ_ia, σ²_ia) + γ W(μ_ia, σ²_ia)ᵀ K_inv v     (first a wins ties)
+///   evaluation:   P_i = W(μ_ia*, σ²_ia*)ᵀ K_inv,   solve (I − γP) v = r(a*)         (faer LU)
+///   refit the value GP to v
+/// until converged (the paper: mean((v_new − v_old)²) < tolerance) or the iteration cap
+/// ```
+///
+/// The same raw v is used in both steps (the reference code used standardised values in the
+/// improvement step, a scale slip not copied here). Support states an environment declares
+/// absorbing (cart-pole's failure states) keep their fixed value: their rows of P are zero and
+/// their r is that value, so the solve returns it there and the value GP carries the drop into
+/// the look-ahead.
+///
+/// P = W K_inv is not a stochastic matrix: GP interpolation weights have negative lobes, and γP
+/// can have spectral radius ≥ 1, in which case the closed form gives exploding or negative
+/// values. Every iteration reports ‖γP‖_∞ (a cheap upper bound on the spectral radius), the
+/// spectral radius itself when asked, and the smallest support value.
+///
+/// ## Held hyperparameters
+///
+/// When the value GP keeps its hyperparameters between fits ([`crate::ValueHyperparameters`]
+/// other than evidence), K_inv and every W(μ_ia, σ²_ia) stay the same for the rest of the run, so
+/// M = W_all K_inv (one row per support state and action) is formed once; improvement is then
+/// Q = r + γ M v (a matrix–vector product) and P is M's rows of the greedy actions.
+///
+/// ## Held actions (macro-actions)
+///
+/// With `action_repeat` k > 1 a decision holds its action for k steps: the transition table
+/// predicts k steps ahead, each from the previous step's predicted mean (the variances as the
+/// model propagates them, [`crate::TransitionModel::predict_uncertain`]), its reward is the
+/// discounted sum Σ_{t=1..k} γ^{t−1} r(μ_t, σ²_t) of the steps' expected rewards, and the
+/// continuation is discounted by γ^k. A state's absorbing region is checked at the support
+/// states only, not along a held action's steps.
 pub fn policy_iteration<R: Rng + ?Sized>(
     problem: &Problem<'_>,
     config: &PolicyIterationConfig,
@@ -127,8 +129,8 @@ pub fn policy_iteration<R: Rng + ?Sized>(
 }
 
 impl ValidPolicyIteration<'_> {
-    /// Runs GP policy iteration on the problem the settings were checked for (the loop of the
-    /// module docs). Draws from `rng` only in the value GP's evidence fits (random restarts).
+    /// Runs GP policy iteration on the problem the settings were checked for (the loop in the
+    /// docs of [`policy_iteration`]). `rng` is passed to the value GP's evidence fits only.
     pub fn run<R: Rng + ?Sized>(&self, rng: &mut R) -> Result<PolicyIterationResult> {
         let (problem, config, value_config) = (self.problem(), self.config(), self.value_gp());
         let support = problem.support;

@@ -1,11 +1,5 @@
 //! The greedy policy of a value GP: one-step look-ahead at arbitrary states (GPRL), or
 //! optionally a deeper one.
-//!
-//! Depth k: Q_k(s, a) = r(μ_a, σ²_a) + γ max_a' Q_{k−1}(μ_a, a'), with each intermediate state
-//! taken at its predicted mean μ_a (certainty equivalence) and Q₁ the one-step value. It exists for systems
-//! where one step of the dynamics moves only state dimensions that the value GP ignores (cart-pole
-//! at τ = 0.02 s: the action changes velocities, the value depends on position and angle), so
-//! that one-step action values tie to round-off. It is not in the paper; off by default.
 
 use faer::{Mat, MatRef};
 use gp_core::JitterPolicy;
@@ -20,6 +14,13 @@ use crate::value::{ValueFunction, ValueGp, expected_kernel_row};
 /// A greedy policy: argmax_a r(μ_a, σ²_a) + γ W(μ_a, σ²_a)ᵀ β with the final value GP; ties go to
 /// the first action of the grid. Serialisable; acting needs the transition model it was
 /// learned with (pass it to [`Policy::act`]).
+///
+///
+/// Depth k: Q_k(s, a) = r(μ_a, σ²_a) + γ max_a' Q_{k−1}(μ_a, a'), with each intermediate state
+/// taken at its predicted mean μ_a (certainty equivalence) and Q₁ the one-step value. It exists for systems
+/// where one step of the dynamics moves only state dimensions that the value GP ignores (cart-pole
+/// at τ = 0.02 s: the action changes velocities, the value depends on position and angle), so
+/// that one-step action values tie to round-off. It is not in the paper; off by default.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Policy {
     /// The value function (support, values, hyperparameters, β).
@@ -30,7 +31,7 @@ pub struct Policy {
     pub reward: Reward,
     /// The discount factor.
     pub gamma: f64,
-    /// Look-ahead depth: 1 (GPRL, the default) up to 3 (see the module docs).
+    /// Look-ahead depth: 1 (GPRL, the default) up to 3 (see [`Policy`]).
     #[serde(default = "one")]
     pub lookahead: usize,
     /// Steps each look-ahead holds its action for, as in planning

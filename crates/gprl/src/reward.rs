@@ -1,14 +1,14 @@
 //! The normalised Gaussian reward and its expectation under a Gaussian next state.
-//!
-//! R(s') = Π_{d ∈ dims} N(s'_d; g_d, σ_R,d²), so under s' ~ N(μ, diag σ²):
-//! r(μ, σ²) = E[R(s')] = Π_{d ∈ dims} N(g_d; μ_d, σ_d² + σ_R,d²).
-//! (The reference code uses this normalised density, not the paper's 1/√(2πσ_R) prefactor.)
 
 use serde::{Deserialize, Serialize};
 
 use crate::error::{GprlError, Result, check_finite};
 
 /// A Gaussian reward centred on a goal, on some state dimensions.
+///
+/// R(s') = Π_{d ∈ dims} N(s'_d; g_d, σ_R,d²), so under s' ~ N(μ, diag σ²):
+/// r(μ, σ²) = E[R(s')] = Π_{d ∈ dims} N(g_d; μ_d, σ_d² + σ_R,d²).
+/// (The reference code uses this normalised density, not the paper's 1/√(2πσ_R) prefactor.)
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Reward {
     /// State dimensions that carry the reward.

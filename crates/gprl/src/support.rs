@@ -1,14 +1,4 @@
 //! Support states: where the value GP is pinned.
-//!
-//! Three designs over a box of bounds (lo_d, hi_d):
-//! - the **centred Latin hypercube** of the paper: for each dimension an independent random
-//!   permutation π of 0..N−1, point i at lo + (π(i) + 0.5)/N · (hi − lo);
-//! - a **maximin Latin hypercube**: the centred Latin hypercube, drawn `candidates` times, of
-//!   which the one with the largest smallest distance between two points (in coordinates scaled
-//!   to the unit box) is kept: the same stratification, fewer near-duplicate points;
-//! - a **regular grid** of cell centres, n_d points in dimension d at
-//!   lo + (k + 0.5)/n_d · (hi − lo), k = 0..n_d − 1 (one point is the box's centre), the first
-//!   dimension varying fastest. It draws nothing.
 
 use faer::Mat;
 use rand::{Rng, RngExt};
@@ -17,6 +7,16 @@ use serde::{Deserialize, Serialize};
 use crate::error::{GprlError, Result};
 
 /// How support states are placed in their box.
+///
+/// Three designs over a box of bounds (lo_d, hi_d):
+/// - the **centred Latin hypercube** of the paper: for each dimension an independent random
+///   permutation π of 0..N−1, point i at lo + (π(i) + 0.5)/N · (hi − lo);
+/// - a **maximin Latin hypercube**: the centred Latin hypercube, drawn `candidates` times, of
+///   which the one with the largest smallest distance between two points (in coordinates scaled
+///   to the unit box) is kept: the same stratification, fewer near-duplicate points;
+/// - a **regular grid** of cell centres, n_d points in dimension d at
+///   lo + (k + 0.5)/n_d · (hi − lo), k = 0..n_d − 1 (one point is the box's centre), the first
+///   dimension varying fastest. It draws nothing.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case")]
 pub enum SupportDesign {

@@ -1,24 +1,4 @@
 //! The value GP over support states and the expectations GPRL needs from it.
-//!
-//! An SE-ARD GP with signal variance c² and length scales λ is fitted by evidence maximisation to
-//! the *standardised* support values (v − mean)/sd with a fixed noise variance (0.1 in those
-//! units). With K_V = k_V(S, S) and K_inv = (K_V + 0.1 I)⁻¹ of that fit, the value model used by
-//! policy iteration is the zero-mean GP on *raw* values, V(s) = k_V(s, S) K_inv v (maths.md §3):
-//! every variance of the standardised fit scaled by var(v), so P = W K_inv is scale-free.
-//!
-//! Expected kernel row under s' ~ N(μ, diag σ²):
-//! W_j(μ, σ²) = c² Π_d λ_d / √(Π_d (λ_d² + σ_d²)) · exp(−½ Σ_d (μ_d − s_jd)² / (λ_d² + σ_d²)).
-//!
-//! ## Hyperparameter policies
-//!
-//! The paper refits (c², λ) by evidence maximisation after every evaluation
-//! ([`ValueHyperparameters::Evidence`]). The evidence of a value function is a poor guide to a
-//! good planner: sharp fits have large negative lobes in P = W K_inv, γP stops being a
-//! contraction, and the closed form returns negative or exploding values (docs/results.md).
-//! [`ValueHyperparameters::Fixed`] holds them at given values (length scales in state units or
-//! as fractions of the support box), and [`ValueHyperparameters::FrozenAfter`] fits the first
-//! few times and then holds the last fit. Held hyperparameters keep C = K_V + σ²_V I, its factor
-//! and K_inv for the whole run: a refit to new values is one O(N²) solve.
 
 use std::sync::Arc;
 
@@ -75,6 +55,15 @@ impl LengthScales {
 }
 
 /// How the value GP's hyperparameters (c², λ) are chosen at each fit.
+///
+/// The paper refits (c², λ) by evidence maximisation after every evaluation
+/// ([`ValueHyperparameters::Evidence`]). The evidence of a value function is a poor guide to a
+/// good planner: sharp fits have large negative lobes in P = W K_inv, γP stops being a
+/// contraction, and the closed form returns negative or exploding values (docs/results.md).
+/// [`ValueHyperparameters::Fixed`] holds them at given values (length scales in state units or
+/// as fractions of the support box), and [`ValueHyperparameters::FrozenAfter`] fits the first
+/// few times and then holds the last fit. Held hyperparameters keep C = K_V + σ²_V I, its factor
+/// and K_inv for the whole run: a refit to new values is one O(N²) solve.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case")]
 pub enum ValueHyperparameters {
@@ -253,6 +242,15 @@ pub struct ValueFunction {
 /// Value GPs with the same hyperparameters on the same support share their factorisation and
 /// K_inv ([`ValueGp::shares_basis`]): policy iteration uses that to keep work that depends on
 /// K_inv alone across iterations.
+///
+/// An SE-ARD GP with signal variance c² and length scales λ is fitted by evidence maximisation to
+/// the *standardised* support values (v − mean)/sd with a fixed noise variance (0.1 in those
+/// units). With K_V = k_V(S, S) and K_inv = (K_V + 0.1 I)⁻¹ of that fit, the value model used by
+/// policy iteration is the zero-mean GP on *raw* values, V(s) = k_V(s, S) K_inv v (maths.md §3):
+/// every variance of the standardised fit scaled by var(v), so P = W K_inv is scale-free.
+///
+/// Expected kernel row under s' ~ N(μ, diag σ²):
+/// W_j(μ, σ²) = c² Π_d λ_d / √(Π_d (λ_d² + σ_d²)) · exp(−½ Σ_d (μ_d − s_jd)² / (λ_d² + σ_d²)).
 #[derive(Debug, Clone)]
 pub struct ValueGp {
     function: ValueFunction,

@@ -78,7 +78,7 @@ pub struct PolicyIterationConfig {
     pub spectral_radius: SpectralRadius,
     /// The evaluation operator.
     pub operator: Operator,
-    /// Steps each decision holds its action for (1: the paper; see the module docs).
+    /// Steps each decision holds its action for (1: the paper; see [`policy_iteration`](crate::policy_iteration)).
     #[serde(default = "one")]
     pub action_repeat: usize,
 }

@@ -1,11 +1,4 @@
 //! The JSON-lines stepping driver behind `cargo xtask env step NAME --member K`.
-//!
-//! Each non-blank input line is `{"state": [...], "action": [...]}`; each produces one output
-//! line `{"next_state": [...], "terminal": bool}`, where `terminal` is
-//! [`crate::Env::is_terminal`] of the next state. Numbers are written in the shortest form that
-//! parses back to the same `f64`, so the output can be compared bit for bit with another
-//! simulator. The output is flushed after every line, so the driver can be used interactively
-//! through a pipe. The first bad line stops the driver with an error naming its line number.
 
 use crate::error::{EnvError, Result};
 use crate::fleet::fleet_by_name;
@@ -37,12 +30,19 @@ pub struct StepResponse {
 /// ```
 /// let input = b"{\"state\": [-0.5, 0.0], \"action\": [1.0]}\n" as &[u8];
 /// let mut output = Vec::new();
-/// envs::cli::step_json_lines("mountain-car", 0, input, &mut output)?;
+/// envs::step_json_lines("mountain-car", 0, input, &mut output)?;
 /// let text = String::from_utf8(output).unwrap();
 /// assert!(text.starts_with("{\"next_state\":[-0.49867684"));
 /// assert!(text.trim_end().ends_with("\"terminal\":false}"));
 /// # Ok::<(), envs::EnvError>(())
 /// ```
+///
+/// Each non-blank input line is `{"state": [...], "action": [...]}`; each produces one output
+/// line `{"next_state": [...], "terminal": bool}`, where `terminal` is
+/// [`crate::Env::is_terminal`] of the next state. Numbers are written in the shortest form that
+/// parses back to the same `f64`, so the output can be compared bit for bit with another
+/// simulator. The output is flushed after every line, so the driver can be used interactively
+/// through a pipe. The first bad line stops the driver with an error naming its line number.
 pub fn step_json_lines(
     fleet_name: &str,
     member: usize,
@@ -57,10 +57,11 @@ pub fn step_json_lines(
         if line.trim().is_empty() {
             continue;
         }
-        let request: StepRequest = serde_json::from_str(&line).map_err(|e| EnvError::Json {
-            line: number,
-            message: e.to_string(),
-        })?;
+        let request: StepRequest =
+            serde_json::from_str(&line).map_err(|source| EnvError::Json {
+                line: number,
+                source,
+            })?;
         let next_state = env
             .step(&request.state, &request.action)
             .map_err(|e| EnvError::Line {
@@ -72,9 +73,9 @@ pub fn step_json_lines(
             next_state,
             terminal,
         };
-        serde_json::to_writer(&mut output, &response).map_err(|e| EnvError::Json {
+        serde_json::to_writer(&mut output, &response).map_err(|source| EnvError::Json {
             line: number,
-            message: e.to_string(),
+            source,
         })?;
         output.write_all(b"\n")?;
         output.flush()?;
