@@ -51,6 +51,12 @@
 //! assert!((start[2] - 102.73711775273052).abs() < 1e-9); // 1.027 MW, both yaws 0
 //! let next = row.step(&start, &[1.0, 0.0])?;            // upstream yaw to 1°
 //! assert_eq!(next[0], 1.0 / 45.0);
+//!
+//! // The reference powers (W): current practice (both yaws 0) and the best integer yaws.
+//! assert_eq!(row.current_practice_power_w(), start[2] * 1e4);
+//! let best = row.integer_yaw_optimum();
+//! assert_eq!((best.yaw_up_deg.abs(), best.yaw_down_deg), (29.0, 0.0));
+//! assert!((best.power_w - 1_047_887.978).abs() < 1e-3);
 //! # Ok::<(), envs::EnvError>(())
 //! ```
 //!

@@ -43,6 +43,13 @@
 //! # Ok::<(), gprl::GprlError>(())
 //! ```
 //!
+//! ## Settings are checked once
+//!
+//! [`policy_iteration`] checks its [`PolicyIterationConfig`] against the [`Problem`] once
+//! ([`PolicyIterationConfig::check`] → [`ValidPolicyIteration`], which includes the value GP's
+//! [`ValueGpConfig::check`] → [`ValidValueGp`] for the support set); every value-GP fit of the
+//! run then takes the checked settings as they are.
+//!
 //! ## Termination
 //!
 //! GPRL as published ignores termination. With [`Absorbing`] states (cart-pole's failure region:
