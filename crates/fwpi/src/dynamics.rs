@@ -11,7 +11,7 @@
 
 use std::sync::Arc;
 
-use envs::{Env, TargetKind, Transition};
+use envs::{Env, Transition};
 use faer::{Mat, MatRef};
 use fleet_coreg::{CoregFitConfig, FleetData, FleetGp, FleetKernel, IcmGp, IcmKernel, SolverKind};
 use gp_core::{
@@ -193,7 +193,7 @@ impl ScalarModel for SharedModel {
     fn predict_scalar(&self, inputs: MatRef<'_, f64>) -> gprl::Result<Prediction> {
         self.0
             .predict(inputs)
-            .map_err(|e| gprl::GprlError::Model(e.to_string()))
+            .map_err(|e| gprl::GprlError::Model(Box::new(e)))
     }
 }
 
@@ -219,13 +219,7 @@ impl StateLayout {
                 .filter(|(_, d)| d.model_input)
                 .map(|(i, _)| i)
                 .collect(),
-            kinds: dims
-                .iter()
-                .map(|d| match d.target {
-                    TargetKind::Delta => OutputKind::Delta,
-                    TargetKind::Absolute => OutputKind::Absolute,
-                })
-                .collect(),
+            kinds: dims.iter().map(|d| d.output).collect(),
             action_dim: env.action_dim(),
         }
     }
@@ -432,7 +426,7 @@ impl gprl::TransitionModel for TrueDynamics {
             let next = self
                 .0
                 .step(&s, &a)
-                .map_err(|e| gprl::GprlError::Model(e.to_string()))?;
+                .map_err(|e| gprl::GprlError::Model(Box::new(e)))?;
             for j in 0..d {
                 mean[(i, j)] = next[j];
             }

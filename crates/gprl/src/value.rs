@@ -1,24 +1,4 @@
 //! The value GP over support states and the expectations GPRL needs from it.
-//!
-//! An SE-ARD GP with signal variance c² and length scales λ is fitted by evidence maximisation to
-//! the *standardised* support values (v − mean)/sd with a fixed noise variance (0.1 in those
-//! units). With K_V = k_V(S, S) and K_inv = (K_V + 0.1 I)⁻¹ of that fit, the value model used by
-//! policy iteration is the zero-mean GP on *raw* values, V(s) = k_V(s, S) K_inv v (maths.md §3):
-//! every variance of the standardised fit scaled by var(v), so P = W K_inv is scale-free.
-//!
-//! Expected kernel row under s' ~ N(μ, diag σ²):
-//! W_j(μ, σ²) = c² Π_d λ_d / √(Π_d (λ_d² + σ_d²)) · exp(−½ Σ_d (μ_d − s_jd)² / (λ_d² + σ_d²)).
-//!
-//! ## Hyperparameter policies
-//!
-//! The paper refits (c², λ) by evidence maximisation after every evaluation
-//! ([`ValueHyperparameters::Evidence`]). The evidence of a value function is a poor guide to a
-//! good planner: sharp fits have large negative lobes in P = W K_inv, γP stops being a
-//! contraction, and the closed form returns negative or exploding values (docs/results.md).
-//! [`ValueHyperparameters::Fixed`] holds them at given values (length scales in state units or
-//! as fractions of the support box), and [`ValueHyperparameters::FrozenAfter`] fits the first
-//! few times and then holds the last fit. Held hyperparameters keep C = K_V + σ²_V I, its factor
-//! and K_inv for the whole run: a refit to new values is one O(N²) solve.
 
 use std::sync::Arc;
 
@@ -75,6 +55,15 @@ impl LengthScales {
 }
 
 /// How the value GP's hyperparameters (c², λ) are chosen at each fit.
+///
+/// The paper refits (c², λ) by evidence maximisation after every evaluation
+/// ([`ValueHyperparameters::Evidence`]). The evidence of a value function is a poor guide to a
+/// good planner: sharp fits have large negative lobes in P = W K_inv, γP stops being a
+/// contraction, and the closed form returns negative or exploding values (docs/results.md).
+/// [`ValueHyperparameters::Fixed`] holds them at given values (length scales in state units or
+/// as fractions of the support box), and [`ValueHyperparameters::FrozenAfter`] fits the first
+/// few times and then holds the last fit. Held hyperparameters keep C = K_V + σ²_V I, its factor
+/// and K_inv for the whole run: a refit to new values is one O(N²) solve.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case")]
 pub enum ValueHyperparameters {
@@ -128,36 +117,83 @@ pub struct ValueGpConfig {
 }
 
 impl ValueGpConfig {
-    /// Checks the settings that do not depend on the support (length scales are checked against
-    /// the support when they are resolved).
-    pub fn validate(&self) -> Result<()> {
+    /// Checks the settings once for value GPs on `support`, before any fit: a noise variance
+    /// finite and ≥ 0, a fixed signal variance positive and finite, fixed length scales
+    /// positive and finite in state units (resolved here against the support box), at least
+    /// one evidence fit before freezing. The per-dimension length-scale bounds of the
+    /// evidence fits (`lengthscale_bounds`, capped by `lengthscale_cap`) are computed here too,
+    /// once for the whole run.
+    pub fn check<'s>(&self, support: &'s SupportSet) -> Result<ValidValueGp<'s>> {
         if !(self.noise_variance.is_finite() && self.noise_variance >= 0.0) {
             return Err(GprlError::InvalidConfig(format!(
                 "the value GP's noise variance must be finite and ≥ 0, got {}",
                 self.noise_variance
             )));
         }
-        match &self.hyperparameters {
-            ValueHyperparameters::Evidence => Ok(()),
+        let fixed = match &self.hyperparameters {
+            ValueHyperparameters::Evidence => None,
             ValueHyperparameters::Fixed {
                 signal_variance, ..
             } if !(signal_variance.is_finite() && *signal_variance > 0.0) => {
-                Err(GprlError::InvalidConfig(format!(
+                return Err(GprlError::InvalidConfig(format!(
                     "a fixed value GP's signal variance must be positive and finite, got \
                      {signal_variance}"
-                )))
+                )));
             }
-            ValueHyperparameters::Fixed { .. } => Ok(()),
-            ValueHyperparameters::FrozenAfter { fits: 0 } => Err(GprlError::InvalidConfig(
-                "a frozen value GP needs at least one evidence fit".into(),
-            )),
-            ValueHyperparameters::FrozenAfter { .. } => Ok(()),
-        }
+            ValueHyperparameters::Fixed {
+                signal_variance,
+                lengthscales,
+            } => Some((*signal_variance, lengthscales.resolve(support.bounds())?)),
+            ValueHyperparameters::FrozenAfter { fits: 0 } => {
+                return Err(GprlError::InvalidConfig(
+                    "a frozen value GP needs at least one evidence fit".into(),
+                ));
+            }
+            ValueHyperparameters::FrozenAfter { .. } => None,
+        };
+        let lengthscale_bounds_per_dim = self.lengthscale_cap.map(|cap| {
+            let (lo, hi) = self.lengthscale_bounds;
+            support
+                .bounds()
+                .iter()
+                .map(|&(a, b)| (lo, hi.min(cap * (b - a)).max(lo * 2.0)))
+                .collect()
+        });
+        Ok(ValidValueGp {
+            support,
+            config: self.clone(),
+            fixed,
+            lengthscale_bounds_per_dim,
+        })
+    }
+}
+
+/// Value-GP settings checked for one support set by [`ValueGpConfig::check`]; every fit of a
+/// run takes them as valid ([`ValueGp::fit`]).
+#[derive(Debug, Clone)]
+pub struct ValidValueGp<'s> {
+    support: &'s SupportSet,
+    config: ValueGpConfig,
+    /// (c², λ in state units) of [`ValueHyperparameters::Fixed`].
+    fixed: Option<(f64, Vec<f64>)>,
+    /// The evidence fits' length-scale bounds per dimension when `lengthscale_cap` is set.
+    lengthscale_bounds_per_dim: Option<Vec<(f64, f64)>>,
+}
+
+impl<'s> ValidValueGp<'s> {
+    /// The support set the settings were checked for.
+    pub fn support(&self) -> &'s SupportSet {
+        self.support
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &ValueGpConfig {
+        &self.config
     }
 
     /// Whether the fit after `gp` keeps `gp`'s hyperparameters (and so its factorisation).
     pub fn holds(&self, gp: &ValueGp) -> bool {
-        match self.hyperparameters {
+        match self.config.hyperparameters {
             ValueHyperparameters::Evidence => false,
             ValueHyperparameters::Fixed { .. } => true,
             ValueHyperparameters::FrozenAfter { fits } => gp.evidence_fits >= fits,
@@ -206,6 +242,15 @@ pub struct ValueFunction {
 /// Value GPs with the same hyperparameters on the same support share their factorisation and
 /// K_inv ([`ValueGp::shares_basis`]): policy iteration uses that to keep work that depends on
 /// K_inv alone across iterations.
+///
+/// An SE-ARD GP with signal variance c² and length scales λ is fitted by evidence maximisation to
+/// the *standardised* support values (v − mean)/sd with a fixed noise variance (0.1 in those
+/// units). With K_V = k_V(S, S) and K_inv = (K_V + 0.1 I)⁻¹ of that fit, the value model used by
+/// policy iteration is the zero-mean GP on *raw* values, V(s) = k_V(s, S) K_inv v (maths.md §3):
+/// every variance of the standardised fit scaled by var(v), so P = W K_inv is scale-free.
+///
+/// Expected kernel row under s' ~ N(μ, diag σ²):
+/// W_j(μ, σ²) = c² Π_d λ_d / √(Π_d (λ_d² + σ_d²)) · exp(−½ Σ_d (μ_d − s_jd)² / (λ_d² + σ_d²)).
 #[derive(Debug, Clone)]
 pub struct ValueGp {
     function: ValueFunction,
@@ -226,17 +271,17 @@ fn standardise(values: &[f64]) -> (f64, f64, Vec<f64>) {
 }
 
 impl ValueGp {
-    /// Fits the value GP to raw support values (standardised inside) as `config.hyperparameters`
-    /// says. `previous` is the previous fit of the same run: the first start of the evidence fit
-    /// when `config.warm_start` is set, and the GP whose factorisation held hyperparameters reuse
-    /// (it must be on the same support).
+    /// Fits the value GP to raw values at the support states `config` was checked for
+    /// (standardised inside) as its hyperparameter policy says. `previous` is the previous fit
+    /// of the same run: the first start of the evidence fit when `warm_start` is set, and the
+    /// GP whose factorisation held hyperparameters reuse (it must be on the same support).
     pub fn fit<R: Rng + ?Sized>(
-        support: &SupportSet,
+        config: &ValidValueGp<'_>,
         values: &[f64],
-        config: &ValueGpConfig,
         previous: Option<&ValueGp>,
         rng: &mut R,
     ) -> Result<Self> {
+        let support = config.support;
         if values.len() != support.len() {
             return Err(GprlError::DimensionMismatch {
                 what: "support values against support points".into(),
@@ -256,46 +301,35 @@ impl ValueGp {
             }
             return p.with_values(values, (mean, sd));
         }
-        if let ValueHyperparameters::Fixed {
-            signal_variance,
-            lengthscales,
-        } = &config.hyperparameters
-        {
+        let settings = &config.config;
+        if let Some((signal_variance, lengthscales)) = &config.fixed {
             return Self::from_hyperparameters(
                 support,
                 values,
                 *signal_variance,
-                lengthscales.resolve(support.bounds())?,
-                config.noise_variance,
-                &config.jitter,
+                lengthscales.clone(),
+                settings.noise_variance,
+                &settings.jitter,
                 (mean, sd),
             );
         }
         let x = support.matrix();
         let (c2, ls) = match previous {
-            Some(p) if config.warm_start => (
+            Some(p) if settings.warm_start => (
                 p.function.signal_variance,
                 Some(p.function.lengthscales.clone()),
             ),
             _ => (1.0, None),
         };
-        let per_dim = config.lengthscale_cap.map(|cap| {
-            let (lo, hi) = config.lengthscale_bounds;
-            support
-                .bounds()
-                .iter()
-                .map(|&(a, b)| (lo, hi.min(cap * (b - a)).max(lo * 2.0)))
-                .collect::<Vec<_>>()
-        });
         let fit_config = GpFitConfig {
             signal_variance: ParamSetting::Free { initial: c2 },
-            noise_variance: ParamSetting::Fixed(config.noise_variance),
-            lengthscale_bounds: config.lengthscale_bounds,
-            lengthscale_bounds_per_dim: per_dim,
+            noise_variance: ParamSetting::Fixed(settings.noise_variance),
+            lengthscale_bounds: settings.lengthscale_bounds,
+            lengthscale_bounds_per_dim: config.lengthscale_bounds_per_dim.clone(),
             initial_lengthscales: ls,
-            restarts: config.restarts,
-            optimiser: config.optimiser.clone(),
-            jitter: config.jitter,
+            restarts: settings.restarts,
+            optimiser: settings.optimiser.clone(),
+            jitter: settings.jitter,
         };
         let fitted = gp_core::fit_hyperparameters(x.as_ref(), &z, &fit_config, rng)?;
         let mut gp = Self::from_hyperparameters(
@@ -303,8 +337,8 @@ impl ValueGp {
             values,
             fitted.gp.kernel().variance(),
             fitted.gp.kernel().lengthscales().to_vec(),
-            config.noise_variance,
-            &config.jitter,
+            settings.noise_variance,
+            &settings.jitter,
             (mean, sd),
         )?;
         gp.evidence_fits = previous.map_or(0, |p| p.evidence_fits) + 1;

@@ -2,7 +2,7 @@
 
 use crate::Experiment;
 use crate::{Benchmark, BenchmarkName, Planner};
-use envs::TargetKind;
+use gprl::OutputKind;
 
 /// The label of a level: a whole number ≥ 1 (a sample count) as itself (`5`, `40`); a
 /// sensitivity level (source A power) with three significant digits as `<mantissa>e<exponent>`
@@ -34,9 +34,9 @@ pub fn output_dim_names(benchmark: BenchmarkName) -> Vec<String> {
         .target()
         .state_dims()
         .iter()
-        .map(|d| match d.target {
-            TargetKind::Delta => format!("Δ{}", d.name),
-            TargetKind::Absolute => format!("next {}", d.name),
+        .map(|d| match d.output {
+            OutputKind::Delta => format!("Δ{}", d.name),
+            OutputKind::Absolute => format!("next {}", d.name),
         })
         .collect()
 }
