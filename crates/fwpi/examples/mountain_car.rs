@@ -1,6 +1,6 @@
 //! Learns a policy for the mountain-car target from fleet data and prints the rollout.
 //!
-//! `cargo run --release -p fwpi --example mountain_car [fleet|single|joint|icm] [seed] [stable|paper]`
+//! `cargo run --release -p fwpi --example mountain_car [fleet|single|joint|icm|oracle] [seed] [stable|paper]`
 //!
 //! The default is the fleet target with seed 0 under fwpi's stable planner, which reaches the
 //! goal. In the full study the fleet target succeeds in 98% of the seeds 0–49 under the stable
@@ -11,7 +11,7 @@ use fwpi::{Benchmark, Case, Planner, TargetType, run};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
-    let target = TargetType::parse(&args.next().unwrap_or_else(|| "fleet".into()))?;
+    let target: TargetType = args.next().as_deref().unwrap_or("fleet").parse()?;
     let seed: u64 = args.next().map_or(Ok(0), |s| s.parse())?;
     let planner: Planner = args.next().map_or(Ok(Planner::Stable), |s| s.parse())?;
     let benchmark = match planner {

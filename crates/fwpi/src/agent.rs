@@ -1,6 +1,7 @@
 //! Algorithm 1 of the paper: fit the target's transition model, run GP policy iteration, and
 //! return an [`Agent`] that acts greedily with the final value GP.
 
+use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -13,11 +14,11 @@ use gprl::{
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::dynamics::{
+use crate::error::{FwpiError, Result};
+use crate::model::{
     DimModel, ModelConfig, SavedModel, StateLayout, TargetType, TrueDynamics, fit_dimension,
     transition_model,
 };
-use crate::error::{FwpiError, Result};
 
 /// Everything Algorithm 1 needs besides the data.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -183,18 +184,15 @@ pub fn learn<R: Rng>(
         .collect::<Result<Vec<_>>>()?;
     let fit_seconds = start.elapsed().as_secs_f64();
     let dynamics = Box::new(transition_model(&models, &layout)?);
-    plan(
-        env,
-        dynamics,
-        models,
-        layout,
-        target,
+    let model = PlanningModel {
         target_type,
+        target,
+        layout,
+        models,
+        dynamics,
         fit_seconds,
-        support,
-        config,
-        rng,
-    )
+    };
+    plan(env, model, support, config, rng)
 }
 
 /// Policy iteration with the target's *true* dynamics as a zero-variance model (the oracle
@@ -205,34 +203,44 @@ pub fn learn_with_true_dynamics<R: Rng>(
     config: &LearnConfig,
     rng: &mut R,
 ) -> Result<Agent> {
-    let layout = StateLayout::of(env.as_ref());
-    let dynamics = Box::new(TrueDynamics(env.clone()));
-    plan(
-        env.as_ref(),
-        dynamics,
-        Vec::new(),
-        layout,
-        0,
-        TargetType::Oracle,
-        0.0,
-        support,
-        config,
-        rng,
-    )
+    let model = PlanningModel {
+        target_type: TargetType::Oracle,
+        target: 0,
+        layout: StateLayout::of(env.as_ref()),
+        models: Vec::new(),
+        dynamics: Box::new(TrueDynamics(env.clone())),
+        fit_seconds: 0.0,
+    };
+    plan(env.as_ref(), model, support, config, rng)
 }
 
+/// The transition model an agent plans with, and what the agent keeps of how it was made.
+struct PlanningModel {
+    target_type: TargetType,
+    target: usize,
+    layout: StateLayout,
+    /// The fitted models behind `dynamics` (none for the oracle).
+    models: Vec<Arc<DimModel>>,
+    dynamics: Box<dyn TransitionModel>,
+    fit_seconds: f64,
+}
+
+/// Runs policy iteration with `model` on `support` and wraps the result as an [`Agent`].
 fn plan<R: Rng>(
     env: &dyn Env,
-    dynamics: Box<dyn TransitionModel>,
-    models: Vec<Arc<DimModel>>,
-    layout: StateLayout,
-    target: usize,
-    target_type: TargetType,
-    fit_seconds: f64,
+    model: PlanningModel,
     support: &SupportSet,
     config: &LearnConfig,
     rng: &mut R,
 ) -> Result<Agent> {
+    let PlanningModel {
+        target_type,
+        target,
+        layout,
+        models,
+        dynamics,
+        fit_seconds,
+    } = model;
     let reward = reward_of(env)?;
     let actions = env.actions();
     let start = Instant::now();
@@ -401,22 +409,27 @@ impl Agent {
     }
 
     /// Writes the agent as JSON.
-    pub fn save(&self, path: &std::path::Path) -> Result<()> {
-        let io = |e: &dyn std::fmt::Display| FwpiError::Io {
-            path: path.display().to_string(),
-            message: e.to_string(),
-        };
-        let text = serde_json::to_string(&self.to_saved()?).map_err(|e| io(&e))?;
-        std::fs::write(path, text).map_err(|e| io(&e))
+    pub fn save(&self, path: &Path) -> Result<()> {
+        let text = serde_json::to_string(&self.to_saved()?).map_err(|source| FwpiError::Json {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        std::fs::write(path, text).map_err(|source| FwpiError::Io {
+            path: path.to_path_buf(),
+            source,
+        })
     }
 
     /// Reads an agent written by [`Agent::save`].
-    pub fn load(path: &std::path::Path) -> Result<Self> {
-        let io = |e: &dyn std::fmt::Display| FwpiError::Io {
-            path: path.display().to_string(),
-            message: e.to_string(),
-        };
-        let text = std::fs::read_to_string(path).map_err(|e| io(&e))?;
-        Self::from_saved(serde_json::from_str(&text).map_err(|e| io(&e))?)
+    pub fn load(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|source| FwpiError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let saved = serde_json::from_str(&text).map_err(|source| FwpiError::Json {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_saved(saved)
     }
 }

@@ -1,5 +1,7 @@
 //! The one error type of fwpi.
 
+use std::path::PathBuf;
+
 use thiserror::Error;
 
 /// Everything that can go wrong while learning, acting or running an experiment.
@@ -17,16 +19,27 @@ pub enum FwpiError {
     /// An environment (envs).
     #[error("environment: {0}")]
     Env(#[from] envs::EnvError),
-    /// Inconsistent input (member counts, dimensions, indices).
+    /// Inconsistent input (member counts, dimensions, indices, names): a check of fwpi's own,
+    /// with no underlying error.
     #[error("invalid input: {0}")]
     Invalid(String),
     /// Reading or writing a file.
-    #[error("{path}: {message}")]
+    #[error("{}: {source}", path.display())]
     Io {
         /// The file.
-        path: String,
+        path: PathBuf,
         /// What failed.
-        message: String,
+        #[source]
+        source: std::io::Error,
+    },
+    /// A file's JSON: writing it, or reading something that is not what was written.
+    #[error("{}: {source}", path.display())]
+    Json {
+        /// The file.
+        path: PathBuf,
+        /// What failed.
+        #[source]
+        source: serde_json::Error,
     },
 }
 

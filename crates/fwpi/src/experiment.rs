@@ -16,8 +16,8 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::agent::{Agent, LearnConfig, learn, learn_with_true_dynamics};
-use crate::dynamics::TargetType;
 use crate::error::{FwpiError, Result};
+use crate::model::TargetType;
 use crate::planner::{Planner, StablePlanner};
 use crate::rollout::{Metric, Success, rollout};
 

@@ -35,25 +35,25 @@
 
 #![warn(missing_docs)]
 
-pub mod agent;
-pub mod dynamics;
-pub mod error;
+mod agent;
+mod error;
 pub mod experiment;
-pub mod planner;
-pub mod rollout;
+mod model;
+mod planner;
+mod rollout;
 
 pub use agent::{
     Agent, Diagnostics, GoalInPlanning, LearnConfig, SavedAgent, Timings, learn,
     learn_with_true_dynamics, reward_of,
 };
-pub use dynamics::{
-    DimModel, ModelConfig, SavedModel, SharedModel, StateLayout, TargetType, fit_dimension,
-    transition_model,
-};
 pub use error::{FwpiError, Result};
 pub use experiment::{
     Benchmark, Case, Experiment, FleetSpec, RunOutput, RunRecord, RunSpec, StageSeconds,
     SupportSpec, run, value_grid,
+};
+pub use model::{
+    DimModel, ModelConfig, SavedModel, SharedModel, StateLayout, TargetType, TrueDynamics,
+    fit_dimension, transition_model,
 };
 pub use planner::{Planner, StablePlanner};
 pub use rollout::{Metric, Rollout, Success, rollout};

@@ -103,6 +103,27 @@ impl Metric {
     pub fn lower_is_better(&self) -> bool {
         matches!(self, Metric::SumSquaredDistance { .. })
     }
+
+    /// An axis label of the metric that names its kind and direction, for a benchmark whose
+    /// state dimensions it cannot name ([`Metric::label_for`] names them for the paper's).
+    pub fn label(&self) -> &'static str {
+        match self {
+            Metric::SumSquaredDistance { .. } => "Σ squared distance to the goal, lower is better",
+            Metric::FinalValue { .. } => "final value, higher is better",
+        }
+    }
+
+    /// The axis label of the metric of the benchmark named `benchmark`: what it measures in the
+    /// state dimensions of the paper's three benchmarks (`mountain-car`, `cart-pole`,
+    /// `wind-farm`), [`Metric::label`] for any other.
+    pub fn label_for(&self, benchmark: &str) -> &'static str {
+        match benchmark {
+            "wind-farm" => "final power (MW), higher is better",
+            "mountain-car" => "Σ_t ‖(x, v/0.07) − goal‖², lower is better",
+            "cart-pole" => "Σ_t (x² + θ²), failed steps padded, lower is better",
+            _ => self.label(),
+        }
+    }
 }
 
 /// What counts as a success (experiments.md).
@@ -125,5 +146,60 @@ impl Success {
             Success::Survived => Some(!rollout.terminated && rollout.steps() >= max_steps),
             Success::None => None,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiment::{Benchmark, Experiment};
+
+    /// The report's axis label of a benchmark's metric before `Metric::label_for` existed
+    /// (xtask's `metric_label`, after its name lookup), kept as the reference.
+    fn report_label(b: &Benchmark) -> String {
+        match b {
+            b if b.name == "wind-farm" => "final power (MW), higher is better".into(),
+            b if b.name == "mountain-car" => "Σ_t ‖(x, v/0.07) − goal‖², lower is better".into(),
+            b if b.name == "cart-pole" => {
+                "Σ_t (x² + θ²), failed steps padded, lower is better".into()
+            }
+            b => match &b.metric {
+                Metric::SumSquaredDistance { .. } => {
+                    "Σ squared distance to the goal, lower is better".into()
+                }
+                Metric::FinalValue { .. } => "final value, higher is better".into(),
+            },
+        }
+    }
+
+    #[test]
+    fn labels_are_the_reports() {
+        let mut benchmarks: Vec<Benchmark> = Experiment::all()
+            .into_iter()
+            .flat_map(|e| e.cases.into_iter().map(|c| c.benchmark))
+            .collect();
+        benchmarks.extend(benchmarks.clone().into_iter().map(Benchmark::smoke_test));
+        for b in [Benchmark::mountain_car(), Benchmark::wind_farm()] {
+            benchmarks.push(Benchmark {
+                name: "renamed".into(),
+                ..b
+            });
+        }
+        let mut seen = std::collections::BTreeSet::new();
+        for b in &benchmarks {
+            let label = b.metric.label_for(&b.name);
+            assert_eq!(label, report_label(b), "{}", b.name);
+            seen.insert(label);
+        }
+        // Every label, the two generic ones included, was checked.
+        assert_eq!(seen.len(), 5);
+        assert_eq!(
+            Benchmark::cart_pole().metric.label(),
+            "Σ squared distance to the goal, lower is better"
+        );
+        assert_eq!(
+            Benchmark::wind_farm().metric.label(),
+            "final value, higher is better"
+        );
     }
 }

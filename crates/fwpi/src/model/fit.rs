@@ -1,0 +1,323 @@
+//! Fitting the transition GP of one output dimension, and the fitted models as one gprl
+//! transition model.
+
+use std::sync::Arc;
+
+use envs::Transition;
+use faer::{Mat, MatRef};
+use fleet_coreg::{CoregFitConfig, FleetData, FleetGp, FleetKernel, IcmGp, IcmKernel, SolverKind};
+use gp_core::{
+    ExactGp, GpFitConfig, JitterPolicy, OptimiserConfig, ParamSetting, Prediction,
+    SquaredExponential,
+};
+use gprl::{IndependentDims, ScalarModel};
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+use super::layout::StateLayout;
+use super::target::TargetType;
+use crate::error::{FwpiError, Result};
+
+/// How the transition GPs are fitted.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ModelConfig {
+    /// Observation noise variance, fixed (the paper: 1e-8, deterministic dynamics).
+    pub noise_variance: f64,
+    /// Random restarts after the first start (the reference code: none, and none by default).
+    pub restarts: usize,
+    /// Length-scale bounds (the reference: [1e-5, 1e5]).
+    pub lengthscale_bounds: (f64, f64),
+    /// Initial signal variance of the plain GPs (the reference: κ = 0.5).
+    pub initial_signal_variance: f64,
+    /// L-BFGS settings.
+    pub optimiser: OptimiserConfig,
+    /// Cholesky jitter policy.
+    pub jitter: JitterPolicy,
+    /// Factorisation of the fleet GP.
+    pub solver: SolverKind,
+    /// Fit on outputs divided by their standard deviation, then scale the fitted amplitudes
+    /// (and the fixed noise) back. The model and its likelihood are unchanged; only the
+    /// optimiser's start is put on the data's scale (the reference initialisation, κ = 0.5 and
+    /// w ~ 0.5·N(0,1)/√(M−1), is ~10⁴ times too large for mountain car's Δposition). Off by
+    /// default, as the reference: measured on 25 mountain-car seeds it did not help the fleet
+    /// target (19/25 successes against 18/25) and hurt the single target (13/25 against 19/25),
+    /// whose 20-sample fits then more often ended in a worse basin.
+    pub standardise_outputs: bool,
+}
+
+impl Default for ModelConfig {
+    fn default() -> Self {
+        Self {
+            noise_variance: 1e-8,
+            restarts: 0,
+            lengthscale_bounds: (1e-5, 1e5),
+            initial_signal_variance: 0.5,
+            optimiser: OptimiserConfig {
+                max_iters: 1000,
+                ..OptimiserConfig::default()
+            },
+            jitter: JitterPolicy::default(),
+            solver: SolverKind::Block,
+            standardise_outputs: false,
+        }
+    }
+}
+
+/// The fitted GP of one output dimension.
+#[derive(Debug, Clone)]
+pub enum DimModel {
+    /// single or joint.
+    Plain(ExactGp),
+    /// fleet.
+    Fleet(FleetGp),
+    /// icm.
+    Icm(IcmGp),
+}
+
+impl DimModel {
+    /// corr(G) for fleet and icm models.
+    pub fn correlation(&self) -> Option<Mat<f64>> {
+        match self {
+            DimModel::Plain(_) => None,
+            DimModel::Fleet(gp) => Some(gp.correlation()),
+            DimModel::Icm(gp) => Some(gp.correlation()),
+        }
+    }
+
+    /// The coregionalization matrix G for fleet and icm models.
+    pub fn g(&self) -> Option<Mat<f64>> {
+        match self {
+            DimModel::Plain(_) => None,
+            DimModel::Fleet(gp) => Some(gp.g()),
+            DimModel::Icm(gp) => Some(gp.g()),
+        }
+    }
+
+    /// The SE length scales.
+    pub fn lengthscales(&self) -> Vec<f64> {
+        match self {
+            DimModel::Plain(gp) => gp.kernel().lengthscales().to_vec(),
+            DimModel::Fleet(gp) => gp.lengthscales().to_vec(),
+            DimModel::Icm(gp) => gp.lengthscales().to_vec(),
+        }
+    }
+
+    /// The jitter its factorisation needed.
+    pub fn jitter(&self) -> f64 {
+        match self {
+            DimModel::Plain(gp) => gp.jitter(),
+            DimModel::Fleet(gp) => gp.jitter(),
+            DimModel::Icm(gp) => gp.jitter(),
+        }
+    }
+
+    /// The log marginal likelihood at the fitted parameters.
+    pub fn log_marginal_likelihood(&self) -> f64 {
+        match self {
+            DimModel::Plain(gp) => gp.log_marginal_likelihood(),
+            DimModel::Fleet(gp) => gp.log_marginal_likelihood(),
+            DimModel::Icm(gp) => gp.log_marginal_likelihood(),
+        }
+    }
+
+    /// Latent predictive mean and variance at model inputs.
+    pub fn predict(&self, inputs: MatRef<'_, f64>) -> Result<Prediction> {
+        Ok(match self {
+            DimModel::Plain(gp) => gp.predict(inputs)?,
+            DimModel::Fleet(gp) => gp.predict(inputs)?,
+            DimModel::Icm(gp) => gp.predict(inputs)?,
+        })
+    }
+
+    /// The same model with its output amplitudes multiplied by `scale` (the weights by `scale`,
+    /// the signal variances and κ by `scale²`), conditioned on `data` with the configured noise
+    /// and factorisation. A plain GP is conditioned on the samples its target type trains on.
+    /// The record of the fit that found the parameters is kept.
+    ///
+    /// This is how a model fitted on outputs y/c becomes the model of y (docs/derivations.md §5).
+    fn rescaled(
+        &self,
+        scale: f64,
+        data: Arc<FleetData>,
+        target_type: TargetType,
+        target: usize,
+        config: &ModelConfig,
+    ) -> Result<DimModel> {
+        let s2 = scale * scale;
+        Ok(match self {
+            DimModel::Plain(gp) => {
+                let kernel = SquaredExponential::new(
+                    gp.kernel().variance() * s2,
+                    gp.kernel().lengthscales().to_vec(),
+                )?;
+                let (x, y) = plain_samples(&data, target_type, target);
+                DimModel::Plain(ExactGp::fit(
+                    x.as_ref(),
+                    &y,
+                    kernel,
+                    config.noise_variance,
+                    &config.jitter,
+                )?)
+            }
+            DimModel::Fleet(gp) => {
+                let k = gp.kernel();
+                let kernel = FleetKernel::from_kappa(
+                    k.members(),
+                    k.target(),
+                    k.w_target().iter().map(|w| w * scale).collect(),
+                    k.w_source().iter().map(|w| w * scale).collect(),
+                    k.kappa().iter().map(|v| v * s2).collect(),
+                    k.lengthscales().to_vec(),
+                )?;
+                let mut rescaled = FleetGp::new(
+                    data,
+                    gp.target(),
+                    kernel,
+                    config.noise_variance,
+                    config.solver,
+                    &config.jitter,
+                )?;
+                rescaled.set_optimisation(gp.optimisation().cloned());
+                DimModel::Fleet(rescaled)
+            }
+            DimModel::Icm(gp) => {
+                let k = gp.kernel();
+                let kernel = IcmKernel::new(
+                    k.members(),
+                    k.w().iter().map(|w| w * scale).collect(),
+                    k.kappa().iter().map(|v| v * s2).collect(),
+                    k.lengthscales().to_vec(),
+                )?;
+                let mut rescaled = IcmGp::new(
+                    data,
+                    gp.target(),
+                    kernel,
+                    config.noise_variance,
+                    SolverKind::Dense,
+                    &config.jitter,
+                )?;
+                rescaled.set_optimisation(gp.optimisation().cloned());
+                DimModel::Icm(rescaled)
+            }
+        })
+    }
+}
+
+/// The training set of a plain GP: the target's own samples (single) or all pooled (joint).
+fn plain_samples(data: &FleetData, target_type: TargetType, target: usize) -> (Mat<f64>, Vec<f64>) {
+    if target_type == TargetType::Single {
+        (data.x(target).to_owned(), data.y(target).to_vec())
+    } else {
+        data.pooled()
+    }
+}
+
+/// A shared handle on a fitted model, usable as a gprl output model.
+#[derive(Debug, Clone)]
+pub struct SharedModel(pub Arc<DimModel>);
+
+impl ScalarModel for SharedModel {
+    fn predict_scalar(&self, inputs: MatRef<'_, f64>) -> gprl::Result<Prediction> {
+        self.0
+            .predict(inputs)
+            .map_err(|e| gprl::GprlError::Model(e.to_string()))
+    }
+}
+
+/// Fits the model of output dimension `e` for `target_type` from the fleet's batches (member
+/// order; `target` indexes them).
+pub fn fit_dimension<R: Rng>(
+    batches: &[Vec<Transition>],
+    layout: &StateLayout,
+    e: usize,
+    target: usize,
+    target_type: TargetType,
+    config: &ModelConfig,
+    rng: &mut R,
+) -> Result<DimModel> {
+    if target >= batches.len() {
+        return Err(FwpiError::Invalid(format!(
+            "target {target} out of range for {} members",
+            batches.len()
+        )));
+    }
+    let sets: Vec<(Mat<f64>, Vec<f64>)> = batches
+        .iter()
+        .map(|b| layout.training_set(b, e))
+        .collect::<Result<_>>()?;
+    // The scale of the outputs the model is fitted to (1 without standardisation).
+    let scale = if config.standardise_outputs {
+        let ys: Vec<f64> = match target_type {
+            TargetType::Single => sets[target].1.clone(),
+            _ => sets.iter().flat_map(|(_, y)| y.iter().copied()).collect(),
+        };
+        let n = ys.len() as f64;
+        let mean = ys.iter().sum::<f64>() / n;
+        let sd = (ys.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n).sqrt();
+        if sd > 0.0 && sd.is_finite() { sd } else { 1.0 }
+    } else {
+        1.0
+    };
+    let scaled: Vec<(Mat<f64>, Vec<f64>)> = sets
+        .iter()
+        .map(|(x, y)| (x.clone(), y.iter().map(|v| v / scale).collect()))
+        .collect();
+    let noise = config.noise_variance / (scale * scale);
+    let original = Arc::new(FleetData::new(sets)?);
+    let scaled = Arc::new(FleetData::new(scaled)?);
+    // Fit on the scaled outputs, then condition the same model, amplitudes scaled back, on the
+    // original outputs.
+    let fitted = match target_type {
+        TargetType::Single | TargetType::Joint => {
+            let plain_config = GpFitConfig {
+                signal_variance: ParamSetting::Free {
+                    initial: config.initial_signal_variance,
+                },
+                noise_variance: ParamSetting::Fixed(noise),
+                lengthscale_bounds: config.lengthscale_bounds,
+                lengthscale_bounds_per_dim: None,
+                initial_lengthscales: None,
+                restarts: config.restarts,
+                optimiser: config.optimiser.clone(),
+                jitter: config.jitter,
+            };
+            let (x, y) = plain_samples(&scaled, target_type, target);
+            DimModel::Plain(gp_core::fit_hyperparameters(x.as_ref(), &y, &plain_config, rng)?.gp)
+        }
+        TargetType::Fleet | TargetType::Icm => {
+            let coreg_config = CoregFitConfig {
+                noise_variance: ParamSetting::Fixed(noise),
+                lengthscale_bounds: config.lengthscale_bounds,
+                restarts: config.restarts,
+                optimiser: config.optimiser.clone(),
+                jitter: config.jitter,
+                solver: config.solver,
+            };
+            if target_type == TargetType::Fleet {
+                DimModel::Fleet(FleetGp::fit(scaled, target, &coreg_config, rng)?)
+            } else {
+                DimModel::Icm(IcmGp::fit(scaled, target, &coreg_config, rng)?)
+            }
+        }
+        TargetType::Oracle => {
+            return Err(FwpiError::Invalid(
+                "the oracle target type fits no model: use TrueDynamics".into(),
+            ));
+        }
+    };
+    fitted.rescaled(scale, original, target_type, target, config)
+}
+
+/// The per-dimension models as one gprl transition model.
+pub fn transition_model(models: &[Arc<DimModel>], layout: &StateLayout) -> Result<IndependentDims> {
+    let boxed: Vec<Box<dyn ScalarModel>> = models
+        .iter()
+        .map(|m| Box::new(SharedModel(m.clone())) as Box<dyn ScalarModel>)
+        .collect();
+    Ok(IndependentDims::new(
+        boxed,
+        layout.kinds.clone(),
+        layout.input_dims.clone(),
+        layout.action_dim,
+    )?)
+}
