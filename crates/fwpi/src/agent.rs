@@ -433,3 +433,34 @@ impl Agent {
         Self::from_saved(saved)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use std::error::Error as _;
+
+    use super::*;
+
+    #[test]
+    fn load_errors_keep_their_source() {
+        let missing = std::env::temp_dir().join("fwpi-no-such-dir/agent.json");
+        match Agent::load(&missing) {
+            Err(e @ FwpiError::Io { .. }) => {
+                let source = e.source().and_then(|s| s.downcast_ref::<std::io::Error>());
+                assert_eq!(source.map(|s| s.kind()), Some(std::io::ErrorKind::NotFound));
+            }
+            other => panic!("expected an Io error, got {other:?}"),
+        }
+        let garbled =
+            std::env::temp_dir().join(format!("fwpi-garbled-{}.json", std::process::id()));
+        std::fs::write(&garbled, "{\"version\": 1").unwrap();
+        let result = Agent::load(&garbled);
+        std::fs::remove_file(&garbled).unwrap();
+        match result {
+            Err(e @ FwpiError::Json { .. }) => {
+                assert!(e.source().is_some_and(|s| s.is::<serde_json::Error>()));
+                assert!(e.to_string().starts_with(&garbled.display().to_string()));
+            }
+            other => panic!("expected a Json error, got {other:?}"),
+        }
+    }
+}

@@ -1,38 +1,6 @@
 //! The two planners: GP policy iteration as the paper has it, and fwpi's stable planner.
 //!
-//! The paper's planner (centred Latin-hypercube support, the value GP refitted by evidence
-//! maximisation after every evaluation, an absolute convergence test) caps every result of the
-//! study: with the true dynamics it solves mountain car in 80% of the runs and cart-pole in a
-//! quarter (docs/results.md). The evidence of a value function is a poor guide to planning: the
-//! sharp fits it often prefers have large negative lobes in P = W K_inv, γP stops being a
-//! contraction, and the closed-form evaluation returns negative or exploding values.
-//!
-//! The stable planner keeps GPRL's maths (a GP value function on support states, closed-form
-//! evaluation v = (I − γP)⁻¹ r, greedy improvement with the expected kernel rows) and changes
-//! how it is set up, per benchmark:
-//!
-//! | | mountain car | cart-pole | wind farm |
-//! |---|---|---|---|
-//! | support | grid 16 × 16 in the env's box | grid 6 × 5 × 6 × 5 in (±3, ±2, ±0.3, ±2) | grid 21 × 21 × 1 in the env's box |
-//! | value GP c², λ (held) | 1, (0.6, 0.5) | 0.3, (0.8, 0.7, 0.07, 0.7) | 1, (Δ, Δ, 1000), Δ = the yaw spacing 1.95/21 |
-//! | value-GP noise | 0.15 | 0.1 | 0.1 |
-//! | action held for | 1 step | 3 steps | 5 steps |
-//! | goal states | absorbing at R_max/(1 − γ) | (failure absorbing at 0, as the paper planner) | — |
-//!
-//! and in every case convergence when the greedy policy is unchanged (relative value tolerance
-//! 1e−6), at most 20 iterations, γ = 0.99 per step. Held hyperparameters make the run factorise
-//! K_V once and form M = W K_inv once ([`gprl::ValueHyperparameters`]). The constants were
-//! chosen on seeds 100–149, apart from the seeds 0–49 the study reports; the measurements behind
-//! each choice are in docs/results.md.
-//!
-//! Why each change: a regular grid of cell centres covers the box evenly, so one length scale
-//! per dimension (about one to six grid spacings) fits the whole value function; held length
-//! scales keep P close to a smoothing operator (row sums near 1, small negative lobes) so that
-//! γP is a contraction; held actions let cart-pole's one-step look-ahead see the effect of a
-//! push (at τ = 0.02 s one step moves x and θ by τẋ and τθ̇ only) and the wind farm's see a
-//! 5° yaw change rather than a 1° one inside the model's error; absorbing goal states stop the
-//! mountain car from parking beside the reward's peak (x ≥ 0.45 ends the episode, the reward
-//! peaks at x = 0.45 with v = 0).
+//! Why the stable planner exists is on [`Planner`], what it changes on [`StablePlanner`].
 
 use envs::turbine_row::SAMPLING_YAW;
 use gprl::{
@@ -46,6 +14,13 @@ use crate::error::{FwpiError, Result};
 use crate::experiment::SupportSpec;
 
 /// Which planner a benchmark's configuration is: a label carried into every run record.
+///
+/// The paper's planner (centred Latin-hypercube support, the value GP refitted by evidence
+/// maximisation after every evaluation, an absolute convergence test) caps every result of the
+/// study: with the true dynamics it solves mountain car in 80% of the runs and cart-pole in a
+/// quarter (docs/results.md). The evidence of a value function is a poor guide to planning: the
+/// sharp fits it often prefers have large negative lobes in P = W K_inv, γP stops being a
+/// contraction, and the closed-form evaluation returns negative or exploding values.
 #[derive(
     Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Default, Serialize, Deserialize,
 )]
@@ -98,6 +73,33 @@ impl std::str::FromStr for Planner {
 }
 
 /// What the stable planner sets for one benchmark.
+///
+/// The stable planner keeps GPRL's maths (a GP value function on support states, closed-form
+/// evaluation v = (I − γP)⁻¹ r, greedy improvement with the expected kernel rows) and changes
+/// how it is set up, per benchmark:
+///
+/// | | mountain car | cart-pole | wind farm |
+/// |---|---|---|---|
+/// | support | grid 16 × 16 in the env's box | grid 6 × 5 × 6 × 5 in (±3, ±2, ±0.3, ±2) | grid 21 × 21 × 1 in the env's box |
+/// | value GP c², λ (held) | 1, (0.6, 0.5) | 0.3, (0.8, 0.7, 0.07, 0.7) | 1, (Δ, Δ, 1000), Δ = the yaw spacing 1.95/21 |
+/// | value-GP noise | 0.15 | 0.1 | 0.1 |
+/// | action held for | 1 step | 3 steps | 5 steps |
+/// | goal states | absorbing at R_max/(1 − γ) | (failure absorbing at 0, as the paper planner) | — |
+///
+/// and in every case convergence when the greedy policy is unchanged (relative value tolerance
+/// 1e−6), at most 20 iterations, γ = 0.99 per step. Held hyperparameters make the run factorise
+/// K_V once and form M = W K_inv once ([`gprl::ValueHyperparameters`]). The constants were
+/// chosen on seeds 100–149, apart from the seeds 0–49 the study reports; the measurements behind
+/// each choice are in docs/results.md.
+///
+/// Why each change: a regular grid of cell centres covers the box evenly, so one length scale
+/// per dimension (about one to six grid spacings) fits the whole value function; held length
+/// scales keep P close to a smoothing operator (row sums near 1, small negative lobes) so that
+/// γP is a contraction; held actions let cart-pole's one-step look-ahead see the effect of a
+/// push (at τ = 0.02 s one step moves x and θ by τẋ and τθ̇ only) and the wind farm's see a
+/// 5° yaw change rather than a 1° one inside the model's error; absorbing goal states stop the
+/// mountain car from parking beside the reward's peak (x ≥ 0.45 ends the episode, the reward
+/// peaks at x = 0.45 with v = 0).
 #[derive(Debug, Clone, PartialEq)]
 pub struct StablePlanner {
     /// The support states.

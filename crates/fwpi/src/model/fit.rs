@@ -226,6 +226,15 @@ impl ScalarModel for SharedModel {
 
 /// Fits the model of output dimension `e` for `target_type` from the fleet's batches (member
 /// order; `target` indexes them).
+///
+/// The GP's inputs are the state dimensions `layout` marks as model inputs followed by the
+/// action; its output is s'_e − s_e (Delta) or s'_e (Absolute) ([`StateLayout::training_set`]).
+/// The target types differ in the training set and the kernel:
+/// - **single**: the target's own samples, SE kernel with a fitted amplitude;
+/// - **joint**: all members' samples pooled as one, same kernel;
+/// - **fleet**: all samples with the sparse fleet kernel ([`FleetGp`]);
+/// - **icm**: all samples with the full-rank ICM kernel ([`IcmGp`], dense);
+/// - **oracle** fits nothing (an error): its model is [`TrueDynamics`](super::TrueDynamics).
 pub fn fit_dimension<R: Rng>(
     batches: &[Vec<Transition>],
     layout: &StateLayout,
@@ -320,4 +329,64 @@ pub fn transition_model(models: &[Arc<DimModel>], layout: &StateLayout) -> Resul
         layout.input_dims.clone(),
         layout.action_dim,
     )?)
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::SeedableRng;
+
+    use super::*;
+
+    /// Scaling by 2 is exact in floating point, so a model rescaled by 2 onto outputs × 2 (and
+    /// noise × 4) predicts exactly twice the mean and four times the variance.
+    #[test]
+    fn rescaling_scales_the_predictions() {
+        let fleet = envs::mountain_car_fleet();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        let mut batches = fleet.sample(&mut rng).unwrap();
+        batches[0].truncate(6);
+        for b in batches.iter_mut().skip(1) {
+            b.truncate(10);
+        }
+        let layout = StateLayout::of(fleet.member(0).unwrap());
+        let mut config = ModelConfig::default();
+        config.optimiser.max_iters = 30;
+        let doubled_config = ModelConfig {
+            noise_variance: 4.0 * config.noise_variance,
+            ..config.clone()
+        };
+        let doubled: Vec<(Mat<f64>, Vec<f64>)> = batches
+            .iter()
+            .map(|b| {
+                let (x, y) = layout.training_set(b, 0).unwrap();
+                (x, y.iter().map(|v| 2.0 * v).collect())
+            })
+            .collect();
+        let doubled = Arc::new(FleetData::new(doubled).unwrap());
+        let inputs = Mat::from_fn(5, 3, |i, j| 0.3 * (i as f64 - 2.0) + 0.1 * j as f64);
+        for target_type in [
+            TargetType::Single,
+            TargetType::Joint,
+            TargetType::Fleet,
+            TargetType::Icm,
+        ] {
+            let model =
+                fit_dimension(&batches, &layout, 0, 0, target_type, &config, &mut rng).unwrap();
+            let rescaled = model
+                .rescaled(2.0, doubled.clone(), target_type, 0, &doubled_config)
+                .unwrap();
+            let (p, q) = (
+                model.predict(inputs.as_ref()).unwrap(),
+                rescaled.predict(inputs.as_ref()).unwrap(),
+            );
+            for i in 0..inputs.nrows() {
+                assert_eq!(q.mean[i], 2.0 * p.mean[i], "{target_type} mean {i}");
+                assert_eq!(
+                    q.variance[i],
+                    4.0 * p.variance[i],
+                    "{target_type} variance {i}"
+                );
+            }
+        }
+    }
 }
