@@ -1,5 +1,7 @@
 //! The one error type of fwpi.
 
+use std::path::PathBuf;
+
 use thiserror::Error;
 
 /// Everything that can go wrong while learning, acting or running an experiment.
@@ -17,25 +19,25 @@ pub enum FwpiError {
     /// An environment (envs).
     #[error("environment: {0}")]
     Env(#[from] envs::EnvError),
-    /// Inconsistent input (member counts, dimensions, indices).
+    /// Inconsistent input (member counts, dimensions, indices, names): a check of fwpi's own,
+    /// with no underlying error.
     #[error("invalid input: {0}")]
     Invalid(String),
     /// Reading or writing a file.
-    #[error("{path}: {message}")]
+    #[error("{}: {source}", path.display())]
     Io {
         /// The file.
-        path: String,
+        path: PathBuf,
         /// What failed.
-        message: String,
+        #[source]
+        source: std::io::Error,
     },
-    /// A study file (runs, failures, study.json) that does not parse or cannot be written as JSON.
-    #[error("{}{}: {source}", path.display(), line.map_or(String::new(), |l| format!(":{l}")))]
-    StudyFile {
+    /// A file's JSON: writing it, or reading something that is not what was written.
+    #[error("{}: {source}", path.display())]
+    Json {
         /// The file.
-        path: std::path::PathBuf,
-        /// The line (1-based), for files of one JSON document per line.
-        line: Option<usize>,
-        /// What serde_json said.
+        path: PathBuf,
+        /// What failed.
         #[source]
         source: serde_json::Error,
     },
@@ -43,22 +45,17 @@ pub enum FwpiError {
 
 impl FwpiError {
     /// Reading or writing `path` failed.
-    pub(crate) fn io(path: &std::path::Path, error: std::io::Error) -> Self {
+    pub(crate) fn io(path: &std::path::Path, source: std::io::Error) -> Self {
         FwpiError::Io {
-            path: path.display().to_string(),
-            message: error.to_string(),
+            path: path.to_path_buf(),
+            source,
         }
     }
 
-    /// `path` (at `line`) is not the JSON a study writes.
-    pub(crate) fn study_file(
-        path: &std::path::Path,
-        line: Option<usize>,
-        source: serde_json::Error,
-    ) -> Self {
-        FwpiError::StudyFile {
+    /// `path` is not the JSON that was written, or cannot be written as JSON.
+    pub(crate) fn json(path: &std::path::Path, source: serde_json::Error) -> Self {
+        FwpiError::Json {
             path: path.to_path_buf(),
-            line,
             source,
         }
     }

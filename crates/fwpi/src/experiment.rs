@@ -16,8 +16,8 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::agent::{Agent, LearnConfig, learn, learn_with_true_dynamics};
-use crate::dynamics::TargetType;
 use crate::error::{FwpiError, Result};
+use crate::model::TargetType;
 use crate::names::{BenchmarkName, ExperimentName};
 use crate::planner::{Planner, StablePlanner};
 use crate::rollout::{Metric, Success, rollout};
@@ -124,6 +124,16 @@ fn pi_config(max_iterations: usize, tolerance: f64) -> PolicyIterationConfig {
 }
 
 impl Benchmark {
+    /// The axis label of the benchmark's metric: what it measures, in the benchmark's state
+    /// dimensions, and which way is better.
+    pub fn metric_label(&self) -> &'static str {
+        match self.name {
+            BenchmarkName::WindFarm => "final power (MW), higher is better",
+            BenchmarkName::MountainCar => "Σ_t ‖(x, v/0.07) − goal‖², lower is better",
+            BenchmarkName::CartPole => "Σ_t (x² + θ²), failed steps padded, lower is better",
+        }
+    }
+
     /// The benchmark `name` as the paper runs it.
     pub fn paper(name: BenchmarkName) -> Self {
         match name {

@@ -35,26 +35,26 @@
 
 #![warn(missing_docs)]
 
-pub mod agent;
-pub mod dynamics;
-pub mod error;
-pub mod experiment;
+mod agent;
+mod error;
+mod experiment;
+mod model;
 mod names;
-pub mod planner;
-pub mod rollout;
+mod planner;
+mod rollout;
 pub mod study;
 
 pub use agent::{
     Agent, Diagnostics, GoalInPlanning, LearnConfig, SavedAgent, Timings, learn,
     learn_with_true_dynamics, reward_of,
 };
-pub use dynamics::{
-    DimModel, ModelConfig, SavedModel, SharedModel, StateLayout, TargetType, fit_dimension,
-    transition_model,
-};
 pub use error::{FwpiError, Result};
 pub use experiment::{
     Benchmark, Case, Experiment, FleetSpec, RunOutput, StageSeconds, SupportSpec, run, value_grid,
+};
+pub use model::{
+    DimModel, ModelConfig, SavedModel, SharedModel, StateLayout, TargetType, TrueDynamics,
+    fit_dimension, transition_model,
 };
 pub use names::{BenchmarkName, ExperimentName};
 pub use planner::{Planner, StablePlanner};

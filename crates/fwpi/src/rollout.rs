@@ -103,6 +103,15 @@ impl Metric {
     pub fn lower_is_better(&self) -> bool {
         matches!(self, Metric::SumSquaredDistance { .. })
     }
+
+    /// An axis label of the metric that names its kind and direction, whatever the
+    /// benchmark ([`crate::Benchmark::metric_label`] names the state dimensions of the paper's).
+    pub fn label(&self) -> &'static str {
+        match self {
+            Metric::SumSquaredDistance { .. } => "Σ squared distance to the goal, lower is better",
+            Metric::FinalValue { .. } => "final value, higher is better",
+        }
+    }
 }
 
 /// What counts as a success (experiments.md).
@@ -124,6 +133,30 @@ impl Success {
             Success::ReachedGoal => Some(rollout.terminated),
             Success::Survived => Some(!rollout.terminated && rollout.steps() >= max_steps),
             Success::None => None,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::experiment::{Benchmark, Experiment};
+
+    #[test]
+    fn labels_name_the_kind_and_the_direction() {
+        let mc = Benchmark::mountain_car();
+        assert_eq!(mc.metric.label(), "Σ squared distance to the goal, lower is better");
+        assert_eq!(mc.metric_label(), "Σ_t ‖(x, v/0.07) − goal‖², lower is better");
+        let wind = Benchmark::wind_farm();
+        assert_eq!(wind.metric.label(), "final value, higher is better");
+        assert_eq!(wind.metric_label(), "final power (MW), higher is better");
+        // Every benchmark of the study has a label that says which way is better, and says it
+        // the way its metric orders runs.
+        for e in Experiment::all() {
+            for c in &e.cases {
+                let label = c.benchmark.metric_label();
+                let lower = c.benchmark.metric.lower_is_better();
+                assert_eq!(label.ends_with("lower is better"), lower, "{}", c.benchmark.name);
+            }
         }
     }
 }

@@ -56,13 +56,9 @@ pub fn member_labels(m: usize) -> Vec<String> {
         .collect()
 }
 
-/// The metric's axis label of a benchmark.
+/// The metric's axis label of a benchmark ([`Benchmark::metric_label`]).
 pub fn metric_label(benchmark: BenchmarkName) -> String {
-    match benchmark {
-        BenchmarkName::WindFarm => "final power (MW), higher is better".into(),
-        BenchmarkName::MountainCar => "Σ_t ‖(x, v/0.07) − goal‖², lower is better".into(),
-        BenchmarkName::CartPole => "Σ_t (x² + θ²), failed steps padded, lower is better".into(),
-    }
+    Benchmark::paper(benchmark).metric_label().into()
 }
 
 /// The metric's axis label of an experiment: its first benchmark's, or "metric" for an

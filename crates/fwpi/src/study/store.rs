@@ -86,7 +86,7 @@ pub fn load_study(out: &Path) -> Result<Option<Study>> {
         match std::fs::read_to_string(&path) {
             Ok(text) => {
                 let part: Study = serde_json::from_str(&text)
-                    .map_err(|source| FwpiError::study_file(&path, None, source))?;
+                    .map_err(|source| FwpiError::json(&path, source))?;
                 study
                     .get_or_insert_with(Study::default)
                     .invocations
@@ -302,7 +302,7 @@ impl StudyWriter {
     pub fn append_record(&self, record: &RunRecord) -> Result<()> {
         let path = self.runs_file(&record.experiment);
         let line = serde_json::to_string(record)
-            .map_err(|source| FwpiError::study_file(&path, None, source))?;
+            .map_err(|source| FwpiError::json(&path, source))?;
         append_line(&path, &line)
     }
 
@@ -310,7 +310,7 @@ impl StudyWriter {
     pub fn append_failure(&self, failure: &Failure) -> Result<()> {
         let path = self.failures_file(&failure.run.experiment);
         let line = serde_json::to_string(failure)
-            .map_err(|source| FwpiError::study_file(&path, None, source))?;
+            .map_err(|source| FwpiError::json(&path, source))?;
         append_line(&path, &line)
     }
 
@@ -322,13 +322,13 @@ impl StudyWriter {
         let path = self.study_file();
         let mut study: Study = match std::fs::read_to_string(&path) {
             Ok(text) => serde_json::from_str(&text)
-                .map_err(|source| FwpiError::study_file(&path, None, source))?,
+                .map_err(|source| FwpiError::json(&path, source))?,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => Study::default(),
             Err(e) => return Err(FwpiError::io(&path, e)),
         };
         study.invocations.push(invocation.clone());
         let text = serde_json::to_string_pretty(&study)
-            .map_err(|source| FwpiError::study_file(&path, None, source))?;
+            .map_err(|source| FwpiError::json(&path, source))?;
         write_atomically(&path, &text)
     }
 }
