@@ -57,6 +57,7 @@ impl FleetData {
                     if !x[(i, j)].is_finite() {
                         return Err(FleetError::NonFinite {
                             what: format!("inputs of member {m} (sample {i}, dimension {j})"),
+                            index: i * x.ncols() + j,
                             value: x[(i, j)],
                         });
                     }
@@ -92,6 +93,30 @@ impl FleetData {
             ));
         }
         Self::new(out)
+    }
+
+    /// Data from nalgebra: one (inputs, outputs) pair per member, inputs with one sample per row
+    /// (cargo feature `nalgebra`).
+    ///
+    /// ```
+    /// use fleet_coreg::FleetData;
+    /// use nalgebra::{DMatrix, DVector};
+    /// let target = (DMatrix::from_row_slice(2, 1, &[0.0, 1.0]), DVector::from_vec(vec![0.0, 0.8]));
+    /// let source = (DMatrix::from_row_slice(3, 1, &[0.0, 0.5, 1.0]), DVector::from_vec(vec![0.0, 0.5, 0.9]));
+    /// let data = FleetData::from_nalgebra(&[target, source])?;
+    /// assert_eq!((data.members(), data.dims(), data.n_samples(1)), (2, 1, 3));
+    /// # Ok::<(), fleet_coreg::FleetError>(())
+    /// ```
+    #[cfg(feature = "nalgebra")]
+    pub fn from_nalgebra(
+        members: &[(nalgebra::DMatrix<f64>, nalgebra::DVector<f64>)],
+    ) -> Result<Self> {
+        Self::new(
+            members
+                .iter()
+                .map(|(x, y)| (gp_core::mat_from_nalgebra(x), y.as_slice().to_vec()))
+                .collect(),
+        )
     }
 
     /// Number of members M.
@@ -140,5 +165,48 @@ impl FleetData {
             y.extend_from_slice(&self.y[m]);
         }
         (x, y)
+    }
+}
+
+#[cfg(all(test, feature = "nalgebra"))]
+mod tests {
+    use super::*;
+    use nalgebra::{DMatrix, DVector};
+
+    #[test]
+    fn nalgebra_members_hold_the_same_data_as_faer_ones() {
+        let xs = [
+            DMatrix::from_fn(4, 2, |i, j| (i + 3 * j) as f64 * 0.25),
+            DMatrix::from_fn(0, 2, |_, _| 0.0),
+            DMatrix::from_fn(6, 2, |i, j| (i * j) as f64 - 1.0),
+        ];
+        let members: Vec<_> = xs
+            .iter()
+            .map(|x| (x.clone(), DVector::from_fn(x.nrows(), |i, _| i as f64 * 0.5)))
+            .collect();
+        let data = FleetData::from_nalgebra(&members).unwrap();
+        let faer = FleetData::new(
+            members
+                .iter()
+                .map(|(x, y)| {
+                    (
+                        Mat::from_fn(x.nrows(), x.ncols(), |i, j| x[(i, j)]),
+                        y.as_slice().to_vec(),
+                    )
+                })
+                .collect(),
+        )
+        .unwrap();
+        assert_eq!((data.members(), data.dims()), (3, 2));
+        for m in 0..3 {
+            assert_eq!(data.x(m), faer.x(m));
+            assert_eq!(data.y(m), faer.y(m));
+        }
+        let mut bad = members;
+        bad[2].1[1] = f64::NAN;
+        assert!(matches!(
+            FleetData::from_nalgebra(&bad),
+            Err(FleetError::NonFinite { index: 1, .. })
+        ));
     }
 }

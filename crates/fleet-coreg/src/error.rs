@@ -36,10 +36,12 @@ pub enum FleetError {
         found: usize,
     },
     /// A NaN or infinity in the data or the parameters.
-    #[error("non-finite value in {what}: {value}")]
+    #[error("non-finite value in {what} at index {index}: {value}")]
     NonFinite {
         /// Where the value was found.
         what: String,
+        /// Flat index of the offending entry (row-major for matrices).
+        index: usize,
         /// The value.
         value: f64,
     },
@@ -68,12 +70,12 @@ pub enum FleetError {
 /// Result alias of fleet-coreg.
 pub type Result<T, E = FleetError> = std::result::Result<T, E>;
 
+/// Checks that every value is finite (gp-core's check, reported as fleet-coreg's own error).
 pub(crate) fn ensure_finite(what: &str, values: &[f64]) -> Result<()> {
-    match values.iter().find(|v| !v.is_finite()) {
-        None => Ok(()),
-        Some(&value) => Err(FleetError::NonFinite {
-            what: what.to_string(),
-            value,
-        }),
-    }
+    gp_core::internal::ensure_finite(what, values).map_err(|e| match e {
+        gp_core::GpError::NonFinite { what, index, value } => {
+            FleetError::NonFinite { what, index, value }
+        }
+        other => FleetError::Gp(other),
+    })
 }

@@ -31,7 +31,8 @@
 //!     (xb.clone(), f(&xb, &|x| (7.0 * x).cos())),
 //! ])?;
 //! let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
-//! let gp = FleetGp::fit(data, 0, &CoregFitConfig::default(), &mut rng)?;
+//! let config = CoregFitConfig::default().check(data.dims())?;
+//! let gp = FleetGp::fit(data, 0, &config, &mut rng)?;
 //! let corr = gp.target_correlation();
 //! assert!(corr[1].abs() > corr[2].abs());
 //! let p = gp.predict(Mat::from_fn(1, 1, |_, _| 0.3).as_ref())?;
@@ -50,11 +51,11 @@
 
 #![warn(missing_docs)]
 
-pub mod data;
-pub mod error;
-pub mod factor;
-pub mod kernel;
-pub mod model;
+mod data;
+mod error;
+mod factor;
+mod kernel;
+mod model;
 
 pub use data::FleetData;
 pub use error::{FleetError, Result};
@@ -62,4 +63,5 @@ pub use factor::{Arrowhead, BlockSums, CoregFactor, CoregMatrix, GradientParts, 
 pub use kernel::{FleetKernel, IcmKernel, correlation};
 pub use model::{
     CoregFitConfig, CoregGp, CoregGradient, CoregKernel, FleetGp, FleetGradient, IcmGp,
+    ValidCoregFit,
 };

@@ -15,7 +15,7 @@ use std::cell::RefCell;
 use std::sync::Arc;
 
 use faer::{Mat, MatRef};
-use gp_core::fit::{clamp_inside, column_scales};
+use gp_core::internal::{clamp_inside, column_scales, lengthscale_transforms};
 use gp_core::{
     JitterPolicy, OptimisationResult, OptimiserConfig, ParamSetting, ParameterSpace, Prediction,
     Transform, log_uniform, maximise, standard_normal,
@@ -187,6 +187,75 @@ impl Default for CoregFitConfig {
     }
 }
 
+/// A [`CoregFitConfig`] checked against an input dimension, with the optimiser transforms of the
+/// length scales and of the noise variance (the coregionalization parameters' come from the
+/// kernel). Made by [`CoregFitConfig::check`]; the fits take it, so a configuration used for many
+/// fits is validated once.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ValidCoregFit {
+    config: CoregFitConfig,
+    lengthscales: Vec<(String, Transform)>,
+    noise: Transform,
+}
+
+impl CoregFitConfig {
+    /// Checks the configuration for inputs of `dims` dimensions: at least one dimension,
+    /// 0 < lo < hi for the length-scale bounds, σ² finite and ≥ 0, and a jitter policy that
+    /// terminates.
+    ///
+    /// ```
+    /// use fleet_coreg::{CoregFitConfig, FleetError};
+    /// assert!(CoregFitConfig::default().check(2).is_ok());
+    /// let bad = CoregFitConfig { lengthscale_bounds: (0.0, 1.0), ..Default::default() };
+    /// assert!(matches!(bad.check(2), Err(FleetError::Gp(_))));
+    /// ```
+    pub fn check(&self, dims: usize) -> Result<ValidCoregFit> {
+        if dims == 0 {
+            return Err(FleetError::DimensionMismatch {
+                what: "input dimension (at least one)".into(),
+                expected: 1,
+                found: 0,
+            });
+        }
+        let noise0 = match self.noise_variance {
+            ParamSetting::Fixed(v) | ParamSetting::Free { initial: v } => v,
+        };
+        if !(noise0.is_finite() && noise0 >= 0.0) {
+            return Err(FleetError::InvalidParameter {
+                name: "noise variance".into(),
+                value: noise0,
+                reason: "must be finite and non-negative".into(),
+            });
+        }
+        self.jitter.validate()?;
+        let lengthscales = lengthscale_transforms(&vec![self.lengthscale_bounds; dims]);
+        for (_, t) in &lengthscales {
+            t.validate()?;
+        }
+        let noise = match self.noise_variance {
+            ParamSetting::Fixed(v) => Transform::Fixed(v),
+            ParamSetting::Free { .. } => Transform::Softplus,
+        };
+        Ok(ValidCoregFit {
+            config: self.clone(),
+            lengthscales,
+            noise,
+        })
+    }
+}
+
+impl ValidCoregFit {
+    /// The configuration as given.
+    pub fn config(&self) -> &CoregFitConfig {
+        &self.config
+    }
+
+    /// Number of input dimensions it was checked for.
+    pub fn dims(&self) -> usize {
+        self.lengthscales.len()
+    }
+}
+
 /// Gradient of the log marginal likelihood of a coregionalized GP.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CoregGradient {
@@ -298,31 +367,26 @@ impl<K: CoregKernel> CoregGp<K> {
         data: impl Into<Arc<FleetData>>,
         target: usize,
         initial: K,
-        config: &CoregFitConfig,
+        valid: &ValidCoregFit,
         rng: &mut R,
     ) -> Result<Self> {
         let data = data.into();
+        let config = &valid.config;
         Self::check_shape(&data, target, &initial, config.solver)?;
         let dims = data.dims();
+        if dims != valid.dims() {
+            return Err(FleetError::DimensionMismatch {
+                what: "input dimensions against the checked fit configuration".into(),
+                expected: valid.dims(),
+                found: dims,
+            });
+        }
         let (lo, hi) = config.lengthscale_bounds;
-        let mut names: Vec<(String, Transform)> = (0..dims)
-            .map(|d| {
-                (
-                    format!("lengthscale[{d}]"),
-                    Transform::LogLogistic { lo, hi },
-                )
-            })
-            .collect();
+        let mut names = valid.lengthscales.clone();
         let g_transforms = initial.g_param_transforms();
         let n_g = g_transforms.len();
         names.extend(g_transforms);
-        names.push((
-            "noise_variance".into(),
-            match config.noise_variance {
-                ParamSetting::Fixed(v) => Transform::Fixed(v),
-                ParamSetting::Free { .. } => Transform::Softplus,
-            },
-        ));
+        names.push(("noise_variance".into(), valid.noise));
         let space = ParameterSpace::new(names)?;
         let noise0 = match config.noise_variance {
             ParamSetting::Fixed(v) | ParamSetting::Free { initial: v } => v,
@@ -499,10 +563,12 @@ impl<K: CoregKernel> CoregGp<K> {
     }
 }
 
+/// A fleet error inside gp-core's optimiser: gp-core's own errors as they are, the others kept
+/// whole as the source.
 fn to_gp_error(e: FleetError) -> gp_core::GpError {
     match e {
         FleetError::Gp(g) => g,
-        other => gp_core::GpError::InvalidConfig(other.to_string()),
+        other => gp_core::GpError::External(gp_core::ExternalError::new(other)),
     }
 }
 
@@ -538,13 +604,14 @@ impl FleetGp {
     ///     (xs.clone(), xs.iter().map(|x| 2.0 * x[0].sin()).collect()),
     /// ]).unwrap();
     /// let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
-    /// let gp = FleetGp::fit(data, 0, &CoregFitConfig::default(), &mut rng).unwrap();
+    /// let config = CoregFitConfig::default().check(data.dims()).unwrap();
+    /// let gp = FleetGp::fit(data, 0, &config, &mut rng).unwrap();
     /// assert!(gp.target_correlation()[1].abs() > 0.9);
     /// ```
     pub fn fit<R: Rng>(
         data: impl Into<Arc<FleetData>>,
         target: usize,
-        config: &CoregFitConfig,
+        config: &ValidCoregFit,
         rng: &mut R,
     ) -> Result<Self> {
         let data = data.into();
@@ -589,7 +656,7 @@ impl IcmGp {
     pub fn fit<R: Rng>(
         data: impl Into<Arc<FleetData>>,
         target: usize,
-        config: &CoregFitConfig,
+        config: &ValidCoregFit,
         rng: &mut R,
     ) -> Result<Self> {
         let data = data.into();
@@ -597,8 +664,11 @@ impl IcmGp {
         let scale = 0.5 / (m as f64).sqrt();
         let w = (0..m * m).map(|_| scale * standard_normal(rng)).collect();
         let initial = IcmKernel::new(m, w, vec![0.5; m], vec![1.0; data.dims()])?;
-        let config = CoregFitConfig {
-            solver: SolverKind::Dense,
+        let config = ValidCoregFit {
+            config: CoregFitConfig {
+                solver: SolverKind::Dense,
+                ..config.config.clone()
+            },
             ..config.clone()
         };
         Self::fit_from(data, target, initial, &config, rng)

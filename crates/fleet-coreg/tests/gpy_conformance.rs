@@ -116,7 +116,9 @@ fn fit_reaches_gpy_best_log_likelihood() {
         noise_variance: ParamSetting::Fixed(input["noise_variance"].as_f64().unwrap()),
         restarts: 9,
         ..Default::default()
-    };
+    }
+    .check(data.dims())
+    .unwrap();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
     let gp = FleetGp::fit(data, 0, &config, &mut rng).unwrap();
     let lml = gp.log_marginal_likelihood();

@@ -39,7 +39,9 @@ fn the_target_borrows_from_the_correlated_source_only() {
     let config = CoregFitConfig {
         restarts: 3,
         ..Default::default()
-    };
+    }
+    .check(data.dims())
+    .unwrap();
     let fleet = FleetGp::fit(data, 0, &config, &mut ChaCha8Rng::seed_from_u64(1)).unwrap();
     let corr = fleet.target_correlation();
     assert!(corr[1].abs() > 0.9, "corr(t, A) = {}", corr[1]);
@@ -57,7 +59,9 @@ fn the_target_borrows_from_the_correlated_source_only() {
             noise_variance: ParamSetting::Fixed(1e-8),
             restarts: 3,
             ..Default::default()
-        },
+        }
+        .check(xt.ncols())
+        .unwrap(),
         &mut ChaCha8Rng::seed_from_u64(1),
     )
     .unwrap();
@@ -104,10 +108,11 @@ fn any_member_can_be_the_target() {
         sample(&mut rng, 6, target_fn),
     ])
     .unwrap();
+    let config = CoregFitConfig::default().check(data.dims()).unwrap();
     let gp = FleetGp::fit(
         data,
         2,
-        &CoregFitConfig::default(),
+        &config,
         &mut ChaCha8Rng::seed_from_u64(0),
     )
     .unwrap();
@@ -163,7 +168,7 @@ fn bad_input_gives_clear_errors() {
         Err(FleetError::EmptyTarget { target: 1 })
     ));
     assert!(matches!(
-        FleetGp::fit(data.clone(), 1, &CoregFitConfig::default(), &mut rng),
+        FleetGp::fit(data.clone(), 1, &CoregFitConfig::default().check(2).unwrap(), &mut rng),
         Err(FleetError::EmptyTarget { target: 1 })
     ));
     // Target out of range, in the kernel and in the model.
@@ -175,7 +180,7 @@ fn bad_input_gives_clear_errors() {
         })
     ));
     assert!(matches!(
-        FleetGp::fit(data.clone(), 5, &CoregFitConfig::default(), &mut rng),
+        FleetGp::fit(data.clone(), 5, &CoregFitConfig::default().check(2).unwrap(), &mut rng),
         Err(FleetError::TargetOutOfRange {
             target: 5,
             members: 2

@@ -93,7 +93,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             ..Default::default()
         };
         let start = mark();
-        let fitted = fit_hyperparameters(x.as_ref(), &y, &config, &mut rng)?;
+        let fitted = fit_hyperparameters(x.as_ref(), &y, &config.check(x.ncols())?, &mut rng)?;
         report("fit_hyperparameters (one start)", &start);
         let s = &fitted.optimisation.starts[0];
         eprintln!(

@@ -33,7 +33,7 @@ pub fn allocation_error(what: &str, rows: usize, cols: usize) -> GpError {
 /// A `rows × cols` matrix of zeros, or [`GpError::Allocation`] when the memory cannot be had.
 ///
 /// ```
-/// use gp_core::{GpError, alloc::try_zeros};
+/// use gp_core::{GpError, internal::try_zeros};
 /// assert_eq!(try_zeros(3, 2, "a small matrix").unwrap().nrows(), 3);
 /// // 2,000,000 × 2,000,000 f64 = 32 TB: refused without touching memory.
 /// assert!(matches!(

@@ -1,5 +1,7 @@
 //! The one error type of gp-core.
 
+use std::sync::Arc;
+
 use thiserror::Error;
 
 /// Everything that can go wrong in gp-core. Bad input is reported, never a panic.
@@ -71,6 +73,10 @@ pub enum GpError {
     /// A configuration value that cannot work (zero starts, bad bounds, ...).
     #[error("invalid configuration: {0}")]
     InvalidConfig(String),
+    /// An error of a model built on gp-core (another crate's own error type), raised inside the
+    /// objective it maximises: kept whole ([`ExternalError::get`], then downcast).
+    #[error(transparent)]
+    External(ExternalError),
     /// Every start of a multi-start optimisation failed.
     #[error("optimisation failed: all {starts} starts failed; first failure: {first_error}")]
     OptimisationFailed {
@@ -79,6 +85,41 @@ pub enum GpError {
         /// The error of the first start.
         first_error: String,
     },
+}
+
+/// Another crate's error inside a [`GpError`], shared so that `GpError` stays `Clone`; two are
+/// equal when they are the same error. Displays as the error it holds, whose source it reports.
+#[derive(Debug, Clone)]
+pub struct ExternalError(Arc<dyn std::error::Error + Send + Sync + 'static>);
+
+impl ExternalError {
+    /// Wraps `error`.
+    pub fn new(error: impl std::error::Error + Send + Sync + 'static) -> Self {
+        Self(Arc::new(error))
+    }
+
+    /// The wrapped error (`downcast_ref` recovers its type).
+    pub fn get(&self) -> &(dyn std::error::Error + Send + Sync + 'static) {
+        &*self.0
+    }
+}
+
+impl PartialEq for ExternalError {
+    fn eq(&self, other: &Self) -> bool {
+        Arc::ptr_eq(&self.0, &other.0)
+    }
+}
+
+impl std::fmt::Display for ExternalError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.0.fmt(f)
+    }
+}
+
+impl std::error::Error for ExternalError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        self.0.source()
+    }
 }
 
 /// Result alias of gp-core.

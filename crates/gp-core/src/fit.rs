@@ -90,39 +90,125 @@ fn transform_of(setting: &ParamSetting, free: Transform) -> Transform {
     }
 }
 
-/// The parameter space of an SE-ARD GP with `dims` inputs under `config`.
-///
-/// Each length scale moves through a log-logistic map onto its own bounds
-/// ([`lengthscale_bounds`]: the per-dimension bounds when given, else the global ones).
-pub fn se_parameter_space(dims: usize, config: &GpFitConfig) -> Result<ParameterSpace> {
-    let mut p = vec![(
-        "signal_variance".to_string(),
-        transform_of(&config.signal_variance, Transform::Softplus),
-    )];
-    for (d, (lo, hi)) in lengthscale_bounds(dims, config)?.into_iter().enumerate() {
-        p.push((
-            format!("lengthscale[{d}]"),
-            Transform::LogLogistic { lo, hi },
-        ));
-    }
-    p.push((
-        "noise_variance".to_string(),
-        transform_of(&config.noise_variance, Transform::Softplus),
-    ));
-    ParameterSpace::new(p)
+/// A [`GpFitConfig`] checked against an input dimension, with everything derived from it: the
+/// length-scale bounds of every dimension, the length scales of the first start, and the
+/// optimiser's [`ParameterSpace`]. Made by [`GpFitConfig::check`]; [`fit_hyperparameters`]
+/// takes it, so a configuration used for many fits is validated once.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ValidGpFit {
+    config: GpFitConfig,
+    lengthscale_bounds: Vec<(f64, f64)>,
+    initial_lengthscales: Vec<f64>,
+    space: ParameterSpace,
 }
 
-/// The length-scale bounds of every input dimension under `config`.
-pub fn lengthscale_bounds(dims: usize, config: &GpFitConfig) -> Result<Vec<(f64, f64)>> {
-    match &config.lengthscale_bounds_per_dim {
-        None => Ok(vec![config.lengthscale_bounds; dims]),
-        Some(b) if b.len() == dims => Ok(b.clone()),
-        Some(b) => Err(GpError::DimensionMismatch {
-            what: "per-dimension length-scale bounds against input dimensions".into(),
-            expected: dims,
-            found: b.len(),
-        }),
+impl GpFitConfig {
+    /// Checks the configuration for inputs of `dims` dimensions: at least one dimension, one
+    /// initial length scale and one pair of per-dimension bounds (when given) per dimension,
+    /// 0 < lo < hi for every pair of bounds, s² > 0, σ² ≥ 0, and a jitter policy that terminates.
+    ///
+    /// ```
+    /// use gp_core::{GpError, GpFitConfig};
+    /// let valid = GpFitConfig::default().check(2)?;
+    /// assert_eq!(valid.lengthscale_bounds(), &[(1e-5, 1e5), (1e-5, 1e5)]);
+    /// let bad = GpFitConfig { lengthscale_bounds: (2.0, 1.0), ..Default::default() };
+    /// assert!(matches!(bad.check(2), Err(GpError::InvalidConfig(_))));
+    /// # Ok::<(), GpError>(())
+    /// ```
+    pub fn check(&self, dims: usize) -> Result<ValidGpFit> {
+        if dims == 0 {
+            return Err(GpError::InvalidConfig(
+                "inputs need at least one dimension".into(),
+            ));
+        }
+        let initial_lengthscales = match &self.initial_lengthscales {
+            Some(l) if l.len() != dims => {
+                return Err(GpError::DimensionMismatch {
+                    what: "initial length scales against input dimensions".into(),
+                    expected: dims,
+                    found: l.len(),
+                });
+            }
+            Some(l) => l.clone(),
+            None => vec![1.0; dims],
+        };
+        ensure_positive("signal variance", self.signal_variance.value())?;
+        if self.noise_variance.value() < 0.0 || !self.noise_variance.value().is_finite() {
+            return Err(GpError::InvalidHyperparameter {
+                name: "noise variance".into(),
+                value: self.noise_variance.value(),
+                reason: "must be finite and non-negative".into(),
+            });
+        }
+        let lengthscale_bounds = match &self.lengthscale_bounds_per_dim {
+            None => vec![self.lengthscale_bounds; dims],
+            Some(b) if b.len() == dims => b.clone(),
+            Some(b) => {
+                return Err(GpError::DimensionMismatch {
+                    what: "per-dimension length-scale bounds against input dimensions".into(),
+                    expected: dims,
+                    found: b.len(),
+                });
+            }
+        };
+        self.jitter.validate()?;
+        self.optimiser.validate()?;
+        // s², l_1..l_D, σ²; each length scale through a log-logistic map onto its own bounds.
+        let mut p = vec![(
+            "signal_variance".to_string(),
+            transform_of(&self.signal_variance, Transform::Softplus),
+        )];
+        p.extend(lengthscale_transforms(&lengthscale_bounds));
+        p.push((
+            "noise_variance".to_string(),
+            transform_of(&self.noise_variance, Transform::Softplus),
+        ));
+        let space = ParameterSpace::new(p)?;
+        Ok(ValidGpFit {
+            config: self.clone(),
+            lengthscale_bounds,
+            initial_lengthscales,
+            space,
+        })
     }
+}
+
+impl ValidGpFit {
+    /// The configuration as given.
+    pub fn config(&self) -> &GpFitConfig {
+        &self.config
+    }
+
+    /// Number of input dimensions it was checked for.
+    pub fn dims(&self) -> usize {
+        self.lengthscale_bounds.len()
+    }
+
+    /// The bounds of every length scale: the per-dimension bounds when given, else the global
+    /// ones for every dimension.
+    pub fn lengthscale_bounds(&self) -> &[(f64, f64)] {
+        &self.lengthscale_bounds
+    }
+
+    /// The optimiser's parameter space: s², l_1..l_D, σ² (natural order).
+    pub fn parameter_space(&self) -> &ParameterSpace {
+        &self.space
+    }
+}
+
+/// The optimiser transforms of length scales with these bounds (`lengthscale[d]`, a log-logistic
+/// map onto (lo, hi)): shared by every model of the workspace that fits SE length scales.
+pub fn lengthscale_transforms(bounds: &[(f64, f64)]) -> Vec<(String, Transform)> {
+    bounds
+        .iter()
+        .enumerate()
+        .map(|(d, &(lo, hi))| {
+            (
+                format!("lengthscale[{d}]"),
+                Transform::LogLogistic { lo, hi },
+            )
+        })
+        .collect()
 }
 
 /// Per-column standard deviation of the inputs (1 where a column is constant).
@@ -147,7 +233,8 @@ pub fn clamp_inside(v: f64, lo: f64, hi: f64) -> f64 {
     v.clamp(lo * (1.0 + margin), hi * (1.0 - margin))
 }
 
-/// Fits s², the length scales and σ² by maximising the log marginal likelihood.
+/// Fits s², the length scales and σ² by maximising the log marginal likelihood, under a
+/// configuration checked for the inputs' dimension ([`GpFitConfig::check`]).
 ///
 /// ```
 /// use gp_core::{GpFitConfig, ParamSetting, fit_hyperparameters, matrix_from_rows};
@@ -156,6 +243,7 @@ pub fn clamp_inside(v: f64, lo: f64, hi: f64) -> f64 {
 /// let y: Vec<f64> = xs.iter().map(|x| x[0].sin()).collect();
 /// let x = matrix_from_rows(&xs).unwrap();
 /// let config = GpFitConfig { noise_variance: ParamSetting::Fixed(1e-6), ..Default::default() };
+/// let config = config.check(x.ncols()).unwrap();
 /// let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
 /// let fitted = fit_hyperparameters(x.as_ref(), &y, &config, &mut rng).unwrap();
 /// assert!(fitted.gp.kernel().lengthscales()[0] > 0.3);
@@ -163,44 +251,28 @@ pub fn clamp_inside(v: f64, lo: f64, hi: f64) -> f64 {
 pub fn fit_hyperparameters<R: Rng + ?Sized>(
     x: MatRef<'_, f64>,
     y: &[f64],
-    config: &GpFitConfig,
+    valid: &ValidGpFit,
     rng: &mut R,
 ) -> Result<FittedGp> {
-    let dims = x.ncols();
-    if dims == 0 {
-        return Err(GpError::InvalidConfig(
-            "inputs need at least one dimension".into(),
-        ));
-    }
-    let initial_ls = match &config.initial_lengthscales {
-        Some(l) if l.len() != dims => {
-            return Err(GpError::DimensionMismatch {
-                what: "initial length scales against input dimensions".into(),
-                expected: dims,
-                found: l.len(),
-            });
-        }
-        Some(l) => l.clone(),
-        None => vec![1.0; dims],
-    };
-    let probe = SquaredExponential::new(1.0, vec![1.0; dims])?;
-    validate_training_set(x, y, &probe)?;
-    ensure_positive("signal variance", config.signal_variance.value())?;
-    if config.noise_variance.value() < 0.0 || !config.noise_variance.value().is_finite() {
-        return Err(GpError::InvalidHyperparameter {
-            name: "noise variance".into(),
-            value: config.noise_variance.value(),
-            reason: "must be finite and non-negative".into(),
+    let dims = valid.dims();
+    if x.ncols() != dims {
+        return Err(GpError::DimensionMismatch {
+            what: "input dimensions against the checked fit configuration".into(),
+            expected: dims,
+            found: x.ncols(),
         });
     }
-    let bounds = lengthscale_bounds(dims, config)?;
-    let space = se_parameter_space(dims, config)?;
+    let probe = SquaredExponential::new(1.0, vec![1.0; dims])?;
+    validate_training_set(x, y, &probe)?;
+    let config = &valid.config;
+    let bounds = &valid.lengthscale_bounds;
 
     let mut first = vec![config.signal_variance.value()];
     first.extend(
-        initial_ls
+        valid
+            .initial_lengthscales
             .iter()
-            .zip(&bounds)
+            .zip(bounds)
             .map(|(&l, &(lo, hi))| clamp_inside(l, lo, hi)),
     );
     first.push(config.noise_variance.value());
@@ -211,7 +283,7 @@ pub fn fit_hyperparameters<R: Rng + ?Sized>(
     let y_var = if y_var > 0.0 { y_var } else { 1.0 };
     for _ in 0..config.restarts {
         let mut s = vec![y_var * log_uniform(rng, 0.1, 10.0)];
-        for (sd, &(lo, hi)) in scales.iter().zip(&bounds) {
+        for (sd, &(lo, hi)) in scales.iter().zip(bounds) {
             s.push(clamp_inside(sd * log_uniform(rng, 0.1, 10.0), lo, hi));
         }
         s.push(match config.noise_variance {
@@ -232,7 +304,7 @@ pub fn fit_hyperparameters<R: Rng + ?Sized>(
         grad.push(g.noise_variance);
         Ok((gp.log_marginal_likelihood(), grad))
     };
-    let optimisation = maximise(&objective, &space, &starts, &config.optimiser)?;
+    let optimisation = maximise(&objective, &valid.space, &starts, &config.optimiser)?;
     let p = &optimisation.params;
     let kernel = SquaredExponential::new(p[0], p[1..=dims].to_vec())?;
     let gp = ExactGp::fit(x, y, kernel, p[dims + 1], &config.jitter)?;

@@ -34,7 +34,9 @@
 //! let ys: Vec<f64> = xs.iter().map(|x| x[0].sin()).collect();
 //! let x = matrix_from_rows(&xs)?;
 //!
+//! // A configuration is checked once for the input dimension, then used for any number of fits.
 //! let config = GpFitConfig { noise_variance: ParamSetting::Fixed(1e-8), ..Default::default() };
+//! let config = config.check(x.ncols())?;
 //! let mut rng = ChaCha8Rng::seed_from_u64(0);
 //! let fitted = fit_hyperparameters(x.as_ref(), &ys, &config, &mut rng)?;
 //!
@@ -46,38 +48,67 @@
 //! ```
 //!
 //! ## Conventions
+//! - Configurations are validated once into a checked type ([`GpFitConfig::check`] →
+//!   [`ValidGpFit`]), which the fitting functions take.
 //! - Inputs are `faer` matrices with one sample per row and one input dimension per column.
 //! - Every random draw comes from a generator the caller passes in (`rand_chacha` in fwpi).
 //! - faer is built without its rayon feature: results never depend on the thread count.
 //! - Memory: an exact GP holds one N × N matrix (its Cholesky factor, 800 MB at N = 10,000); the
 //!   gradient adds an N × 256 block. A matrix that cannot be allocated is refused with
 //!   [`GpError::Allocation`], naming its shape and size, never an abort.
+//! - The hot loops run with AVX2 + FMA (or AVX-512) where the CPU has them, with the same bits
+//!   as the baseline code; [`set_simd_enabled`] switches that off for comparisons.
+//! - Cargo feature `nalgebra`: `mat_ref_from_nalgebra`, `mat_from_nalgebra` and
+//!   `vec_from_nalgebra` take inputs from nalgebra matrices and vectors.
 
 #![warn(missing_docs)]
 
-pub mod alloc;
-pub mod cholesky;
-pub mod error;
-pub mod fastmath;
-pub mod fit;
-pub mod kernel;
-pub mod optimise;
-pub mod reduce;
-pub mod regression;
-#[doc(hidden)]
-pub mod simd;
-pub mod transform;
+mod alloc;
+mod cholesky;
+mod error;
+mod fastmath;
+mod fit;
+mod kernel;
+#[cfg(feature = "nalgebra")]
+mod from_nalgebra;
+mod optimise;
+mod reduce;
+mod regression;
+mod simd;
+mod transform;
 
 pub use cholesky::{CholeskyFactor, JitterPolicy};
-pub use error::{GpError, Result};
-pub use fit::{FittedGp, GpFitConfig, ParamSetting, fit_hyperparameters};
+pub use error::{ExternalError, GpError, Result};
+pub use fit::{FittedGp, GpFitConfig, ParamSetting, ValidGpFit, fit_hyperparameters};
 pub use kernel::{SquaredExponential, matrix_from_rows};
+#[cfg(feature = "nalgebra")]
+pub use from_nalgebra::{mat_from_nalgebra, mat_ref_from_nalgebra, vec_from_nalgebra};
 pub use optimise::{
     Objective, OptimisationResult, OptimiserConfig, StartOutcome, log_uniform, maximise,
     standard_normal,
 };
 pub use regression::{ExactGp, LmlGradient, Prediction, log_marginal_likelihood_and_gradient};
+pub use simd::set_enabled as set_simd_enabled;
 pub use transform::{ParameterSpace, Transform};
 
 /// Re-export of faer, whose matrices are the inputs of every function here.
 pub use faer;
+
+/// What the crates of the fwpi workspace share below the API: **not part of the public API**,
+/// hidden from the documentation, and free to change in any release.
+///
+/// The kernel loops of `fleet-coreg` and `gprl` run with the same vectorised exponential, lane-split
+/// sums and instruction-set dispatch as gp-core's, so that all of them give the same bits on every
+/// CPU; they allocate their large matrices through the same fallible allocator and validate
+/// inputs with the same checks.
+#[doc(hidden)]
+pub mod internal {
+    pub use crate::alloc::try_zeros;
+    pub use crate::error::{ensure_finite, ensure_finite_matrix};
+    pub use crate::fastmath::exp;
+    pub use crate::fit::{clamp_inside, column_scales, lengthscale_transforms};
+    pub use crate::kernel::packed_column;
+    pub use crate::reduce::{q_times_k, weighted_sq_dev};
+    pub use crate::regression::{LN_2PI, dot};
+    pub use crate::simd::{dispatch, dispatch_wide};
+}

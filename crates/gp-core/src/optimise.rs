@@ -56,7 +56,7 @@ impl Default for OptimiserConfig {
 }
 
 impl OptimiserConfig {
-    fn validate(&self) -> Result<()> {
+    pub(crate) fn validate(&self) -> Result<()> {
         let tolerances_ok = self.grad_tol >= 0.0 && self.cost_tol >= 0.0;
         if self.memory == 0 || !tolerances_ok {
             return Err(GpError::InvalidConfig(format!(

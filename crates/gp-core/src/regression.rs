@@ -400,7 +400,9 @@ pub fn log_marginal_likelihood_and_gradient(
     Ok((gp.log_marginal_likelihood(), gp.gradient()?))
 }
 
-pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
+/// Σ_i a_i b_i as one serial sum in index order (the dot product every crate of the workspace
+/// uses where its bits matter).
+pub fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
