@@ -277,7 +277,9 @@ pub fn fit(text: &str, restarts: usize, seed: u64) -> Result<Output, String> {
         restarts,
         solver: solver_of(&input)?,
         ..Default::default()
-    };
+    }
+    .check(data.dims())
+    .map_err(|e| e.to_string())?;
     match input.model.as_str() {
         "fleet" => {
             let gp =
@@ -297,6 +299,7 @@ pub fn fit(text: &str, restarts: usize, seed: u64) -> Result<Output, String> {
                 restarts,
                 ..Default::default()
             };
+            let cfg = cfg.check(x.ncols()).map_err(|e| e.to_string())?;
             let fitted = gp_core::fit_hyperparameters(x.as_ref(), &y, &cfg, &mut rng)
                 .map_err(|e| e.to_string())?;
             plain_output(&input.model, &fitted.gp, &x_star, true)

@@ -182,7 +182,12 @@ mod tests {
         ];
         let members: Vec<_> = xs
             .iter()
-            .map(|x| (x.clone(), DVector::from_fn(x.nrows(), |i, _| i as f64 * 0.5)))
+            .map(|x| {
+                (
+                    x.clone(),
+                    DVector::from_fn(x.nrows(), |i, _| i as f64 * 0.5),
+                )
+            })
             .collect();
         let data = FleetData::from_nalgebra(&members).unwrap();
         let faer = FleetData::new(

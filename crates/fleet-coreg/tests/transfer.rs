@@ -109,13 +109,7 @@ fn any_member_can_be_the_target() {
     ])
     .unwrap();
     let config = CoregFitConfig::default().check(data.dims()).unwrap();
-    let gp = FleetGp::fit(
-        data,
-        2,
-        &config,
-        &mut ChaCha8Rng::seed_from_u64(0),
-    )
-    .unwrap();
+    let gp = FleetGp::fit(data, 2, &config, &mut ChaCha8Rng::seed_from_u64(0)).unwrap();
     assert_eq!(gp.target(), 2);
     let corr = gp.target_correlation();
     assert_eq!(corr[2], 1.0);
@@ -168,7 +162,12 @@ fn bad_input_gives_clear_errors() {
         Err(FleetError::EmptyTarget { target: 1 })
     ));
     assert!(matches!(
-        FleetGp::fit(data.clone(), 1, &CoregFitConfig::default().check(2).unwrap(), &mut rng),
+        FleetGp::fit(
+            data.clone(),
+            1,
+            &CoregFitConfig::default().check(2).unwrap(),
+            &mut rng
+        ),
         Err(FleetError::EmptyTarget { target: 1 })
     ));
     // Target out of range, in the kernel and in the model.
@@ -180,7 +179,12 @@ fn bad_input_gives_clear_errors() {
         })
     ));
     assert!(matches!(
-        FleetGp::fit(data.clone(), 5, &CoregFitConfig::default().check(2).unwrap(), &mut rng),
+        FleetGp::fit(
+            data.clone(),
+            5,
+            &CoregFitConfig::default().check(2).unwrap(),
+            &mut rng
+        ),
         Err(FleetError::TargetOutOfRange {
             target: 5,
             members: 2

@@ -338,7 +338,9 @@ pub fn fit_dimension<R: Rng>(
             } else {
                 FleetData::new(scaled)?.pooled()
             };
-            let fitted = gp_core::fit_hyperparameters(x.as_ref(), &y, &plain_config, rng)?.gp;
+            let fitted =
+                gp_core::fit_hyperparameters(x.as_ref(), &y, &plain_config.check(x.ncols())?, rng)?
+                    .gp;
             let kernel = SquaredExponential::new(
                 fitted.kernel().variance() * s2,
                 fitted.kernel().lengthscales().to_vec(),
@@ -357,7 +359,12 @@ pub fn fit_dimension<R: Rng>(
             )?)
         }
         TargetType::Fleet => {
-            let fitted = FleetGp::fit(fleet_data(scaled)?, target, &coreg_config, rng)?;
+            let fitted = FleetGp::fit(
+                fleet_data(scaled)?,
+                target,
+                &coreg_config.check(original.dims())?,
+                rng,
+            )?;
             let k = fitted.kernel();
             let kernel = FleetKernel::from_kappa(
                 k.members(),
@@ -384,7 +391,12 @@ pub fn fit_dimension<R: Rng>(
             ));
         }
         TargetType::Icm => {
-            let fitted = IcmGp::fit(fleet_data(scaled)?, target, &coreg_config, rng)?;
+            let fitted = IcmGp::fit(
+                fleet_data(scaled)?,
+                target,
+                &coreg_config.check(original.dims())?,
+                rng,
+            )?;
             let k = fitted.kernel();
             let kernel = IcmKernel::new(
                 k.members(),

@@ -1,5 +1,5 @@
 //! The hot loops run AVX2 + FMA code where the CPU has it and plain code otherwise
-//! (`gp_core::simd`). Both paths must give the same numbers to the last bit: a fused
+//! (`gp_core::set_simd_enabled`). Both paths must give the same numbers to the last bit: a fused
 //! multiply–add rounds once in hardware and in software, and nothing else differs. This test
 //! runs the same small studies on both paths (its own test binary: the switch is process-wide).
 
@@ -30,11 +30,11 @@ fn records() -> Vec<RunRecord> {
 
 #[test]
 fn avx2_fma_and_plain_paths_give_identical_records() {
-    gp_core::simd::set_enabled(true);
+    gp_core::set_simd_enabled(true);
     let fast = records();
-    gp_core::simd::set_enabled(false);
+    gp_core::set_simd_enabled(false);
     let plain = records();
-    gp_core::simd::set_enabled(true);
+    gp_core::set_simd_enabled(true);
     // Compared as JSON so that every float is compared by its exact decimal form.
     for (a, b) in fast.iter().zip(&plain) {
         assert_eq!(

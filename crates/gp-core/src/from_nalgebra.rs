@@ -88,7 +88,10 @@ mod tests {
         let v = DVector::from_vec(vec![1.0, 2.0, 3.0]);
         assert_eq!(vec_from_nalgebra(&v), v.as_slice());
         assert_eq!(vec_from_nalgebra(&m.column(2)), vec![2.0, 12.0, 22.0, 32.0]);
-        assert_eq!(vec_from_nalgebra(&m.row(1).transpose()), vec![10.0, 11.0, 12.0]);
+        assert_eq!(
+            vec_from_nalgebra(&m.row(1).transpose()),
+            vec![10.0, 11.0, 12.0]
+        );
     }
 
     #[test]
@@ -99,7 +102,14 @@ mod tests {
         let faer_x = Mat::from_fn(12, 2, |i, j| x[(i, j)]);
         let kernel = SquaredExponential::new(1.3, vec![0.8, 1.1]).unwrap();
         let fit = |x: MatRef<'_, f64>| {
-            ExactGp::fit(x, y.as_slice(), kernel.clone(), 1e-4, &JitterPolicy::default()).unwrap()
+            ExactGp::fit(
+                x,
+                y.as_slice(),
+                kernel.clone(),
+                1e-4,
+                &JitterPolicy::default(),
+            )
+            .unwrap()
         };
         let (a, b) = (fit(mat_ref_from_nalgebra(&x)), fit(faer_x.as_ref()));
         assert_eq!(

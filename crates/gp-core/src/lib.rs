@@ -68,9 +68,9 @@ mod cholesky;
 mod error;
 mod fastmath;
 mod fit;
-mod kernel;
 #[cfg(feature = "nalgebra")]
 mod from_nalgebra;
+mod kernel;
 mod optimise;
 mod reduce;
 mod regression;
@@ -80,9 +80,9 @@ mod transform;
 pub use cholesky::{CholeskyFactor, JitterPolicy};
 pub use error::{ExternalError, GpError, Result};
 pub use fit::{FittedGp, GpFitConfig, ParamSetting, ValidGpFit, fit_hyperparameters};
-pub use kernel::{SquaredExponential, matrix_from_rows};
 #[cfg(feature = "nalgebra")]
 pub use from_nalgebra::{mat_from_nalgebra, mat_ref_from_nalgebra, vec_from_nalgebra};
+pub use kernel::{SquaredExponential, matrix_from_rows};
 pub use optimise::{
     Objective, OptimisationResult, OptimiserConfig, StartOutcome, log_uniform, maximise,
     standard_normal,

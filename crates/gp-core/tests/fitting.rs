@@ -22,7 +22,13 @@ fn fitting_recovers_known_lengthscales() {
         restarts: 3,
         ..Default::default()
     };
-    let fitted = fit_hyperparameters(x.as_ref(), &y, &config.check(x.ncols()).unwrap(), &mut rng(1)).unwrap();
+    let fitted = fit_hyperparameters(
+        x.as_ref(),
+        &y,
+        &config.check(x.ncols()).unwrap(),
+        &mut rng(1),
+    )
+    .unwrap();
     let ls = fitted.gp.kernel().lengthscales();
     for (got, want) in ls.iter().zip(true_ls) {
         assert!(
@@ -51,8 +57,20 @@ fn same_seed_gives_bit_identical_parameters() {
         restarts: 3,
         ..Default::default()
     };
-    let a = fit_hyperparameters(x.as_ref(), &y, &config.check(x.ncols()).unwrap(), &mut rng(42)).unwrap();
-    let b = fit_hyperparameters(x.as_ref(), &y, &config.check(x.ncols()).unwrap(), &mut rng(42)).unwrap();
+    let a = fit_hyperparameters(
+        x.as_ref(),
+        &y,
+        &config.check(x.ncols()).unwrap(),
+        &mut rng(42),
+    )
+    .unwrap();
+    let b = fit_hyperparameters(
+        x.as_ref(),
+        &y,
+        &config.check(x.ncols()).unwrap(),
+        &mut rng(42),
+    )
+    .unwrap();
     let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
     assert_eq!(bits(&a.optimisation.params), bits(&b.optimisation.params));
     assert_eq!(
@@ -60,7 +78,13 @@ fn same_seed_gives_bit_identical_parameters() {
         b.gp.log_marginal_likelihood().to_bits()
     );
     // A different seed changes the random starts.
-    let c = fit_hyperparameters(x.as_ref(), &y, &config.check(x.ncols()).unwrap(), &mut rng(43)).unwrap();
+    let c = fit_hyperparameters(
+        x.as_ref(),
+        &y,
+        &config.check(x.ncols()).unwrap(),
+        &mut rng(43),
+    )
+    .unwrap();
     assert_ne!(
         bits(a.optimisation.starts[1].params.as_ref().unwrap()),
         bits(c.optimisation.starts[1].params.as_ref().unwrap())
@@ -77,7 +101,13 @@ fn fixed_parameters_stay_fixed() {
         noise_variance: ParamSetting::Fixed(1e-8),
         ..Default::default()
     };
-    let fitted = fit_hyperparameters(x.as_ref(), &y, &config.check(x.ncols()).unwrap(), &mut rng(0)).unwrap();
+    let fitted = fit_hyperparameters(
+        x.as_ref(),
+        &y,
+        &config.check(x.ncols()).unwrap(),
+        &mut rng(0),
+    )
+    .unwrap();
     assert_eq!(fitted.gp.kernel().variance(), 1.0);
     assert_eq!(fitted.gp.noise_variance(), 1e-8);
     assert!(fitted.gp.kernel().lengthscales()[0] != 1.0);
@@ -285,7 +315,8 @@ fn per_dimension_bounds_hold_the_fitted_lengthscales() {
         restarts: 0,
         ..Default::default()
     };
-    let unbounded = fit_hyperparameters(x.as_ref(), &y, &free.check(x.ncols()).unwrap(), &mut rng(1)).unwrap();
+    let unbounded =
+        fit_hyperparameters(x.as_ref(), &y, &free.check(x.ncols()).unwrap(), &mut rng(1)).unwrap();
     let ls = unbounded.gp.kernel().lengthscales().to_vec();
     assert!(
         ls[0] > 1.0 && ls[1] > 1.0,
@@ -296,7 +327,13 @@ fn per_dimension_bounds_hold_the_fitted_lengthscales() {
         lengthscale_bounds_per_dim: Some(bounds.clone()),
         ..free
     };
-    let fitted = fit_hyperparameters(x.as_ref(), &y, &capped.check(x.ncols()).unwrap(), &mut rng(1)).unwrap();
+    let fitted = fit_hyperparameters(
+        x.as_ref(),
+        &y,
+        &capped.check(x.ncols()).unwrap(),
+        &mut rng(1),
+    )
+    .unwrap();
     for (d, (&l, &(lo, hi))) in fitted
         .gp
         .kernel()

@@ -54,7 +54,7 @@ fn model(rng: &mut ChaCha8Rng) -> IndependentDims {
             ..Default::default()
         };
         models.push(Box::new(
-            gp_core::fit_hyperparameters(x.as_ref(), &y, &cfg, rng)
+            gp_core::fit_hyperparameters(x.as_ref(), &y, &cfg.check(x.ncols()).unwrap(), rng)
                 .unwrap()
                 .gp,
         ));

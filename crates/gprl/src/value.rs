@@ -23,7 +23,7 @@
 use std::sync::Arc;
 
 use faer::{Mat, MatRef};
-use gp_core::fastmath::exp;
+use gp_core::internal::exp;
 use gp_core::{
     ExactGp, GpFitConfig, JitterPolicy, OptimiserConfig, ParamSetting, SquaredExponential,
 };
@@ -297,7 +297,8 @@ impl ValueGp {
             optimiser: config.optimiser.clone(),
             jitter: config.jitter,
         };
-        let fitted = gp_core::fit_hyperparameters(x.as_ref(), &z, &fit_config, rng)?;
+        let fitted =
+            gp_core::fit_hyperparameters(x.as_ref(), &z, &fit_config.check(x.ncols())?, rng)?;
         let mut gp = Self::from_hyperparameters(
             support,
             values,
@@ -456,7 +457,7 @@ pub fn expected_kernel_row(
         prefactor *= (l2 / (l2 + variance[d])).sqrt();
     }
     out.fill(0.0);
-    gp_core::simd::dispatch(
+    gp_core::internal::dispatch(
         #[inline(always)]
         || {
             for (d, &l) in lengthscales.iter().enumerate() {

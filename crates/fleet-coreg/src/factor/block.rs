@@ -13,7 +13,9 @@ use gp_core::{JitterPolicy, SquaredExponential};
 
 use super::gradient::{Accumulator, GradientScratch, SourceQ, source_gradient, target_gradient};
 use super::llt::{cholesky_in_place, cholesky_scratch, inverse_scratch, llt_solve, log_det};
-use super::{Arrowhead, BlockParts, BlockSums, CoregFactor, CoregMatrix, GradientParts, Inner, SourceBlock};
+use super::{
+    Arrowhead, BlockParts, BlockSums, CoregFactor, CoregMatrix, GradientParts, Inner, SourceBlock,
+};
 use crate::data::FleetData;
 use crate::error::Result;
 
@@ -297,4 +299,3 @@ fn scale_lower_into(dst: &mut Mat<f64>, packed: &[f64], factor: f64, shift: f64)
         d[j] += shift;
     }
 }
-

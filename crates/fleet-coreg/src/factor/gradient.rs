@@ -195,7 +195,6 @@ pub(super) fn source_gradient(
     acc.add_block(s, s, &q_ss, KBlock::Lower(&sb.k_ss), xs, xs, q.g_ss);
 }
 
-
 /// The unit SE block of a gradient block: a (view of a) full matrix, or a diagonal block's
 /// packed lower triangle.
 #[derive(Clone, Copy)]

@@ -248,4 +248,3 @@ impl From<Mat<f64>> for BlockSums {
         Self::Dense(t)
     }
 }
-

@@ -145,7 +145,6 @@ struct SourceBlock {
     log_det: f64,
 }
 
-
 /// ln(2π) as `(2.0 * PI).ln()` rounds it (the logarithm of the rounded 2π): one ulp below the
 /// correctly rounded `gp_core::internal::LN_2PI`. The fleet likelihoods have always used this
 /// value, and the constant keeps their bits whatever the platform's `ln`.
