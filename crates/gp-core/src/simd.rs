@@ -52,7 +52,7 @@ unsafe fn with_avx2_fma<R>(f: impl FnOnce() -> R) -> R {
 
 /// As [`dispatch`], preferring AVX-512F (512-bit vectors, 32 registers) where the CPU has it.
 /// For loops measured to gain from it (long, vectorised, register-hungry: kernel exponentials,
-/// the fleet gradient's sums); short loops can lose. Lane-split sums ([`crate::reduce`]) fix
+/// the fleet gradient's sums); short loops can lose. Lane-split sums (`q_times_k`, `weighted_sq_dev`) fix
 /// their order of additions themselves and every operation is exactly rounded, so all three
 /// paths give the same bits.
 #[inline(always)]

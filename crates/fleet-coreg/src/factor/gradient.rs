@@ -16,7 +16,7 @@ use crate::error::Result;
 
 impl CoregFactor {
     /// The gradient pieces (needs the relevant blocks of C⁻¹: an O(N³)-per-block step; the
-    /// dense solver's C⁻¹ is allocated fallibly, [`FleetError::Gp`] with gp-core's allocation
+    /// dense solver's C⁻¹ is allocated fallibly, [`crate::FleetError::Gp`] with gp-core's allocation
     /// error when it cannot be had).
     pub fn gradient_parts(&self) -> Result<GradientParts> {
         let dims = self.data.dims();

@@ -80,6 +80,22 @@ pub struct GradientParts {
 }
 
 /// A factorised covariance with everything needed for the likelihood, gradient and predictions.
+///
+/// C[(a,i), (b,j)] = G\[a,b\] k_SE(x_ai, x_bj) + σ² δ. [`SolverKind::Dense`] factorises all of
+/// it, O((ΣN_m)³). [`SolverKind::Block`] orders the target block first and uses the Schur
+/// complement of the block-diagonal sources (supplement, Appendix A):
+///
+/// ```text
+/// C = [ A    Bᵀ ]   A = G_tt K_tt + σ²I,  B_s = G_ts K_st,  D = blockdiag(D_s),  D_s = G_ss K_ss + σ²I
+///     [ B    D  ]   S = A − Σ_s B_sᵀ D_s⁻¹ B_s
+/// log|C| = log|S| + Σ_s log|D_s|
+/// ```
+///
+/// at O(Σ_s N_s³ + N_t Σ_s N_s² + N_t² Σ_s N_s + N_t³), linear in the fleet size. Both solvers
+/// run the same jitter policy on the whole matrix (C + jI, j from
+/// [`JitterPolicy::candidates`] of mean(diag C)), so they agree whenever both succeed.
+/// [`CoregFactor::refactor`] reuses the storage of a previous factor for an optimiser's
+/// evaluations, with the same numbers bit for bit.
 #[derive(Debug, Clone)]
 pub struct CoregFactor {
     data: Arc<FleetData>,
