@@ -281,7 +281,9 @@ pub fn fit(text: &str, restarts: usize, seed: u64) -> anyhow::Result<Output> {
         restarts,
         solver: solver_of(&input)?,
         ..Default::default()
-    };
+    }
+    .check(data.dims())
+    .map_err(anyhow::Error::from)?;
     match input.model.as_str() {
         "fleet" => {
             let gp =
@@ -301,6 +303,7 @@ pub fn fit(text: &str, restarts: usize, seed: u64) -> anyhow::Result<Output> {
                 restarts,
                 ..Default::default()
             };
+            let cfg = cfg.check(x.ncols()).map_err(anyhow::Error::from)?;
             let fitted = gp_core::fit_hyperparameters(x.as_ref(), &y, &cfg, &mut rng)
                 .map_err(anyhow::Error::from)?;
             plain_output(&input.model, &fitted.gp, &x_star, true)

@@ -45,6 +45,46 @@ pub struct ModelConfig {
     pub standardise_outputs: bool,
 }
 
+impl ModelConfig {
+    /// The plain GP fit (single, joint) at noise variance `noise`.
+    fn plain_fit(&self, noise: f64) -> GpFitConfig {
+        GpFitConfig {
+            signal_variance: ParamSetting::Free {
+                initial: self.initial_signal_variance,
+            },
+            noise_variance: ParamSetting::Fixed(noise),
+            lengthscale_bounds: self.lengthscale_bounds,
+            lengthscale_bounds_per_dim: None,
+            initial_lengthscales: None,
+            restarts: self.restarts,
+            optimiser: self.optimiser.clone(),
+            jitter: self.jitter,
+        }
+    }
+
+    /// The fleet and ICM fit at noise variance `noise`.
+    fn coreg_fit(&self, noise: f64) -> CoregFitConfig {
+        CoregFitConfig {
+            noise_variance: ParamSetting::Fixed(noise),
+            lengthscale_bounds: self.lengthscale_bounds,
+            restarts: self.restarts,
+            optimiser: self.optimiser.clone(),
+            jitter: self.jitter,
+            solver: self.solver,
+        }
+    }
+
+    /// Checks the settings of every target type's fit for models with `layout`'s inputs, before
+    /// any data: the noise, the length-scale bounds, the optimiser and the jitter policy. (A fit
+    /// on standardised outputs checks its rescaled noise again when it has the data.)
+    pub fn check(&self, layout: &StateLayout) -> Result<()> {
+        let dims = layout.input_dims.len() + layout.action_dim;
+        self.plain_fit(self.noise_variance).check(dims)?;
+        self.coreg_fit(self.noise_variance).check(dims)?;
+        Ok(())
+    }
+}
+
 impl Default for ModelConfig {
     fn default() -> Self {
         Self {
@@ -278,30 +318,12 @@ pub fn fit_dimension<R: Rng>(
     // original outputs.
     let fitted = match target_type {
         TargetType::Single | TargetType::Joint => {
-            let plain_config = GpFitConfig {
-                signal_variance: ParamSetting::Free {
-                    initial: config.initial_signal_variance,
-                },
-                noise_variance: ParamSetting::Fixed(noise),
-                lengthscale_bounds: config.lengthscale_bounds,
-                lengthscale_bounds_per_dim: None,
-                initial_lengthscales: None,
-                restarts: config.restarts,
-                optimiser: config.optimiser.clone(),
-                jitter: config.jitter,
-            };
             let (x, y) = plain_samples(&scaled, target_type, target);
+            let plain_config = config.plain_fit(noise).check(x.ncols())?;
             DimModel::Plain(gp_core::fit_hyperparameters(x.as_ref(), &y, &plain_config, rng)?.gp)
         }
         TargetType::Fleet | TargetType::Icm => {
-            let coreg_config = CoregFitConfig {
-                noise_variance: ParamSetting::Fixed(noise),
-                lengthscale_bounds: config.lengthscale_bounds,
-                restarts: config.restarts,
-                optimiser: config.optimiser.clone(),
-                jitter: config.jitter,
-                solver: config.solver,
-            };
+            let coreg_config = config.coreg_fit(noise).check(original.dims())?;
             if target_type == TargetType::Fleet {
                 DimModel::Fleet(FleetGp::fit(scaled, target, &coreg_config, rng)?)
             } else {
