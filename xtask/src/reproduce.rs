@@ -17,7 +17,7 @@ use std::path::PathBuf;
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-use fwpi::{BenchmarkName, Experiment, ExperimentName, Planner};
+use fwpi::{BenchmarkName, Experiment, ExperimentName, Planner, ValidExperiment};
 
 use crate::progress::{self, Progress};
 use fwpi::study::{Failure, Invocation, RunSpec, StudyWriter};
@@ -159,7 +159,11 @@ pub fn reproduce(options: &Options) -> anyhow::Result<Invocation> {
     if let Some((i, n)) = options.shard {
         check_shard(i, n)?;
     }
-    let experiments = select(options)?;
+    // Every configuration is checked before the first run: a bad one stops the study here.
+    let experiments: Vec<ValidExperiment> = select(options)?
+        .iter()
+        .map(Experiment::check)
+        .collect::<fwpi::Result<_>>()?;
     let mut todo: Vec<(usize, RunSpec)> = Vec::new();
     let mut index = 0usize;
     let mut skipped = 0usize;
@@ -255,7 +259,7 @@ pub fn reproduce(options: &Options) -> anyhow::Result<Invocation> {
 fn start_message(
     options: &Options,
     writer: &StudyWriter,
-    experiments: &[Experiment],
+    experiments: &[ValidExperiment],
     todo: usize,
     skipped: usize,
     study_runs: usize,

@@ -50,7 +50,8 @@ pub use agent::{
 };
 pub use error::{FwpiError, Result};
 pub use experiment::{
-    Benchmark, Case, Experiment, FleetSpec, RunOutput, StageSeconds, SupportSpec, run, value_grid,
+    Benchmark, Case, Experiment, FleetSpec, RunOutput, StageSeconds, SupportSpec, ValidExperiment,
+    run, value_grid,
 };
 pub use model::{
     DimModel, ModelConfig, SavedModel, SharedModel, StateLayout, TargetType, TrueDynamics,

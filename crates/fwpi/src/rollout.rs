@@ -4,7 +4,7 @@ use envs::Env;
 use serde::{Deserialize, Serialize};
 
 use crate::agent::Agent;
-use crate::error::Result;
+use crate::error::{FwpiError, Result};
 
 /// One episode.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -99,6 +99,45 @@ impl Metric {
         }
     }
 
+    /// Checks the metric against a system of `state_dim` state dimensions: every scored dimension
+    /// exists, one goal coordinate per dimension, all numbers finite.
+    pub fn check(&self, state_dim: usize) -> Result<()> {
+        let invalid = |what: String| Err(FwpiError::Invalid(format!("metric: {what}")));
+        match self {
+            Metric::SumSquaredDistance {
+                dims,
+                goal,
+                padding,
+                ..
+            } => {
+                if dims.len() != goal.len() {
+                    return invalid(format!(
+                        "{} dimensions but {} goal coordinates",
+                        dims.len(),
+                        goal.len()
+                    ));
+                }
+                if let Some(d) = dims.iter().find(|&&d| d >= state_dim) {
+                    return invalid(format!("dimension {d} of a {state_dim}-dimensional state"));
+                }
+                if !(goal.iter().all(|g| g.is_finite()) && padding.is_finite()) {
+                    return invalid("goal and padding must be finite".into());
+                }
+            }
+            Metric::FinalValue { dim, scale } => {
+                if *dim >= state_dim {
+                    return invalid(format!(
+                        "dimension {dim} of a {state_dim}-dimensional state"
+                    ));
+                }
+                if !scale.is_finite() {
+                    return invalid(format!("scale {scale} is not finite"));
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// Whether lower scores are better.
     pub fn lower_is_better(&self) -> bool {
         matches!(self, Metric::SumSquaredDistance { .. })
@@ -144,8 +183,14 @@ mod tests {
     #[test]
     fn labels_name_the_kind_and_the_direction() {
         let mc = Benchmark::mountain_car();
-        assert_eq!(mc.metric.label(), "Σ squared distance to the goal, lower is better");
-        assert_eq!(mc.metric_label(), "Σ_t ‖(x, v/0.07) − goal‖², lower is better");
+        assert_eq!(
+            mc.metric.label(),
+            "Σ squared distance to the goal, lower is better"
+        );
+        assert_eq!(
+            mc.metric_label(),
+            "Σ_t ‖(x, v/0.07) − goal‖², lower is better"
+        );
         let wind = Benchmark::wind_farm();
         assert_eq!(wind.metric.label(), "final value, higher is better");
         assert_eq!(wind.metric_label(), "final power (MW), higher is better");
@@ -155,7 +200,12 @@ mod tests {
             for c in &e.cases {
                 let label = c.benchmark.metric_label();
                 let lower = c.benchmark.metric.lower_is_better();
-                assert_eq!(label.ends_with("lower is better"), lower, "{}", c.benchmark.name);
+                assert_eq!(
+                    label.ends_with("lower is better"),
+                    lower,
+                    "{}",
+                    c.benchmark.name
+                );
             }
         }
     }

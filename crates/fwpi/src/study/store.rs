@@ -85,8 +85,8 @@ pub fn load_study(out: &Path) -> Result<Option<Study>> {
     for path in paths {
         match std::fs::read_to_string(&path) {
             Ok(text) => {
-                let part: Study = serde_json::from_str(&text)
-                    .map_err(|source| FwpiError::json(&path, source))?;
+                let part: Study =
+                    serde_json::from_str(&text).map_err(|source| FwpiError::json(&path, source))?;
                 study
                     .get_or_insert_with(Study::default)
                     .invocations
@@ -301,16 +301,16 @@ impl StudyWriter {
     /// Appends `record` to its experiment's runs file.
     pub fn append_record(&self, record: &RunRecord) -> Result<()> {
         let path = self.runs_file(&record.experiment);
-        let line = serde_json::to_string(record)
-            .map_err(|source| FwpiError::json(&path, source))?;
+        let line =
+            serde_json::to_string(record).map_err(|source| FwpiError::json(&path, source))?;
         append_line(&path, &line)
     }
 
     /// Appends `failure` to its experiment's failures file.
     pub fn append_failure(&self, failure: &Failure) -> Result<()> {
         let path = self.failures_file(&failure.run.experiment);
-        let line = serde_json::to_string(failure)
-            .map_err(|source| FwpiError::json(&path, source))?;
+        let line =
+            serde_json::to_string(failure).map_err(|source| FwpiError::json(&path, source))?;
         append_line(&path, &line)
     }
 
@@ -321,8 +321,9 @@ impl StudyWriter {
     pub fn record_invocation(&self, invocation: &Invocation) -> Result<()> {
         let path = self.study_file();
         let mut study: Study = match std::fs::read_to_string(&path) {
-            Ok(text) => serde_json::from_str(&text)
-                .map_err(|source| FwpiError::json(&path, source))?,
+            Ok(text) => {
+                serde_json::from_str(&text).map_err(|source| FwpiError::json(&path, source))?
+            }
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => Study::default(),
             Err(e) => return Err(FwpiError::io(&path, e)),
         };
