@@ -10,7 +10,7 @@ pub type Bounds = Vec<(f64, f64)>;
 
 /// What [`Env::is_terminal`] means for planning (value models), as opposed to rollouts.
 ///
-/// Rollouts always stop at a terminal state. Planning differs by environment (maths.md §3,
+/// Rollouts always stop at a terminal state. Planning differs by environment (docs/derivations.md §6.5,
 /// "Terminal states").
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub enum Termination {
@@ -34,8 +34,8 @@ pub struct StateDim {
     pub name: String,
     /// Whether the dimension is an input of the transition model.
     pub model_input: bool,
-    /// Whether the transition model predicts its change or its next value (maths.md §3, last
-    /// paragraph).
+    /// Whether the transition model predicts its change or its next value (docs/derivations.md
+    /// §8.1).
     pub output: OutputKind,
 }
 

@@ -152,7 +152,7 @@ fn mountain_car_errors() {
 
 #[test]
 fn cart_pole_hand_computed_steps_per_pole_mass() {
-    // With F = 10a, m_tot = 1 + m_p, ml = 0.5 m_p (values from the formulas of experiments.md).
+    // With F = 10a, m_tot = 1 + m_p, ml = 0.5 m_p (values from the formulas of docs/experiments.md §4.1).
     // E.g. m_p = 0.1, s = (0.1, 0.2, 0.05, -0.3), a = 1: temp = 9.091113..., θ̈ = -13.8252...,
     // ẍ = 9.7187..., so ẋ' = 0.2 + 0.02 ẍ = 0.39437..., θ̇' = -0.3 + 0.02 θ̈ = -0.57650...
     let cases = [

@@ -1,4 +1,4 @@
-//! The wake model against wind-model.md's check values, symmetries and reference lines, and
+//! The wake model against the check values of docs/wind-model.md §6, symmetries and reference lines, and
 //! the turbine-row environment built on it.
 
 use envs::{
@@ -25,7 +25,7 @@ fn row(eta_down: f64) -> TurbineRow {
 
 #[test]
 fn check_values_to_1e9_relative() {
-    // yaw up, yaw down, η down, P up, P down, total (wind-model.md).
+    // yaw up, yaw down, η down, P up, P down, total (docs/wind-model.md §6).
     let table = [
         (
             0.0,

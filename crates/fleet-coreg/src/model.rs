@@ -5,7 +5,7 @@
 //! the weights are unconstrained (either sign), σ² is fixed (the default, 1e-8 for the
 //! deterministic dynamics of the paper) or softplus.
 //!
-//! Initialisation (maths.md §2, as the reference code): l = 1, κ = 0.5 and weights
+//! Initialisation (docs/derivations.md §3.1, as the reference code): l = 1, κ = 0.5 and weights
 //! 0.5·N(0,1)/√(M−1) on the fleet's non-zero pattern (ICM: 0.5·N(0,1)/√M on every entry of W).
 //! Never zero or symmetric weights: that is a stationary point of the likelihood. Further starts
 //! draw length scales log-uniformly in 0.1–10× each input dimension's standard deviation and

@@ -28,7 +28,7 @@ pub struct LearnConfig {
     /// Policy iteration (γ, tolerance, iteration cap, value GP).
     pub policy_iteration: PolicyIterationConfig,
     /// Treat the environment's absorbing terminal states as absorbing with their fixed value
-    /// during planning (cart-pole's failure states; maths.md §3 "Terminal states").
+    /// during planning (cart-pole's failure states; docs/derivations.md §6.5).
     pub termination: bool,
     /// Look-ahead depth of the learned policy when it acts: 1 (GPRL and the paper) up to 3
     /// (`gprl::Policy::with_lookahead`; a documented variant, not the paper's method).

@@ -44,7 +44,7 @@ pub fn rollout(agent: &Agent, env: &dyn Env, start: Vec<f64>, max_steps: usize) 
     })
 }
 
-/// How an episode is scored (experiments.md).
+/// How an episode is scored (docs/experiments.md §11).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Metric {
@@ -153,7 +153,7 @@ impl Metric {
     }
 }
 
-/// What counts as a success (experiments.md).
+/// What counts as a success (docs/experiments.md §11).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Success {

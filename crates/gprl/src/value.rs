@@ -246,7 +246,7 @@ pub struct ValueFunction {
 /// An SE-ARD GP with signal variance c² and length scales λ is fitted by evidence maximisation to
 /// the *standardised* support values (v − mean)/sd with a fixed noise variance (0.1 in those
 /// units). With K_V = k_V(S, S) and K_inv = (K_V + 0.1 I)⁻¹ of that fit, the value model used by
-/// policy iteration is the zero-mean GP on *raw* values, V(s) = k_V(s, S) K_inv v (maths.md §3):
+/// policy iteration is the zero-mean GP on *raw* values, V(s) = k_V(s, S) K_inv v (docs/derivations.md §6.1):
 /// every variance of the standardised fit scaled by var(v), so P = W K_inv is scale-free.
 ///
 /// Expected kernel row under s' ~ N(μ, diag σ²):

@@ -5,7 +5,7 @@ use crate::error::{Result, require};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
-/// Constants of the wake model and the site. The defaults are those of `wind-model.md`.
+/// Constants of the wake model and the site. The defaults are those of `docs/wind-model.md §1`.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct WakeParams {

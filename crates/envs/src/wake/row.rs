@@ -34,7 +34,7 @@ pub struct TurbineOutput {
 ///
 /// Velocity deficit after Bastankhah & Porté-Agel (2016), Gaussian wake deflection, sum-of-squares
 /// combination of the deficits, rotors sampled on a 4×4 grid, as written out in fwpi's
-/// `wind-model.md`. The turbines are processed in order of their `x` (the wind blows along +x);
+/// `docs/wind-model.md`. The turbines are processed in order of their `x` (the wind blows along +x);
 /// each sees the combined deficit of the turbines strictly upstream of it. A turbine's power is
 /// fixed before its own wake is computed.
 ///
