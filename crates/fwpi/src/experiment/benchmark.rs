@@ -1,0 +1,288 @@
+//! A benchmark: the fleet, the sample counts, the planner's settings, the episode and its metric.
+
+use envs::{Bounds, Env, Fleet};
+use gprl::{Convergence, PolicyIterationConfig, SpectralRadius, SupportDesign, SupportSet};
+use serde::{Deserialize, Serialize};
+
+use crate::agent::LearnConfig;
+use crate::error::{FwpiError, Result};
+use crate::names::BenchmarkName;
+use crate::planner::{Planner, StablePlanner};
+use crate::rollout::{Metric, Success};
+
+/// Which fleet a benchmark uses.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case")]
+pub enum FleetSpec {
+    /// Mountain cars of power 1.5e−3 (target), 1e−3, 1e−4.
+    MountainCar,
+    /// Mountain cars with source A of the given power (sensitivity study).
+    MountainCarSensitivity {
+        /// Source A's power.
+        source_a_power: f64,
+    },
+    /// Cart-poles of pole mass 0.1 (target), 0.2, 0.5.
+    CartPole,
+    /// Rows of two turbines, downstream efficiency 1.0 (target), 0.9 ×3, 0.8 ×4.
+    WindFarm,
+}
+
+impl FleetSpec {
+    /// The fleet, with its default sample counts.
+    pub fn build(&self) -> Fleet {
+        match self {
+            FleetSpec::MountainCar => envs::mountain_car_fleet(),
+            FleetSpec::MountainCarSensitivity { source_a_power } => {
+                envs::mountain_car_sensitivity_fleet(*source_a_power)
+            }
+            FleetSpec::CartPole => envs::cart_pole_fleet(),
+            FleetSpec::WindFarm => envs::wind_farm_fleet(),
+        }
+    }
+}
+
+/// Where a benchmark's support states lie: a design in a box (None: the environment's support
+/// bounds).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SupportSpec {
+    /// How the states are placed.
+    pub design: SupportDesign,
+    /// The box (None: [`Env::support_bounds`]).
+    #[serde(default)]
+    pub bounds: Option<Bounds>,
+}
+
+impl SupportSpec {
+    /// The paper's design: a centred Latin hypercube of `points` states in the env's box.
+    pub fn latin_hypercube(points: usize) -> Self {
+        Self {
+            design: SupportDesign::LatinHypercube { points },
+            bounds: None,
+        }
+    }
+
+    /// The box for `env`.
+    pub fn bounds_for(&self, env: &dyn Env) -> Bounds {
+        self.bounds.clone().unwrap_or_else(|| env.support_bounds())
+    }
+
+    /// The support states for `env` (drawing from `rng` for the Latin hypercubes).
+    pub fn build<R: rand::Rng + ?Sized>(&self, env: &dyn Env, rng: &mut R) -> Result<SupportSet> {
+        Ok(SupportSet::from_design(
+            &self.design,
+            &self.bounds_for(env),
+            rng,
+        )?)
+    }
+}
+
+/// One benchmark with every constant of a run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Benchmark {
+    /// Which benchmark it is (`mountain-car`, `cart-pole`, `wind-farm`).
+    pub name: BenchmarkName,
+    /// The fleet.
+    pub fleet: FleetSpec,
+    /// Samples per member (target first); None keeps the fleet's default.
+    pub samples: Option<Vec<usize>>,
+    /// Which planner the support and learning settings are.
+    #[serde(default)]
+    pub planner: Planner,
+    /// The support states.
+    pub support: SupportSpec,
+    /// Model fitting and policy iteration.
+    pub learn: LearnConfig,
+    /// Episode length cap.
+    pub max_steps: usize,
+    /// The metric.
+    pub metric: Metric,
+    /// The success criterion.
+    pub success: Success,
+}
+
+fn pi_config(max_iterations: usize, tolerance: f64) -> PolicyIterationConfig {
+    PolicyIterationConfig {
+        gamma: 0.99,
+        convergence: Convergence::MeanSquaredChange { tolerance },
+        max_iterations,
+        spectral_radius: SpectralRadius::Final,
+        ..Default::default()
+    }
+}
+
+impl Benchmark {
+    /// The axis label of the benchmark's metric: what it measures, in the benchmark's state
+    /// dimensions, and which way is better.
+    pub fn metric_label(&self) -> &'static str {
+        match self.name {
+            BenchmarkName::WindFarm => "final power (MW), higher is better",
+            BenchmarkName::MountainCar => "Σ_t ‖(x, v/0.07) − goal‖², lower is better",
+            BenchmarkName::CartPole => "Σ_t (x² + θ²), failed steps padded, lower is better",
+        }
+    }
+
+    /// The benchmark `name` as the paper runs it.
+    pub fn paper(name: BenchmarkName) -> Self {
+        match name {
+            BenchmarkName::MountainCar => Self::mountain_car(),
+            BenchmarkName::CartPole => Self::cart_pole(),
+            BenchmarkName::WindFarm => Self::wind_farm(),
+        }
+    }
+
+    /// Mountain car (docs/experiments.md §3): 20/100/100 samples, 200 support points, 21 actions, at
+    /// most 20 iterations with tolerance 1e−5, 200 steps, sum of squared distances to (0.45, 0).
+    pub fn mountain_car() -> Self {
+        Self {
+            name: BenchmarkName::MountainCar,
+            fleet: FleetSpec::MountainCar,
+            samples: None,
+            planner: Planner::Paper,
+            support: SupportSpec::latin_hypercube(200),
+            learn: LearnConfig {
+                policy_iteration: pi_config(20, 1e-5),
+                ..LearnConfig::default()
+            },
+            max_steps: 200,
+            metric: Metric::SumSquaredDistance {
+                dims: vec![0, 1],
+                goal: vec![0.45, 0.0],
+                horizon: 200,
+                padding: 0.0,
+            },
+            success: Success::ReachedGoal,
+        }
+    }
+
+    /// The sensitivity study's mountain car with source A of power `source_a_power`.
+    pub fn mountain_car_sensitivity(source_a_power: f64) -> Self {
+        Self {
+            fleet: FleetSpec::MountainCarSensitivity { source_a_power },
+            ..Self::mountain_car()
+        }
+    }
+
+    /// Cart-pole (docs/experiments.md §4.1): 5/50/50 samples, 300 support points over the paper's ranges,
+    /// failure states absorbing at value 0 for planning, at most 10 iterations with tolerance
+    /// 1e−10, 200 steps, Σ(x² + θ²) padded with 2.4² + 0.20944² per missing step.
+    pub fn cart_pole() -> Self {
+        let theta = 12.0 * 2.0 * std::f64::consts::PI / 360.0;
+        Self {
+            name: BenchmarkName::CartPole,
+            fleet: FleetSpec::CartPole,
+            samples: None,
+            planner: Planner::Paper,
+            support: SupportSpec::latin_hypercube(300),
+            learn: LearnConfig {
+                policy_iteration: pi_config(10, 1e-10),
+                ..LearnConfig::default()
+            },
+            max_steps: 200,
+            metric: Metric::SumSquaredDistance {
+                dims: vec![0, 2],
+                goal: vec![0.0, 0.0],
+                horizon: 200,
+                padding: 2.4 * 2.4 + theta * theta,
+            },
+            success: Success::Survived,
+        }
+    }
+
+    /// Cart-pole as GPRL is published: no absorbing states in planning.
+    pub fn cart_pole_without_termination() -> Self {
+        let mut b = Self::cart_pole();
+        b.learn.termination = false;
+        b
+    }
+
+    /// Wind farm (docs/experiments.md §5): 8 rows × 50 samples, 300 support points, 9 yaw actions,
+    /// 10 iterations, 50 steps from (0°, 0°), power in MW after the last step.
+    pub fn wind_farm() -> Self {
+        Self {
+            name: BenchmarkName::WindFarm,
+            fleet: FleetSpec::WindFarm,
+            samples: None,
+            planner: Planner::Paper,
+            support: SupportSpec::latin_hypercube(300),
+            learn: LearnConfig {
+                policy_iteration: pi_config(10, 0.0),
+                ..LearnConfig::default()
+            },
+            max_steps: 50,
+            metric: Metric::FinalValue {
+                dim: 2,
+                scale: 0.01,
+            },
+            success: Success::None,
+        }
+    }
+
+    /// The same benchmark cut down so that a run takes a fraction of a second (4 target and 8
+    /// source samples, 20 support points, 2 iterations, 30 L-BFGS iterations per fit, 12 steps):
+    /// for smoke tests of the machinery, not for results.
+    pub fn smoke_test(mut self) -> Self {
+        let members = self.fleet.build().len();
+        self.samples = Some((0..members).map(|m| if m == 0 { 4 } else { 8 }).collect());
+        self.support.design = match self.support.design {
+            SupportDesign::Grid { points_per_dim } => SupportDesign::Grid {
+                points_per_dim: points_per_dim.iter().map(|&n| n.min(4)).collect(),
+            },
+            _ => SupportDesign::LatinHypercube { points: 20 },
+        };
+        self.learn.policy_iteration.max_iterations = 2;
+        self.learn.model.optimiser.max_iters = 30;
+        self.max_steps = 12;
+        if let Metric::SumSquaredDistance { horizon, .. } = &mut self.metric {
+            *horizon = 12;
+        }
+        self
+    }
+
+    /// The same benchmark under fwpi's stable planner ([`StablePlanner`]: support design, held
+    /// value-GP hyperparameters, convergence by an unchanged policy, held actions, goal states);
+    /// the fleet, the sample counts, the model fits, the episode and the metric stay as they are.
+    pub fn stable(mut self) -> Self {
+        let plan = match self.fleet {
+            FleetSpec::MountainCar | FleetSpec::MountainCarSensitivity { .. } => {
+                StablePlanner::mountain_car()
+            }
+            FleetSpec::CartPole => StablePlanner::cart_pole(),
+            FleetSpec::WindFarm => StablePlanner::wind_farm(),
+        };
+        self.planner = Planner::Stable;
+        self.support = plan.support;
+        self.learn.policy_iteration = plan.policy_iteration;
+        self.learn.goal = plan.goal;
+        self
+    }
+
+    /// The same benchmark with `target` samples for the target (member 0), the sources' counts
+    /// unchanged.
+    pub fn with_target_samples(mut self, target: usize) -> Self {
+        let mut samples = self
+            .samples
+            .clone()
+            .unwrap_or_else(|| self.fleet.build().samples);
+        if let Some(first) = samples.first_mut() {
+            *first = target;
+        }
+        self.samples = Some(samples);
+        self
+    }
+
+    /// The fleet with this benchmark's sample counts.
+    pub fn fleet(&self) -> Result<Fleet> {
+        let mut fleet = self.fleet.build();
+        if let Some(s) = &self.samples {
+            if s.len() != fleet.len() {
+                return Err(FwpiError::Invalid(format!(
+                    "{} sample counts for a fleet of {} members",
+                    s.len(),
+                    fleet.len()
+                )));
+            }
+            fleet.samples = s.clone();
+        }
+        Ok(fleet)
+    }
+}
