@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use fwpi::study::paper::{CURRENT_PRACTICE_MW, OPTIMUM_MW};
+use fwpi::study::paper::wind_reference;
 use fwpi::study::{
     CaseSummary, ExperimentSummary, Summary, TARGET_ORDER, TargetStats, base_name, dim_name,
     experiment_metric_label, member_labels, metric_label, num, opt_num, output_dim_names,
@@ -63,6 +63,8 @@ pub fn write_figures(
     summary: &Summary,
     options: &ReportOptions,
 ) -> (Vec<Figure>, Vec<String>) {
+    let reference = wind_reference();
+    let (current_practice_mw, optimum_mw) = (reference.current_practice_mw, reference.optimum_mw);
     let mut figures_out = Vec::new();
     let mut warnings = Vec::new();
     let mut figure_errors = Vec::new();
@@ -128,12 +130,12 @@ pub fn write_figures(
                     ref_lines: if wind {
                         vec![
                             RefLine {
-                                value: CURRENT_PRACTICE_MW,
-                                label: format!("current practice {CURRENT_PRACTICE_MW} MW"),
+                                value: current_practice_mw,
+                                label: format!("current practice {current_practice_mw} MW"),
                             },
                             RefLine {
-                                value: OPTIMUM_MW,
-                                label: format!("optimum {OPTIMUM_MW} MW"),
+                                value: optimum_mw,
+                                label: format!("optimum {optimum_mw} MW"),
                             },
                         ]
                     } else {

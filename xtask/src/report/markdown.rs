@@ -3,8 +3,7 @@
 use std::fmt::Write as _;
 
 use fwpi::study::paper::{
-    CURRENT_PRACTICE_MW, DEVIATIONS, OPTIMUM_MW, PAPER_VALUE_VARIANCE, REFERENCE_TABLE,
-    paper_success,
+    DEVIATIONS, PAPER_VALUE_VARIANCE, REFERENCE_TABLE, paper_success, wind_reference,
 };
 use fwpi::study::{
     CLEAR_CORRELATION, CLEAR_MEDIAN, CLEAR_SUCCESS, SIMILAR_MEDIAN, SIMILAR_SUCCESS,
@@ -293,6 +292,8 @@ pub(super) fn render(
     figures: &[Figure],
     warnings: &[String],
 ) -> String {
+    let reference = wind_reference();
+    let (current_practice_mw, optimum_mw) = (reference.current_practice_mw, reference.optimum_mw);
     let mut md = String::new();
     let _ = writeln!(md, "# fwpi: reproduction report\n");
     let _ = writeln!(
@@ -393,7 +394,7 @@ pub(super) fn render(
     let _ = writeln!(md, "### Wind farm: median final power (MW)\n");
     let _ = writeln!(
         md,
-        "Current practice {CURRENT_PRACTICE_MW} MW, optimum {OPTIMUM_MW} MW; the paper: fleet \
+        "Current practice {current_practice_mw} MW, optimum {optimum_mw} MW; the paper: fleet \
          close to the optimum, joint close to current practice.\n"
     );
     let _ = writeln!(
@@ -565,8 +566,9 @@ pub(super) fn render(
         {
             let _ = writeln!(
                 md,
-                "Median final power against current practice ({CURRENT_PRACTICE_MW} MW, both yaws \
-                 0) and the optimum ({OPTIMUM_MW} MW at (±29°, 0°)):\n"
+                "Median final power against current practice ({current_practice_mw} MW, both yaws \
+                 0) and the optimum ({optimum_mw} MW at (±{}°, {}°)):\n",
+                reference.optimum_yaw_up_deg, reference.optimum_yaw_down_deg
             );
             let _ = writeln!(
                 md,
@@ -577,10 +579,10 @@ pub(super) fn render(
                     let _ = writeln!(
                         md,
                         "| {t} | {m:.4} | {:+.4} MW ({:+.2}%) | {:.0}% | {:.4} MW |",
-                        m - CURRENT_PRACTICE_MW,
-                        100.0 * (m - CURRENT_PRACTICE_MW) / CURRENT_PRACTICE_MW,
-                        100.0 * (m - CURRENT_PRACTICE_MW) / (OPTIMUM_MW - CURRENT_PRACTICE_MW),
-                        OPTIMUM_MW - m
+                        m - current_practice_mw,
+                        100.0 * (m - current_practice_mw) / current_practice_mw,
+                        100.0 * (m - current_practice_mw) / (optimum_mw - current_practice_mw),
+                        optimum_mw - m
                     );
                 }
             }

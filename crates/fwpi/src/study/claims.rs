@@ -8,7 +8,7 @@ use serde::Serialize;
 
 use super::format::{num, pct};
 use super::labels::output_dim_names;
-use super::paper::{CURRENT_PRACTICE_MW, OPTIMUM_MW, PAPER_FLEET_SUCCESS};
+use super::paper::{PAPER_FLEET_SUCCESS, wind_reference};
 use super::summary::{CaseSummary, Summary, TargetStats};
 use crate::TargetType;
 use crate::{BenchmarkName, ExperimentName, Planner};
@@ -255,6 +255,8 @@ fn fleet_success_part(summary: &Summary, experiment: &str) -> Part {
 }
 
 fn wind_part(summary: &Summary, experiment: &str) -> Part {
+    let reference = wind_reference();
+    let (current_practice_mw, optimum_mw) = (reference.current_practice_mw, reference.optimum_mw);
     let Some(case) = summary.experiment(experiment).and_then(|e| e.flat()) else {
         return Part::missing(format!("{experiment}: no runs"));
     };
@@ -262,14 +264,14 @@ fn wind_part(summary: &Summary, experiment: &str) -> Part {
         Ok(b) => b,
         Err(m) => return Part::missing(format!("{experiment}: {m}")),
     };
-    let d = |m: f64| (m - OPTIMUM_MW).abs();
+    let d = |m: f64| (m - optimum_mw).abs();
     let fleet_closest = d(mf) < d(ms) && d(mf) < d(mj);
-    let joint_near_practice = (mj - CURRENT_PRACTICE_MW).abs() <= d(mj);
+    let joint_near_practice = (mj - current_practice_mw).abs() <= d(mj);
     let mut failures = Vec::new();
     if !fleet_closest {
         failures.push(format!(
             "on the wind farm fleet's median final power ({} MW) is not the closest to the \
-             optimum {OPTIMUM_MW} MW (single {}, joint {})",
+             optimum {optimum_mw} MW (single {}, joint {})",
             num(mf),
             num(ms),
             num(mj)
@@ -278,14 +280,14 @@ fn wind_part(summary: &Summary, experiment: &str) -> Part {
     if !joint_near_practice {
         failures.push(format!(
             "joint's median ({} MW) is closer to the optimum than to current practice \
-             ({CURRENT_PRACTICE_MW} MW)",
+             ({current_practice_mw} MW)",
             num(mj)
         ));
     }
     Part::checked(
         format!(
             "{experiment} median final power: joint {} MW, single {} MW, fleet {} MW (current \
-             practice {CURRENT_PRACTICE_MW}, optimum {OPTIMUM_MW}) — fleet closest to the \
+             practice {current_practice_mw}, optimum {optimum_mw}) — fleet closest to the \
              optimum: {}; joint closer to current practice than to the optimum: {}",
             num(mj),
             num(ms),

@@ -3,10 +3,36 @@
 
 use crate::{BenchmarkName, TargetType};
 
-/// Wind farm, target row, both yaws 0 (docs/experiments.md §5): the power of current practice in MW.
-pub const CURRENT_PRACTICE_MW: f64 = 1.027371;
-/// Wind farm, target row, best integer yaws (±29°, 0°): the optimum power in MW.
-pub const OPTIMUM_MW: f64 = 1.047888;
+/// The wind farm's reference powers for the target row (downstream efficiency 1), from the wake
+/// model (docs/experiments.md §5), in MW rounded to the watt.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WindReference {
+    /// Current practice: both turbines facing the wind (yaws 0°).
+    pub current_practice_mw: f64,
+    /// The best whole-degree yaws.
+    pub optimum_mw: f64,
+    /// The upstream yaw of the optimum in degrees, as a magnitude (±: the row is symmetric).
+    pub optimum_yaw_up_deg: f64,
+    /// The downstream yaw of the optimum in degrees.
+    pub optimum_yaw_down_deg: f64,
+}
+
+/// The paper's target row's [`WindReference`] (computed once; about 8,000 evaluations of the wake
+/// model).
+pub fn wind_reference() -> WindReference {
+    static REFERENCE: std::sync::OnceLock<WindReference> = std::sync::OnceLock::new();
+    *REFERENCE.get_or_init(|| {
+        let row = envs::TurbineRow::new(1.0).expect("the paper's target row is valid");
+        let mw = |w: f64| w.round() / 1e6;
+        let best = row.integer_yaw_optimum();
+        WindReference {
+            current_practice_mw: mw(row.current_practice_power_w()),
+            optimum_mw: mw(best.power_w),
+            optimum_yaw_up_deg: best.yaw_up_deg.abs(),
+            optimum_yaw_down_deg: best.yaw_down_deg,
+        }
+    })
+}
 
 /// The paper's success rates, joint / single / fleet (docs/experiments.md §13.1).
 pub const PAPER_SUCCESS: [(BenchmarkName, [(TargetType, f64); 3]); 2] = [
