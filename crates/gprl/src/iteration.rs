@@ -13,7 +13,6 @@ pub(crate) use config::{check_repeat, discount, one};
 pub use evaluation::{
     evaluation_system, evaluation_system_held, solve_evaluation, spectral_radius,
 };
-pub(crate) use improvement::dot;
 pub use improvement::{greedy_actions, greedy_actions_held};
 pub use transition_table::TransitionTable;
 pub(crate) use transition_table::predict_held;

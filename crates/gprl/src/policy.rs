@@ -6,10 +6,11 @@ use gp_core::JitterPolicy;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{GprlError, Result, check_finite};
-use crate::iteration::{check_repeat, discount, dot, one, predict_held};
+use crate::iteration::{check_repeat, discount, one, predict_held};
 use crate::model::TransitionModel;
 use crate::reward::Reward;
 use crate::value::{ValueFunction, ValueGp, expected_kernel_row};
+use gp_core::internal::dot;
 
 /// A greedy policy: argmax_a r(μ_a, σ²_a) + γ W(μ_a, σ²_a)ᵀ β with the final value GP; ties go to
 /// the first action of the grid. Serialisable; acting needs the transition model it was

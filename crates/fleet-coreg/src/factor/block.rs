@@ -75,6 +75,8 @@ impl CoregFactor {
     /// of the target's right-hand side. Pass 2, once α_t is known, visits each source again for
     /// α_s and, with `gradient`, its gradient blocks. The order of every accumulation (S, the
     /// right-hand side, the block sums) is the member order, whichever pass does it.
+    // The solver's constructor, parallel to `dense`: what the caller holds, passed as it is.
+    #[allow(clippy::too_many_arguments)]
     pub(super) fn block(
         data: Arc<FleetData>,
         target: usize,
@@ -101,7 +103,13 @@ impl CoregFactor {
         let scratch = cholesky_scratch(p.max_dim()).or(inverse_scratch(p.max_dim()));
         let mut buffer = MemBuffer::new(scratch);
         let stack = MemStack::new(&mut buffer);
-        let j = factor_with_jitter(&mut p, &data, t, &g, &kernel, noise, jitter, stack)?;
+        let pass = Pass1 {
+            data: &data,
+            t,
+            g: &g,
+            kernel: &kernel,
+        };
+        let j = factor_with_jitter(&mut p, pass, noise, jitter, stack)?;
 
         // α_t = S⁻¹ (y_t − Σ B_sᵀ z_s), then per source α_s = z_s − D_s⁻¹ B_s α_t.
         llt_solve(&p.schur, &mut p.rhs_t);
@@ -152,26 +160,33 @@ impl CoregFactor {
     }
 }
 
+/// What pass 1 factorises: the fleet's data with target `t`, G and the unit SE kernel.
+#[derive(Clone, Copy)]
+struct Pass1<'a> {
+    data: &'a FleetData,
+    t: usize,
+    g: &'a Arrowhead,
+    kernel: &'a SquaredExponential,
+}
+
 /// Pass 1 under the jitter policy: the jitters j of [`JitterPolicy::candidates`] of mean(diag C)
 /// in turn until [`factor_blocks`] succeeds with C + jI; returns that j, or the policy's failure
 /// (sized by the whole matrix, as the dense solver reports it).
 fn factor_with_jitter(
     p: &mut BlockParts,
-    data: &FleetData,
-    t: usize,
-    g: &Arrowhead,
-    kernel: &SquaredExponential,
+    pass: Pass1<'_>,
     noise: f64,
     jitter: &JitterPolicy,
     stack: &mut MemStack,
 ) -> Result<f64> {
+    let Pass1 { data, g, .. } = pass;
     let md = mean_diag(data, |a| g.diagonal()[a], noise);
     // Sources whose kernel blocks are up to date (an attempt can stop early).
     let mut kernels_ready = 0;
     let mut last = 0.0;
     for j in jitter.candidates(md) {
         last = j;
-        if factor_blocks(p, data, t, g, kernel, noise + j, &mut kernels_ready, stack) {
+        if factor_blocks(p, pass, noise + j, &mut kernels_ready, stack) {
             return Ok(j);
         }
     }
@@ -185,14 +200,12 @@ fn factor_with_jitter(
 /// positive definite.
 fn factor_blocks(
     p: &mut BlockParts,
-    data: &FleetData,
-    t: usize,
-    g: &Arrowhead,
-    kernel: &SquaredExponential,
+    pass: Pass1<'_>,
     shift: f64,
     kernels_ready: &mut usize,
     stack: &mut MemStack,
 ) -> bool {
+    let Pass1 { data, t, g, kernel } = pass;
     let xt = data.x(t);
     let nt = xt.nrows();
     // A = g_tt K_tt + (σ² + j) I, then S = A − Σ_s V_sᵀ V_s.

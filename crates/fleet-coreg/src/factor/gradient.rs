@@ -244,6 +244,8 @@ impl BlockInputs<'_> {
 
     /// Adds column j's share of T (its sum `col` of Q ∘ K, first entry `first`) and of tr Q,
     /// and returns the weight of the column's length-scale sums.
+    // Called per column in the innermost loop: its inputs are locals there, not a struct.
+    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn count(
         &self,
@@ -290,6 +292,8 @@ impl Accumulator {
 
     /// Adds the block (a, b) with a ≥ b (a == b: a symmetric diagonal block). `q`, `k` are the
     /// blocks of Q and the unit SE Gram matrix, `xa`, `xb` the inputs of the two members.
+    // Called once per block with that block's pieces; bundling them would only rename them.
+    #[allow(clippy::too_many_arguments)]
     fn add_block(
         &mut self,
         a: usize,

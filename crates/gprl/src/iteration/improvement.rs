@@ -2,6 +2,7 @@
 //! a*_i = argmax_a r(μ_ia, σ²_ia) + γ W(μ_ia, σ²_ia)ᵀ K_inv v (the first action wins ties).
 
 use faer::{Mat, MatRef};
+use gp_core::internal::dot;
 
 use crate::error::{GprlError, Result};
 use crate::value::ValueGp;
@@ -77,8 +78,4 @@ pub fn greedy_actions_held(
         faer::Par::Seq,
     );
     greedy_by(table, absorbing, |r| gamma * mv[(r, 0)])
-}
-
-pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
