@@ -1,6 +1,6 @@
 //! The report's SVG figures (plotters, pure-Rust SVG backend), one file per kind of figure:
-//! [`boxplot`], [`heatmap`], [`contour`], [`lines`]; their axes in [`axes`], their colours in
-//! [`colours`].
+//! `boxplot`, `heatmap`, `contour`, `lines`; their axes in `axes`, their colours in
+//! `colours`.
 //!
 //! Every function here draws from plain data (no run records, no GP), so the report decides what
 //! to plot and the tests can draw every figure from synthetic numbers:

@@ -2,7 +2,7 @@
 //! paper.
 //!
 //! `cargo xtask reproduce` writes one [`RunRecord`] per run into `OUT/<experiment>/runs.jsonl`
-//! ([`store`]); this module reads them back ([`load_records`]), groups them by experiment, case
+//! (`store`); this module reads them back ([`load_records`]), groups them by experiment, case
 //! and target type with numpy's quantiles ([`summarise`], [`stats`]), and evaluates the paper's
 //! qualitative claims on them ([`evaluate_claims`], with the thresholds that make "similar" and
 //! "clearly best" precise). The paper's published numbers and this reproduction's deviations
