@@ -172,7 +172,7 @@ pub fn reproduce(options: &Options) -> anyhow::Result<Invocation> {
         let (done, unreadable) = writer.open_experiment(&e.name)?;
         for line in unreadable {
             // A line cut short by an interruption: its run is redone.
-            eprintln!("warning: {line}: unreadable line ignored");
+            eprintln!("warning: unreadable line ignored, its run is redone: {line}");
         }
         for spec in e.run_specs() {
             let mine = in_shard(index, options.shard);

@@ -174,27 +174,17 @@ pub fn load_records(out: &Path) -> Result<Loaded> {
     let mut failure_lines: Vec<(RunKey, String)> = Vec::new();
     for dir in dirs {
         for path in run_files(&dir) {
-            let file = std::fs::File::open(&path).map_err(|e| FwpiError::io(&path, e))?;
-            for (i, line) in BufReader::new(file).lines().enumerate() {
-                let line = line.map_err(|e| FwpiError::io(&path, e))?;
-                if line.trim().is_empty() {
-                    continue;
-                }
-                match serde_json::from_str::<RunRecord>(&line) {
-                    Ok(r) => {
-                        if seen.insert(r.key()) {
-                            loaded.records.push(r);
-                        } else {
-                            loaded.duplicates += 1;
-                        }
+            read_runs(
+                &path,
+                |r| {
+                    if seen.insert(r.key()) {
+                        loaded.records.push(r);
+                    } else {
+                        loaded.duplicates += 1;
                     }
-                    Err(e) => {
-                        loaded
-                            .skipped_lines
-                            .push(format!("{}:{}: {e}", path.display(), i + 1))
-                    }
-                }
-            }
+                },
+                &mut loaded.skipped_lines,
+            )?;
             loaded.files.push(path);
         }
         for path in jsonl_files(&dir, "failures") {
@@ -217,27 +207,42 @@ pub fn load_records(out: &Path) -> Result<Loaded> {
 }
 
 /// The keys of the runs recorded in every `runs*.jsonl` of an experiment directory, and the
-/// lines that did not parse ("file:line"; a line cut short by an interruption: its run is
-/// redone).
+/// lines that did not parse ("file:line: error"; a line cut short by an interruption: its run
+/// is redone).
 pub fn recorded_keys(dir: &Path) -> Result<(HashSet<RunKey>, Vec<String>)> {
     let mut keys = HashSet::new();
     let mut unreadable = Vec::new();
     for path in run_files(dir) {
-        let file = std::fs::File::open(&path).map_err(|e| FwpiError::io(&path, e))?;
-        for (i, line) in BufReader::new(file).lines().enumerate() {
-            let line = line.map_err(|e| FwpiError::io(&path, e))?;
-            if line.trim().is_empty() {
-                continue;
-            }
-            match serde_json::from_str::<RunRecord>(&line) {
-                Ok(r) => {
-                    keys.insert(r.key());
-                }
-                Err(_) => unreadable.push(format!("{}:{}", path.display(), i + 1)),
-            }
-        }
+        read_runs(
+            &path,
+            |r| {
+                keys.insert(r.key());
+            },
+            &mut unreadable,
+        )?;
     }
     Ok((keys, unreadable))
+}
+
+/// Hands every record of the runs file `path` to `record`, in file order; a line that does not
+/// parse is noted in `unreadable` as "file:line: error" and skipped.
+fn read_runs(
+    path: &Path,
+    mut record: impl FnMut(RunRecord),
+    unreadable: &mut Vec<String>,
+) -> Result<()> {
+    let file = std::fs::File::open(path).map_err(|e| FwpiError::io(path, e))?;
+    for (i, line) in BufReader::new(file).lines().enumerate() {
+        let line = line.map_err(|e| FwpiError::io(path, e))?;
+        if line.trim().is_empty() {
+            continue;
+        }
+        match serde_json::from_str::<RunRecord>(&line) {
+            Ok(r) => record(r),
+            Err(e) => unreadable.push(format!("{}:{}: {e}", path.display(), i + 1)),
+        }
+    }
+    Ok(())
 }
 
 /// `STEM.EXT`, or `STEM.shard-I-of-N.EXT` for shard I of N: the files a shard writes are its own.
