@@ -263,11 +263,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     "sharded run: merge the shards with `cargo xtask report --out {}`",
                     options.out.display()
                 );
-                return Ok(());
+                return failed_runs(&inv);
             }
             let summary = report::report(&options.out)?;
             eprintln!("{summary}");
-            Ok(())
+            failed_runs(&inv)
         }
         Command::Report {
             out,
@@ -328,6 +328,20 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         )
         .map_err(anyhow::Error::from),
     }
+}
+
+/// A study in which a run failed ends with an error (after the other runs and the report), so
+/// that a script or a batch job sees it.
+fn failed_runs(inv: &fwpi::study::Invocation) -> anyhow::Result<()> {
+    if inv.runs_failed > 0 {
+        anyhow::bail!(
+            "{} of {} runs failed (each is listed above as \"run failed\" and in \
+             OUT/<experiment>/failures*.jsonl; the next invocation retries them)",
+            inv.runs_failed,
+            inv.runs_done
+        );
+    }
+    Ok(())
 }
 
 fn main() -> ExitCode {

@@ -15,12 +15,15 @@
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use fwpi::{BenchmarkName, Experiment, ExperimentName, Planner, ValidExperiment};
 
 use crate::progress::{self, Progress};
-use fwpi::study::{Failure, Invocation, RunSpec, StudyWriter};
+use std::collections::HashSet;
+
+use fwpi::study::{Failure, Invocation, RunKey, RunSpec, StudyWriter};
 use rayon::prelude::*;
 
 /// What to run.
@@ -168,8 +171,13 @@ pub fn reproduce(options: &Options) -> anyhow::Result<Invocation> {
     let mut index = 0usize;
     let mut skipped = 0usize;
     let writer = StudyWriter::new(&options.out, options.shard);
+    let _lock = writer.lock()?;
+    // Runs recorded under another configuration of the same case: reusing them would be stale,
+    // computing beside them would mix two settings in one summary.
+    let mut stale: Vec<String> = Vec::new();
     for (k, e) in experiments.iter().enumerate() {
         let (done, unreadable) = writer.open_experiment(&e.name)?;
+        let identities: HashSet<_> = done.iter().map(RunKey::identity).collect();
         for line in unreadable {
             // A line cut short by an interruption: its run is redone.
             eprintln!("warning: unreadable line ignored, its run is redone: {line}");
@@ -180,12 +188,24 @@ pub fn reproduce(options: &Options) -> anyhow::Result<Invocation> {
             if !mine {
                 continue;
             }
-            if done.contains(&spec.key()) {
+            let key = spec.key();
+            if done.contains(&key) {
                 skipped += 1;
+            } else if identities.contains(&key.identity()) {
+                stale.push(key.to_string());
             } else {
                 todo.push((k, spec));
             }
         }
+    }
+    if let Some(first) = stale.first() {
+        anyhow::bail!(
+            "{} holds records of {} of these runs under another configuration (the first: {first}, \
+             recorded with another configuration hash): a changed configuration needs another \
+             --out, or the old records removed",
+            options.out.display(),
+            stale.len(),
+        );
     }
     let mode = progress::mode(options.quiet, std::io::stderr().is_terminal());
     let bar = Progress::new(mode, todo.len());
@@ -205,12 +225,18 @@ pub fn reproduce(options: &Options) -> anyhow::Result<Invocation> {
     let write_lock = Mutex::new(());
     let failed = Mutex::new(0usize);
     let first_error: Mutex<Option<fwpi::FwpiError>> = Mutex::new(None);
+    let write_failed = AtomicBool::new(false);
     bar.run(options.progress_interval, || {
         pool.install(|| {
             // One job per run: runs take from 0.05 s to 10 s, and rayon's adaptive splitting would
             // otherwise hand the last few hundred runs to one thread as a single leaf while the
             // others sit idle (seen at the end of a full study: one busy thread for 20 minutes).
             todo.par_iter().with_max_len(1).for_each(|(k, spec)| {
+                // A write error stops the study: the runs not yet started are not computed for
+                // nothing (the error names the file).
+                if write_failed.load(Ordering::Relaxed) {
+                    return;
+                }
                 let e = &experiments[*k];
                 let case = &e.cases[spec.case];
                 let result = fwpi::run(&e.name, case, spec.target, spec.seed);
@@ -231,6 +257,7 @@ pub fn reproduce(options: &Options) -> anyhow::Result<Invocation> {
                     }
                 };
                 if let Err(msg) = written {
+                    write_failed.store(true, Ordering::Relaxed);
                     first_error.lock().expect("lock").get_or_insert(msg);
                 }
                 bar.inc(ok, || {

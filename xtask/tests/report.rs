@@ -68,6 +68,7 @@ fn record(
         absorbing_support_points: 0,
         start_state: vec![-0.5, 0.0],
         final_state: vec![0.45, 0.0],
+        config: String::new(),
     }
 }
 

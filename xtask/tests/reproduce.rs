@@ -245,3 +245,124 @@ fn without_a_terminal_progress_is_plain_lines() {
         "{stderr:?}"
     );
 }
+
+/// `reproduce` with `args` after `--quiet --out OUT`: (success, standard error).
+fn try_reproduce(out: &Path, args: &[&str]) -> (bool, String) {
+    let o = Command::new(env!("CARGO_BIN_EXE_xtask"))
+        .args(["reproduce", "--quiet", "--out"])
+        .arg(out)
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        o.status.success(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+fn runs_written(out: &Path) -> usize {
+    records(out).len()
+}
+
+#[test]
+fn bad_configurations_stop_the_study_before_any_run() {
+    let dir = Dir::new("bad-config");
+    let study = serde_json::to_value(tiny_study()).unwrap();
+    type Edit = Box<dyn Fn(&mut serde_json::Value)>;
+    let cases: [(&str, Edit); 4] = [
+        (
+            "unknown field `gama`",
+            Box::new(|v| {
+                v[0]["cases"][0]["benchmark"]["learn"]["policy_iteration"]["gama"] = 0.9.into()
+            }),
+        ),
+        (
+            "discount",
+            Box::new(|v| {
+                v[1]["cases"][0]["benchmark"]["learn"]["policy_iteration"]["gamma"] = 1.0.into()
+            }),
+        ),
+        (
+            "plain directory name",
+            Box::new(|v| v[0]["name"] = "../outside".into()),
+        ),
+        (
+            "dimension 7",
+            Box::new(|v| v[0]["cases"][0]["benchmark"]["metric"]["dims"][1] = 7.into()),
+        ),
+    ];
+    for (says, edit) in cases {
+        let mut v = study.clone();
+        edit(&mut v);
+        let cfg = dir.0.join("bad.json");
+        std::fs::write(&cfg, v.to_string()).unwrap();
+        let out = dir.0.join("out");
+        let (ok, err) = try_reproduce(&out, &["--config", cfg.to_str().unwrap()]);
+        assert!(!ok, "{says}: accepted");
+        assert!(
+            err.contains(says) && !err.contains("panicked"),
+            "{says}: {err}"
+        );
+        assert_eq!(runs_written(&out), 0, "{says}: runs were computed");
+        assert!(!dir.0.join("outside").exists());
+    }
+}
+
+#[test]
+fn a_changed_configuration_is_refused_not_reused() {
+    let dir = Dir::new("changed-config");
+    let cfg = config(&dir.0);
+    let out = dir.0.join("out");
+    reproduce(&cfg, &out, &[]);
+    let before = records(&out);
+    let mut changed = tiny_study();
+    changed[0].cases[0].benchmark.max_steps += 1;
+    std::fs::write(&cfg, serde_json::to_string(&changed).unwrap()).unwrap();
+    let (ok, err) = try_reproduce(&out, &["--config", cfg.to_str().unwrap()]);
+    assert!(!ok && err.contains("under another configuration"), "{err}");
+    assert_eq!(records(&out), before, "the records were touched");
+    // The same configuration again: everything is recorded, nothing is redone.
+    std::fs::write(&cfg, serde_json::to_string(&tiny_study()).unwrap()).unwrap();
+    let (ok, err) = try_reproduce(&out, &["--config", cfg.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    assert_eq!(records(&out), before);
+}
+
+#[test]
+fn a_second_process_on_the_same_study_is_refused() {
+    let dir = Dir::new("lock");
+    let cfg = config(&dir.0);
+    let out = dir.0.join("out");
+    let held = fwpi::study::StudyWriter::new(&out, None).lock().unwrap();
+    let (ok, err) = try_reproduce(&out, &["--config", cfg.to_str().unwrap()]);
+    assert!(
+        !ok && err.contains("another process is writing this study"),
+        "{err}"
+    );
+    assert_eq!(runs_written(&out), 0);
+    // A shard locks only itself: shards of one study run side by side.
+    let (ok, err) = try_reproduce(&out, &["--config", cfg.to_str().unwrap(), "--shard", "0/2"]);
+    assert!(ok, "{err}");
+    drop(held);
+    let (ok, err) = try_reproduce(&out, &["--config", cfg.to_str().unwrap()]);
+    assert!(ok, "{err}");
+}
+
+#[test]
+fn a_line_that_is_not_utf8_is_skipped_by_resume_and_report() {
+    let dir = Dir::new("utf8");
+    let cfg = config(&dir.0);
+    let out = dir.0.join("out");
+    reproduce(&cfg, &out, &[]);
+    let before = records(&out).len();
+    let runs = out.join("mountain-car").join("runs.jsonl");
+    let mut bytes = std::fs::read(&runs).unwrap();
+    bytes.extend_from_slice(b"{\"experiment\": \"\xff\xfe\"}\n");
+    std::fs::write(&runs, &bytes).unwrap();
+    let (ok, err) = try_reproduce(&out, &["--config", cfg.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    assert!(err.contains("not UTF-8"), "{err}");
+    let loaded = fwpi::study::load_records(&out).unwrap();
+    assert_eq!(loaded.records.len(), before);
+    assert_eq!(loaded.skipped_lines.len(), 1, "{:?}", loaded.skipped_lines);
+}

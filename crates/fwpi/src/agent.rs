@@ -22,6 +22,7 @@ use crate::model::{
 
 /// Everything Algorithm 1 needs besides the data.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct LearnConfig {
     /// Transition-model fitting.
     pub model: ModelConfig,

@@ -41,6 +41,16 @@ pub enum FwpiError {
         #[source]
         source: serde_json::Error,
     },
+    /// Another process is writing the same study (shard).
+    #[error(
+        "{}: another process is writing this study (or this shard of it); wait for it, or use \
+         another output directory",
+        path.display()
+    )]
+    Busy {
+        /// The lock file.
+        path: PathBuf,
+    },
 }
 
 impl FwpiError {

@@ -46,7 +46,7 @@ pub fn rollout(agent: &Agent, env: &dyn Env, start: Vec<f64>, max_steps: usize) 
 
 /// How an episode is scored (docs/experiments.md §11).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case")]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum Metric {
     /// Σ_t ‖s_t\[dims\] − goal‖² over the states reached after each step, `horizon` steps; each
     /// step missing after termination adds `padding` (mountain car: 0, the goal was reached;
@@ -155,7 +155,7 @@ impl Metric {
 
 /// What counts as a success (docs/experiments.md §11).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case")]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum Success {
     /// The episode reached a terminal (goal) state within the cap (mountain car).
     ReachedGoal,

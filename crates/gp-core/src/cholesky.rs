@@ -20,6 +20,7 @@ use crate::error::{GpError, Result};
 
 /// How much diagonal jitter may be added when a Cholesky factorisation fails.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct JitterPolicy {
     /// First relative jitter ε (times mean(diag)).
     pub initial: f64,

@@ -19,6 +19,7 @@ use crate::transform::{ParameterSpace, Transform};
 
 /// Whether a hyperparameter is optimised, and from where.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub enum ParamSetting {
     /// Held at this value.
     Fixed(f64),

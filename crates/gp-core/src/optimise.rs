@@ -33,6 +33,7 @@ impl<F: Fn(&[f64]) -> Result<(f64, Vec<f64>)>> Objective for F {
 
 /// Settings of one L-BFGS run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct OptimiserConfig {
     /// Iteration cap per start.
     pub max_iters: u64,

@@ -18,7 +18,7 @@ use crate::error::{GprlError, Result};
 ///   lo + (k + 0.5)/n_d · (hi − lo), k = 0..n_d − 1 (one point is the box's centre), the first
 ///   dimension varying fastest. It draws nothing.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "kebab-case")]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum SupportDesign {
     /// The paper's centred Latin hypercube of `points` states.
     LatinHypercube {

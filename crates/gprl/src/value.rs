@@ -15,7 +15,7 @@ use crate::support::SupportSet;
 
 /// Length scales of a value GP whose hyperparameters are held fixed.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
+#[serde(rename_all = "kebab-case", deny_unknown_fields)]
 pub enum LengthScales {
     /// In state units, one per state dimension.
     Absolute(Vec<f64>),
@@ -65,7 +65,7 @@ impl LengthScales {
 /// few times and then holds the last fit. Held hyperparameters keep C = K_V + σ²_V I, its factor
 /// and K_inv for the whole run: a refit to new values is one O(N²) solve.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "kebab-case")]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum ValueHyperparameters {
     /// Evidence maximisation at every fit (the paper).
     #[default]
@@ -87,6 +87,7 @@ pub enum ValueHyperparameters {
 
 /// How the value GP is fitted.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ValueGpConfig {
     /// How c² and λ are chosen (the paper: evidence maximisation at every fit).
     #[serde(default)]

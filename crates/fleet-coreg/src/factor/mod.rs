@@ -59,6 +59,7 @@ pub use member_matrices::{Arrowhead, BlockSums, CoregMatrix};
 
 /// Which factorisation to use.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub enum SolverKind {
     /// One Cholesky factorisation of the whole matrix (any G).
     Dense,

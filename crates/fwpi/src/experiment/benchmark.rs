@@ -12,7 +12,7 @@ use crate::rollout::{Metric, Success};
 
 /// Which fleet a benchmark uses.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "kebab-case")]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum FleetSpec {
     /// Mountain cars of power 1.5e−3 (target), 1e−3, 1e−4.
     MountainCar,
@@ -44,6 +44,7 @@ impl FleetSpec {
 /// Where a benchmark's support states lie: a design in a box (None: the environment's support
 /// bounds).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct SupportSpec {
     /// How the states are placed.
     pub design: SupportDesign,
@@ -78,6 +79,7 @@ impl SupportSpec {
 
 /// One benchmark with every constant of a run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Benchmark {
     /// Which benchmark it is (`mountain-car`, `cart-pole`, `wind-farm`).
     pub name: BenchmarkName,

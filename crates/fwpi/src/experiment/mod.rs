@@ -20,10 +20,11 @@ use crate::error::{FwpiError, Result};
 use crate::model::TargetType;
 use crate::names::ExperimentName;
 use crate::planner::Planner;
-use crate::study::RunSpec;
+use crate::study::{RunSpec, config_hash};
 
 /// One cell of an experiment: a benchmark, and the level it was built for.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Case {
     /// The benchmark.
     pub benchmark: Benchmark,
@@ -34,6 +35,7 @@ pub struct Case {
 
 /// An experiment: cases × target types × seeds.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Experiment {
     /// Name (`mountain-car`, `cart-pole`, `wind-farm`, `sensitivity`, `icm`, or a variant's).
     pub name: String,
@@ -272,6 +274,7 @@ impl Experiment {
     pub fn run_specs(&self) -> Vec<RunSpec> {
         let mut specs = Vec::new();
         for (case_index, case) in self.cases.iter().enumerate() {
+            let config = config_hash(case);
             for &target in &self.targets {
                 for seed in self.first_seed..self.first_seed + self.runs as u64 {
                     specs.push(RunSpec {
@@ -281,6 +284,7 @@ impl Experiment {
                         level: case.level,
                         target,
                         seed,
+                        config: config.clone(),
                     });
                 }
             }

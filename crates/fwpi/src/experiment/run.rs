@@ -11,7 +11,7 @@ use crate::agent::{Agent, learn, learn_with_true_dynamics};
 use crate::error::Result;
 use crate::model::TargetType;
 use crate::rollout::rollout;
-use crate::study::RunRecord;
+use crate::study::{RunRecord, config_hash};
 
 use super::Case;
 
@@ -125,6 +125,7 @@ pub fn run(experiment: &str, case: &Case, target: TargetType, seed: u64) -> Resu
         absorbing_support_points: d.absorbing_support_points,
         start_state,
         final_state: episode.states.last().expect("non-empty").clone(),
+        config: config_hash(case),
     };
     let t = agent.timings;
     let stages = StageSeconds {

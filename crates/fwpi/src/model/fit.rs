@@ -20,6 +20,7 @@ use crate::error::{FwpiError, Result};
 
 /// How the transition GPs are fitted.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ModelConfig {
     /// Observation noise variance, fixed (the paper: 1e-8, deterministic dynamics).
     pub noise_variance: f64,

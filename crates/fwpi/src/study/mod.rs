@@ -38,10 +38,10 @@ pub use labels::{
     base_name, dim_name, experiment_metric_label, level_label, member_labels, metric_label,
     output_dim_names,
 };
-pub use record::{RunKey, RunRecord, RunSpec};
+pub use record::{RunKey, RunRecord, RunSpec, config_hash};
 pub use store::{
-    Failure, Invocation, Loaded, Study, StudyWriter, load_records, load_study, recorded_keys,
-    run_files, shard_file_name,
+    Failure, Invocation, Loaded, Study, StudyLock, StudyWriter, load_records, load_study,
+    recorded_keys, run_files, shard_file_name,
 };
 pub use summary::{
     CaseSummary, ExperimentSummary, Nesting, Summary, TARGET_ORDER, TargetStats, summarise,

@@ -6,7 +6,7 @@ use std::fmt;
 use serde::{Deserialize, Serialize};
 
 use crate::Planner;
-use crate::{BenchmarkName, TargetType};
+use crate::{BenchmarkName, Case, TargetType};
 
 /// Identifies one run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -23,6 +23,9 @@ pub struct RunSpec {
     pub target: TargetType,
     /// Seed.
     pub seed: u64,
+    /// The case's configuration hash ([`config_hash`]).
+    #[serde(default)]
+    pub config: String,
 }
 
 impl RunSpec {
@@ -34,16 +37,20 @@ impl RunSpec {
             level: self.level,
             target: self.target,
             seed: self.seed,
+            config: self.config.clone(),
         }
     }
 }
 
-/// The identity of a run in a study: experiment, benchmark, level, target type and seed. A study
-/// stores each key once; resuming skips the keys already recorded, and merging shards keeps the
-/// first record of a key.
+/// The identity of a run in a study: experiment, benchmark, level, target type, seed and the hash
+/// of the case's whole configuration. A study stores each key once; resuming skips the keys
+/// already recorded, and merging shards keeps the first record of a key. With the configuration
+/// in the key a changed benchmark is never answered by a stale record, and two cases of one
+/// benchmark with different settings are two runs, not duplicates.
 ///
-/// It prints as `experiment|benchmark|level|target|seed`, the level in Rust's `{:e}` form or `-`
-/// (`mountain-car|mountain-car|-|fleet|3`), which is how failures are listed in `summary.json`.
+/// It prints as `experiment|benchmark|level|target|seed|config`, the level in Rust's `{:e}` form
+/// or `-` (`mountain-car|mountain-car|-|fleet|3|9f3c…`), which is how failures are listed in
+/// `summary.json`.
 #[derive(Debug, Clone)]
 pub struct RunKey {
     /// Experiment name.
@@ -56,17 +63,32 @@ pub struct RunKey {
     pub target: TargetType,
     /// Seed.
     pub seed: u64,
+    /// The case's configuration hash ([`config_hash`]).
+    pub config: String,
 }
 
 impl RunKey {
+    /// The run's identity without its configuration: two keys with the same identity and
+    /// different configurations are one run computed under two settings.
+    pub fn identity(&self) -> (String, BenchmarkName, Option<u64>, TargetType, u64) {
+        (
+            self.experiment.clone(),
+            self.benchmark,
+            self.level.map(f64::to_bits),
+            self.target,
+            self.seed,
+        )
+    }
+
     // Levels compare by their bits: a key is an identity, not a quantity (and f64 is not Eq).
-    fn parts(&self) -> (&str, BenchmarkName, Option<u64>, TargetType, u64) {
+    fn parts(&self) -> (&str, BenchmarkName, Option<u64>, TargetType, u64, &str) {
         (
             &self.experiment,
             self.benchmark,
             self.level.map(f64::to_bits),
             self.target,
             self.seed,
+            &self.config,
         )
     }
 }
@@ -111,7 +133,7 @@ impl fmt::Display for RunKey {
             Some(l) => write!(f, "{l:e}")?,
             None => f.write_str("-")?,
         }
-        write!(f, "|{}|{}", self.target, self.seed)
+        write!(f, "|{}|{}|{}", self.target, self.seed, self.config)
     }
 }
 
@@ -176,6 +198,9 @@ pub struct RunRecord {
     pub start_state: Vec<f64>,
     /// Final state of the rollout.
     pub final_state: Vec<f64>,
+    /// The case's configuration hash ([`config_hash`]; empty in records written before it).
+    #[serde(default)]
+    pub config: String,
 }
 
 impl RunRecord {
@@ -187,6 +212,20 @@ impl RunRecord {
             level: self.level,
             target: self.target,
             seed: self.seed,
+            config: self.config.clone(),
         }
     }
+}
+
+/// The hash of a case's whole configuration (benchmark with its planner settings, and level):
+/// 64-bit FNV-1a of its JSON, as 16 hex digits. The JSON of a case is the same on every machine
+/// (fields in declaration order, floats printed shortest round-trip), so the hash is too.
+pub fn config_hash(case: &Case) -> String {
+    let json = serde_json::to_string(case).expect("a case serialises: plain data");
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in json.bytes() {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    format!("{h:016x}")
 }

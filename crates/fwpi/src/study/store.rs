@@ -188,9 +188,10 @@ pub fn load_records(out: &Path) -> Result<Loaded> {
             loaded.files.push(path);
         }
         for path in jsonl_files(&dir, "failures") {
-            let Ok(text) = std::fs::read_to_string(&path) else {
+            let Ok(bytes) = std::fs::read(&path) else {
                 continue;
             };
+            let text = String::from_utf8_lossy(&bytes);
             for line in text.lines().filter(|l| !l.trim().is_empty()) {
                 if let Ok(f) = serde_json::from_str::<Failure>(line) {
                     failure_lines.push((f.run.key(), f.error));
@@ -232,12 +233,18 @@ fn read_runs(
     unreadable: &mut Vec<String>,
 ) -> Result<()> {
     let file = std::fs::File::open(path).map_err(|e| FwpiError::io(path, e))?;
-    for (i, line) in BufReader::new(file).lines().enumerate() {
+    // Bytes, not `lines()`: a line that is not UTF-8 (a damaged file) is one unreadable line,
+    // not the end of reading.
+    for (i, line) in BufReader::new(file).split(b'\n').enumerate() {
         let line = line.map_err(|e| FwpiError::io(path, e))?;
+        let Ok(line) = std::str::from_utf8(&line) else {
+            unreadable.push(format!("{}:{}: not UTF-8", path.display(), i + 1));
+            continue;
+        };
         if line.trim().is_empty() {
             continue;
         }
-        match serde_json::from_str::<RunRecord>(&line) {
+        match serde_json::from_str::<RunRecord>(line) {
             Ok(r) => record(r),
             Err(e) => unreadable.push(format!("{}:{}: {e}", path.display(), i + 1)),
         }
@@ -281,6 +288,29 @@ impl StudyWriter {
         self.out
             .join(experiment)
             .join(shard_file_name("failures", "jsonl", self.shard))
+    }
+
+    /// Locks the study (this shard of it) for this process, until the returned guard is dropped
+    /// or the process ends (an operating-system lock: a killed run leaves no stale lock behind).
+    /// A second invocation on the same directory and shard is refused ([`FwpiError::Busy`])
+    /// instead of computing every run a second time; the shards of one study lock separately and
+    /// run side by side.
+    pub fn lock(&self) -> Result<StudyLock> {
+        std::fs::create_dir_all(&self.out).map_err(|e| FwpiError::io(&self.out, e))?;
+        let path = self
+            .out
+            .join(shard_file_name(".reproduce", "lock", self.shard));
+        let file = OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(&path)
+            .map_err(|e| FwpiError::io(&path, e))?;
+        match file.try_lock() {
+            Ok(()) => Ok(StudyLock { _file: file }),
+            Err(std::fs::TryLockError::WouldBlock) => Err(FwpiError::Busy { path }),
+            Err(std::fs::TryLockError::Error(e)) => Err(FwpiError::io(&path, e)),
+        }
     }
 
     /// The study file this invocation records itself in.
@@ -337,6 +367,12 @@ impl StudyWriter {
             .map_err(|source| FwpiError::json(&path, source))?;
         write_atomically(&path, &text)
     }
+}
+
+/// Holds a study's lock ([`StudyWriter::lock`]) while it lives.
+#[derive(Debug)]
+pub struct StudyLock {
+    _file: std::fs::File,
 }
 
 fn append_line(path: &Path, line: &str) -> Result<()> {

@@ -10,7 +10,7 @@ use crate::value::{ValidValueGp, ValueGpConfig};
 
 /// When policy iteration stops before its iteration cap.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "kebab-case")]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum Convergence {
     /// mean((v_new − v_old)²) < `tolerance` (the paper; an absolute test, so it rarely fires
     /// on values of size 10–10³).
@@ -44,6 +44,7 @@ impl Convergence {
 
 /// When the spectral radius of γP is computed exactly (an O(N³) eigenvalue problem).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub enum SpectralRadius {
     /// Never: only the ∞-norm bound.
     Bound,
@@ -55,6 +56,7 @@ pub enum SpectralRadius {
 
 /// The evaluation operator.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub enum Operator {
     /// The paper's closed form v = (I − γP)⁻¹ r with P = W K_inv (the default).
     ClosedForm,
@@ -65,6 +67,7 @@ pub enum Operator {
 
 /// Settings of policy iteration.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct PolicyIterationConfig {
     /// Discount factor γ ∈ [0, 1) per step.
     pub gamma: f64,
