@@ -385,6 +385,21 @@ impl Agent {
                 saved.version
             )));
         }
+        let layout = &saved.layout;
+        let state_dim = layout.kinds.len();
+        if saved.models.len() != state_dim {
+            return Err(FwpiError::Invalid(format!(
+                "a saved agent needs one transition model per state dimension ({state_dim}), \
+                 has {}",
+                saved.models.len()
+            )));
+        }
+        if let Some(&d) = layout.input_dims.iter().find(|&&d| d >= state_dim) {
+            return Err(FwpiError::Invalid(format!(
+                "model input dimension {d} of a {state_dim}-dimensional state"
+            )));
+        }
+        saved.policy.check(state_dim, layout.action_dim)?;
         let jitter = JitterPolicy::default();
         let models = saved
             .models

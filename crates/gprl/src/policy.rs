@@ -54,6 +54,89 @@ fn check_depth(depth: usize) -> Result<()> {
 }
 
 impl Policy {
+    /// Checks a policy that did not come from [`Policy::new`] (e.g. read from a file) for a
+    /// system of `state_dim` state and `action_dim` action dimensions, so that acting with it
+    /// cannot fail on its own data: a non-empty grid of finite actions of `action_dim`, γ ∈ [0, 1),
+    /// a look-ahead of 1 to 3, a valid hold, a valid reward on the state's dimensions, and a
+    /// value function with one finite support state of `state_dim` per value and per β entry,
+    /// positive finite length scales (one per state dimension), signal variance and value scale,
+    /// a finite non-negative noise and a finite mean.
+    pub fn check(&self, state_dim: usize, action_dim: usize) -> Result<()> {
+        if self.actions.is_empty() {
+            return Err(GprlError::EmptyActionGrid);
+        }
+        for a in &self.actions {
+            if a.len() != action_dim {
+                return Err(GprlError::DimensionMismatch {
+                    what: "policy action against the action dimension".into(),
+                    expected: action_dim,
+                    found: a.len(),
+                });
+            }
+            check_finite("policy action", a)?;
+        }
+        if !(0.0..1.0).contains(&self.gamma) {
+            return Err(GprlError::InvalidDiscount(self.gamma));
+        }
+        check_depth(self.lookahead)?;
+        check_repeat(self.action_repeat)?;
+        self.reward.validate(Some(state_dim))?;
+        let v = &self.value;
+        let n = v.support.len();
+        if n == 0 {
+            return Err(GprlError::InvalidConfig(
+                "the value function has no support states".into(),
+            ));
+        }
+        for (what, len) in [("values", v.values.len()), ("β", v.beta.len())] {
+            if len != n {
+                return Err(GprlError::DimensionMismatch {
+                    what: format!("value function {what} against its support states"),
+                    expected: n,
+                    found: len,
+                });
+            }
+        }
+        for s in &v.support {
+            if s.len() != state_dim {
+                return Err(GprlError::DimensionMismatch {
+                    what: "value-function support state against the state dimension".into(),
+                    expected: state_dim,
+                    found: s.len(),
+                });
+            }
+            check_finite("value-function support state", s)?;
+        }
+        if v.lengthscales.len() != state_dim {
+            return Err(GprlError::DimensionMismatch {
+                what: "value-function length scales against the state dimension".into(),
+                expected: state_dim,
+                found: v.lengthscales.len(),
+            });
+        }
+        check_finite("value-function values", &v.values)?;
+        check_finite("value-function β", &v.beta)?;
+        let positive = [
+            ("length scale", v.lengthscales.as_slice()),
+            ("signal variance", std::slice::from_ref(&v.signal_variance)),
+            ("value scale", std::slice::from_ref(&v.value_scale)),
+        ];
+        for (what, xs) in positive {
+            if let Some(&x) = xs.iter().find(|&&x| !(x.is_finite() && x > 0.0)) {
+                return Err(GprlError::InvalidConfig(format!(
+                    "value-function {what} {x} must be positive and finite"
+                )));
+            }
+        }
+        if !(v.noise_variance.is_finite() && v.noise_variance >= 0.0 && v.value_mean.is_finite()) {
+            return Err(GprlError::InvalidConfig(format!(
+                "value-function noise {} and mean {} must be finite (the noise ≥ 0)",
+                v.noise_variance, v.value_mean
+            )));
+        }
+        Ok(())
+    }
+
     /// The policy of a value GP.
     pub fn new(
         value_gp: &ValueGp,
