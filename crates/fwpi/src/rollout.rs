@@ -71,9 +71,16 @@ pub enum Metric {
 }
 
 impl Metric {
-    /// The score of an episode.
-    pub fn score(&self, rollout: &Rollout) -> f64 {
-        match self {
+    /// The score of an episode (an error for a metric that does not fit the episode's states,
+    /// see [`Metric::check`], or an episode without states).
+    pub fn score(&self, rollout: &Rollout) -> Result<f64> {
+        let Some(last) = rollout.states.last() else {
+            return Err(FwpiError::Invalid("an episode without states".into()));
+        };
+        for s in &rollout.states {
+            self.check(s.len())?;
+        }
+        Ok(match self {
             Metric::SumSquaredDistance {
                 dims,
                 goal,
@@ -93,10 +100,8 @@ impl Metric {
                     .sum();
                 sum + (horizon - scored) as f64 * padding
             }
-            Metric::FinalValue { dim, scale } => {
-                scale * rollout.states.last().expect("non-empty")[*dim]
-            }
-        }
+            Metric::FinalValue { dim, scale } => scale * last[*dim],
+        })
     }
 
     /// Checks the metric against a system of `state_dim` state dimensions: every scored dimension

@@ -26,7 +26,11 @@ fn edited_agent_files_are_refused_or_act() {
 
     type Edit = fn(&mut Value);
     let edits: [(&str, Edit, &str); 8] = [
-        ("no actions", |v| v["policy"]["actions"] = Value::Array(vec![]), "empty"),
+        (
+            "no actions",
+            |v| v["policy"]["actions"] = Value::Array(vec![]),
+            "empty",
+        ),
         (
             "a ragged support state",
             |v| v["policy"]["value"]["support"][3] = serde_json::json!([0.1]),

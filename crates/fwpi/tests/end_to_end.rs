@@ -153,7 +153,7 @@ fn metrics_follow_the_experiment_definitions() {
         padding: 0.0,
     };
     // (0.2 − 0.45)² + 0.1² + 0: the start state is not scored, steps after the goal add 0.
-    assert!((mc.score(&r) - (0.0625 + 0.01)).abs() < 1e-15);
+    assert!((mc.score(&r).unwrap() - (0.0625 + 0.01)).abs() < 1e-15);
     assert_eq!(Success::ReachedGoal.of(&r, 200), Some(true));
     assert_eq!(Success::Survived.of(&r, 200), Some(false));
     let cp = Metric::SumSquaredDistance {
@@ -163,12 +163,34 @@ fn metrics_follow_the_experiment_definitions() {
         padding: 1.5,
     };
     // Two scored steps, three missing ones padded.
-    assert!((cp.score(&r) - (0.04 + 0.2025 + 3.0 * 1.5)).abs() < 1e-12);
+    assert!((cp.score(&r).unwrap() - (0.04 + 0.2025 + 3.0 * 1.5)).abs() < 1e-12);
     let wf = Metric::FinalValue {
         dim: 1,
         scale: 0.01,
     };
-    assert_eq!(wf.score(&r), 0.0);
+    assert_eq!(wf.score(&r).unwrap(), 0.0);
+    // A metric that does not fit the states is an error, not a panic.
+    let outside = Metric::SumSquaredDistance {
+        dims: vec![0, 5],
+        goal: vec![0.0, 0.0],
+        horizon: 5,
+        padding: 0.0,
+    };
+    assert!(
+        outside
+            .score(&r)
+            .unwrap_err()
+            .to_string()
+            .contains("dimension 5")
+    );
+    let beyond = Metric::FinalValue { dim: 9, scale: 1.0 };
+    assert!(beyond.score(&r).is_err());
+    let empty = Rollout {
+        states: Vec::new(),
+        actions: Vec::new(),
+        terminated: false,
+    };
+    assert!(wf.score(&empty).is_err());
     assert!(!wf.lower_is_better() && mc.lower_is_better());
     let full = Rollout {
         states: vec![vec![0.0]; 201],

@@ -15,12 +15,19 @@ use crate::study::{RunRecord, config_hash};
 
 use super::Case;
 
-/// A 100 × 100 grid over the first two dimensions of `bounds` (others at their centre).
+/// An n × n grid over the first two dimensions of `bounds` (others at their centre), row-major
+/// with the first dimension fastest; n = 1 is the box's centre.
 pub fn value_grid(bounds: &[(f64, f64)], n: usize) -> Mat<f64> {
     let dims = bounds.len();
     Mat::from_fn(n * n, dims, |r, d| {
         let (lo, hi) = bounds[d];
-        let t = |k: usize| lo + (hi - lo) * k as f64 / (n - 1) as f64;
+        let t = |k: usize| {
+            if n == 1 {
+                0.5 * (lo + hi)
+            } else {
+                lo + (hi - lo) * k as f64 / (n - 1) as f64
+            }
+        };
         match d {
             0 => t(r % n),
             1 => t(r / n),
@@ -96,7 +103,7 @@ pub fn run(experiment: &str, case: &Case, target: TargetType, seed: u64) -> Resu
         target,
         seed,
         level: case.level,
-        metric: b.metric.score(&episode),
+        metric: b.metric.score(&episode)?,
         success: b.success.of(&episode, b.max_steps),
         steps: episode.steps(),
         iterations: d.iterations,
@@ -144,4 +151,24 @@ pub fn run(experiment: &str, case: &Case, target: TargetType, seed: u64) -> Resu
         agent,
         stages,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn value_grids_span_the_box_and_one_point_is_its_centre() {
+        let bounds = [(-1.2, 0.6), (-1.0, 1.0), (0.0, 4.0)];
+        let g = value_grid(&bounds, 3);
+        assert_eq!((g.nrows(), g.ncols()), (9, 3));
+        assert_eq!((g[(0, 0)], g[(8, 1)], g[(4, 2)]), (-1.2, 1.0, 2.0));
+        assert!((g[(2, 0)] - 0.6).abs() < 1e-15);
+        let c = value_grid(&bounds, 1);
+        assert_eq!(
+            (c.nrows(), c[(0, 0)], c[(0, 1)]),
+            (1, 0.5 * (-1.2 + 0.6), 0.0)
+        );
+        assert_eq!(value_grid(&bounds, 0).nrows(), 0);
+    }
 }
