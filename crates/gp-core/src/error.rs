@@ -43,6 +43,19 @@ pub enum GpError {
         /// Why it was rejected.
         reason: String,
     },
+    /// A factorisation that went through but is numerically singular: yᵀC⁻¹y, which is ≥ 0 for
+    /// every positive-definite C, came out negative or non-finite (e.g. duplicated inputs with no
+    /// noise). The likelihood and predictions of such a factor are meaningless, so none is made.
+    #[error(
+        "the {size}×{size} covariance matrix is numerically singular: yᵀC⁻¹y = {quadratic_form:e} \
+         (add noise, or remove duplicated inputs)"
+    )]
+    NumericallySingular {
+        /// Size of the matrix.
+        size: usize,
+        /// The computed yᵀC⁻¹y.
+        quadratic_form: f64,
+    },
     /// The Cholesky factorisation failed even with the largest jitter allowed.
     #[error(
         "Cholesky factorisation of a {size}×{size} matrix failed: not positive definite even with jitter {last_jitter:e} (relative bound {max_relative:e})"

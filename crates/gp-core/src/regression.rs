@@ -130,6 +130,7 @@ impl ExactGp {
             }
         })?;
         let alpha = factor.solve_vec(y);
+        check_quadratic_form(y, &alpha)?;
         Ok(Self {
             kernel,
             noise_variance,
@@ -151,9 +152,11 @@ impl ExactGp {
             });
         }
         ensure_finite("training targets", y)?;
+        let alpha = self.factor.solve_vec(y);
+        check_quadratic_form(y, &alpha)?;
         Ok(Self {
             y: y.to_vec(),
-            alpha: self.factor.solve_vec(y),
+            alpha,
             ..self.clone()
         })
     }
@@ -406,9 +409,34 @@ pub fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
+/// yᵀC⁻¹y ≥ 0 for every positive-definite C: a negative or non-finite value means the factor
+/// is numerically singular (its pivots at round-off), and nothing computed from it can be trusted.
+fn check_quadratic_form(y: &[f64], alpha: &[f64]) -> Result<()> {
+    let q = dot(y, alpha);
+    if q.is_finite() && q >= 0.0 {
+        Ok(())
+    } else {
+        Err(GpError::NumericallySingular {
+            size: y.len(),
+            quadratic_form: q,
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_negative_or_non_finite_quadratic_form_is_a_singular_factor() {
+        assert!(check_quadratic_form(&[1.0, 2.0], &[0.5, 0.25]).is_ok());
+        for alpha in [[-1.0, 0.0], [f64::NAN, 0.0], [f64::INFINITY, 0.0]] {
+            match check_quadratic_form(&[1.0, 2.0], &alpha) {
+                Err(GpError::NumericallySingular { size: 2, .. }) => {}
+                other => panic!("{alpha:?}: {other:?}"),
+            }
+        }
+    }
     use rand::{RngExt, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
