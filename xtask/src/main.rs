@@ -171,6 +171,15 @@ enum GpCommand {
 enum EnvCommand {
     /// Step a fleet member's true dynamics: JSON lines {"state": [...], "action": [...]} on stdin,
     /// {"next_state": [...], "terminal": bool} on stdout.
+    ///
+    /// States and actions are in each environment's own units. mountain-car: state (x, v/0.07),
+    /// the velocity divided by its maximum 0.07 (not gymnasium's raw velocity), x in [−1.2, 0.6]
+    /// and v/0.07 in [−1, 1]; action: the force, clipped to [−1, 1]. cart-pole: state (x, ẋ, θ,
+    /// θ̇) in metres, m/s, radians and rad/s (gymnasium's observation); action −1 or +1 (a force of
+    /// ∓10 N, gymnasium's actions 0 and 1). wind-farm: state (upstream yaw/45°, downstream
+    /// yaw/45°, row power/10 kW), yaws in [−1, 1]; action (Δ upstream, Δ downstream) in degrees
+    /// from {−1, 0, 1}². A state outside the environment's state box is refused, as is a step
+    /// whose result is not finite.
     Step {
         /// mountain-car, cart-pole or wind-farm.
         name: String,
@@ -348,7 +357,7 @@ fn main() -> ExitCode {
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {e}");
             ExitCode::FAILURE
         }
     }

@@ -144,6 +144,17 @@ fn env_step_runs_the_true_dynamics() {
     assert_eq!(lines[1]["terminal"], true);
     let (ok, _, _) = xtask(&["env", "step", "cart-pole", "--member", "7"], input);
     assert!(!ok, "member 7 of cart-pole does not exist");
+    // A state outside the state box (here a raw 1e308) is refused with its units named, not
+    // answered with nulls.
+    let (ok, out, err) = xtask(
+        &["env", "step", "mountain-car"],
+        "{\"state\": [1e308, 0.0], \"action\": [0.0]}\n",
+    );
+    assert!(!ok && !out.contains("null"), "{out}");
+    assert!(
+        err.contains("outside mountain-car's state box") && !err.contains("panicked"),
+        "{err}"
+    );
 }
 
 #[test]

@@ -37,6 +37,24 @@ pub enum EnvError {
         /// The offending value.
         value: f64,
     },
+    /// A state outside the box the environment's states live in ([`crate::Env::state_bounds`]),
+    /// given to the JSON-lines driver: its dynamics are not defined there.
+    #[error(
+        "state[{index}] = {value:?} is outside {env}'s state box [{low:?}, {high:?}] (the state \
+         is in the environment's own units, see `cargo xtask env step --help`)"
+    )]
+    OutsideStateBox {
+        /// Environment name.
+        env: String,
+        /// Position of the entry.
+        index: usize,
+        /// The offending value.
+        value: f64,
+        /// Lower end of that dimension.
+        low: f64,
+        /// Upper end of that dimension.
+        high: f64,
+    },
     /// An action that is not an element of the environment's discrete action grid.
     #[error("action {action:?} is not in the action grid of {env} (allowed: {allowed})")]
     ActionNotInGrid {

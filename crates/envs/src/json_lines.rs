@@ -1,6 +1,6 @@
 //! The JSON-lines stepping driver behind `cargo xtask env step NAME --member K`.
 
-use crate::error::{EnvError, Result};
+use crate::error::{EnvError, Result, check_finite};
 use crate::fleet::fleet_by_name;
 use serde::{Deserialize, Serialize};
 use std::io::{BufRead, Write};
@@ -62,12 +62,29 @@ pub fn step_json_lines(
                 line: number,
                 source,
             })?;
-        let next_state = env
-            .step(&request.state, &request.action)
-            .map_err(|e| EnvError::Line {
-                line: number,
-                source: Box::new(e),
-            })?;
+        let in_line = |e: EnvError| EnvError::Line {
+            line: number,
+            source: Box::new(e),
+        };
+        if let Some(bounds) = env.state_bounds() {
+            let outside = request
+                .state
+                .iter()
+                .zip(&bounds)
+                .position(|(v, (lo, hi))| !(lo <= v && v <= hi));
+            if let Some(index) = outside {
+                return Err(in_line(EnvError::OutsideStateBox {
+                    env: env.name().to_string(),
+                    index,
+                    value: request.state[index],
+                    low: bounds[index].0,
+                    high: bounds[index].1,
+                }));
+            }
+        }
+        let next_state = env.step(&request.state, &request.action).map_err(in_line)?;
+        // No null in the output: a step that leaves the finite numbers is an error.
+        check_finite("next state", &next_state).map_err(in_line)?;
         let terminal = env.is_terminal(&next_state);
         let response = StepResponse {
             next_state,

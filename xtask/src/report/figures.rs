@@ -84,7 +84,7 @@ pub fn write_figures(
             experiment: exp.to_string(),
             both_planners,
         }),
-        Err(e) => figure_errors.push(format!("{e:#}")),
+        Err(e) => figure_errors.push(e.to_string()),
     };
     // The planners with runs of experiment `base`, and their experiments.
     let under_planners = |base: ExperimentName| -> Vec<(Planner, &ExperimentSummary)> {
