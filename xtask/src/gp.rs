@@ -77,6 +77,41 @@ pub struct Output {
     correlation: Option<Vec<Vec<f64>>>,
 }
 
+impl Output {
+    /// The output if every number in it is finite: JSON has no NaN or infinity (serde would
+    /// write `null`), and a non-finite likelihood, gradient or prediction means the input was out
+    /// of range (outputs near the float limits, length scales near zero).
+    pub fn finite(self) -> anyhow::Result<Self> {
+        fn value_finite(v: &Value) -> bool {
+            match v {
+                Value::Null => false,
+                Value::Number(n) => n.as_f64().is_some_and(f64::is_finite),
+                Value::Array(a) => a.iter().all(value_finite),
+                Value::Object(o) => o.values().all(value_finite),
+                Value::Bool(_) | Value::String(_) => true,
+            }
+        }
+        let numbers = std::iter::once(self.log_marginal_likelihood)
+            .chain([self.jitter])
+            .chain(self.mean.iter().copied())
+            .chain(self.variance.iter().copied())
+            .chain(self.correlation.iter().flatten().flatten().copied());
+        let finite = numbers.into_iter().all(f64::is_finite)
+            && value_finite(&self.gradient)
+            && self.params.as_ref().is_none_or(value_finite);
+        if finite {
+            Ok(self)
+        } else {
+            anyhow::bail!(
+                "the result is not finite (log marginal likelihood {}): the inputs are out of \
+                 the range this GP can compute with (outputs near the float limits, length \
+                 scales near 0); rescale them",
+                self.log_marginal_likelihood
+            )
+        }
+    }
+}
+
 fn parse(text: &str) -> anyhow::Result<Input> {
     serde_json::from_str(text).map_err(|e| anyhow::anyhow!("invalid input JSON: {e}"))
 }

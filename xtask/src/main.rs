@@ -202,12 +202,12 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Gp { command } => {
             let out = match command {
-                GpCommand::Eval { file } => gp::eval(&read_input(&file)?)?,
+                GpCommand::Eval { file } => gp::eval(&read_input(&file)?)?.finite()?,
                 GpCommand::Fit {
                     file,
                     restarts,
                     seed,
-                } => gp::fit(&read_input(&file)?, restarts, seed)?,
+                } => gp::fit(&read_input(&file)?, restarts, seed)?.finite()?,
             };
             let mut stdout = std::io::stdout().lock();
             serde_json::to_writer_pretty(&mut stdout, &out).map_err(anyhow::Error::from)?;

@@ -254,3 +254,27 @@ fn bench_fleet_scaling_writes_rows_fixture_and_goals() {
     assert_eq!(goals[0]["limit"].as_f64(), Some(200e-6));
     assert!(goals[0]["met"].is_boolean());
 }
+
+#[test]
+fn out_of_range_gp_inputs_are_errors_not_nulls() {
+    let input = |y: [f64; 3], lengthscale: f64| {
+        serde_json::json!({
+            "model": "single",
+            "members": [{"x": [[0.0], [1.0], [2.0]], "y": y}],
+            "noise_variance": 0.01,
+            "params": {"lengthscales": [lengthscale], "variance": 1.0},
+            "test_x": [[0.5]],
+        })
+        .to_string()
+    };
+    let (ok, out, _) = xtask(&["gp", "eval", "-"], &input([1.0, 2.0, -1.0], 1.0));
+    assert!(ok && !out.contains("null"), "{out}");
+    for (y, l, says) in [
+        ([1e160, 2e160, -1e160], 1.0, "float range"),
+        ([1.0, 2.0, -1.0], 1e-300, "not finite"),
+    ] {
+        let (ok, out, err) = xtask(&["gp", "eval", "-"], &input(y, l));
+        assert!(!ok && out.is_empty(), "{y:?}, {l}: {out}");
+        assert!(err.contains(says) && !err.contains("panicked"), "{err}");
+    }
+}

@@ -47,8 +47,9 @@ pub enum GpError {
     /// every positive-definite C, came out negative or non-finite (e.g. duplicated inputs with no
     /// noise). The likelihood and predictions of such a factor are meaningless, so none is made.
     #[error(
-        "the {size}×{size} covariance matrix is numerically singular: yᵀC⁻¹y = {quadratic_form:e} \
-         (add noise, or remove duplicated inputs)"
+        "yᵀC⁻¹y = {quadratic_form:e} is not a finite number ≥ 0: the {size}×{size} covariance \
+         matrix is numerically singular (add noise, or remove duplicated inputs) or the outputs \
+         are beyond the float range (rescale them)"
     )]
     NumericallySingular {
         /// Size of the matrix.
