@@ -172,6 +172,8 @@ pub fn reproduce(options: &Options) -> anyhow::Result<Invocation> {
     let mut skipped = 0usize;
     let writer = StudyWriter::new(&options.out, options.shard);
     let _lock = writer.lock()?;
+    // A study file that does not parse would be found only after every run: refuse it now.
+    writer.read_study()?;
     // Runs recorded under another configuration of the same case: reusing them would be stale,
     // computing beside them would mix two settings in one summary.
     let mut stale: Vec<String> = Vec::new();

@@ -366,3 +366,20 @@ fn a_line_that_is_not_utf8_is_skipped_by_resume_and_report() {
     assert_eq!(loaded.records.len(), before);
     assert_eq!(loaded.skipped_lines.len(), 1, "{:?}", loaded.skipped_lines);
 }
+
+#[test]
+fn a_corrupted_study_file_is_refused_before_any_run() {
+    let dir = Dir::new("bad-study-json");
+    let cfg = config(&dir.0);
+    let out = dir.0.join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("study.json"), "{\"invocations\": [").unwrap();
+    let (ok, err) = try_reproduce(&out, &["--config", cfg.to_str().unwrap()]);
+    assert!(!ok && err.contains("study.json"), "{err}");
+    assert_eq!(runs_written(&out), 0);
+    // Left as it was, for its owner to look at.
+    assert_eq!(
+        std::fs::read_to_string(out.join("study.json")).unwrap(),
+        "{\"invocations\": ["
+    );
+}

@@ -349,19 +349,26 @@ impl StudyWriter {
         append_line(&path, &line)
     }
 
+    /// This invocation's study file as it is (empty if there is none); an error for one that does
+    /// not parse, so that a study can refuse to start rather than find out at its end.
+    pub fn read_study(&self) -> Result<Study> {
+        let path = self.study_file();
+        match std::fs::read_to_string(&path) {
+            Ok(text) => {
+                serde_json::from_str(&text).map_err(|source| FwpiError::json(&path, source))
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Study::default()),
+            Err(e) => Err(FwpiError::io(&path, e)),
+        }
+    }
+
     /// Adds `invocation` to this invocation's study file, written atomically (a reader or an
     /// interruption never meets half a file). Each shard keeps its own file: shards finishing at
     /// the same moment would otherwise read and rewrite one study.json over each other and lose
     /// invocations. A study file that does not parse is an error and is left as it is.
     pub fn record_invocation(&self, invocation: &Invocation) -> Result<()> {
         let path = self.study_file();
-        let mut study: Study = match std::fs::read_to_string(&path) {
-            Ok(text) => {
-                serde_json::from_str(&text).map_err(|source| FwpiError::json(&path, source))?
-            }
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Study::default(),
-            Err(e) => return Err(FwpiError::io(&path, e)),
-        };
+        let mut study = self.read_study()?;
         study.invocations.push(invocation.clone());
         let text = serde_json::to_string_pretty(&study)
             .map_err(|source| FwpiError::json(&path, source))?;
