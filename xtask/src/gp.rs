@@ -276,6 +276,14 @@ pub fn eval(text: &str) -> anyhow::Result<Output> {
         "icm" => {
             let p: IcmParams = params(&input)?;
             let m = data.members();
+            // W is M rows of M: rows of another length would shift every entry after them.
+            if p.w.len() != m || p.w.iter().any(|row| row.len() != m) {
+                anyhow::bail!(
+                    "icm params: \"w\" must be {m} rows of {m} entries (one per member), got \
+                     rows of lengths {:?}",
+                    p.w.iter().map(Vec::len).collect::<Vec<_>>()
+                );
+            }
             let kernel = IcmKernel::new(m, p.w.concat(), p.kappa, p.lengthscales)
                 .map_err(anyhow::Error::from)?;
             let gp = IcmGp::new(

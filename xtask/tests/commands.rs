@@ -123,6 +123,15 @@ fn gp_eval_plain_models_and_errors() {
     assert!(!ok && err.contains("unknown model"), "{err}");
     let (ok, _, err) = xtask(&["gp", "eval", "-"], "{ not json");
     assert!(!ok && err.contains("invalid input JSON"), "{err}");
+    // ICM with ragged W rows: refused, not concatenated into a shifted W.
+    input["model"] = "icm".into();
+    input["params"] = serde_json::json!({
+        "lengthscales": [0.7, 0.9, 1.3],
+        "w": [[1.0, 0.5], [0.2, 1.0, 0.3, 0.1], [0.0, 0.4, 1.0]],
+        "kappa": [0.1, 0.1, 0.1],
+    });
+    let (ok, _, err) = xtask(&["gp", "eval", "-"], &input.to_string());
+    assert!(!ok && err.contains("3 rows of 3 entries"), "{err}");
 }
 
 #[test]

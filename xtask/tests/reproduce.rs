@@ -383,3 +383,22 @@ fn a_corrupted_study_file_is_refused_before_any_run() {
         "{\"invocations\": ["
     );
 }
+
+#[test]
+fn two_cases_of_one_benchmark_are_two_sets_of_runs() {
+    let dir = Dir::new("two-cases");
+    let mut study = tiny_study();
+    study.truncate(1);
+    let mut other = study[0].cases[0].clone();
+    other.benchmark.max_steps += 3;
+    study[0].cases.push(other);
+    study[0].runs = 2;
+    let cfg = dir.0.join("two.json");
+    std::fs::write(&cfg, serde_json::to_string(&study).unwrap()).unwrap();
+    let out = dir.0.join("out");
+    let (ok, err) = try_reproduce(&out, &["--config", cfg.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    let loaded = fwpi::study::load_records(&out).unwrap();
+    // 2 cases × 2 target types × 2 seeds, none dropped as a duplicate.
+    assert_eq!((loaded.records.len(), loaded.duplicates), (8, 0));
+}
