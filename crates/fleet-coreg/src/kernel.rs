@@ -93,13 +93,43 @@ fn kappa_derivatives(m: usize) -> impl Iterator<Item = Mat<f64>> {
 }
 
 /// The sparse fleet kernel of one target: weights, κ = α² and the shared SE length scales.
+///
+/// Read from a file it is checked as [`FleetKernel::from_kappa`] checks it (M from κ's length):
+/// a kernel that deserialises is a valid one.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "FleetKernelFields")]
 pub struct FleetKernel {
     target: usize,
     w_target: Vec<f64>,
     w_source: Vec<f64>,
     kappa: Vec<f64>,
     lengthscales: Vec<f64>,
+}
+
+/// The fields of a [`FleetKernel`] as a file has them, before they are checked.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FleetKernelFields {
+    target: usize,
+    w_target: Vec<f64>,
+    w_source: Vec<f64>,
+    kappa: Vec<f64>,
+    lengthscales: Vec<f64>,
+}
+
+impl TryFrom<FleetKernelFields> for FleetKernel {
+    type Error = FleetError;
+
+    fn try_from(f: FleetKernelFields) -> Result<Self> {
+        Self::from_kappa(
+            f.kappa.len(),
+            f.target,
+            f.w_target,
+            f.w_source,
+            f.kappa,
+            f.lengthscales,
+        )
+    }
 }
 
 impl FleetKernel {
@@ -338,12 +368,32 @@ impl FleetKernel {
 
 /// The full-rank intrinsic coregionalization model G = W Wᵀ + diag(κ), W of size M × M
 /// (supplement, Appendix D).
+///
+/// Read from a file it is checked as [`IcmKernel::new`] checks it (M from κ's length).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "IcmKernelFields")]
 pub struct IcmKernel {
     /// W, row-major (W[i][j] at i·M + j).
     w: Vec<f64>,
     kappa: Vec<f64>,
     lengthscales: Vec<f64>,
+}
+
+/// The fields of an [`IcmKernel`] as a file has them, before they are checked.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct IcmKernelFields {
+    w: Vec<f64>,
+    kappa: Vec<f64>,
+    lengthscales: Vec<f64>,
+}
+
+impl TryFrom<IcmKernelFields> for IcmKernel {
+    type Error = FleetError;
+
+    fn try_from(f: IcmKernelFields) -> Result<Self> {
+        Self::new(f.kappa.len(), f.w, f.kappa, f.lengthscales)
+    }
 }
 
 impl IcmKernel {
