@@ -25,7 +25,8 @@
 //!    `](#anchor)`, must name an `<a id="…">` (or `name`) of the file or the GitHub slug of one
 //!    of its headings.
 //! 4. **any mention of the `shared` directory next to the repository** (the design notes and
-//!    data that live outside it), written as the parent-relative path [`OUTSIDE`].
+//!    data that live outside it), written as the parent-relative path [`OUTSIDE`] or as one of
+//!    its folders ([`OUTSIDE_FOLDERS`]).
 
 use std::collections::{BTreeSet, HashMap};
 use std::path::{Path, PathBuf};
@@ -45,6 +46,15 @@ const GENERATED: [&str; 4] = [
 /// The path that leads out of the repository to the design notes (split so that this file
 /// does not mention it).
 const OUTSIDE: &str = concat!("..", "/shared");
+
+/// The folders of that directory, named without the parent step (`shared/fixtures/…`): a
+/// mention is still a pointer outside the repository (split as [`OUTSIDE`] is).
+const OUTSIDE_FOLDERS: [&str; 4] = [
+    concat!("shared", "/fixtures/"),
+    concat!("shared", "/data/"),
+    concat!("shared", "/design/"),
+    concat!("shared", "/paper/"),
+];
 
 /// Directories of the root that hold study output.
 const OUTPUT_DIRS: [&str; 2] = ["results", "results-quick"];
@@ -466,5 +476,10 @@ fn check_file(root: &Path, file: &Path, text: &str, docs: &mut Docs, offences: &
     }
     for (at, _) in text.match_indices(OUTSIDE) {
         offence(at, format!("`{OUTSIDE}` points outside the repository"));
+    }
+    for folder in OUTSIDE_FOLDERS {
+        for (at, _) in text.match_indices(folder) {
+            offence(at, format!("`{folder}` points outside the repository"));
+        }
     }
 }

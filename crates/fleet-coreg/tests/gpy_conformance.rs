@@ -1,5 +1,5 @@
-//! Conformance with GPy on the fleet of three in `tests/data/gpy_fleet_m3.json` (a copy of
-//! `shared/fixtures/gpy_fleet_m3.json`): log likelihood, gradient and predictions at fixed
+//! Conformance with GPy on the fleet of three in `tests/data/gpy_fleet_m3.json` (GPy's numbers
+//! for one fleet problem, kept in the repository): log likelihood, gradient and predictions at fixed
 //! hyperparameters, and the best log likelihood over restarts at a fixed noise of 1.01e-6.
 
 use fleet_coreg::{CoregFitConfig, FleetData, FleetGp, FleetKernel, SolverKind};
