@@ -47,8 +47,9 @@ const GENERATED: [&str; 4] = [
 /// does not mention it).
 const OUTSIDE: &str = concat!("..", "/shared");
 
-/// The folders of that directory, named without the parent step (`shared/fixtures/…`): a
-/// mention is still a pointer outside the repository (split as [`OUTSIDE`] is).
+/// The folders of that directory, named without the parent step (its fixtures, data, design
+/// notes and paper): a mention is still a pointer outside the repository (split as [`OUTSIDE`]
+/// is).
 const OUTSIDE_FOLDERS: [&str; 4] = [
     concat!("shared", "/fixtures/"),
     concat!("shared", "/data/"),
