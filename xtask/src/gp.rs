@@ -91,12 +91,12 @@ impl Output {
                 Value::Bool(_) | Value::String(_) => true,
             }
         }
-        let numbers = std::iter::once(self.log_marginal_likelihood)
-            .chain([self.jitter])
+        let mut numbers = [self.log_marginal_likelihood, self.jitter]
+            .into_iter()
             .chain(self.mean.iter().copied())
             .chain(self.variance.iter().copied())
             .chain(self.correlation.iter().flatten().flatten().copied());
-        let finite = numbers.into_iter().all(f64::is_finite)
+        let finite = numbers.all(f64::is_finite)
             && value_finite(&self.gradient)
             && self.params.as_ref().is_none_or(value_finite);
         if finite {

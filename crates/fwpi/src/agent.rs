@@ -426,26 +426,15 @@ impl Agent {
 
     /// Writes the agent as JSON.
     pub fn save(&self, path: &Path) -> Result<()> {
-        let text = serde_json::to_string(&self.to_saved()?).map_err(|source| FwpiError::Json {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        std::fs::write(path, text).map_err(|source| FwpiError::Io {
-            path: path.to_path_buf(),
-            source,
-        })
+        let text = serde_json::to_string(&self.to_saved()?)
+            .map_err(|source| FwpiError::json(path, source))?;
+        std::fs::write(path, text).map_err(|source| FwpiError::io(path, source))
     }
 
     /// Reads an agent written by [`Agent::save`].
     pub fn load(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|source| FwpiError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        let saved = serde_json::from_str(&text).map_err(|source| FwpiError::Json {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text = std::fs::read_to_string(path).map_err(|source| FwpiError::io(path, source))?;
+        let saved = serde_json::from_str(&text).map_err(|source| FwpiError::json(path, source))?;
         Self::from_saved(saved)
     }
 }

@@ -37,6 +37,16 @@ impl BenchmarkName {
             BenchmarkName::WindFarm => "wind-farm",
         }
     }
+
+    /// The axis label of the benchmark's metric: what it measures, in the benchmark's state
+    /// dimensions, and which way is better.
+    pub fn metric_label(self) -> &'static str {
+        match self {
+            BenchmarkName::WindFarm => "final power (MW), higher is better",
+            BenchmarkName::MountainCar => "Σ_t ‖(x, v/0.07) − goal‖², lower is better",
+            BenchmarkName::CartPole => "Σ_t (x² + θ²), failed steps padded, lower is better",
+        }
+    }
 }
 
 impl fmt::Display for BenchmarkName {

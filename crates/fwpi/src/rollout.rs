@@ -149,7 +149,7 @@ impl Metric {
     }
 
     /// An axis label of the metric that names its kind and direction, whatever the
-    /// benchmark ([`crate::Benchmark::metric_label`] names the state dimensions of the paper's).
+    /// benchmark ([`crate::BenchmarkName::metric_label`] names the state dimensions of the paper's).
     pub fn label(&self) -> &'static str {
         match self {
             Metric::SumSquaredDistance { .. } => "Σ squared distance to the goal, lower is better",
@@ -193,17 +193,20 @@ mod tests {
             "Σ squared distance to the goal, lower is better"
         );
         assert_eq!(
-            mc.metric_label(),
+            mc.name.metric_label(),
             "Σ_t ‖(x, v/0.07) − goal‖², lower is better"
         );
         let wind = Benchmark::wind_farm();
         assert_eq!(wind.metric.label(), "final value, higher is better");
-        assert_eq!(wind.metric_label(), "final power (MW), higher is better");
+        assert_eq!(
+            wind.name.metric_label(),
+            "final power (MW), higher is better"
+        );
         // Every benchmark of the study has a label that says which way is better, and says it
         // the way its metric orders runs.
         for e in Experiment::all() {
             for c in &e.cases {
-                let label = c.benchmark.metric_label();
+                let label = c.benchmark.name.metric_label();
                 let lower = c.benchmark.metric.lower_is_better();
                 assert_eq!(
                     label.ends_with("lower is better"),

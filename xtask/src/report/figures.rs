@@ -6,7 +6,7 @@ use std::path::Path;
 use fwpi::study::paper::wind_reference;
 use fwpi::study::{
     CaseSummary, ExperimentSummary, Summary, TARGET_ORDER, TargetStats, base_name, dim_name,
-    experiment_metric_label, member_labels, metric_label, num, opt_num, output_dim_names,
+    experiment_metric_label, member_labels, num, opt_num, output_dim_names,
 };
 use fwpi::{BenchmarkName, Experiment, ExperimentName, Metric, Planner, TargetType};
 
@@ -125,7 +125,7 @@ pub fn write_figures(
                 Some(BoxPanel {
                     title: planner_title(planner).into(),
                     x_label: "target type".into(),
-                    y_label: metric_label(benchmark),
+                    y_label: benchmark.metric_label().to_string(),
                     groups,
                     ref_lines: if wind {
                         vec![
@@ -321,7 +321,7 @@ pub fn write_figures(
             .map(|c| BoxPanel {
                 title: c.key.clone().unwrap_or(c.benchmark.to_string()),
                 x_label: "target type".into(),
-                y_label: metric_label(c.benchmark),
+                y_label: c.benchmark.metric_label().to_string(),
                 groups: c
                     .targets
                     .iter()
@@ -415,7 +415,7 @@ pub fn write_figures(
             plot::LinePanel {
                 title: "median metric".into(),
                 x_label: "target samples".into(),
-                y_label: metric_label(bench),
+                y_label: bench.metric_label().to_string(),
                 log_x: true,
                 y_range: None,
                 lines: median_lines,

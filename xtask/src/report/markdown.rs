@@ -10,8 +10,8 @@ use fwpi::study::{
 };
 use fwpi::study::{
     Claim, ExperimentSummary, Loaded, Nesting, Study, Summary, TARGET_ORDER, TargetStats, dim_name,
-    experiment_metric_label, fixed2, level_label, metric_label, num, opt_num, output_dim_names,
-    pct, plain, stats::quartiles,
+    experiment_metric_label, fixed2, level_label, num, opt_num, output_dim_names, pct, plain,
+    stats::quartiles,
 };
 use fwpi::{BenchmarkName, Experiment, ExperimentName, Planner, StablePlanner, TargetType, envs};
 
@@ -549,7 +549,7 @@ pub(super) fn render(
         let metric = if e.nesting == Nesting::Benchmark {
             e.cases
                 .iter()
-                .map(|c| format!("{} {}", c.benchmark, metric_label(c.benchmark)))
+                .map(|c| format!("{} {}", c.benchmark, c.benchmark.metric_label()))
                 .collect::<Vec<_>>()
                 .join("; ")
         } else {

@@ -113,16 +113,6 @@ fn pi_config(max_iterations: usize, tolerance: f64) -> PolicyIterationConfig {
 }
 
 impl Benchmark {
-    /// The axis label of the benchmark's metric: what it measures, in the benchmark's state
-    /// dimensions, and which way is better.
-    pub fn metric_label(&self) -> &'static str {
-        match self.name {
-            BenchmarkName::WindFarm => "final power (MW), higher is better",
-            BenchmarkName::MountainCar => "Σ_t ‖(x, v/0.07) − goal‖², lower is better",
-            BenchmarkName::CartPole => "Σ_t (x² + θ²), failed steps padded, lower is better",
-        }
-    }
-
     /// The benchmark `name` as the paper runs it.
     pub fn paper(name: BenchmarkName) -> Self {
         match name {

@@ -56,11 +56,6 @@ pub fn member_labels(m: usize) -> Vec<String> {
         .collect()
 }
 
-/// The metric's axis label of a benchmark ([`Benchmark::metric_label`]).
-pub fn metric_label(benchmark: BenchmarkName) -> String {
-    Benchmark::paper(benchmark).metric_label().into()
-}
-
 /// The metric's axis label of an experiment: its first benchmark's, or "metric" for an
 /// experiment that is not a built-in one.
 pub fn experiment_metric_label(name: &str) -> String {
@@ -68,7 +63,10 @@ pub fn experiment_metric_label(name: &str) -> String {
         .iter()
         .find(|e| e.name == name)
         .and_then(|e| e.cases.first())
-        .map_or_else(|| "metric".into(), |c| metric_label(c.benchmark.name))
+        .map_or_else(
+            || "metric".into(),
+            |c| c.benchmark.name.metric_label().into(),
+        )
 }
 
 /// An experiment's name without the planner suffix (`mountain-car-stable` → `mountain-car`).

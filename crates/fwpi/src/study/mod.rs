@@ -35,8 +35,7 @@ pub use claims::{
 };
 pub use format::{fixed2, num, opt_num, pct, plain};
 pub use labels::{
-    base_name, dim_name, experiment_metric_label, level_label, member_labels, metric_label,
-    output_dim_names,
+    base_name, dim_name, experiment_metric_label, level_label, member_labels, output_dim_names,
 };
 pub use record::{RunKey, RunRecord, RunSpec, config_hash};
 pub use store::{
