@@ -2,7 +2,8 @@
 //!
 //! Models: `fleet` (the sparse fleet kernel, target `target`), `icm` (full-rank W Wᵀ + diag(κ)),
 //! `single` (a plain SE GP on the target's samples) and `joint` (a plain SE GP on all samples
-//! pooled). `noise_variance` is added to the diagonal exactly (and held fixed by `fit`).
+//! pooled). A given `noise_variance` is added to the diagonal exactly (and held fixed by `fit`);
+//! without one, `fit` learns it with the other hyperparameters and `eval` refuses the input.
 
 use fleet_coreg::{CoregFitConfig, FleetData, FleetGp, FleetKernel, IcmGp, IcmKernel, SolverKind};
 use gp_core::faer::Mat;
@@ -25,7 +26,9 @@ struct Input {
     #[serde(default)]
     target: usize,
     members: Vec<Member>,
-    noise_variance: f64,
+    /// σ²; absent or `null`: learned by `fit`, an error for `eval`.
+    #[serde(default)]
+    noise_variance: Option<f64>,
     #[serde(default)]
     params: Option<Value>,
     #[serde(default)]
@@ -72,6 +75,9 @@ pub struct Output {
     variance: Vec<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     params: Option<Value>,
+    /// The noise variance `fit` held fixed or learned (`eval` prints none: it is the input's).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    noise_variance: Option<f64>,
     jitter: f64,
     #[serde(skip_serializing_if = "Option::is_none")]
     correlation: Option<Vec<Vec<f64>>>,
@@ -93,6 +99,7 @@ impl Output {
         }
         let mut numbers = [self.log_marginal_likelihood, self.jitter]
             .into_iter()
+            .chain(self.noise_variance)
             .chain(self.mean.iter().copied())
             .chain(self.variance.iter().copied())
             .chain(self.correlation.iter().flatten().flatten().copied());
@@ -113,7 +120,48 @@ impl Output {
 }
 
 fn parse(text: &str) -> anyhow::Result<Input> {
-    serde_json::from_str(text).map_err(|e| anyhow::anyhow!("invalid input JSON: {e}"))
+    let input: Input =
+        serde_json::from_str(text).map_err(|e| anyhow::anyhow!("invalid input JSON: {e}"))?;
+    // JSON cannot spell NaN or infinity (and serde_json refuses numbers beyond the float
+    // range), so only a negative variance can get here; checked up front so the error names
+    // the field rather than a model's internal parameter.
+    if let Some(v) = input.noise_variance
+        && !(v.is_finite() && v >= 0.0)
+    {
+        anyhow::bail!("\"noise_variance\" is {v}: a variance must be finite and ≥ 0");
+    }
+    Ok(input)
+}
+
+/// The first start of a learned noise variance: 10% of the variance of the outputs the model is
+/// fitted to. Relative to the outputs, so the start does not depend on their units; a tenth
+/// says "most of the spread is signal" without starting near σ² = 0, where a plain GP's first
+/// start can stay in the optimum that interpolates the noise (measured on 40 samples of
+/// sin x + 0.1·N(0, 1) without restarts: from 1e-6 or 1e-3 of the output variance, 4 and 3 of
+/// 4 data sets ended there, log likelihoods −11 to −45 against +18 to +32; from 0.1 or 1, none).
+/// The random restarts range over 1%–100% of the output variance. Outputs without spread (one
+/// sample, or all equal) start at 0.1, as if their variance were 1 (gp-core's restarts make the
+/// same substitution).
+fn initial_noise_variance(y: &[f64]) -> f64 {
+    let n = y.len() as f64;
+    let mean = y.iter().sum::<f64>() / n;
+    let var = y.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
+    0.1 * if var.is_finite() && var > 0.0 {
+        var
+    } else {
+        1.0
+    }
+}
+
+/// How `fit` treats the noise variance: fixed at the given value, or learned from
+/// [`initial_noise_variance`] of `y` (the outputs the model is fitted to).
+fn noise_setting(input: &Input, y: &[f64]) -> ParamSetting {
+    match input.noise_variance {
+        Some(v) => ParamSetting::Fixed(v),
+        None => ParamSetting::Free {
+            initial: initial_noise_variance(y),
+        },
+    }
 }
 
 fn rows(m: &Mat<f64>) -> Vec<Vec<f64>> {
@@ -193,6 +241,7 @@ fn fleet_output(gp: &FleetGp, x_star: &Mat<f64>, with_params: bool) -> anyhow::R
                 "alpha": k.alpha(), "G": rows(&gp.g()),
             })
         }),
+        noise_variance: with_params.then(|| gp.noise_variance()),
         jitter: gp.jitter(),
         correlation: Some(rows(&gp.correlation())),
     })
@@ -215,6 +264,7 @@ fn icm_output(gp: &IcmGp, x_star: &Mat<f64>, with_params: bool) -> anyhow::Resul
         params: with_params.then(|| {
             json!({ "lengthscales": k.lengthscales(), "w": w_rows(k.w()), "kappa": k.kappa(), "G": rows(&gp.g()) })
         }),
+        noise_variance: with_params.then(|| gp.noise_variance()),
         jitter: gp.jitter(),
         correlation: Some(rows(&gp.correlation())),
     })
@@ -237,6 +287,7 @@ fn plain_output(
         params: with_params.then(|| {
             json!({ "lengthscales": gp.kernel().lengthscales(), "variance": gp.kernel().variance() })
         }),
+        noise_variance: with_params.then(|| gp.noise_variance()),
         jitter: gp.jitter(),
         correlation: None,
     })
@@ -246,6 +297,12 @@ fn plain_output(
 /// noise variance goes onto the diagonal exactly, or the command fails).
 pub fn eval(text: &str) -> anyhow::Result<Output> {
     let input = parse(text)?;
+    let noise_variance = input.noise_variance.ok_or_else(|| {
+        anyhow::anyhow!(
+            "eval needs \"noise_variance\" (the observation noise variance to put on the \
+             diagonal); only fit can learn it when it is absent"
+        )
+    })?;
     let data = data_of(&input)?;
     let x_star = test_inputs(&input, data.dims())?;
     let exact = JitterPolicy::none();
@@ -266,7 +323,7 @@ pub fn eval(text: &str) -> anyhow::Result<Output> {
                 data,
                 input.target,
                 kernel,
-                input.noise_variance,
+                noise_variance,
                 solver_of(&input)?,
                 &exact,
             )
@@ -290,7 +347,7 @@ pub fn eval(text: &str) -> anyhow::Result<Output> {
                 data,
                 input.target,
                 kernel,
-                input.noise_variance,
+                noise_variance,
                 SolverKind::Dense,
                 &exact,
             )
@@ -302,7 +359,7 @@ pub fn eval(text: &str) -> anyhow::Result<Output> {
             let (x, y) = plain_training_set(&input, &data)?;
             let kernel =
                 SquaredExponential::new(p.variance, p.lengthscales).map_err(anyhow::Error::from)?;
-            let gp = ExactGp::fit(x.as_ref(), &y, kernel, input.noise_variance, &exact)
+            let gp = ExactGp::fit(x.as_ref(), &y, kernel, noise_variance, &exact)
                 .map_err(anyhow::Error::from)?;
             plain_output(&input.model, &gp, &x_star, false)
         }
@@ -312,15 +369,18 @@ pub fn eval(text: &str) -> anyhow::Result<Output> {
     }
 }
 
-/// `gp fit`: evidence maximisation at the fixed noise variance, then `eval` at the optimum.
+/// `gp fit`: evidence maximisation (at the given noise variance, or learning it too when none is
+/// given), then `eval` at the optimum.
 pub fn fit(text: &str, restarts: usize, seed: u64) -> anyhow::Result<Output> {
     let input = parse(text)?;
     let data = data_of(&input)?;
     let x_star = test_inputs(&input, data.dims())?;
     let restarts = input.restarts.unwrap_or(restarts);
     let mut rng = ChaCha8Rng::seed_from_u64(input.seed.unwrap_or(seed));
+    // fleet and icm fit every member's samples, so a learned noise starts from their pooled
+    // output variance.
     let config = CoregFitConfig {
-        noise_variance: ParamSetting::Fixed(input.noise_variance),
+        noise_variance: noise_setting(&input, &data.pooled().1),
         restarts,
         solver: solver_of(&input)?,
         ..Default::default()
@@ -341,7 +401,7 @@ pub fn fit(text: &str, restarts: usize, seed: u64) -> anyhow::Result<Output> {
         "single" | "joint" => {
             let (x, y) = plain_training_set(&input, &data)?;
             let cfg = GpFitConfig {
-                noise_variance: ParamSetting::Fixed(input.noise_variance),
+                noise_variance: noise_setting(&input, &y),
                 signal_variance: ParamSetting::Free { initial: 0.5 },
                 restarts,
                 ..Default::default()

@@ -155,6 +155,8 @@ enum GpCommand {
         file: PathBuf,
     },
     /// Fit the hyperparameters by evidence maximisation, then evaluate at the optimum.
+    ///
+    /// Without a `noise_variance` in the input, the noise variance is learned too.
     Fit {
         /// Input JSON file (`-` for stdin).
         file: PathBuf,

@@ -1,9 +1,12 @@
-//! The xtask commands as a user runs them: `gp eval`, `gp fit` against GPy's fixture, `env step`,
-//! `reproduce --print-config`, `bench fleet-scaling`.
+//! The xtask commands as a user runs them: `gp eval`, `gp fit` against GPy's fixture and on noisy
+//! data without a given noise variance, `env step`, `reproduce --print-config`,
+//! `bench fleet-scaling`.
 
 use std::io::Write;
 use std::process::{Command, Stdio};
 
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
 use serde_json::Value;
 
 const FIXTURE: &str = concat!(
@@ -285,5 +288,104 @@ fn out_of_range_gp_inputs_are_errors_not_nulls() {
         let (ok, out, err) = xtask(&["gp", "eval", "-"], &input(y, l));
         assert!(!ok && out.is_empty(), "{y:?}, {l}: {out}");
         assert!(err.contains(says) && !err.contains("panicked"), "{err}");
+    }
+}
+
+/// y = a·sin(x) + 0.1·N(0, 1) at `n` evenly spaced x in [lo, hi]: outputs with a true noise
+/// variance of 0.01 (a seeded generator makes the data, and so the fits, reproducible).
+fn noisy_sine(rng: &mut ChaCha8Rng, n: usize, (lo, hi): (f64, f64), a: f64) -> Value {
+    let x: Vec<f64> = (0..n)
+        .map(|i| lo + (hi - lo) * i as f64 / (n - 1) as f64)
+        .collect();
+    let y: Vec<f64> = x
+        .iter()
+        .map(|x| a * x.sin() + 0.1 * gp_core::standard_normal(rng))
+        .collect();
+    serde_json::json!({"x": x.iter().map(|x| [x]).collect::<Vec<_>>(), "y": y})
+}
+
+fn fit_output(input: &Value) -> Value {
+    let (ok, out, err) = xtask(&["gp", "fit", "-"], &input.to_string());
+    assert!(ok, "{err}");
+    serde_json::from_str(&out).unwrap()
+}
+
+#[test]
+fn gp_fit_learns_the_noise_variance_when_none_is_given() {
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let single = serde_json::json!({
+        "model": "single",
+        "members": [noisy_sine(&mut rng, 40, (0.0, 6.0), 1.0)],
+    });
+    // Three members with the same noise (fleet and icm have one σ² for all): the target
+    // sparse, the sources dense and scaled.
+    let fleet = serde_json::json!({
+        "model": "fleet",
+        "members": [
+            noisy_sine(&mut rng, 12, (0.0, 6.0), 1.0),
+            noisy_sine(&mut rng, 40, (0.1, 6.1), 0.8),
+            noisy_sine(&mut rng, 40, (-0.1, 5.9), 1.3),
+        ],
+    });
+    let mut icm = fleet.clone();
+    icm["model"] = "icm".into();
+    // `null` means the same as leaving the field out.
+    let mut null = single.clone();
+    null["noise_variance"] = Value::Null;
+    assert_eq!(fit_output(&null), fit_output(&single));
+    for input in [single, fleet, icm] {
+        let model = input["model"].as_str().unwrap();
+        let learned = fit_output(&input);
+        let noise = learned["noise_variance"].as_f64().unwrap();
+        // Measured: single 0.0070, fleet 0.0110, icm 0.0117 (0.0070–0.0123 over seeds 3–7 for
+        // single and fleet): 40 or 92 noisy samples pin σ² down to well within a factor of 3.
+        assert!(
+            noise > 0.01 / 3.0 && noise < 0.01 * 3.0,
+            "{model}: learned σ² = {noise}"
+        );
+        // Every fixed noise is one point of the learned fit's space, so the learned evidence is
+        // at least the evidence at a fixed tiny noise (an interpolating fit) and at the true one
+        // (which checks that the optimiser reached the maximum along σ², not just near it).
+        let lml = learned["log_marginal_likelihood"].as_f64().unwrap();
+        for given in [1e-6, 0.01] {
+            let mut input = input.clone();
+            input["noise_variance"] = given.into();
+            let fixed = fit_output(&input);
+            assert_eq!(fixed["noise_variance"].as_f64(), Some(given), "{model}");
+            let fixed_lml = fixed["log_marginal_likelihood"].as_f64().unwrap();
+            assert!(
+                lml >= fixed_lml,
+                "{model}: learned σ² = {noise} reached {lml}, σ² = {given} {fixed_lml}"
+            );
+        }
+    }
+}
+
+#[test]
+fn gp_noise_variance_is_required_by_eval_and_never_negative() {
+    let input = serde_json::json!({
+        "model": "single",
+        "members": [{"x": [[0.0], [1.0], [2.0]], "y": [1.0, 2.0, -1.0]}],
+        "params": {"lengthscales": [1.0], "variance": 1.0},
+    });
+    let mut null = input.clone();
+    null["noise_variance"] = Value::Null;
+    for input in [&input, &null] {
+        let (ok, out, err) = xtask(&["gp", "eval", "-"], &input.to_string());
+        assert!(!ok && out.is_empty(), "{out}");
+        assert!(
+            err.contains("eval needs \"noise_variance\"") && !err.contains("panicked"),
+            "{err}"
+        );
+    }
+    let mut negative = input.clone();
+    negative["noise_variance"] = (-0.01).into();
+    for command in ["eval", "fit"] {
+        let (ok, out, err) = xtask(&["gp", command, "-"], &negative.to_string());
+        assert!(!ok && out.is_empty(), "{command}: {out}");
+        assert!(
+            err.contains("\"noise_variance\" is -0.01") && err.contains("≥ 0"),
+            "{command}: {err}"
+        );
     }
 }
