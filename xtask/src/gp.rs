@@ -1,4 +1,5 @@
-//! `cargo xtask gp eval|fit`: the JSON conformance interface of `docs/architecture.md`.
+//! `cargo xtask gp eval|fit`: the JSON conformance interface; its schema (every input and output
+//! field, the errors, examples) is `docs/gp-json.md`.
 //!
 //! Models: `fleet` (the sparse fleet kernel, target `target`), `icm` (full-rank W Wᵀ + diag(κ)),
 //! `single` (a plain SE GP on the target's samples) and `joint` (a plain SE GP on all samples

@@ -23,7 +23,7 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// GP conformance commands (JSON in, JSON out).
+    /// GP conformance commands (JSON in, JSON out; the schema is docs/gp-json.md).
     Gp {
         #[command(subcommand)]
         command: GpCommand,
