@@ -22,6 +22,7 @@ struct Member {
 }
 
 #[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
 struct Input {
     model: String,
     #[serde(default)]

@@ -388,4 +388,15 @@ fn gp_noise_variance_is_required_by_eval_and_never_negative() {
             "{command}: {err}"
         );
     }
+    // A misspelt optional field is an error, not its default.
+    let mut misspelt = input.clone();
+    misspelt["noise_variance"] = 0.01.into();
+    misspelt["restart"] = 3.into();
+    for command in ["eval", "fit"] {
+        let (ok, _, err) = xtask(&["gp", command, "-"], &misspelt.to_string());
+        assert!(
+            !ok && err.contains("unknown field `restart`"),
+            "{command}: {err}"
+        );
+    }
 }

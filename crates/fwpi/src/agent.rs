@@ -8,7 +8,7 @@ use std::time::Instant;
 use envs::{Env, Termination, Transition};
 use gp_core::JitterPolicy;
 use gprl::{
-    Absorbing, IterationRecord, Policy, PolicyIterationConfig, Problem, Reward, SupportSet,
+    Absorbing, IterationRecord, Policy, PolicyIterationConfig, Problem, SupportSet,
     TransitionModel, policy_iteration,
 };
 use rand::Rng;
@@ -19,6 +19,7 @@ use crate::model::{
     DimModel, ModelConfig, SavedModel, StateLayout, TargetType, TrueDynamics, fit_dimension,
     transition_model,
 };
+use crate::problem::{Units, ValidProblem};
 
 /// Everything Algorithm 1 needs besides the data.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -124,6 +125,8 @@ pub struct Agent {
     pub target: usize,
     /// Which state dimensions feed the models.
     pub layout: StateLayout,
+    /// The units of the data it learned from ([`Agent::act_on_observation`]).
+    pub units: Units,
     /// One fitted model per state dimension.
     pub models: Vec<Arc<DimModel>>,
     /// The greedy policy (value function, actions, reward, γ).
@@ -145,26 +148,19 @@ impl std::fmt::Debug for Agent {
     }
 }
 
-/// The reward of an environment as gprl wants it.
-pub fn reward_of(env: &dyn Env) -> Result<Reward> {
-    let r = env.reward();
-    Ok(Reward::new(r.dims, r.goal, r.sigma)?)
-}
-
-/// Algorithm 1: fits one transition model per state dimension from the fleet's batches
-/// (member order; `target` indexes them) for `target_type`, then runs GP policy iteration on
-/// `support` with `env`'s reward and action grid (`env` is the target's environment: only its
-/// declared structure is used, never its dynamics).
+/// Algorithm 1: fits one transition model per state dimension from the fleet's batches (model
+/// units, member order; `target` indexes them) for `target_type`, then runs GP policy iteration
+/// on `support` with the problem's reward, action grid and terminal states. Nothing of a
+/// simulator is used: a [`ValidProblem`] is all the learner knows of the system.
 ///
 /// Random draws, in order: the model initialisations (dimension by dimension), then the value
 /// GP's restarts, if any.
 pub fn learn<R: Rng>(
-    env: &dyn Env,
+    problem: &ValidProblem,
     batches: &[Vec<Transition>],
     target: usize,
     target_type: TargetType,
     support: &SupportSet,
-    config: &LearnConfig,
     rng: &mut R,
 ) -> Result<Agent> {
     if batches.is_empty() {
@@ -175,9 +171,10 @@ pub fn learn<R: Rng>(
             "the target {target} needs at least one transition"
         )));
     }
-    let layout = StateLayout::of(env);
+    let layout = problem.layout().clone();
+    let config = problem.learn();
     let start = Instant::now();
-    let models = (0..env.state_dim())
+    let models = (0..problem.state_dim())
         .map(|e| {
             fit_dimension(batches, &layout, e, target, target_type, &config.model, rng)
                 .map(Arc::new)
@@ -193,26 +190,26 @@ pub fn learn<R: Rng>(
         dynamics,
         fit_seconds,
     };
-    plan(env, model, support, config, rng)
+    plan(problem, model, support, rng)
 }
 
 /// Policy iteration with the target's *true* dynamics as a zero-variance model (the oracle
 /// target type): what GPRL achieves with a perfect transition model. A diagnostic, not a learner.
 pub fn learn_with_true_dynamics<R: Rng>(
     env: Arc<dyn Env>,
+    problem: &ValidProblem,
     support: &SupportSet,
-    config: &LearnConfig,
     rng: &mut R,
 ) -> Result<Agent> {
     let model = PlanningModel {
         target_type: TargetType::Oracle,
         target: 0,
-        layout: StateLayout::of(env.as_ref()),
+        layout: problem.layout().clone(),
         models: Vec::new(),
-        dynamics: Box::new(TrueDynamics(env.clone())),
+        dynamics: Box::new(TrueDynamics(env)),
         fit_seconds: 0.0,
     };
-    plan(env.as_ref(), model, support, config, rng)
+    plan(problem, model, support, rng)
 }
 
 /// The transition model an agent plans with, and what the agent keeps of how it was made.
@@ -228,12 +225,12 @@ struct PlanningModel {
 
 /// Runs policy iteration with `model` on `support` and wraps the result as an [`Agent`].
 fn plan<R: Rng>(
-    env: &dyn Env,
+    problem: &ValidProblem,
     model: PlanningModel,
     support: &SupportSet,
-    config: &LearnConfig,
     rng: &mut R,
 ) -> Result<Agent> {
+    let config = problem.learn();
     let PlanningModel {
         target_type,
         target,
@@ -242,11 +239,11 @@ fn plan<R: Rng>(
         dynamics,
         fit_seconds,
     } = model;
-    let reward = reward_of(env)?;
-    let actions = env.actions();
+    let reward = problem.reward().clone();
+    let actions = problem.actions().to_vec();
     let start = Instant::now();
-    let absorbing_fn = |s: &[f64]| env.is_terminal(s);
-    let absorbing_value = match env.termination() {
+    let absorbing_fn = |s: &[f64]| problem.is_terminal(s);
+    let absorbing_value = match problem.termination() {
         Termination::Absorbing { value } if config.termination => Some(value),
         Termination::Goal if config.goal == GoalInPlanning::Absorbing => {
             Some(reward.peak() / (1.0 - config.policy_iteration.gamma))
@@ -257,14 +254,14 @@ fn plan<R: Rng>(
         is_absorbing: &absorbing_fn,
         value,
     });
-    let problem = Problem {
+    let planning = Problem {
         model: dynamics.as_ref(),
         support,
         actions: &actions,
         reward: &reward,
         absorbing,
     };
-    let result = policy_iteration(&problem, &config.policy_iteration, rng)?;
+    let result = policy_iteration(&planning, &config.policy_iteration, rng)?;
     let policy_iteration_seconds = start.elapsed().as_secs_f64();
     let policy = Policy::new(
         &result.value_gp,
@@ -299,6 +296,7 @@ fn plan<R: Rng>(
         target_type,
         target,
         layout,
+        units: problem.units().clone(),
         models,
         policy,
         timings,
@@ -318,6 +316,9 @@ pub struct SavedAgent {
     pub target: usize,
     /// State layout of the models.
     pub layout: StateLayout,
+    /// The units of the data the agent learned from (absent in older files: model units).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub units: Option<Units>,
     /// The transition models.
     pub models: Vec<SavedModel>,
     /// The policy.
@@ -334,9 +335,16 @@ impl Agent {
         Ok(self.policy.act_index(self.dynamics.as_ref(), state)?)
     }
 
-    /// The greedy action at `state`.
+    /// The greedy action at `state`, both in model units (the units the agent plans in).
     pub fn act(&self, state: &[f64]) -> Result<Vec<f64>> {
         Ok(self.policy.act(self.dynamics.as_ref(), state)?.to_vec())
+    }
+
+    /// The greedy action at an observation in the data's units (gymnasium's, for the built-in
+    /// problems), in the data's units: what the `fwpi act` command answers.
+    pub fn act_on_observation(&self, observation: &[f64]) -> Result<Vec<f64>> {
+        let state = self.units.state_to_model(observation)?;
+        self.units.action_to_data(&self.act(&state)?)
     }
 
     /// The transition model (Gaussian next state) the agent plans with.
@@ -370,6 +378,7 @@ impl Agent {
             target_type: self.target_type,
             target: self.target,
             layout: self.layout.clone(),
+            units: Some(self.units.clone()),
             models: self.models.iter().map(|m| SavedModel::of(m)).collect(),
             policy: self.policy.clone(),
             timings: self.timings,
@@ -400,6 +409,22 @@ impl Agent {
             )));
         }
         saved.policy.check(state_dim, layout.action_dim)?;
+        let units = match saved.units {
+            Some(units) => {
+                units.check()?;
+                if units.state.len() != state_dim || units.action.len() != layout.action_dim {
+                    return Err(FwpiError::Invalid(format!(
+                        "a saved agent's units have {}/{} state/action dimensions, its models \
+                         {state_dim}/{}",
+                        units.state.len(),
+                        units.action.len(),
+                        layout.action_dim
+                    )));
+                }
+                units
+            }
+            None => Units::identity(state_dim, layout.action_dim),
+        };
         let jitter = JitterPolicy::default();
         let models = saved
             .models
@@ -416,6 +441,7 @@ impl Agent {
             target_type: saved.target_type,
             target: saved.target,
             layout: saved.layout,
+            units,
             models,
             policy: saved.policy,
             timings: saved.timings,

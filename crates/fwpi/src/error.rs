@@ -41,6 +41,18 @@ pub enum FwpiError {
         #[source]
         source: serde_json::Error,
     },
+    /// A data file (or array) with a bad entry: where, and what is wrong.
+    #[error("{}", data_message(source_name, *line, column.as_deref(), message))]
+    Data {
+        /// The file (or what the data came from).
+        source_name: String,
+        /// The line, counting the header as line 1.
+        line: Option<u64>,
+        /// The column.
+        column: Option<String>,
+        /// What is wrong.
+        message: String,
+    },
     /// Another process is writing the same study (shard).
     #[error(
         "{}: another process is writing this study (or this shard of it); wait for it, or use \
@@ -69,6 +81,14 @@ impl FwpiError {
             source,
         }
     }
+}
+
+fn data_message(source: &str, line: Option<u64>, column: Option<&str>, message: &str) -> String {
+    let line = line.map(|l| format!(", line {l}")).unwrap_or_default();
+    let column = column
+        .map(|c| format!(", column {c:?}"))
+        .unwrap_or_default();
+    format!("{source}{line}{column}: {message}")
 }
 
 /// Result alias of fwpi.

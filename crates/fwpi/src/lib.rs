@@ -41,12 +41,13 @@ mod experiment;
 mod model;
 mod names;
 mod planner;
+mod problem;
 mod rollout;
 pub mod study;
 
 pub use agent::{
     Agent, Diagnostics, GoalInPlanning, LearnConfig, SavedAgent, Timings, learn,
-    learn_with_true_dynamics, reward_of,
+    learn_with_true_dynamics,
 };
 pub use error::{FwpiError, Result};
 pub use experiment::{
@@ -59,6 +60,11 @@ pub use model::{
 };
 pub use names::{BenchmarkName, ExperimentName};
 pub use planner::{Planner, StablePlanner};
+pub use problem::{
+    ActionDimSpec, ActionSpec, DimBound, DimUnits, FleetTransitions, MemberRows, ProblemSpec,
+    Region, RewardTerm, StateDimSpec, TerminalRegion, TerminationSpec, Units, ValidProblem,
+    needed_columns,
+};
 pub use rollout::{Metric, Rollout, Success, rollout};
 
 pub use envs;

@@ -53,11 +53,17 @@ impl ScalarModel for ExactGp {
 }
 
 /// Whether a model output is the change of a state dimension or its next value.
+///
+/// Written `"delta"` and `"absolute"` (agent files of fwpi 0.1 wrote `"Delta"` and `"Absolute"`,
+/// which still read).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum OutputKind {
     /// The model predicts s'_d − s_d; the next state's mean is s_d + Δ.
+    #[serde(alias = "Delta")]
     Delta,
     /// The model predicts s'_d itself.
+    #[serde(alias = "Absolute")]
     Absolute,
 }
 

@@ -1,12 +1,7 @@
 //! Every setting of an experiment checked once, before any run.
 
-use gprl::Problem;
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
-
-use crate::agent::reward_of;
 use crate::error::{FwpiError, Result};
-use crate::model::{StateLayout, TrueDynamics};
+use crate::problem::ProblemSpec;
 
 use super::{Case, Experiment};
 
@@ -73,33 +68,12 @@ impl Case {
     fn check(&self) -> Result<()> {
         let b = &self.benchmark;
         let fleet = b.fleet()?;
-        let env = fleet.target();
-        b.metric.check(env.state_dim())?;
+        b.metric.check(fleet.target().state_dim())?;
         if b.max_steps == 0 {
             return Err(FwpiError::Invalid("the episode cap must be ≥ 1".into()));
         }
-        if !(1..=3).contains(&b.learn.lookahead) {
-            return Err(FwpiError::Invalid(format!(
-                "look-ahead {} (1 to 3)",
-                b.learn.lookahead
-            )));
-        }
-        b.learn.model.check(&StateLayout::of(env))?;
-        // The support set as a run draws it (its first draws), so that the value GP's settings
-        // are checked against the states they will see.
-        let mut rng = ChaCha8Rng::seed_from_u64(0);
-        let support = b.support.build(env, &mut rng)?;
-        let model = TrueDynamics(fleet.members[0].clone());
-        let actions = env.actions();
-        let reward = reward_of(env)?;
-        let problem = Problem {
-            model: &model,
-            support: &support,
-            actions: &actions,
-            reward: &reward,
-            absorbing: None,
-        };
-        b.learn.policy_iteration.check(&problem)?;
+        // Everything learning uses: the problem as its runs see it.
+        ProblemSpec::of(b)?.check()?;
         Ok(())
     }
 }

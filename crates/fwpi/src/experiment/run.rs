@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 use crate::agent::{Agent, learn, learn_with_true_dynamics};
 use crate::error::Result;
 use crate::model::TargetType;
+use crate::problem::ProblemSpec;
 use crate::rollout::rollout;
 use crate::study::{RunRecord, config_hash};
 
@@ -76,21 +77,23 @@ pub fn run(experiment: &str, case: &Case, target: TargetType, seed: u64) -> Resu
     let b = &case.benchmark;
     let fleet = b.fleet()?;
     let env = fleet.target();
+    // The benchmark as a problem spec: learning knows the system only through it.
+    let problem = ProblemSpec::of(b)?.check()?;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let support = b.support.build(env, &mut rng)?;
+    let support = problem.support_set(&mut rng)?;
     let batches = fleet.sample(&mut rng)?;
     let sample_seconds = start.elapsed().as_secs_f64();
     let agent = if target == TargetType::Oracle {
-        learn_with_true_dynamics(fleet.members[0].clone(), &support, &b.learn, &mut rng)?
+        learn_with_true_dynamics(fleet.members[0].clone(), &problem, &support, &mut rng)?
     } else {
-        learn(env, &batches, 0, target, &support, &b.learn, &mut rng)?
+        learn(&problem, &batches, 0, target, &support, &mut rng)?
     };
     let start_state = env.reset(&mut rng);
     let rollout_clock = Instant::now();
     let episode = rollout(&agent, env, start_state.clone(), b.max_steps)?;
     let rollout_seconds = rollout_clock.elapsed().as_secs_f64();
     let grid_clock = Instant::now();
-    let grid = value_grid(&b.support.bounds_for(env), 100);
+    let grid = value_grid(problem.support_bounds(), 100);
     let value_gp = agent.policy.value_gp()?;
     let pred = value_gp.predict(grid.as_ref())?;
     let value_mean_variance = pred.variance.iter().sum::<f64>() / pred.variance.len() as f64;

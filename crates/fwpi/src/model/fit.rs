@@ -22,8 +22,15 @@ use crate::error::{FwpiError, Result};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ModelConfig {
-    /// Observation noise variance, fixed (the paper: 1e-8, deterministic dynamics).
+    /// Observation noise variance, fixed (the paper: 1e-8, deterministic dynamics), unless
+    /// `learn_noise`.
     pub noise_variance: f64,
+    /// Learn the noise variance by evidence maximisation with the other hyperparameters instead
+    /// of holding `noise_variance` (which is then unused), starting from 10% of the variance of
+    /// the outputs fitted (0.1 for constant outputs): for measured data. A start far below the
+    /// noise often ends in a fit that interpolates the noise.
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub learn_noise: bool,
     /// Random restarts after the first start (the reference code: none, and none by default).
     pub restarts: usize,
     /// Length-scale bounds (the reference: [1e-5, 1e5]).
@@ -46,14 +53,27 @@ pub struct ModelConfig {
     pub standardise_outputs: bool,
 }
 
+fn is_false(b: &bool) -> bool {
+    !*b
+}
+
 impl ModelConfig {
+    /// The noise setting of a fit: `noise` fixed, or learned from `noise` on.
+    fn noise(&self, noise: f64) -> ParamSetting {
+        if self.learn_noise {
+            ParamSetting::Free { initial: noise }
+        } else {
+            ParamSetting::Fixed(noise)
+        }
+    }
+
     /// The plain GP fit (single, joint) at noise variance `noise`.
     fn plain_fit(&self, noise: f64) -> GpFitConfig {
         GpFitConfig {
             signal_variance: ParamSetting::Free {
                 initial: self.initial_signal_variance,
             },
-            noise_variance: ParamSetting::Fixed(noise),
+            noise_variance: self.noise(noise),
             lengthscale_bounds: self.lengthscale_bounds,
             lengthscale_bounds_per_dim: None,
             initial_lengthscales: None,
@@ -66,7 +86,7 @@ impl ModelConfig {
     /// The fleet and ICM fit at noise variance `noise`.
     fn coreg_fit(&self, noise: f64) -> CoregFitConfig {
         CoregFitConfig {
-            noise_variance: ParamSetting::Fixed(noise),
+            noise_variance: self.noise(noise),
             lengthscale_bounds: self.lengthscale_bounds,
             restarts: self.restarts,
             optimiser: self.optimiser.clone(),
@@ -90,6 +110,7 @@ impl Default for ModelConfig {
     fn default() -> Self {
         Self {
             noise_variance: 1e-8,
+            learn_noise: false,
             restarts: 0,
             lengthscale_bounds: (1e-5, 1e5),
             initial_signal_variance: 0.5,
@@ -143,6 +164,15 @@ impl DimModel {
         }
     }
 
+    /// The noise variance (fixed or learned).
+    pub fn noise_variance(&self) -> f64 {
+        match self {
+            DimModel::Plain(gp) => gp.noise_variance(),
+            DimModel::Fleet(gp) => gp.noise_variance(),
+            DimModel::Icm(gp) => gp.noise_variance(),
+        }
+    }
+
     /// The jitter its factorisation needed.
     pub fn jitter(&self) -> f64 {
         match self {
@@ -185,6 +215,12 @@ impl DimModel {
         config: &ModelConfig,
     ) -> Result<DimModel> {
         let s2 = scale * scale;
+        // A fixed noise is the configured one exactly; a learned one is scaled back.
+        let noise = if config.learn_noise {
+            self.noise_variance() * s2
+        } else {
+            config.noise_variance
+        };
         Ok(match self {
             DimModel::Plain(gp) => {
                 let kernel = SquaredExponential::new(
@@ -192,13 +228,7 @@ impl DimModel {
                     gp.kernel().lengthscales().to_vec(),
                 )?;
                 let (x, y) = plain_samples(&data, target_type, target);
-                DimModel::Plain(ExactGp::fit(
-                    x.as_ref(),
-                    &y,
-                    kernel,
-                    config.noise_variance,
-                    &config.jitter,
-                )?)
+                DimModel::Plain(ExactGp::fit(x.as_ref(), &y, kernel, noise, &config.jitter)?)
             }
             DimModel::Fleet(gp) => {
                 let k = gp.kernel();
@@ -214,7 +244,7 @@ impl DimModel {
                     data,
                     gp.target(),
                     kernel,
-                    config.noise_variance,
+                    noise,
                     config.solver,
                     &config.jitter,
                 )?;
@@ -233,7 +263,7 @@ impl DimModel {
                     data,
                     gp.target(),
                     kernel,
-                    config.noise_variance,
+                    noise,
                     SolverKind::Dense,
                     &config.jitter,
                 )?;
@@ -251,6 +281,18 @@ fn plain_samples(data: &FleetData, target_type: TargetType, target: usize) -> (M
     } else {
         data.pooled()
     }
+}
+
+/// The (population) variance of the outputs a target type fits: the target's own for single,
+/// all members' pooled otherwise.
+fn output_variance(sets: &[(Mat<f64>, Vec<f64>)], target_type: TargetType, target: usize) -> f64 {
+    let ys: Vec<f64> = match target_type {
+        TargetType::Single => sets[target].1.clone(),
+        _ => sets.iter().flat_map(|(_, y)| y.iter().copied()).collect(),
+    };
+    let n = ys.len() as f64;
+    let mean = ys.iter().sum::<f64>() / n;
+    ys.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n
 }
 
 /// A shared handle on a fitted model, usable as a gprl output model.
@@ -297,13 +339,7 @@ pub fn fit_dimension<R: Rng>(
         .collect::<Result<_>>()?;
     // The scale of the outputs the model is fitted to (1 without standardisation).
     let scale = if config.standardise_outputs {
-        let ys: Vec<f64> = match target_type {
-            TargetType::Single => sets[target].1.clone(),
-            _ => sets.iter().flat_map(|(_, y)| y.iter().copied()).collect(),
-        };
-        let n = ys.len() as f64;
-        let mean = ys.iter().sum::<f64>() / n;
-        let sd = (ys.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n).sqrt();
+        let sd = output_variance(&sets, target_type, target).sqrt();
         if sd > 0.0 && sd.is_finite() { sd } else { 1.0 }
     } else {
         1.0
@@ -312,7 +348,16 @@ pub fn fit_dimension<R: Rng>(
         .iter()
         .map(|(x, y)| (x.clone(), y.iter().map(|v| v / scale).collect()))
         .collect();
-    let noise = config.noise_variance / (scale * scale);
+    let noise = if config.learn_noise {
+        let variance = output_variance(&scaled, target_type, target);
+        if variance > 0.0 && variance.is_finite() {
+            0.1 * variance
+        } else {
+            0.1
+        }
+    } else {
+        config.noise_variance / (scale * scale)
+    };
     let original = Arc::new(FleetData::new(sets)?);
     let scaled = Arc::new(FleetData::new(scaled)?);
     // Fit on the scaled outputs, then condition the same model, amplitudes scaled back, on the

@@ -1,0 +1,155 @@
+//! `fwpi fit`: the target's transition GPs, and what they learned from the fleet.
+
+use std::path::Path;
+
+use anyhow::{Result, bail};
+use fwpi::gprl::OutputKind;
+use fwpi::{SavedModel, TargetType, fit_dimension};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+
+use crate::common::{DataArgs, Inputs, write_file};
+
+/// One output dimension's fit, as printed and written.
+#[derive(Serialize)]
+struct DimFit {
+    /// `Δname` (the model predicts the change) or `name` (the next value).
+    output: String,
+    /// The model's inputs: state dimensions, then the action.
+    inputs: Vec<String>,
+    /// The target's row of corr(G), in member order (fleet and icm).
+    correlation: Option<Vec<f64>>,
+    /// One per input (model units).
+    lengthscales: Vec<f64>,
+    /// Model units of the output, squared.
+    noise_variance: f64,
+    /// Whether the noise variance was learned.
+    noise_learned: bool,
+    log_likelihood: f64,
+    jitter: f64,
+    model: SavedModel,
+}
+
+#[derive(Serialize)]
+struct FitFile<'a> {
+    spec: &'a str,
+    target: &'a str,
+    members: &'a [String],
+    model: TargetType,
+    seed: u64,
+    dims: Vec<DimFit>,
+}
+
+/// Fits output dimension by dimension with the spec's model settings, the noise learned unless
+/// `noise` holds it.
+pub fn run(
+    input: &DataArgs,
+    model: TargetType,
+    noise: Option<f64>,
+    seed: u64,
+    out: Option<&Path>,
+) -> Result<()> {
+    if model == TargetType::Oracle {
+        bail!("the oracle is a simulator's true dynamics: there is nothing to fit");
+    }
+    let Inputs {
+        problem,
+        data,
+        target,
+    } = input.load(|spec| {
+        let m = &mut spec.learn.model;
+        match noise {
+            None => m.learn_noise = true,
+            Some(v) => {
+                m.learn_noise = false;
+                m.noise_variance = v;
+            }
+        }
+    })?;
+    let spec = problem.spec();
+    let layout = problem.layout();
+    let inputs: Vec<String> = layout
+        .input_dims
+        .iter()
+        .map(|&d| spec.state[d].name.clone())
+        .chain(spec.action.dims.iter().map(|d| d.name.clone()))
+        .collect();
+    let config = &problem.learn().model;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut dims = Vec::new();
+    for (e, state) in spec.state.iter().enumerate() {
+        let fitted = fit_dimension(&data.batches, layout, e, target, model, config, &mut rng)?;
+        let output = match layout.kinds[e] {
+            OutputKind::Delta => format!("Δ{}", state.name),
+            OutputKind::Absolute => state.name.clone(),
+        };
+        dims.push(DimFit {
+            output,
+            inputs: inputs.clone(),
+            correlation: fitted
+                .correlation()
+                .map(|c| (0..c.ncols()).map(|j| c[(target, j)]).collect()),
+            lengthscales: fitted.lengthscales(),
+            noise_variance: fitted.noise_variance(),
+            noise_learned: config.learn_noise,
+            log_likelihood: fitted.log_marginal_likelihood(),
+            jitter: fitted.jitter(),
+            model: SavedModel::of(&fitted),
+        });
+    }
+    let counts: Vec<String> = data
+        .members
+        .iter()
+        .zip(&data.batches)
+        .map(|(m, b)| format!("{m} {}", b.len()))
+        .collect();
+    println!(
+        "{model} model of {:?} from {} (transitions: {})",
+        data.members[target],
+        data.source,
+        counts.join(", ")
+    );
+    for d in &dims {
+        println!("\n{}", d.output);
+        if let Some(row) = &d.correlation {
+            let cells: Vec<String> = data
+                .members
+                .iter()
+                .zip(row)
+                .map(|(m, c)| format!("{m} {c:.3}"))
+                .collect();
+            println!(
+                "  corr({}, ·):     {}",
+                data.members[target],
+                cells.join(", ")
+            );
+        }
+        let scales: Vec<String> = d
+            .inputs
+            .iter()
+            .zip(&d.lengthscales)
+            .map(|(n, l)| format!("{n} {l:.4}"))
+            .collect();
+        println!("  length scales:  {}", scales.join(", "));
+        println!(
+            "  noise variance: {:.4e} ({})",
+            d.noise_variance,
+            if d.noise_learned { "learned" } else { "held" }
+        );
+        println!("  log likelihood: {:.3}", d.log_likelihood);
+    }
+    if let Some(path) = out {
+        let file = FitFile {
+            spec: &spec.name,
+            target: &data.members[target],
+            members: &data.members,
+            model,
+            seed,
+            dims,
+        };
+        write_file(path, &serde_json::to_string_pretty(&file)?)?;
+        eprintln!("models written to {}", path.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,75 @@
+//! `fwpi learn`: Algorithm 1 on the user's data, the agent saved as an agent file.
+
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::{Result, bail};
+use fwpi::{TargetType, learn};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::common::{DataArgs, Inputs, NoiseArg, write_file};
+
+/// Random draws from `seed`, in order: the support design (for Latin hypercubes), the model
+/// initialisations, the value GP's restarts.
+pub fn run(
+    input: &DataArgs,
+    target_type: TargetType,
+    seed: u64,
+    noise: NoiseArg,
+    out: &Path,
+) -> Result<()> {
+    if target_type == TargetType::Oracle {
+        bail!(
+            "the oracle target type plans with a simulator's true dynamics: it has no place here"
+        );
+    }
+    let Inputs {
+        problem,
+        data,
+        target,
+    } = input.load(|spec| noise.apply(&mut spec.learn.model))?;
+    let sizes: Vec<String> = data
+        .members
+        .iter()
+        .zip(&data.batches)
+        .map(|(m, b)| format!("{m} {}", b.len()))
+        .collect();
+    eprintln!(
+        "learning for {:?} ({target_type} model, {} planner; transitions: {}) …",
+        data.members[target],
+        problem.planner(),
+        sizes.join(", ")
+    );
+    let clock = Instant::now();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let support = problem.support_set(&mut rng)?;
+    let agent = learn(
+        &problem,
+        &data.batches,
+        target,
+        target_type,
+        &support,
+        &mut rng,
+    )?;
+    let d = &agent.diagnostics;
+    let text = serde_json::to_string(&agent.to_saved()?)?;
+    write_file(out, &text)?;
+    eprintln!(
+        "done in {:.1} s (fit {:.1} s, policy iteration {:.1} s): {} iteration(s), {}; agent \
+         written to {}",
+        clock.elapsed().as_secs_f64(),
+        agent.timings.fit_seconds,
+        agent.timings.policy_iteration_seconds,
+        d.iterations,
+        if d.diverged {
+            "DIVERGED (the values are not finite: try the stable planner)"
+        } else if d.converged {
+            "converged"
+        } else {
+            "stopped at the iteration cap"
+        },
+        out.display()
+    );
+    Ok(())
+}

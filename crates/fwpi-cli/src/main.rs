@@ -1,0 +1,140 @@
+//! `fwpi`: fleet-wide policy iteration on your own fleet's transition data.
+//!
+//! `fwpi spec` prints a problem spec to edit, `fwpi fit` fits the target's transition GPs and
+//! shows what it learned from the fleet, `fwpi learn` runs Algorithm 1 and saves an agent, and
+//! `fwpi act` answers states with actions over JSON lines. `fwpi simulate` writes transitions of
+//! a built-in simulator in the same CSV format, to try the others on. The walk-through is the
+//! README's "Your own fleet" section; the formats are in docs/own-fleet.md.
+
+mod act;
+mod common;
+mod fit;
+mod learn;
+mod simulate;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use fwpi::{BenchmarkName, Planner, TargetType};
+
+// GP fits allocate and free large matrices in loops; mimalloc is faster than the system
+// allocator on them.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
+#[derive(Parser)]
+#[command(
+    name = "fwpi",
+    version,
+    about = "Fleet-wide policy iteration on your own fleet's data"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Print a built-in problem spec as JSON: the template to edit for your own system.
+    Spec {
+        /// mountain-car, cart-pole or wind-farm.
+        name: BenchmarkName,
+        /// The planner the spec configures: stable (fwpi's, the default) or paper.
+        #[arg(long, default_value = "stable")]
+        planner: Planner,
+    },
+    /// Fit the target's transition GPs and print, per output dimension, the target's row of
+    /// corr(G), the length scales, the noise variance and the log likelihood.
+    Fit {
+        #[command(flatten)]
+        input: common::DataArgs,
+        /// fleet, single, joint or icm.
+        #[arg(long, default_value = "fleet")]
+        model: TargetType,
+        /// Hold the noise variance at V (model units) instead of learning it.
+        #[arg(long, value_name = "V")]
+        noise: Option<f64>,
+        /// Seed of the fits' random initialisation.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Also write the fitted models (and what is printed) as JSON.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Learn a policy for the target (Algorithm 1) and save the agent.
+    Learn {
+        #[command(flatten)]
+        input: common::DataArgs,
+        /// fleet, single, joint or icm.
+        #[arg(long, default_value = "fleet")]
+        target_type: TargetType,
+        /// Seed of the support design and the fits' random initialisation.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// The noise variance: `spec` (the spec's model settings, the default), `learn`, or a
+        /// number (model units) to hold.
+        #[arg(long, default_value = "spec")]
+        noise: common::NoiseArg,
+        /// Where to write the agent (JSON).
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Answer JSON lines {"state": [...]} on standard input with {"action": [...]} lines, in the
+    /// units of the data the agent learned from, one answer per line, flushed at once.
+    Act {
+        /// An agent written by `fwpi learn`.
+        #[arg(long)]
+        agent: PathBuf,
+    },
+    /// Write transitions of a built-in fleet's simulators as CSV in the data format of `fit`
+    /// and `learn` (the data's units: gymnasium's for mountain car and cart-pole).
+    Simulate {
+        /// mountain-car, cart-pole or wind-farm.
+        name: BenchmarkName,
+        /// Transitions per member, target first (default: the paper's counts).
+        #[arg(long, value_delimiter = ',')]
+        samples: Option<Vec<usize>>,
+        /// Seed of the draws.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Where to write the CSV (default: standard output).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Spec { name, planner } => common::print_spec(name, planner),
+        Command::Fit {
+            input,
+            model,
+            noise,
+            seed,
+            out,
+        } => fit::run(&input, model, noise, seed, out.as_deref()),
+        Command::Learn {
+            input,
+            target_type,
+            seed,
+            noise,
+            out,
+        } => learn::run(&input, target_type, seed, noise, &out),
+        Command::Act { agent } => act::run(&agent),
+        Command::Simulate {
+            name,
+            samples,
+            seed,
+            out,
+        } => simulate::run(name, samples, seed, out.as_deref()),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

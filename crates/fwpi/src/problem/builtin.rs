@@ -1,0 +1,315 @@
+//! The built-in benchmarks as problem specs, in the units of their real systems.
+
+use envs::{CartPole, MountainCar, Termination, TurbineRow};
+
+use crate::error::{FwpiError, Result};
+use crate::experiment::{Benchmark, SupportSpec};
+use crate::names::BenchmarkName;
+use crate::planner::Planner;
+
+use super::spec::{
+    ActionDimSpec, ActionSpec, DimBound, ProblemSpec, Region, RewardTerm, StateDimSpec,
+    TerminationSpec,
+};
+use super::units::DimUnits;
+
+/// A dimension of a built-in system in its data units: name, box, and the data units of one
+/// model unit.
+struct DataDim {
+    name: &'static str,
+    low: f64,
+    high: f64,
+    scale: f64,
+}
+
+impl DataDim {
+    fn units(&self) -> DimUnits {
+        DimUnits {
+            name: self.name.into(),
+            scale: self.scale,
+            offset: 0.0,
+        }
+    }
+}
+
+/// The data units of a built-in system: gymnasium's observation and action units for mountain
+/// car and cart-pole, degrees and watts for the turbine row; and its terminal region (data
+/// units).
+struct DataUnits {
+    state: Vec<DataDim>,
+    action: Vec<DataDim>,
+    region: Option<Region>,
+}
+
+fn dim(name: &'static str, low: f64, high: f64, scale: f64) -> DataDim {
+    DataDim {
+        name,
+        low,
+        high,
+        scale,
+    }
+}
+
+fn data_units(name: BenchmarkName) -> DataUnits {
+    match name {
+        // gymnasium's MountainCarContinuous-v0: velocity in its raw units (the model's is v/0.07).
+        BenchmarkName::MountainCar => DataUnits {
+            state: vec![
+                dim(
+                    "position",
+                    MountainCar::MIN_POSITION,
+                    MountainCar::MAX_POSITION,
+                    1.0,
+                ),
+                dim(
+                    "velocity",
+                    -MountainCar::MAX_SPEED,
+                    MountainCar::MAX_SPEED,
+                    MountainCar::MAX_SPEED,
+                ),
+            ],
+            action: vec![dim("force", -1.0, 1.0, 1.0)],
+            region: Some(Region::Inside(vec![
+                DimBound {
+                    dim: "position".into(),
+                    low: Some(MountainCar::GOAL_POSITION),
+                    high: None,
+                },
+                DimBound {
+                    dim: "velocity".into(),
+                    low: Some(0.0),
+                    high: None,
+                },
+            ])),
+        },
+        // gymnasium's CartPole-v1 with the force itself as the action (its discrete action 1 is
+        // +10 N, 0 is −10 N); the box is the support box of the paper.
+        BenchmarkName::CartPole => DataUnits {
+            state: vec![
+                dim("x", -4.8, 4.8, 1.0),
+                dim("x_dot", -2.0, 2.0, 1.0),
+                dim("theta", -0.42, 0.42, 1.0),
+                dim("theta_dot", -2.0, 2.0, 1.0),
+            ],
+            action: vec![dim(
+                "force",
+                -CartPole::FORCE_MAG,
+                CartPole::FORCE_MAG,
+                CartPole::FORCE_MAG,
+            )],
+            region: Some(Region::Outside(vec![
+                DimBound {
+                    dim: "x".into(),
+                    low: Some(-CartPole::X_THRESHOLD),
+                    high: Some(CartPole::X_THRESHOLD),
+                },
+                DimBound {
+                    dim: "theta".into(),
+                    low: Some(-CartPole::THETA_THRESHOLD),
+                    high: Some(CartPole::THETA_THRESHOLD),
+                },
+            ])),
+        },
+        // Yaws in degrees (the model's are yaw/45°), yaw changes in degrees, power in watts
+        // (the model's in 10 kW).
+        BenchmarkName::WindFarm => DataUnits {
+            state: vec![
+                dim(
+                    "yaw_up",
+                    -TurbineRow::MAX_YAW_DEG,
+                    TurbineRow::MAX_YAW_DEG,
+                    TurbineRow::MAX_YAW_DEG,
+                ),
+                dim(
+                    "yaw_down",
+                    -TurbineRow::MAX_YAW_DEG,
+                    TurbineRow::MAX_YAW_DEG,
+                    TurbineRow::MAX_YAW_DEG,
+                ),
+                dim("power", 0.0, 2e6, TurbineRow::POWER_UNIT_W),
+            ],
+            action: vec![
+                dim("turn_up", -1.0, 1.0, 1.0),
+                dim("turn_down", -1.0, 1.0, 1.0),
+            ],
+            region: None,
+        },
+    }
+}
+
+impl ProblemSpec {
+    /// The built-in benchmark `name` under `planner` as a spec: the template a user edits for
+    /// their own system.
+    pub fn builtin(name: BenchmarkName, planner: Planner) -> Result<Self> {
+        let benchmark = Benchmark::paper(name);
+        Self::of(&match planner {
+            Planner::Paper => benchmark,
+            Planner::Stable => benchmark.stable(),
+        })
+    }
+
+    /// The problem a benchmark's runs solve, in the data units of its real system. Checked, it
+    /// gives the target environment's action grid, reward, terminal states and support box
+    /// bit for bit (the spec's numbers are chosen so that they convert back exactly), so that
+    /// learning from the spec is learning as the benchmark does.
+    pub fn of(benchmark: &Benchmark) -> Result<Self> {
+        let fleet = benchmark.fleet()?;
+        let env = fleet.target();
+        let table = data_units(benchmark.name);
+        let env_dims = env.state_dims();
+        if env_dims.len() != table.state.len() || env.action_dim() != table.action.len() {
+            return Err(FwpiError::Invalid(format!(
+                "the {} fleet's dimensions differ from its data units",
+                benchmark.name
+            )));
+        }
+        let state_units: Vec<DimUnits> = table.state.iter().map(DataDim::units).collect();
+        let action_units: Vec<DimUnits> = table.action.iter().map(DataDim::units).collect();
+        let state = env_dims
+            .iter()
+            .zip(&table.state)
+            .map(|(e, d)| StateDimSpec {
+                name: d.name.into(),
+                low: d.low,
+                high: d.high,
+                scale: d.scale,
+                offset: 0.0,
+                model_input: e.model_input,
+                output: e.output,
+            })
+            .collect();
+        let action = ActionSpec {
+            dims: table
+                .action
+                .iter()
+                .map(|d| ActionDimSpec {
+                    name: d.name.into(),
+                    low: d.low,
+                    high: d.high,
+                    scale: d.scale,
+                    offset: 0.0,
+                })
+                .collect(),
+            grid: env
+                .actions()
+                .iter()
+                .map(|a| {
+                    a.iter()
+                        .zip(&action_units)
+                        .map(|(v, u)| u.to_data_exact(*v))
+                        .collect()
+                })
+                .collect(),
+        };
+        let r = env.reward();
+        let reward = r
+            .dims
+            .iter()
+            .zip(r.goal.iter().zip(&r.sigma))
+            .map(|(&d, (&goal, &sigma))| {
+                let u = &state_units[d];
+                RewardTerm {
+                    dim: u.name.clone(),
+                    goal: u.to_data_exact(goal),
+                    // A width converts without the offset (built-in offsets are 0).
+                    width: u.to_data_exact(sigma),
+                }
+            })
+            .collect();
+        let region = || {
+            table.region.clone().ok_or_else(|| {
+                FwpiError::Invalid(format!("{} has terminal states but no region", env.name()))
+            })
+        };
+        let termination = match env.termination() {
+            Termination::Never => TerminationSpec::Never,
+            Termination::Goal => TerminationSpec::Goal { region: region()? },
+            Termination::Absorbing { value } => TerminationSpec::Absorbing {
+                value,
+                region: region()?,
+            },
+        };
+        let support = SupportSpec {
+            design: benchmark.support.design.clone(),
+            bounds: Some(
+                benchmark
+                    .support
+                    .bounds_for(env)
+                    .iter()
+                    .zip(&state_units)
+                    .map(|(&(lo, hi), u)| (u.to_data_exact(lo), u.to_data_exact(hi)))
+                    .collect(),
+            ),
+        };
+        Ok(Self {
+            name: benchmark.name.to_string(),
+            state,
+            action,
+            reward,
+            termination,
+            support,
+            planner: benchmark.planner,
+            learn: benchmark.learn.clone(),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    use super::*;
+
+    /// Every benchmark's spec gives its environment's numbers back bit for bit in model units.
+    #[test]
+    fn builtin_specs_give_the_benchmarks_numbers_back_exactly() {
+        for name in BenchmarkName::ALL {
+            for planner in Planner::ALL {
+                let benchmark = match planner {
+                    Planner::Paper => Benchmark::paper(name),
+                    Planner::Stable => Benchmark::paper(name).stable(),
+                };
+                let spec = ProblemSpec::of(&benchmark).unwrap();
+                let text = serde_json::to_string_pretty(&spec).unwrap();
+                let back: ProblemSpec = serde_json::from_str(&text).unwrap();
+                assert_eq!(back, spec, "{name} {planner}: JSON round trip");
+                let problem = back.check().unwrap();
+                let fleet = benchmark.fleet().unwrap();
+                let env = fleet.target();
+                assert_eq!(
+                    problem.actions(),
+                    env.actions().as_slice(),
+                    "{name} actions"
+                );
+                let r = env.reward();
+                assert_eq!(
+                    (
+                        &problem.reward().dims,
+                        &problem.reward().goal,
+                        &problem.reward().sigma
+                    ),
+                    (&r.dims, &r.goal, &r.sigma),
+                    "{name} reward"
+                );
+                assert_eq!(
+                    problem.support_bounds(),
+                    benchmark.support.bounds_for(env).as_slice(),
+                    "{name} {planner} support box"
+                );
+                assert_eq!(problem.termination(), env.termination());
+                assert_eq!(problem.layout(), &crate::model::StateLayout::of(env));
+                // The terminal region agrees with the environment's on states around it.
+                let mut rng = ChaCha8Rng::seed_from_u64(3);
+                let bounds = env.support_bounds();
+                for _ in 0..20_000 {
+                    let s: Vec<f64> = bounds
+                        .iter()
+                        .map(|&(lo, hi)| lo + (hi - lo) * rng.random::<f64>())
+                        .collect();
+                    assert_eq!(problem.is_terminal(&s), env.is_terminal(&s), "{name} {s:?}");
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,425 @@
+//! A problem spec checked once into model units: [`ProblemSpec::check`] → [`ValidProblem`].
+
+use envs::Termination;
+use faer::MatRef;
+use gprl::{GaussianStates, Problem, Reward, SupportSet, TransitionModel};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::agent::LearnConfig;
+use crate::error::{FwpiError, Result};
+use crate::experiment::SupportSpec;
+use crate::model::StateLayout;
+use crate::planner::Planner;
+
+use super::spec::{DimBound, ProblemSpec, Region, TerminationSpec};
+use super::units::{DimUnits, Units};
+
+/// A [`ProblemSpec`] whose every setting was checked, in the learner's model units.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ValidProblem {
+    spec: ProblemSpec,
+    units: Units,
+    layout: StateLayout,
+    state_box: Vec<(f64, f64)>,
+    action_box: Vec<(f64, f64)>,
+    actions: Vec<Vec<f64>>,
+    reward: Reward,
+    termination: Termination,
+    region: Option<TerminalRegion>,
+    support: SupportSpec,
+}
+
+/// Terminal states in model units: inside or outside a box given on some dimensions.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TerminalRegion {
+    inside: bool,
+    /// (dimension, low, high), bounds inclusive and ±∞ where absent.
+    bounds: Vec<(usize, f64, f64)>,
+}
+
+impl TerminalRegion {
+    /// Whether `state` (model units) is terminal. A state of the wrong length is not.
+    pub fn contains(&self, state: &[f64]) -> bool {
+        if self.bounds.iter().any(|&(d, _, _)| d >= state.len()) {
+            return false;
+        }
+        let within = self
+            .bounds
+            .iter()
+            .all(|&(d, lo, hi)| lo <= state[d] && state[d] <= hi);
+        within == self.inside
+    }
+}
+
+impl ValidProblem {
+    /// The spec as written.
+    pub fn spec(&self) -> &ProblemSpec {
+        &self.spec
+    }
+
+    /// Data units ↔ model units.
+    pub fn units(&self) -> &Units {
+        &self.units
+    }
+
+    /// Which state dimensions feed the models, and what each output predicts.
+    pub fn layout(&self) -> &StateLayout {
+        &self.layout
+    }
+
+    /// The state box (model units).
+    pub fn state_box(&self) -> &[(f64, f64)] {
+        &self.state_box
+    }
+
+    /// The action box (model units).
+    pub fn action_box(&self) -> &[(f64, f64)] {
+        &self.action_box
+    }
+
+    /// The planning grid (model units).
+    pub fn actions(&self) -> &[Vec<f64>] {
+        &self.actions
+    }
+
+    /// The reward (model units).
+    pub fn reward(&self) -> &Reward {
+        &self.reward
+    }
+
+    /// What terminal states mean for planning.
+    pub fn termination(&self) -> Termination {
+        self.termination
+    }
+
+    /// Whether a state (model units) is terminal.
+    pub fn is_terminal(&self, state: &[f64]) -> bool {
+        self.region.as_ref().is_some_and(|r| r.contains(state))
+    }
+
+    /// The support design and its box (model units).
+    pub fn support(&self) -> &SupportSpec {
+        &self.support
+    }
+
+    /// The support box (model units).
+    pub fn support_bounds(&self) -> &[(f64, f64)] {
+        self.support
+            .bounds
+            .as_deref()
+            .unwrap_or(self.state_box.as_slice())
+    }
+
+    /// The support states (drawing from `rng` for the Latin hypercubes).
+    pub fn support_set<R: rand::Rng + ?Sized>(&self, rng: &mut R) -> Result<SupportSet> {
+        Ok(SupportSet::from_design(
+            &self.support.design,
+            self.support_bounds(),
+            rng,
+        )?)
+    }
+
+    /// Model fitting and policy iteration.
+    pub fn learn(&self) -> &LearnConfig {
+        &self.spec.learn
+    }
+
+    /// The state dimension.
+    pub fn state_dim(&self) -> usize {
+        self.layout.kinds.len()
+    }
+
+    /// The action dimension.
+    pub fn action_dim(&self) -> usize {
+        self.layout.action_dim
+    }
+
+    /// The planner label.
+    pub fn planner(&self) -> Planner {
+        self.spec.planner
+    }
+}
+
+/// A stand-in model with the problem's dimensions, so that policy iteration's settings can be
+/// checked before any model is fitted (the check never predicts).
+struct Shape {
+    state: usize,
+    action: usize,
+}
+
+impl TransitionModel for Shape {
+    fn state_dim(&self) -> usize {
+        self.state
+    }
+    fn action_dim(&self) -> usize {
+        self.action
+    }
+    fn predict(&self, _: MatRef<'_, f64>, _: MatRef<'_, f64>) -> gprl::Result<GaussianStates> {
+        Err(gprl::GprlError::InvalidConfig(
+            "a shape-only model does not predict".into(),
+        ))
+    }
+}
+
+fn invalid(what: String) -> FwpiError {
+    FwpiError::Invalid(format!("problem spec: {what}"))
+}
+
+fn check_box(kind: &str, name: &str, low: f64, high: f64) -> Result<()> {
+    if !(low.is_finite() && high.is_finite() && low < high) {
+        return Err(invalid(format!(
+            "{kind} {name:?}: low {low} and high {high} must be finite with low < high"
+        )));
+    }
+    Ok(())
+}
+
+fn check_name(kind: &str, name: &str, taken: &mut Vec<String>) -> Result<()> {
+    // Names are CSV column names: no separators, quotes or surrounding spaces.
+    let plain = |c: char| c.is_alphanumeric() || matches!(c, '_' | '-' | '.');
+    if name.is_empty() || !name.chars().all(plain) || name == "member" {
+        return Err(invalid(format!(
+            "{kind} name {name:?} must be a plain column name (letters, digits, '_', '-', '.'), \
+             not \"member\""
+        )));
+    }
+    if taken.iter().any(|t| t == name) {
+        return Err(invalid(format!("the name {name:?} is used twice")));
+    }
+    taken.push(name.to_string());
+    taken.push(format!("next_{name}"));
+    Ok(())
+}
+
+impl ProblemSpec {
+    /// Checks every setting once, before any data are read: names (plain and unique, so that
+    /// every column of the data has one meaning), finite bounds with low < high, positive
+    /// scales, a non-empty action grid inside the action box, reward and terminal dimensions
+    /// that exist, positive reward widths, a support design and box, the transition fits'
+    /// settings, and policy iteration (γ ∈ [0, 1), its value GP, …) against a support set drawn
+    /// as a run draws it. Returns the problem in model units.
+    pub fn check(&self) -> Result<ValidProblem> {
+        if self.state.is_empty() || self.action.dims.is_empty() {
+            return Err(invalid(
+                "it needs at least one state and one action dimension".into(),
+            ));
+        }
+        let mut names = Vec::new();
+        for d in &self.state {
+            check_name("state", &d.name, &mut names)?;
+            check_box("state", &d.name, d.low, d.high)?;
+        }
+        for d in &self.action.dims {
+            check_name("action", &d.name, &mut names)?;
+            check_box("action", &d.name, d.low, d.high)?;
+        }
+        let units = Units {
+            state: self
+                .state
+                .iter()
+                .map(|d| DimUnits {
+                    name: d.name.clone(),
+                    scale: d.scale,
+                    offset: d.offset,
+                })
+                .collect(),
+            action: self
+                .action
+                .dims
+                .iter()
+                .map(|d| DimUnits {
+                    name: d.name.clone(),
+                    scale: d.scale,
+                    offset: d.offset,
+                })
+                .collect(),
+        };
+        units.check().map_err(|e| invalid(e.to_string()))?;
+        let to_box = |u: &[DimUnits], b: Vec<(f64, f64)>| -> Vec<(f64, f64)> {
+            u.iter()
+                .zip(b)
+                .map(|(u, (lo, hi))| (u.to_model(lo), u.to_model(hi)))
+                .collect()
+        };
+        let state_box = to_box(
+            &units.state,
+            self.state.iter().map(|d| (d.low, d.high)).collect(),
+        );
+        let action_box = to_box(
+            &units.action,
+            self.action.dims.iter().map(|d| (d.low, d.high)).collect(),
+        );
+        let layout = StateLayout {
+            input_dims: self
+                .state
+                .iter()
+                .enumerate()
+                .filter(|(_, d)| d.model_input)
+                .map(|(i, _)| i)
+                .collect(),
+            kinds: self.state.iter().map(|d| d.output).collect(),
+            action_dim: self.action.dims.len(),
+        };
+        if self.action.grid.is_empty() {
+            return Err(invalid("the action grid is empty".into()));
+        }
+        let mut actions = Vec::with_capacity(self.action.grid.len());
+        for (k, a) in self.action.grid.iter().enumerate() {
+            if a.len() != self.action.dims.len() {
+                return Err(invalid(format!(
+                    "action grid entry {k} has {} values, expected {}",
+                    a.len(),
+                    self.action.dims.len()
+                )));
+            }
+            for (v, d) in a.iter().zip(&self.action.dims) {
+                if !(v.is_finite() && d.low <= *v && *v <= d.high) {
+                    return Err(invalid(format!(
+                        "action grid entry {k}: {:?} = {v} is outside [{}, {}]",
+                        d.name, d.low, d.high
+                    )));
+                }
+            }
+            actions.push(
+                a.iter()
+                    .zip(&units.action)
+                    .map(|(v, u)| u.to_model(*v))
+                    .collect(),
+            );
+        }
+        let dim_of = |what: &str, name: &str| -> Result<usize> {
+            self.state
+                .iter()
+                .position(|d| d.name == name)
+                .ok_or_else(|| {
+                    invalid(format!(
+                        "{what} names the state dimension {name:?}, which does not exist"
+                    ))
+                })
+        };
+        if self.reward.is_empty() {
+            return Err(invalid("the reward needs at least one term".into()));
+        }
+        let (mut dims, mut goal, mut sigma) = (Vec::new(), Vec::new(), Vec::new());
+        for t in &self.reward {
+            let d = dim_of("the reward", &t.dim)?;
+            if !t.goal.is_finite() || !(t.width.is_finite() && t.width > 0.0) {
+                return Err(invalid(format!(
+                    "reward term {:?}: the goal must be finite and the width positive and finite \
+                     (goal {}, width {})",
+                    t.dim, t.goal, t.width
+                )));
+            }
+            dims.push(d);
+            goal.push(units.state[d].to_model(t.goal));
+            sigma.push(units.state[d].width_to_model(t.width));
+        }
+        let reward = Reward::new(dims, goal, sigma).map_err(|e| invalid(e.to_string()))?;
+        let region_of = |region: &Region| -> Result<TerminalRegion> {
+            let (inside, list) = match region {
+                Region::Inside(l) => (true, l),
+                Region::Outside(l) => (false, l),
+            };
+            if list.is_empty() {
+                return Err(invalid("a terminal region needs at least one bound".into()));
+            }
+            let bounds = list
+                .iter()
+                .map(|DimBound { dim, low, high }| {
+                    let d = dim_of("the terminal region", dim)?;
+                    let u = &units.state[d];
+                    let lo = low.map_or(f64::NEG_INFINITY, |v| u.to_model(v));
+                    let hi = high.map_or(f64::INFINITY, |v| u.to_model(v));
+                    if low.is_some_and(|v| !v.is_finite())
+                        || high.is_some_and(|v| !v.is_finite())
+                        || (low.is_none() && high.is_none())
+                        || lo > hi
+                    {
+                        return Err(invalid(format!(
+                            "terminal bound on {dim:?}: give a finite low, high or both, low ≤ high"
+                        )));
+                    }
+                    Ok((d, lo, hi))
+                })
+                .collect::<Result<Vec<_>>>()?;
+            Ok(TerminalRegion { inside, bounds })
+        };
+        let (termination, region) = match &self.termination {
+            TerminationSpec::Never => (Termination::Never, None),
+            TerminationSpec::Goal { region } => (Termination::Goal, Some(region_of(region)?)),
+            TerminationSpec::Absorbing { value, region } => {
+                if !value.is_finite() {
+                    return Err(invalid(format!(
+                        "the absorbing value {value} must be finite"
+                    )));
+                }
+                (
+                    Termination::Absorbing { value: *value },
+                    Some(region_of(region)?),
+                )
+            }
+        };
+        let support_bounds = match &self.support.bounds {
+            None => state_box.clone(),
+            Some(b) => {
+                if b.len() != self.state.len() {
+                    return Err(invalid(format!(
+                        "the support box has {} dimensions, the state {}",
+                        b.len(),
+                        self.state.len()
+                    )));
+                }
+                for (&(lo, hi), d) in b.iter().zip(&self.state) {
+                    check_box("support box of", &d.name, lo, hi)?;
+                }
+                to_box(&units.state, b.clone())
+            }
+        };
+        let support = SupportSpec {
+            design: self.support.design.clone(),
+            bounds: Some(support_bounds),
+        };
+        let learn = &self.learn;
+        if !(1..=3).contains(&learn.lookahead) {
+            return Err(invalid(format!("look-ahead {} (1 to 3)", learn.lookahead)));
+        }
+        learn
+            .model
+            .check(&layout)
+            .map_err(|e| invalid(e.to_string()))?;
+        let problem = ValidProblem {
+            spec: self.clone(),
+            units,
+            layout,
+            state_box,
+            action_box,
+            actions,
+            reward,
+            termination,
+            region,
+            support,
+        };
+        // The support set as a run draws it (its first draws), so that the value GP's settings
+        // are checked against the states they will see.
+        let support_set = problem
+            .support_set(&mut ChaCha8Rng::seed_from_u64(0))
+            .map_err(|e| invalid(format!("the support: {e}")))?;
+        let shape = Shape {
+            state: problem.state_dim(),
+            action: problem.action_dim(),
+        };
+        let planning = Problem {
+            model: &shape,
+            support: &support_set,
+            actions: &problem.actions,
+            reward: &problem.reward,
+            absorbing: None,
+        };
+        learn
+            .policy_iteration
+            .check(&planning)
+            .map_err(|e| invalid(e.to_string()))?;
+        Ok(problem)
+    }
+}

@@ -1,0 +1,33 @@
+//! Problem specs: what the learner needs to know about a system, as data.
+//!
+//! A [`ProblemSpec`] describes a system by its state and action dimensions (names, boxes,
+//! scaling), its planning grid, reward, terminal states and support states, and the learner's
+//! settings; nothing in it is a simulator, so a fleet's own logged transitions
+//! ([`FleetTransitions`], the CSV format of the `fwpi` command line) are all [`crate::learn`]
+//! needs. The built-in benchmarks produce specs too ([`ProblemSpec::builtin`],
+//! [`ProblemSpec::of`]), in the units of their real systems (gymnasium's for mountain car and
+//! cart-pole), and learning from them is learning as the benchmark's runs do.
+//!
+//! ```
+//! use fwpi::{BenchmarkName, Planner, ProblemSpec};
+//!
+//! let spec = ProblemSpec::builtin(BenchmarkName::MountainCar, Planner::Stable)?;
+//! let problem = spec.check()?;
+//! // Data in gymnasium's units: the model sees velocity / 0.07.
+//! assert_eq!(problem.units().state_to_model(&[-0.5, 0.07])?, vec![-0.5, 1.0]);
+//! # Ok::<(), fwpi::FwpiError>(())
+//! ```
+
+mod builtin;
+mod check;
+mod data;
+mod spec;
+mod units;
+
+pub use check::{TerminalRegion, ValidProblem};
+pub use data::{FleetTransitions, MemberRows, needed_columns};
+pub use spec::{
+    ActionDimSpec, ActionSpec, DimBound, ProblemSpec, Region, RewardTerm, StateDimSpec,
+    TerminationSpec,
+};
+pub use units::{DimUnits, Units};

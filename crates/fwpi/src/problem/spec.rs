@@ -1,0 +1,168 @@
+//! The problem spec as written: plain serde types, in the units of the user's data.
+
+use gprl::OutputKind;
+use serde::{Deserialize, Serialize};
+
+use crate::agent::LearnConfig;
+use crate::experiment::SupportSpec;
+use crate::planner::Planner;
+
+/// What the learner needs to know about a system, and nothing about a simulator: its state and
+/// action dimensions, the reward, the terminal states, the support states and the settings of
+/// the learner (docs/own-fleet.md).
+///
+/// Every number that describes the system (bounds, the action grid, the reward's goal and width,
+/// the terminal region, the support box) is in the units of the data. The learner works in
+/// *model units* `u = (value − offset) / scale`, one `scale` and `offset` per dimension, so that
+/// its default settings suit every dimension; the settings of the learner itself (the
+/// transition fits' and the value GP's length scales and noise, in [`ProblemSpec::learn`]) are
+/// in model units. [`ProblemSpec::check`] validates a spec once into a
+/// [`ValidProblem`](super::ValidProblem).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProblemSpec {
+    /// A name for the system (`mountain-car`, or the user's own).
+    pub name: String,
+    /// The state dimensions, in state order.
+    pub state: Vec<StateDimSpec>,
+    /// The action dimensions and the planning grid.
+    pub action: ActionSpec,
+    /// The reward: a product of normalised Gaussians on some state dimensions.
+    pub reward: Vec<RewardTerm>,
+    /// Terminal states.
+    pub termination: TerminationSpec,
+    /// The planner's support states: a design in a box (in data units; absent: the state box).
+    pub support: SupportSpec,
+    /// Which planner [`ProblemSpec::learn`] configures (a label: the settings are the planner).
+    pub planner: Planner,
+    /// Model fitting and policy iteration (γ is `learn.policy_iteration.gamma`), in model units.
+    pub learn: LearnConfig,
+}
+
+/// One state dimension.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StateDimSpec {
+    /// The column name in the data (the next state's column is `next_<name>`).
+    pub name: String,
+    /// The lowest value the system takes (data units; states below it draw a warning).
+    pub low: f64,
+    /// The highest value the system takes.
+    pub high: f64,
+    /// Model units are `(value − offset) / scale`.
+    #[serde(default = "one")]
+    pub scale: f64,
+    /// See `scale`.
+    #[serde(default)]
+    pub offset: f64,
+    /// Whether the transition model takes this dimension as an input (a dimension computed from
+    /// the others, such as a turbine row's power, need not be).
+    #[serde(default = "yes")]
+    pub model_input: bool,
+    /// Whether the model predicts the dimension's change (`delta`) or its next value
+    /// (`absolute`).
+    #[serde(default = "delta")]
+    pub output: OutputKind,
+}
+
+/// The action dimensions and the discrete grid the planner chooses from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ActionSpec {
+    /// One entry per action dimension.
+    pub dims: Vec<ActionDimSpec>,
+    /// The planning grid: each entry one action (data units) with one value per dimension. Actions
+    /// in the data may be anywhere in the box: the grid is only what the agent chooses from.
+    pub grid: Vec<Vec<f64>>,
+}
+
+/// One action dimension.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ActionDimSpec {
+    /// The column name in the data.
+    pub name: String,
+    /// The lowest action.
+    pub low: f64,
+    /// The highest action.
+    pub high: f64,
+    /// Model units are `(value − offset) / scale`.
+    #[serde(default = "one")]
+    pub scale: f64,
+    /// See `scale`.
+    #[serde(default)]
+    pub offset: f64,
+}
+
+/// One factor `N(s_dim; goal, width²)` of the reward (a normalised Gaussian density in model
+/// units).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RewardTerm {
+    /// The state dimension, by name.
+    pub dim: String,
+    /// Where the reward peaks (data units).
+    pub goal: f64,
+    /// The reward's width σ_R (data units).
+    pub width: f64,
+}
+
+/// Terminal states, and what they mean for planning (rollouts of a real system simply end
+/// there).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum TerminationSpec {
+    /// No terminal states.
+    Never,
+    /// Terminal states are goals the reward already marks (mountain car's x ≥ 0.45, v ≥ 0):
+    /// the paper's planner ignores them, `learn.goal = "absorbing"` makes them absorbing at the
+    /// reward's peak value.
+    Goal {
+        /// Where the goal is.
+        region: Region,
+    },
+    /// Terminal states are failures, absorbing at a fixed value with no further reward
+    /// (cart-pole: 0 once the pole has fallen), when `learn.termination` is on.
+    Absorbing {
+        /// The value of every terminal state.
+        value: f64,
+        /// Where the terminal states are.
+        region: Region,
+    },
+}
+
+/// A region of states: inside a box, or outside one (data units, bounds inclusive).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", deny_unknown_fields)]
+pub enum Region {
+    /// States with every listed dimension within its bounds.
+    Inside(Vec<DimBound>),
+    /// States with some listed dimension beyond its bounds.
+    Outside(Vec<DimBound>),
+}
+
+/// Bounds on one state dimension (an absent bound is unbounded).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DimBound {
+    /// The state dimension, by name.
+    pub dim: String,
+    /// The lowest value inside.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub low: Option<f64>,
+    /// The highest value inside.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub high: Option<f64>,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+fn yes() -> bool {
+    true
+}
+
+fn delta() -> OutputKind {
+    OutputKind::Delta
+}

@@ -1,0 +1,131 @@
+//! A built-in benchmark's problem spec, through JSON, learns exactly the agent of the
+//! benchmark's own run from the same data and seed.
+
+use fwpi::{
+    Benchmark, BenchmarkName, Case, FleetTransitions, MemberRows, Planner, ProblemSpec, TargetType,
+    learn, run,
+};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+fn saved_without_timings(agent: &fwpi::Agent) -> serde_json::Value {
+    let mut v = serde_json::to_value(agent.to_saved().unwrap()).unwrap();
+    v["timings"] = serde_json::Value::Null;
+    for r in v["diagnostics"]["records"].as_array_mut().unwrap() {
+        r["seconds"] = serde_json::Value::Null;
+    }
+    v
+}
+
+#[test]
+fn a_spec_through_json_learns_the_benchmarks_agent() {
+    for name in BenchmarkName::ALL {
+        for planner in Planner::ALL {
+            let paper = Benchmark::paper(name);
+            let benchmark = match planner {
+                Planner::Paper => paper,
+                Planner::Stable => paper.stable(),
+            }
+            .smoke_test();
+            for target in [TargetType::Fleet, TargetType::Single] {
+                let seed = 11;
+                let case = Case {
+                    benchmark: benchmark.clone(),
+                    level: None,
+                };
+                let built_in = run("spec-test", &case, target, seed).unwrap();
+                let text =
+                    serde_json::to_string_pretty(&ProblemSpec::of(&benchmark).unwrap()).unwrap();
+                let problem = serde_json::from_str::<ProblemSpec>(&text)
+                    .unwrap()
+                    .check()
+                    .unwrap();
+                // The same draws as the run: the support set, then the fleet's batches.
+                let mut rng = ChaCha8Rng::seed_from_u64(seed);
+                let support = problem.support_set(&mut rng).unwrap();
+                let batches = benchmark.fleet().unwrap().sample(&mut rng).unwrap();
+                let agent = learn(&problem, &batches, 0, target, &support, &mut rng).unwrap();
+                assert_eq!(
+                    saved_without_timings(&agent),
+                    saved_without_timings(&built_in.agent),
+                    "{name} {planner} {target}"
+                );
+            }
+        }
+    }
+}
+
+/// Data in data units convert to the model units the benchmark's runs use (to rounding: the
+/// velocity's scale 0.07 is not a power of two), and the agent acts on observations in data
+/// units.
+#[test]
+fn data_units_convert_to_model_units_and_back() {
+    let benchmark = Benchmark::mountain_car().stable();
+    let problem = ProblemSpec::of(&benchmark).unwrap().check().unwrap();
+    let units = problem.units();
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let batches = benchmark.fleet().unwrap().sample(&mut rng).unwrap();
+    let to_data = |s: &[f64]| -> Vec<f64> {
+        s.iter()
+            .zip(&units.state)
+            .map(|(v, u)| u.to_data(*v))
+            .collect()
+    };
+    let rows: Vec<(Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>)> = batches
+        .iter()
+        .map(|b| {
+            (
+                b.iter().map(|t| to_data(&t.state)).collect(),
+                b.iter().map(|t| t.action.clone()).collect(),
+                b.iter().map(|t| to_data(&t.next_state)).collect(),
+            )
+        })
+        .collect();
+    let names = ["target", "source-a", "source-b"];
+    let members: Vec<MemberRows<'_>> = rows
+        .iter()
+        .zip(names)
+        .map(|((s, a, n), name)| MemberRows {
+            name,
+            states: s,
+            actions: a,
+            next_states: n,
+        })
+        .collect();
+    let data = FleetTransitions::from_rows("test", &members, &problem).unwrap();
+    assert_eq!(data.members, names);
+    for (got, want) in data.batches.iter().zip(&batches) {
+        assert_eq!(got.len(), want.len());
+        for (g, w) in got.iter().zip(want) {
+            for (a, b) in g
+                .state
+                .iter()
+                .chain(&g.next_state)
+                .zip(w.state.iter().chain(&w.next_state))
+            {
+                assert!(
+                    (a - b).abs() <= 4.0 * f64::EPSILON * b.abs().max(1.0),
+                    "{a} vs {b}"
+                );
+            }
+            assert_eq!(g.action, w.action);
+        }
+    }
+    // Velocity 0.07 (data units) is 1 in model units; the agent's action is in data units.
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let support = problem.support_set(&mut rng).unwrap();
+    let agent = learn(
+        &problem,
+        &data.batches,
+        0,
+        TargetType::Fleet,
+        &support,
+        &mut rng,
+    )
+    .unwrap();
+    assert_eq!(
+        agent.act_on_observation(&[-0.5, 0.07]).unwrap(),
+        agent.act(&[-0.5, 1.0]).unwrap()
+    );
+    assert!(agent.act_on_observation(&[-0.5]).is_err());
+}
