@@ -35,8 +35,8 @@ impl DataArgs {
         let target = data.target(&self.target)?;
         if data.outside_box > 0 {
             eprintln!(
-                "warning: {}: {} of {} transitions have a state, action or next state outside \
-                 the spec's box (they are used; the model is trusted only where it has data)",
+                "warning: {}: {} of {} transitions start from a state or take an action outside \
+                 the spec's box (they are used; the box is where data are meant to be collected)",
                 self.data.display(),
                 data.outside_box,
                 data.batches.iter().map(Vec::len).sum::<usize>()
@@ -121,6 +121,49 @@ pub fn write_file(path: &Path, text: &str) -> Result<()> {
 /// `fwpi spec`.
 pub fn print_spec(name: BenchmarkName, planner: Planner) -> Result<()> {
     let spec = ProblemSpec::builtin(name, planner)?;
-    println!("{}", serde_json::to_string_pretty(&spec)?);
+    println!("{}", pretty_json(&serde_json::to_string_pretty(&spec)?));
     Ok(())
+}
+
+/// serde_json's indented JSON with every list of numbers (and list of such lists) on one line,
+/// so that a spec's action grid and boxes read as rows instead of one number per line.
+pub fn pretty_json(indented: &str) -> String {
+    let lines: Vec<&str> = indented.lines().collect();
+    let numeric = |l: &str| {
+        l.trim()
+            .chars()
+            .all(|c| c.is_ascii_digit() || "[],.-+eE".contains(c))
+            || l.trim().trim_end_matches(',') == "null"
+    };
+    let mut out = Vec::with_capacity(lines.len());
+    let mut i = 0;
+    while i < lines.len() {
+        let line = lines[i];
+        if line.ends_with('[') {
+            // The line that closes this list.
+            let mut depth = 0i32;
+            let mut close = None;
+            for (k, l) in lines.iter().enumerate().skip(i) {
+                depth += l.matches('[').count() as i32 - l.matches(']').count() as i32;
+                if depth == 0 {
+                    close = Some(k);
+                    break;
+                }
+            }
+            if let Some(j) = close
+                && j > i
+                && lines[i + 1..j].iter().all(|l| numeric(l))
+            {
+                let inner: Vec<&str> = lines[i + 1..j].iter().map(|l| l.trim()).collect();
+                let inner = inner.join(" ").replace("[ ", "[").replace(" ]", "]");
+                let tail = lines[j].trim_start().trim_start_matches(']');
+                out.push(format!("{line}{inner}]{tail}"));
+                i = j + 1;
+                continue;
+            }
+        }
+        out.push(line.to_string());
+        i += 1;
+    }
+    out.join("\n")
 }

@@ -8,6 +8,9 @@ use std::process::{Command, Stdio};
 use fwpi::envs::{Env, MountainCar};
 use fwpi::{BenchmarkName, Planner, ProblemSpec};
 
+/// A change to a spec's JSON.
+type Edit = fn(&mut serde_json::Value);
+
 fn fwpi() -> Command {
     Command::new(env!("CARGO_BIN_EXE_fwpi"))
 }
@@ -242,40 +245,40 @@ fn bad_input_is_refused_with_its_place_and_nothing_is_written() {
     // Specs that do not validate.
     let base: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&spec).unwrap()).unwrap();
-    let edits: Vec<(&str, Box<dyn Fn(&mut serde_json::Value)>, &str)> = vec![
+    let edits: Vec<(&str, Edit, &str)> = vec![
         (
             "gamma 1",
-            Box::new(|v| v["learn"]["policy_iteration"]["gamma"] = 1.0.into()),
+            |v| v["learn"]["policy_iteration"]["gamma"] = 1.0.into(),
             "discount",
         ),
         (
             "empty grid",
-            Box::new(|v| v["action"]["grid"] = serde_json::json!([])),
+            |v| v["action"]["grid"] = serde_json::json!([]),
             "grid is empty",
         ),
         (
             "low ≥ high",
-            Box::new(|v| v["state"][1]["low"] = 0.1.into()),
+            |v| v["state"][1]["low"] = 0.1.into(),
             "low < high",
         ),
         (
             "unknown field",
-            Box::new(|v| v["state"][0]["scael"] = 2.0.into()),
+            |v| v["state"][0]["scael"] = 2.0.into(),
             "unknown field `scael`",
         ),
         (
             "reward on a missing dim",
-            Box::new(|v| v["reward"][0]["dim"] = "speed".into()),
+            |v| v["reward"][0]["dim"] = "speed".into(),
             "\"speed\"",
         ),
         (
             "grid outside the box",
-            Box::new(|v| v["action"]["grid"][0][0] = 2.0.into()),
+            |v| v["action"]["grid"][0][0] = 2.0.into(),
             "outside",
         ),
         (
             "zero scale",
-            Box::new(|v| v["state"][0]["scale"] = 0.0.into()),
+            |v| v["state"][0]["scale"] = 0.0.into(),
             "scale",
         ),
     ];
@@ -378,5 +381,50 @@ fn act_answers_bad_lines_with_an_error_and_goes_on() {
             .contains("expected 2 (position, velocity)")
     );
     assert!(lines[3]["error"].is_string(), "{:?}", lines[3]);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Column order is free and extra columns are ignored: the same agent, to the bit.
+#[test]
+fn column_order_and_extra_columns_do_not_change_the_agent() {
+    let dir = scratch("columns");
+    let spec = write_spec(&dir, "mountain-car");
+    let good = repo_file("examples/data/mountain-car-fleet.csv");
+    let text = std::fs::read_to_string(&good).unwrap();
+    // Columns reversed, and a comment column in front.
+    let shuffled: Vec<String> = text
+        .lines()
+        .enumerate()
+        .map(|(k, l)| {
+            let mut fields: Vec<&str> = l.split(',').collect();
+            fields.reverse();
+            let note = if k == 0 { "note" } else { "logged by hand" };
+            format!("{note},{}", fields.join(","))
+        })
+        .collect();
+    let other = dir.join("shuffled.csv");
+    std::fs::write(&other, shuffled.join("\n") + "\n").unwrap();
+    let mut agents = Vec::new();
+    for data in [&good, &other] {
+        let agent = dir.join("agent.json");
+        run_ok(
+            fwpi()
+                .arg("learn")
+                .arg("--data")
+                .arg(data)
+                .arg("--spec")
+                .arg(&spec)
+                .args(["--target", "target", "--out"])
+                .arg(&agent),
+        );
+        let mut v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&agent).unwrap()).unwrap();
+        v["timings"] = serde_json::Value::Null;
+        for r in v["diagnostics"]["records"].as_array_mut().unwrap() {
+            r["seconds"] = serde_json::Value::Null;
+        }
+        agents.push(v);
+    }
+    assert_eq!(agents[0], agents[1]);
     let _ = std::fs::remove_dir_all(&dir);
 }

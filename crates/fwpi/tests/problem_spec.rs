@@ -71,7 +71,8 @@ fn data_units_convert_to_model_units_and_back() {
             .map(|(v, u)| u.to_data(*v))
             .collect()
     };
-    let rows: Vec<(Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>)> = batches
+    type Rows = Vec<Vec<f64>>;
+    let rows: Vec<(Rows, Rows, Rows)> = batches
         .iter()
         .map(|b| {
             (
@@ -128,4 +129,23 @@ fn data_units_convert_to_model_units_and_back() {
         agent.act(&[-0.5, 1.0]).unwrap()
     );
     assert!(agent.act_on_observation(&[-0.5]).is_err());
+}
+
+/// gymnasium's discrete cart-pole action (0 pushes left, 1 right) maps onto the model's ±1 by
+/// the spec's offset and scale, and the agent answers in 0/1.
+#[test]
+fn a_discrete_action_maps_through_offset_and_scale() {
+    let mut spec = ProblemSpec::builtin(BenchmarkName::CartPole, Planner::Stable).unwrap();
+    spec.action.dims[0] = fwpi::ActionDimSpec {
+        name: "action".into(),
+        low: 0.0,
+        high: 1.0,
+        scale: 0.5,
+        offset: 0.5,
+    };
+    spec.action.grid = vec![vec![0.0], vec![1.0]];
+    let problem = spec.check().unwrap();
+    assert_eq!(problem.actions(), [vec![-1.0], vec![1.0]]);
+    assert_eq!(problem.units().action_to_data(&[-1.0]).unwrap(), vec![0.0]);
+    assert_eq!(problem.units().action_to_model(&[1.0]).unwrap(), vec![1.0]);
 }

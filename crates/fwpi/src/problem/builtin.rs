@@ -13,8 +13,8 @@ use super::spec::{
 };
 use super::units::DimUnits;
 
-/// A dimension of a built-in system in its data units: name, box, and the data units of one
-/// model unit.
+/// An action dimension of a built-in system in its data units: name, box, and the data units of
+/// one model unit.
 struct DataDim {
     name: &'static str,
     low: f64,
@@ -36,7 +36,8 @@ impl DataDim {
 /// car and cart-pole, degrees and watts for the turbine row; and its terminal region (data
 /// units).
 struct DataUnits {
-    state: Vec<DataDim>,
+    /// Name and the data units of one model unit (the box is the benchmark's sampling box).
+    state: Vec<(&'static str, f64)>,
     action: Vec<DataDim>,
     region: Option<Region>,
 }
@@ -54,20 +55,7 @@ fn data_units(name: BenchmarkName) -> DataUnits {
     match name {
         // gymnasium's MountainCarContinuous-v0: velocity in its raw units (the model's is v/0.07).
         BenchmarkName::MountainCar => DataUnits {
-            state: vec![
-                dim(
-                    "position",
-                    MountainCar::MIN_POSITION,
-                    MountainCar::MAX_POSITION,
-                    1.0,
-                ),
-                dim(
-                    "velocity",
-                    -MountainCar::MAX_SPEED,
-                    MountainCar::MAX_SPEED,
-                    MountainCar::MAX_SPEED,
-                ),
-            ],
+            state: vec![("position", 1.0), ("velocity", MountainCar::MAX_SPEED)],
             action: vec![dim("force", -1.0, 1.0, 1.0)],
             region: Some(Region::Inside(vec![
                 DimBound {
@@ -83,13 +71,13 @@ fn data_units(name: BenchmarkName) -> DataUnits {
             ])),
         },
         // gymnasium's CartPole-v1 with the force itself as the action (its discrete action 1 is
-        // +10 N, 0 is −10 N); the box is the support box of the paper.
+        // +10 N, 0 is −10 N).
         BenchmarkName::CartPole => DataUnits {
             state: vec![
-                dim("x", -4.8, 4.8, 1.0),
-                dim("x_dot", -2.0, 2.0, 1.0),
-                dim("theta", -0.42, 0.42, 1.0),
-                dim("theta_dot", -2.0, 2.0, 1.0),
+                ("x", 1.0),
+                ("x_dot", 1.0),
+                ("theta", 1.0),
+                ("theta_dot", 1.0),
             ],
             action: vec![dim(
                 "force",
@@ -114,19 +102,9 @@ fn data_units(name: BenchmarkName) -> DataUnits {
         // (the model's in 10 kW).
         BenchmarkName::WindFarm => DataUnits {
             state: vec![
-                dim(
-                    "yaw_up",
-                    -TurbineRow::MAX_YAW_DEG,
-                    TurbineRow::MAX_YAW_DEG,
-                    TurbineRow::MAX_YAW_DEG,
-                ),
-                dim(
-                    "yaw_down",
-                    -TurbineRow::MAX_YAW_DEG,
-                    TurbineRow::MAX_YAW_DEG,
-                    TurbineRow::MAX_YAW_DEG,
-                ),
-                dim("power", 0.0, 2e6, TurbineRow::POWER_UNIT_W),
+                ("yaw_up", TurbineRow::MAX_YAW_DEG),
+                ("yaw_down", TurbineRow::MAX_YAW_DEG),
+                ("power", TurbineRow::POWER_UNIT_W),
             ],
             action: vec![
                 dim("turn_up", -1.0, 1.0, 1.0),
@@ -163,16 +141,27 @@ impl ProblemSpec {
                 benchmark.name
             )));
         }
-        let state_units: Vec<DimUnits> = table.state.iter().map(DataDim::units).collect();
+        let state_units: Vec<DimUnits> = table
+            .state
+            .iter()
+            .map(|&(name, scale)| DimUnits {
+                name: name.into(),
+                scale,
+                offset: 0.0,
+            })
+            .collect();
         let action_units: Vec<DimUnits> = table.action.iter().map(DataDim::units).collect();
+        // The state box is where the benchmark draws its transitions: the box to collect data in.
         let state = env_dims
             .iter()
             .zip(&table.state)
-            .map(|(e, d)| StateDimSpec {
-                name: d.name.into(),
-                low: d.low,
-                high: d.high,
-                scale: d.scale,
+            .zip(env.sampling_bounds())
+            .zip(&state_units)
+            .map(|(((e, &(name, scale)), (lo, hi)), u)| StateDimSpec {
+                name: name.into(),
+                low: u.to_data_exact(lo),
+                high: u.to_data_exact(hi),
+                scale,
                 offset: 0.0,
                 model_input: e.model_input,
                 output: e.output,

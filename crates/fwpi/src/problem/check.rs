@@ -304,7 +304,7 @@ impl ProblemSpec {
         let (mut dims, mut goal, mut sigma) = (Vec::new(), Vec::new(), Vec::new());
         for t in &self.reward {
             let d = dim_of("the reward", &t.dim)?;
-            if !t.goal.is_finite() || !(t.width.is_finite() && t.width > 0.0) {
+            if !(t.goal.is_finite() && t.width.is_finite() && t.width > 0.0) {
                 return Err(invalid(format!(
                     "reward term {:?}: the goal must be finite and the width positive and finite \
                      (goal {}, width {})",

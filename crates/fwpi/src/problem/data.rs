@@ -17,11 +17,13 @@ pub struct FleetTransitions {
     pub members: Vec<String>,
     /// One batch per member, in model units.
     pub batches: Vec<Vec<Transition>>,
-    /// Transitions with a state, action or next-state entry outside the spec's box (kept, and
-    /// worth a warning: the model is trusted only where it has data, the planner only in the
-    /// support box).
+    /// Transitions whose state or action has an entry outside the spec's box (kept, and worth a
+    /// warning: the box is where data are meant to be collected; next states may leave it).
     pub outside_box: usize,
 }
+
+/// One member's states, actions and next states, row by row.
+type Columns = (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>);
 
 /// One member's transitions in data units, row by row: states, actions and next states.
 #[derive(Debug, Clone, Copy)]
@@ -152,7 +154,7 @@ impl FleetTransitions {
             .map(|n| column(n))
             .collect::<Result<Vec<_>>>()?;
         let mut members: Vec<String> = Vec::new();
-        let mut rows: Vec<(Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>)> = Vec::new();
+        let mut rows: Vec<Columns> = Vec::new();
         for record in csv.records() {
             let record = record.map_err(csv_error)?;
             let line = record.position().map(|p| p.line());
@@ -277,8 +279,7 @@ impl FleetTransitions {
                 };
                 let outside = s
                     .iter()
-                    .chain(n)
-                    .zip(spec.state.iter().chain(&spec.state))
+                    .zip(&spec.state)
                     .any(|(v, d)| *v < d.low || *v > d.high)
                     || a.iter()
                         .zip(&spec.action.dims)

@@ -45,9 +45,11 @@ pub struct ProblemSpec {
 pub struct StateDimSpec {
     /// The column name in the data (the next state's column is `next_<name>`).
     pub name: String,
-    /// The lowest value the system takes (data units; states below it draw a warning).
+    /// The low end of the state box (data units): the box to collect transitions in (the start
+    /// states; next states may leave it), and the support box when `support.bounds` is absent.
+    /// Data with a state outside it draw a warning.
     pub low: f64,
-    /// The highest value the system takes.
+    /// The high end of the state box.
     pub high: f64,
     /// Model units are `(value − offset) / scale`.
     #[serde(default = "one")]
@@ -82,7 +84,7 @@ pub struct ActionSpec {
 pub struct ActionDimSpec {
     /// The column name in the data.
     pub name: String,
-    /// The lowest action.
+    /// The lowest action (the box to draw actions in; the grid must lie in it).
     pub low: f64,
     /// The highest action.
     pub high: f64,

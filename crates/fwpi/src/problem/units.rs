@@ -109,7 +109,7 @@ impl Units {
     /// Checks that every scale is positive and finite and every offset finite.
     pub fn check(&self) -> Result<()> {
         for d in self.state.iter().chain(&self.action) {
-            if !(d.scale.is_finite() && d.scale > 0.0) || !d.offset.is_finite() {
+            if !(d.scale.is_finite() && d.scale > 0.0 && d.offset.is_finite()) {
                 return Err(FwpiError::Invalid(format!(
                     "dimension {:?}: the scale must be positive and finite and the offset finite \
                      (scale {}, offset {})",
