@@ -8,7 +8,7 @@ use fwpi::{BenchmarkName, FleetTransitions, Planner, ProblemSpec, ValidProblem};
 /// The inputs of `fit` and `learn`.
 #[derive(clap::Args)]
 pub struct DataArgs {
-    /// The fleet's transitions (CSV: member, the state, action and next_<state> columns).
+    /// The fleet's transitions (CSV: member, the state and action columns, next_NAME per state).
     #[arg(long)]
     pub data: PathBuf,
     /// The problem spec (JSON, as `fwpi spec` prints it).
