@@ -50,6 +50,17 @@ impl DataArgs {
     }
 }
 
+impl Inputs {
+    /// "name count" per member, for messages.
+    pub fn member_counts(&self) -> String {
+        let counts: Vec<String> = (self.data.members.iter())
+            .zip(&self.data.batches)
+            .map(|(m, b)| format!("{m} {}", b.len()))
+            .collect();
+        counts.join(", ")
+    }
+}
+
 /// Reads a problem spec, changes it by `edit` (the command line's overrides) and checks it.
 pub fn load_problem(path: &Path, edit: impl FnOnce(&mut ProblemSpec)) -> Result<ValidProblem> {
     let text = std::fs::read_to_string(path).with_context(|| format!("{}", path.display()))?;

@@ -53,11 +53,7 @@ pub fn run(
     if model == TargetType::Oracle {
         bail!("the oracle is a simulator's true dynamics: there is nothing to fit");
     }
-    let Inputs {
-        problem,
-        data,
-        target,
-    } = input.load(|spec| {
+    let inputs = input.load(|spec| {
         let m = &mut spec.learn.model;
         match noise {
             None => m.learn_noise = true,
@@ -67,6 +63,12 @@ pub fn run(
             }
         }
     })?;
+    let counts = inputs.member_counts();
+    let Inputs {
+        problem,
+        data,
+        target,
+    } = inputs;
     let spec = problem.spec();
     let layout = problem.layout();
     let inputs: Vec<String> = layout
@@ -98,17 +100,9 @@ pub fn run(
             model: SavedModel::of(&fitted),
         });
     }
-    let counts: Vec<String> = data
-        .members
-        .iter()
-        .zip(&data.batches)
-        .map(|(m, b)| format!("{m} {}", b.len()))
-        .collect();
     println!(
-        "{model} model of {:?} from {} (transitions: {})",
-        data.members[target],
-        data.source,
-        counts.join(", ")
+        "{model} model of {:?} from {} (transitions: {counts})",
+        data.members[target], data.source,
     );
     for d in &dims {
         println!("\n{}", d.output);

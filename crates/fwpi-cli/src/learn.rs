@@ -24,22 +24,17 @@ pub fn run(
             "the oracle target type plans with a simulator's true dynamics: it has no place here"
         );
     }
+    let inputs = input.load(|spec| noise.apply(&mut spec.learn.model))?;
+    let counts = inputs.member_counts();
     let Inputs {
         problem,
         data,
         target,
-    } = input.load(|spec| noise.apply(&mut spec.learn.model))?;
-    let sizes: Vec<String> = data
-        .members
-        .iter()
-        .zip(&data.batches)
-        .map(|(m, b)| format!("{m} {}", b.len()))
-        .collect();
+    } = inputs;
     eprintln!(
-        "learning for {:?} ({target_type} model, {} planner; transitions: {}) …",
+        "learning for {:?} ({target_type} model, {} planner; transitions: {counts}) …",
         data.members[target],
         problem.planner(),
-        sizes.join(", ")
     );
     let clock = Instant::now();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);

@@ -53,6 +53,18 @@ fn write_spec(dir: &Path, name: &str) -> PathBuf {
     path
 }
 
+/// `fwpi act` on `agent`, its standard input and output piped.
+fn spawn_act(agent: &Path) -> std::process::Child {
+    fwpi()
+        .arg("act")
+        .arg("--agent")
+        .arg(agent)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
 /// The shipped CSV is what the documented command writes.
 #[test]
 fn the_shipped_csv_is_what_simulate_writes() {
@@ -105,14 +117,7 @@ fn spec_fit_learn_act_on_the_shipped_csv_reaches_the_goal() {
             .arg(&spec),
     );
 
-    let mut act = fwpi()
-        .arg("act")
-        .arg("--agent")
-        .arg(&agent)
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut act = spawn_act(&agent);
     let mut input = act.stdin.take().unwrap();
     let mut output = BufReader::new(act.stdout.take().unwrap());
     let env = MountainCar::new(MountainCar::TARGET_POWER).unwrap();
@@ -354,14 +359,7 @@ fn act_answers_bad_lines_with_an_error_and_goes_on() {
             .args(["--target", "target", "--out"])
             .arg(&agent),
     );
-    let mut act = fwpi()
-        .arg("act")
-        .arg("--agent")
-        .arg(&agent)
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut act = spawn_act(&agent);
     act.stdin.take().unwrap().write_all(b"{\"state\": [-0.5, 0.0]}\nnot json\n{\"state\": [1.0]}\n{\"state\": [-0.5, 1e308]}\n{\"state\": [-0.5, 0.01]}\n").unwrap();
     let out = act.wait_with_output().unwrap();
     let lines: Vec<serde_json::Value> = String::from_utf8(out.stdout)

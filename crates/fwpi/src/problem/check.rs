@@ -214,25 +214,17 @@ impl ProblemSpec {
             check_name("action", &d.name, &mut names)?;
             check_box("action", &d.name, d.low, d.high)?;
         }
+        let dim_units = |name: &str, scale: f64, offset: f64| DimUnits {
+            name: name.to_string(),
+            scale,
+            offset,
+        };
         let units = Units {
-            state: self
-                .state
-                .iter()
-                .map(|d| DimUnits {
-                    name: d.name.clone(),
-                    scale: d.scale,
-                    offset: d.offset,
-                })
+            state: (self.state.iter())
+                .map(|d| dim_units(&d.name, d.scale, d.offset))
                 .collect(),
-            action: self
-                .action
-                .dims
-                .iter()
-                .map(|d| DimUnits {
-                    name: d.name.clone(),
-                    scale: d.scale,
-                    offset: d.offset,
-                })
+            action: (self.action.dims.iter())
+                .map(|d| dim_units(&d.name, d.scale, d.offset))
                 .collect(),
         };
         units.check().map_err(|e| invalid(e.to_string()))?;
