@@ -6,9 +6,10 @@
 //! pooled). A given `noise_variance` is added to the diagonal exactly (and held fixed by `fit`);
 //! without one, `fit` learns it with the other hyperparameters and `eval` refuses the input.
 
-use fleet_coreg::{CoregFitConfig, FleetData, FleetGp, FleetKernel, IcmGp, IcmKernel, SolverKind};
+use fleet_coreg::{FleetData, FleetGp, IcmGp, SolverKind};
+use fwpi::{DimModel, RegressionParams, TargetType, fit_regression, regression_at};
+use gp_core::ExactGp;
 use gp_core::faer::Mat;
-use gp_core::{ExactGp, GpFitConfig, JitterPolicy, ParamSetting, SquaredExponential};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -41,31 +42,6 @@ struct Input {
     seed: Option<u64>,
     #[serde(default)]
     solver: Option<String>,
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct FleetParams {
-    lengthscales: Vec<f64>,
-    w_target: Vec<f64>,
-    w_source: Vec<f64>,
-    alpha: Vec<f64>,
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct PlainParams {
-    lengthscales: Vec<f64>,
-    variance: f64,
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct IcmParams {
-    lengthscales: Vec<f64>,
-    /// W as M rows of M entries.
-    w: Vec<Vec<f64>>,
-    kappa: Vec<f64>,
 }
 
 #[derive(Debug, Serialize)]
@@ -135,37 +111,6 @@ fn parse(text: &str) -> anyhow::Result<Input> {
     Ok(input)
 }
 
-/// The first start of a learned noise variance: 10% of the variance of the outputs the model is
-/// fitted to. Relative to the outputs, so the start does not depend on their units; a tenth
-/// says "most of the spread is signal" without starting near σ² = 0, where a plain GP's first
-/// start can stay in the optimum that interpolates the noise (measured on 40 samples of
-/// sin x + 0.1·N(0, 1) without restarts: from 1e-6 or 1e-3 of the output variance, 4 and 3 of
-/// 4 data sets ended there, log likelihoods −11 to −45 against +18 to +32; from 0.1 or 1, none).
-/// The random restarts range over 1%–100% of the output variance. Outputs without spread (one
-/// sample, or all equal) start at 0.1, as if their variance were 1 (gp-core's restarts make the
-/// same substitution).
-fn initial_noise_variance(y: &[f64]) -> f64 {
-    let n = y.len() as f64;
-    let mean = y.iter().sum::<f64>() / n;
-    let var = y.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
-    0.1 * if var.is_finite() && var > 0.0 {
-        var
-    } else {
-        1.0
-    }
-}
-
-/// How `fit` treats the noise variance: fixed at the given value, or learned from
-/// [`initial_noise_variance`] of `y` (the outputs the model is fitted to).
-fn noise_setting(input: &Input, y: &[f64]) -> ParamSetting {
-    match input.noise_variance {
-        Some(v) => ParamSetting::Fixed(v),
-        None => ParamSetting::Free {
-            initial: initial_noise_variance(y),
-        },
-    }
-}
-
 fn rows(m: &Mat<f64>) -> Vec<Vec<f64>> {
     (0..m.nrows())
         .map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect())
@@ -193,26 +138,6 @@ fn solver_of(input: &Input) -> anyhow::Result<SolverKind> {
         None | Some("block") => Ok(SolverKind::Block),
         Some("dense") => Ok(SolverKind::Dense),
         Some(other) => Err(anyhow::anyhow!("unknown solver {other:?} (block or dense)")),
-    }
-}
-
-/// The plain-GP training set of `single` (the target's samples) or `joint` (all pooled).
-fn plain_training_set(input: &Input, data: &FleetData) -> anyhow::Result<(Mat<f64>, Vec<f64>)> {
-    match input.model.as_str() {
-        "single" => {
-            if input.target >= data.members() {
-                return Err(anyhow::anyhow!(
-                    "target {} out of range for {} members",
-                    input.target,
-                    data.members()
-                ));
-            }
-            Ok((
-                data.x(input.target).to_owned(),
-                data.y(input.target).to_vec(),
-            ))
-        }
-        _ => Ok(data.pooled()),
     }
 }
 
@@ -295,6 +220,33 @@ fn plain_output(
     })
 }
 
+/// The model named in the input (fleet, icm, single, joint).
+fn model_of(input: &Input) -> anyhow::Result<TargetType> {
+    match input.model.as_str() {
+        "fleet" => Ok(TargetType::Fleet),
+        "icm" => Ok(TargetType::Icm),
+        "single" => Ok(TargetType::Single),
+        "joint" => Ok(TargetType::Joint),
+        other => Err(anyhow::anyhow!(
+            "unknown model {other:?} (fleet, icm, single or joint)"
+        )),
+    }
+}
+
+/// The JSON output of a model of `fwpi::regression`.
+fn output(
+    model: &str,
+    gp: &DimModel,
+    x_star: &Mat<f64>,
+    with_params: bool,
+) -> anyhow::Result<Output> {
+    match gp {
+        DimModel::Fleet(gp) => fleet_output(gp, x_star, with_params),
+        DimModel::Icm(gp) => icm_output(gp, x_star, with_params),
+        DimModel::Plain(gp) => plain_output(model, gp, x_star, with_params),
+    }
+}
+
 /// `gp eval`: everything at the given hyperparameters (no jitter is added in eval: the given
 /// noise variance goes onto the diagonal exactly, or the command fails).
 pub fn eval(text: &str) -> anyhow::Result<Output> {
@@ -305,70 +257,22 @@ pub fn eval(text: &str) -> anyhow::Result<Output> {
              diagonal); only fit can learn it when it is absent"
         )
     })?;
+    let model = model_of(&input)?;
     let data = data_of(&input)?;
     let x_star = test_inputs(&input, data.dims())?;
-    let exact = JitterPolicy::none();
-    match input.model.as_str() {
-        "fleet" => {
-            let p: FleetParams = params(&input)?;
-            let m = data.members();
-            let kernel = FleetKernel::new(
-                m,
-                input.target,
-                p.w_target,
-                p.w_source,
-                &p.alpha,
-                p.lengthscales,
-            )
-            .map_err(anyhow::Error::from)?;
-            let gp = FleetGp::new(
-                data,
-                input.target,
-                kernel,
-                noise_variance,
-                solver_of(&input)?,
-                &exact,
-            )
-            .map_err(anyhow::Error::from)?;
-            fleet_output(&gp, &x_star, false)
-        }
-        "icm" => {
-            let p: IcmParams = params(&input)?;
-            let m = data.members();
-            // W is M rows of M: rows of another length would shift every entry after them.
-            if p.w.len() != m || p.w.iter().any(|row| row.len() != m) {
-                anyhow::bail!(
-                    "icm params: \"w\" must be {m} rows of {m} entries (one per member), got \
-                     rows of lengths {:?}",
-                    p.w.iter().map(Vec::len).collect::<Vec<_>>()
-                );
-            }
-            let kernel = IcmKernel::new(m, p.w.concat(), p.kappa, p.lengthscales)
-                .map_err(anyhow::Error::from)?;
-            let gp = IcmGp::new(
-                data,
-                input.target,
-                kernel,
-                noise_variance,
-                SolverKind::Dense,
-                &exact,
-            )
-            .map_err(anyhow::Error::from)?;
-            icm_output(&gp, &x_star, false)
-        }
-        "single" | "joint" => {
-            let p: PlainParams = params(&input)?;
-            let (x, y) = plain_training_set(&input, &data)?;
-            let kernel =
-                SquaredExponential::new(p.variance, p.lengthscales).map_err(anyhow::Error::from)?;
-            let gp = ExactGp::fit(x.as_ref(), &y, kernel, noise_variance, &exact)
-                .map_err(anyhow::Error::from)?;
-            plain_output(&input.model, &gp, &x_star, false)
-        }
-        other => Err(anyhow::anyhow!(
-            "unknown model {other:?} (fleet, icm, single or joint)"
-        )),
-    }
+    let params = match model {
+        TargetType::Fleet => RegressionParams::Fleet(params(&input)?),
+        TargetType::Icm => RegressionParams::Icm(params(&input)?),
+        _ => RegressionParams::Plain(params(&input)?),
+    };
+    // Only the fleet model has a choice of solver (icm is dense, the plain GPs one Cholesky).
+    let solver = if model == TargetType::Fleet {
+        solver_of(&input)?
+    } else {
+        SolverKind::Dense
+    };
+    let gp = regression_at(data, input.target, model, params, noise_variance, solver)?;
+    output(&input.model, &gp, &x_star, false)
 }
 
 /// `gp fit`: evidence maximisation (at the given noise variance, or learning it too when none is
@@ -379,42 +283,16 @@ pub fn fit(text: &str, restarts: usize, seed: u64) -> anyhow::Result<Output> {
     let x_star = test_inputs(&input, data.dims())?;
     let restarts = input.restarts.unwrap_or(restarts);
     let mut rng = ChaCha8Rng::seed_from_u64(input.seed.unwrap_or(seed));
-    // fleet and icm fit every member's samples, so a learned noise starts from their pooled
-    // output variance.
-    let config = CoregFitConfig {
-        noise_variance: noise_setting(&input, &data.pooled().1),
+    let solver = solver_of(&input)?;
+    let model = model_of(&input)?;
+    let gp = fit_regression(
+        data,
+        input.target,
+        model,
+        input.noise_variance,
         restarts,
-        solver: solver_of(&input)?,
-        ..Default::default()
-    }
-    .check(data.dims())
-    .map_err(anyhow::Error::from)?;
-    match input.model.as_str() {
-        "fleet" => {
-            let gp =
-                FleetGp::fit(data, input.target, &config, &mut rng).map_err(anyhow::Error::from)?;
-            fleet_output(&gp, &x_star, true)
-        }
-        "icm" => {
-            let gp =
-                IcmGp::fit(data, input.target, &config, &mut rng).map_err(anyhow::Error::from)?;
-            icm_output(&gp, &x_star, true)
-        }
-        "single" | "joint" => {
-            let (x, y) = plain_training_set(&input, &data)?;
-            let cfg = GpFitConfig {
-                noise_variance: noise_setting(&input, &y),
-                signal_variance: ParamSetting::Free { initial: 0.5 },
-                restarts,
-                ..Default::default()
-            };
-            let cfg = cfg.check(x.ncols()).map_err(anyhow::Error::from)?;
-            let fitted = gp_core::fit_hyperparameters(x.as_ref(), &y, &cfg, &mut rng)
-                .map_err(anyhow::Error::from)?;
-            plain_output(&input.model, &fitted.gp, &x_star, true)
-        }
-        other => Err(anyhow::anyhow!(
-            "unknown model {other:?} (fleet, icm, single or joint)"
-        )),
-    }
+        solver,
+        &mut rng,
+    )?;
+    output(&input.model, &gp, &x_star, true)
 }

@@ -42,6 +42,7 @@ mod model;
 mod names;
 mod planner;
 mod problem;
+mod regression;
 mod rollout;
 pub mod study;
 
@@ -64,6 +65,10 @@ pub use problem::{
     ActionDimSpec, ActionSpec, DimBound, DimUnits, FleetTransitions, MemberRows, ProblemSpec,
     Region, RewardTerm, StateDimSpec, TerminalRegion, TerminationSpec, Units, ValidProblem,
     needed_columns,
+};
+pub use regression::{
+    FleetParams, IcmParams, PlainParams, RegressionParams, fit_regression, initial_noise_variance,
+    regression_at,
 };
 pub use rollout::{Metric, Rollout, Success, rollout};
 

@@ -283,16 +283,16 @@ fn plain_samples(data: &FleetData, target_type: TargetType, target: usize) -> (M
     }
 }
 
-/// The (population) variance of the outputs a target type fits: the target's own for single,
-/// all members' pooled otherwise.
-fn output_variance(sets: &[(Mat<f64>, Vec<f64>)], target_type: TargetType, target: usize) -> f64 {
-    let ys: Vec<f64> = match target_type {
+/// The outputs a target type fits: the target's own for single, all members' pooled otherwise.
+fn fitted_outputs(
+    sets: &[(Mat<f64>, Vec<f64>)],
+    target_type: TargetType,
+    target: usize,
+) -> Vec<f64> {
+    match target_type {
         TargetType::Single => sets[target].1.clone(),
         _ => sets.iter().flat_map(|(_, y)| y.iter().copied()).collect(),
-    };
-    let n = ys.len() as f64;
-    let mean = ys.iter().sum::<f64>() / n;
-    ys.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n
+    }
 }
 
 /// A shared handle on a fitted model, usable as a gprl output model.
@@ -339,7 +339,10 @@ pub fn fit_dimension<R: Rng>(
         .collect::<Result<_>>()?;
     // The scale of the outputs the model is fitted to (1 without standardisation).
     let scale = if config.standardise_outputs {
-        let sd = output_variance(&sets, target_type, target).sqrt();
+        let ys = fitted_outputs(&sets, target_type, target);
+        let n = ys.len() as f64;
+        let mean = ys.iter().sum::<f64>() / n;
+        let sd = (ys.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n).sqrt();
         if sd > 0.0 && sd.is_finite() { sd } else { 1.0 }
     } else {
         1.0
@@ -349,12 +352,7 @@ pub fn fit_dimension<R: Rng>(
         .map(|(x, y)| (x.clone(), y.iter().map(|v| v / scale).collect()))
         .collect();
     let noise = if config.learn_noise {
-        let variance = output_variance(&scaled, target_type, target);
-        if variance > 0.0 && variance.is_finite() {
-            0.1 * variance
-        } else {
-            0.1
-        }
+        crate::regression::initial_noise_variance(&fitted_outputs(&scaled, target_type, target))
     } else {
         config.noise_variance / (scale * scale)
     };
