@@ -3,15 +3,12 @@
 use std::path::Path;
 use std::time::Instant;
 
-use anyhow::{Result, bail};
-use fwpi::{TargetType, learn};
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
+use anyhow::Result;
+use fwpi::{TargetType, learn_from_data};
 
 use crate::common::{DataArgs, Inputs, NoiseArg, write_file};
 
-/// Random draws from `seed`, in order: the support design (for Latin hypercubes), the model
-/// initialisations, the value GP's restarts.
+/// Random draws as [`fwpi::learn_from_data`] makes them.
 pub fn run(
     input: &DataArgs,
     target_type: TargetType,
@@ -19,11 +16,6 @@ pub fn run(
     noise: NoiseArg,
     out: &Path,
 ) -> Result<()> {
-    if target_type == TargetType::Oracle {
-        bail!(
-            "the oracle target type plans with a simulator's true dynamics: it has no place here"
-        );
-    }
     let inputs = input.load(|spec| noise.apply(&mut spec.learn.model))?;
     let counts = inputs.member_counts();
     let Inputs {
@@ -37,16 +29,7 @@ pub fn run(
         problem.planner(),
     );
     let clock = Instant::now();
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let support = problem.support_set(&mut rng)?;
-    let agent = learn(
-        &problem,
-        &data.batches,
-        target,
-        target_type,
-        &support,
-        &mut rng,
-    )?;
+    let agent = learn_from_data(&problem, &data, &input.target, target_type, seed)?;
     let d = &agent.diagnostics;
     let text = serde_json::to_string(&agent.to_saved()?)?;
     write_file(out, &text)?;

@@ -19,7 +19,9 @@ use crate::model::{
     DimModel, ModelConfig, SavedModel, StateLayout, TargetType, TrueDynamics, fit_dimension,
     transition_model,
 };
-use crate::problem::{Units, ValidProblem};
+use crate::problem::{FleetTransitions, Units, ValidProblem};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
 
 /// Everything Algorithm 1 needs besides the data.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -191,6 +193,37 @@ pub fn learn<R: Rng>(
         fit_seconds,
     };
     plan(problem, model, support, rng)
+}
+
+/// Algorithm 1 on a fleet's own data for the member named `target`, seeded: the `fwpi learn`
+/// command and the Python package's `fwpi.learn`. Random draws from one `ChaCha8Rng` seeded with
+/// `seed`, in order: the support design (Latin hypercubes), the model initialisations, the value
+/// GP's restarts.
+pub fn learn_from_data(
+    problem: &ValidProblem,
+    data: &FleetTransitions,
+    target: &str,
+    target_type: TargetType,
+    seed: u64,
+) -> Result<Agent> {
+    if target_type == TargetType::Oracle {
+        return Err(FwpiError::Invalid(
+            "the oracle target type plans with a simulator's true dynamics: it cannot learn \
+             from data"
+                .into(),
+        ));
+    }
+    let target = data.target(target)?;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let support = problem.support_set(&mut rng)?;
+    learn(
+        problem,
+        &data.batches,
+        target,
+        target_type,
+        &support,
+        &mut rng,
+    )
 }
 
 /// Policy iteration with the target's *true* dynamics as a zero-variance model (the oracle

@@ -47,7 +47,7 @@ mod rollout;
 pub mod study;
 
 pub use agent::{
-    Agent, Diagnostics, GoalInPlanning, LearnConfig, SavedAgent, Timings, learn,
+    Agent, Diagnostics, GoalInPlanning, LearnConfig, SavedAgent, Timings, learn, learn_from_data,
     learn_with_true_dynamics,
 };
 pub use error::{FwpiError, Result};
