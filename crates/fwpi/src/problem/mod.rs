@@ -21,11 +21,13 @@
 mod builtin;
 mod check;
 mod data;
+mod simulate;
 mod spec;
 mod units;
 
 pub use check::{TerminalRegion, ValidProblem};
 pub use data::{FleetTransitions, MemberRows, needed_columns};
+pub use simulate::{SimulatedMember, member_name, simulate_fleet};
 pub use spec::{
     ActionDimSpec, ActionSpec, DimBound, ProblemSpec, Region, RewardTerm, StateDimSpec,
     TerminationSpec,

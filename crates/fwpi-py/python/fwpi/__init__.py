@@ -1,0 +1,100 @@
+"""fwpi: fleet-wide policy iteration from Python.
+
+A fleet of similar machines shares its data; one member, the *target*, learns a Gaussian-process
+model of its own dynamics that borrows from the others exactly as much as they are correlated
+with it (a sparse fleet coregionalization kernel), then finds a policy by GP policy iteration.
+The numbers are those of the Rust crates: this package is a thin layer over them.
+
+>>> import numpy as np, fwpi
+>>> rng = np.random.default_rng(0)
+>>> xs = [rng.uniform(0, 5, (n, 1)) for n in (6, 40)]
+>>> ys = [np.sin(x[:, 0]) for x in xs[:1]] + [1.1 * np.sin(xs[1][:, 0])]
+>>> gp = fwpi.FleetGP.fit(xs, ys, target=0, model="fleet", restarts=3)
+>>> bool(gp.correlation[0, 1] > 0.9)   # the target learned to trust its source
+True
+>>> mean, variance = gp.predict([[1.0]])
+>>> bool(abs(mean[0] - np.sin(1.0)) < 0.01)
+True
+
+Problem specs and learning (the same specs, data files and agent files as the ``fwpi`` command
+line): ``fwpi.spec(name)``, ``fwpi.learn(data, spec, target)``, ``Agent.act``, ``Agent.save``,
+``fwpi.Agent.load``. ``fwpi.gym`` collects fleet data from gymnasium's classic-control
+environments (gymnasium is an optional dependency).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from typing import Mapping, Sequence, Tuple, Union
+
+import numpy as np
+
+from ._fwpi import Agent, FleetGP
+from . import _fwpi
+
+__all__ = ["Agent", "FleetGP", "learn", "simulate", "spec"]
+
+
+def spec(name: str, planner: str = "stable") -> dict:
+    """The built-in problem spec ``name`` (``mountain-car``, ``cart-pole``, ``wind-farm``) as a
+    dict: the template to edit for your own system (docs/own-fleet.md)."""
+    return json.loads(_fwpi.spec_json(name, planner))
+
+
+def _spec_text(spec_: Union[Mapping, str, os.PathLike]) -> str:
+    if isinstance(spec_, Mapping):
+        return json.dumps(spec_)
+    if isinstance(spec_, (str, os.PathLike)):
+        with open(spec_, encoding="utf-8") as f:
+            return f.read()
+    raise TypeError("spec must be a dict (as fwpi.spec returns) or the path of a spec file")
+
+
+def _float_matrix(what: str, a) -> np.ndarray:
+    try:
+        m = np.ascontiguousarray(a, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"{what}: not an array of numbers ({e})") from None
+    if m.ndim == 1:
+        m = m.reshape(-1, 1)
+    if m.ndim != 2:
+        raise ValueError(f"{what}: expected a 2-d array (one row per transition), got shape {m.shape}")
+    return m
+
+
+Data = Union[str, os.PathLike, Mapping[str, Tuple[Sequence, Sequence, Sequence]]]
+
+
+def learn(data: Data, spec: Union[Mapping, str, os.PathLike], target: str,
+          target_type: str = "fleet", seed: int = 0) -> Agent:
+    """Algorithm 1: fit the target's transition GPs from the fleet's data and find a policy.
+
+    ``data`` maps each member's name to ``(states, actions, next_states)`` arrays (one row per
+    transition, in the spec's data units), or is the path of a CSV file in the command line's
+    format. ``spec`` is a dict (``fwpi.spec(...)``, edited) or a spec file's path. Random draws
+    come from ``seed`` as in ``fwpi learn``, so both give the same agent on the same data.
+    """
+    text = _spec_text(spec)
+    if isinstance(data, (str, os.PathLike)):
+        return _fwpi.learn_csv(os.fspath(data), text, target, target_type, seed)
+    if not isinstance(data, Mapping):
+        raise TypeError("data must map member names to (states, actions, next_states), or be a CSV path")
+    names, states, actions, nexts = [], [], [], []
+    for name, triple in data.items():
+        try:
+            s, a, n = triple
+        except (TypeError, ValueError):
+            raise ValueError(f"member {name!r}: expected (states, actions, next_states)") from None
+        names.append(str(name))
+        states.append(_float_matrix(f"{name}: states", s))
+        actions.append(_float_matrix(f"{name}: actions", a))
+        nexts.append(_float_matrix(f"{name}: next states", n))
+    return _fwpi.learn_arrays(names, states, actions, nexts, text, target, target_type, seed)
+
+
+def simulate(name: str, samples: Sequence[int] | None = None, seed: int = 0) -> dict:
+    """Transitions of a built-in fleet's simulators (fwpi's own, as ``fwpi simulate``), in
+    data units: ``{member: (states, actions, next_states)}``, target first."""
+    members = _fwpi.simulate(name, None if samples is None else list(samples), seed)
+    return {m: (s, a, n) for m, s, a, n in members}

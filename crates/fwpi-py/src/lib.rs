@@ -1,0 +1,535 @@
+//! `fwpi._fwpi`: the compiled half of the Python package `fwpi` (the Python half, in
+//! `python/fwpi`, turns dicts and paths into what these functions take).
+//!
+//! Every function converts its arrays once (float64, checked shapes), releases the GIL for the
+//! numerical work, and turns every error of the Rust crates into a `ValueError` with the
+//! message: nothing here panics on bad input.
+
+use std::path::PathBuf;
+
+use fwpi::fleet_coreg::{FleetData, SolverKind};
+use fwpi::gp_core::faer::Mat;
+use fwpi::{
+    Agent as RustAgent, BenchmarkName, DimModel, FleetTransitions, MemberRows, Planner,
+    ProblemSpec, RegressionParams, TargetType, fit_regression, learn_from_data, regression_at,
+};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+/// A prediction's mean and variance as numpy arrays.
+type MeanVariance<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
+
+/// A member's name and its states, actions and next states as numpy arrays.
+type MemberArrays<'py> = (
+    String,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+);
+
+fn value_error(e: impl std::fmt::Display) -> PyErr {
+    PyValueError::new_err(e.to_string())
+}
+
+fn parse<T: std::str::FromStr>(what: &str, s: &str) -> PyResult<T>
+where
+    T::Err: std::fmt::Display,
+{
+    s.parse::<T>()
+        .map_err(|e| PyValueError::new_err(format!("{what}: {e}")))
+}
+
+/// `obj` as a contiguous float64 numpy array of `ndim` dimensions (lists, integer arrays and
+/// other array-likes are converted; anything else is a `ValueError` naming `what`).
+fn float_array<'py>(
+    obj: &Bound<'py, PyAny>,
+    ndim: usize,
+    what: &str,
+) -> PyResult<Bound<'py, PyAny>> {
+    let py = obj.py();
+    let numpy = py.import("numpy")?;
+    let kwargs = pyo3::types::PyDict::new(py);
+    kwargs.set_item("dtype", numpy.getattr("float64")?)?;
+    let array = numpy
+        .call_method("ascontiguousarray", (obj,), Some(&kwargs))
+        .map_err(|e| PyValueError::new_err(format!("{what}: not an array of numbers ({e})")))?;
+    let got: usize = array.getattr("ndim")?.extract()?;
+    if got != ndim {
+        let shape: Vec<usize> = array.getattr("shape")?.extract()?;
+        return Err(PyValueError::new_err(format!(
+            "{what}: expected a {ndim}-d array, got shape {shape:?}"
+        )));
+    }
+    Ok(array)
+}
+
+fn array2<'py>(obj: &Bound<'py, PyAny>, what: &str) -> PyResult<PyReadonlyArray2<'py, f64>> {
+    float_array(obj, 2, what)?.extract()
+}
+
+fn array1<'py>(obj: &Bound<'py, PyAny>, what: &str) -> PyResult<PyReadonlyArray1<'py, f64>> {
+    float_array(obj, 1, what)?.extract()
+}
+
+/// A (n, d) float64 array as a faer matrix.
+fn matrix(what: &str, a: &PyReadonlyArray2<'_, f64>) -> PyResult<Mat<f64>> {
+    let v = a.as_array();
+    let (n, d) = v.dim();
+    let m = Mat::from_fn(n, d, |i, j| v[(i, j)]);
+    if let Some(x) = v.iter().find(|x| !x.is_finite()) {
+        return Err(PyValueError::new_err(format!(
+            "{what} has a non-finite entry ({x})"
+        )));
+    }
+    Ok(m)
+}
+
+fn vector(what: &str, a: &PyReadonlyArray1<'_, f64>) -> PyResult<Vec<f64>> {
+    let v: Vec<f64> = a.as_array().to_vec();
+    if let Some(x) = v.iter().find(|x| !x.is_finite()) {
+        return Err(PyValueError::new_err(format!(
+            "{what} has a non-finite entry ({x})"
+        )));
+    }
+    Ok(v)
+}
+
+/// Rows of a (n, d) array.
+fn rows(what: &str, a: &PyReadonlyArray2<'_, f64>) -> PyResult<Vec<Vec<f64>>> {
+    let m = matrix(what, a)?;
+    Ok((0..m.nrows())
+        .map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect())
+        .collect())
+}
+
+/// The members' (inputs, outputs) as fleet data: as many `xs` as `ys`, each `x` (N_m, D) with
+/// the same D, each `y` (N_m,).
+fn fleet_data(xs: Vec<Bound<'_, PyAny>>, ys: Vec<Bound<'_, PyAny>>) -> PyResult<FleetData> {
+    if xs.len() != ys.len() || xs.is_empty() {
+        return Err(PyValueError::new_err(format!(
+            "xs and ys must be lists of the same non-zero length (one array per member), got {} \
+             and {}",
+            xs.len(),
+            ys.len()
+        )));
+    }
+    let mut sets = Vec::with_capacity(xs.len());
+    for (m, (x, y)) in xs.iter().zip(&ys).enumerate() {
+        let x = matrix(&format!("xs[{m}]"), &array2(x, &format!("xs[{m}] (N, D)"))?)?;
+        let y = vector(&format!("ys[{m}]"), &array1(y, &format!("ys[{m}] (N,)"))?)?;
+        if x.nrows() != y.len() {
+            return Err(PyValueError::new_err(format!(
+                "member {m}: xs[{m}] has {} rows but ys[{m}] has {} entries",
+                x.nrows(),
+                y.len()
+            )));
+        }
+        sets.push((x, y));
+    }
+    FleetData::new(sets).map_err(value_error)
+}
+
+fn regression_model(model: &str) -> PyResult<TargetType> {
+    match parse::<TargetType>("model", model)? {
+        TargetType::Oracle => Err(PyValueError::new_err("model: fleet, icm, single or joint")),
+        t => Ok(t),
+    }
+}
+
+fn solver(name: &str) -> PyResult<SolverKind> {
+    match name {
+        "block" => Ok(SolverKind::Block),
+        "dense" => Ok(SolverKind::Dense),
+        other => Err(PyValueError::new_err(format!(
+            "unknown solver {other:?} (block or dense)"
+        ))),
+    }
+}
+
+fn matrix_to_py<'py>(py: Python<'py>, m: &Mat<f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let rows: Vec<Vec<f64>> = (0..m.nrows())
+        .map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect())
+        .collect();
+    PyArray2::from_vec2(py, &rows).map_err(value_error)
+}
+
+/// A GP over a fleet's samples (fleet, icm, single or joint), fitted or at given
+/// hyperparameters: `FleetGP.fit(...)` or `FleetGP.evaluate(...)`.
+#[pyclass(name = "FleetGP", module = "fwpi", frozen)]
+struct FleetGp {
+    model: DimModel,
+    kind: TargetType,
+    target: usize,
+}
+
+#[pymethods]
+impl FleetGp {
+    /// Evidence maximisation: the noise variance learned when `noise` is None, held otherwise.
+    #[staticmethod]
+    #[pyo3(signature = (xs, ys, target=0, model="fleet", noise=None, restarts=0, seed=0, solver="block"))]
+    #[allow(clippy::too_many_arguments)]
+    fn fit(
+        py: Python<'_>,
+        xs: Vec<Bound<'_, PyAny>>,
+        ys: Vec<Bound<'_, PyAny>>,
+        target: usize,
+        model: &str,
+        noise: Option<f64>,
+        restarts: usize,
+        seed: u64,
+        solver: &str,
+    ) -> PyResult<Self> {
+        let kind = regression_model(model)?;
+        let solver = self::solver(solver)?;
+        let data = fleet_data(xs, ys)?;
+        let fitted = py
+            .detach(|| {
+                let mut rng = ChaCha8Rng::seed_from_u64(seed);
+                fit_regression(data, target, kind, noise, restarts, solver, &mut rng)
+            })
+            .map_err(value_error)?;
+        Ok(Self {
+            model: fitted,
+            kind,
+            target,
+        })
+    }
+
+    /// The model at the given hyperparameters (a dict as in `gp eval`: fleet `lengthscales`,
+    /// `w_target`, `w_source`, `alpha`; icm `lengthscales`, `w`, `kappa`; single and joint
+    /// `lengthscales`, `variance`), the noise variance exactly on the diagonal.
+    #[staticmethod]
+    #[pyo3(signature = (xs, ys, params, noise_variance, target=0, model="fleet", solver="block"))]
+    #[allow(clippy::too_many_arguments)]
+    fn evaluate(
+        py: Python<'_>,
+        xs: Vec<Bound<'_, PyAny>>,
+        ys: Vec<Bound<'_, PyAny>>,
+        params: &Bound<'_, PyAny>,
+        noise_variance: f64,
+        target: usize,
+        model: &str,
+        solver: &str,
+    ) -> PyResult<Self> {
+        let kind = regression_model(model)?;
+        let solver = self::solver(solver)?;
+        let text: String = py
+            .import("json")?
+            .call_method1("dumps", (params,))?
+            .extract()?;
+        let invalid = |e: serde_json::Error| {
+            PyValueError::new_err(format!("params for the {kind} model: {e}"))
+        };
+        let params = match kind {
+            TargetType::Fleet => {
+                RegressionParams::Fleet(serde_json::from_str(&text).map_err(invalid)?)
+            }
+            TargetType::Icm => RegressionParams::Icm(serde_json::from_str(&text).map_err(invalid)?),
+            _ => RegressionParams::Plain(serde_json::from_str(&text).map_err(invalid)?),
+        };
+        if !(noise_variance.is_finite() && noise_variance >= 0.0) {
+            return Err(PyValueError::new_err(format!(
+                "noise_variance is {noise_variance}: a variance must be finite and ≥ 0"
+            )));
+        }
+        let data = fleet_data(xs, ys)?;
+        let model = py
+            .detach(|| regression_at(data, target, kind, params, noise_variance, solver))
+            .map_err(value_error)?;
+        Ok(Self {
+            model,
+            kind,
+            target,
+        })
+    }
+
+    /// The target's latent predictive mean and variance at the rows of `x` (n, D); with
+    /// `noisy=True` the variance includes the noise.
+    #[pyo3(signature = (x, noisy=false))]
+    fn predict<'py>(
+        &self,
+        py: Python<'py>,
+        x: &Bound<'py, PyAny>,
+        noisy: bool,
+    ) -> PyResult<MeanVariance<'py>> {
+        let x = matrix("x", &array2(x, "x (n, D)")?)?;
+        let p = py
+            .detach(|| self.model.predict(x.as_ref()))
+            .map_err(value_error)?;
+        let noise = if noisy {
+            self.model.noise_variance()
+        } else {
+            0.0
+        };
+        let variance: Vec<f64> = p.variance.iter().map(|v| v + noise).collect();
+        Ok((p.mean.into_pyarray(py), variance.into_pyarray(py)))
+    }
+
+    /// corr(G) (M × M) for fleet and icm, None for single and joint.
+    #[getter]
+    fn correlation<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyArray2<f64>>>> {
+        self.model
+            .correlation()
+            .map(|c| matrix_to_py(py, &c))
+            .transpose()
+    }
+
+    /// The coregionalization matrix G (M × M) for fleet and icm, None for single and joint.
+    #[getter]
+    fn coregionalization<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<Option<Bound<'py, PyArray2<f64>>>> {
+        self.model.g().map(|g| matrix_to_py(py, &g)).transpose()
+    }
+
+    /// The SE length scales, one per input dimension.
+    #[getter]
+    fn lengthscales<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.model.lengthscales().into_pyarray(py)
+    }
+
+    /// The noise variance (held or learned).
+    #[getter]
+    fn noise_variance(&self) -> f64 {
+        self.model.noise_variance()
+    }
+
+    /// The log marginal likelihood.
+    #[getter]
+    fn log_marginal_likelihood(&self) -> f64 {
+        self.model.log_marginal_likelihood()
+    }
+
+    /// The jitter the factorisation needed (0 for `evaluate`).
+    #[getter]
+    fn jitter(&self) -> f64 {
+        self.model.jitter()
+    }
+
+    /// fleet, icm, single or joint.
+    #[getter]
+    fn model(&self) -> String {
+        self.kind.to_string()
+    }
+
+    /// The target member's index.
+    #[getter]
+    fn target(&self) -> usize {
+        self.target
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "FleetGP(model={:?}, target={}, log_marginal_likelihood={:.6})",
+            self.kind.to_string(),
+            self.target,
+            self.model.log_marginal_likelihood()
+        )
+    }
+}
+
+/// A learned agent: `act(state)` in the units of the data it learned from.
+#[pyclass(name = "Agent", module = "fwpi", frozen)]
+struct Agent(RustAgent);
+
+#[pymethods]
+impl Agent {
+    /// The greedy action at `state` (data units), as a float64 array.
+    fn act<'py>(
+        &self,
+        py: Python<'py>,
+        state: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let state = array1(state, "state")?.as_array().to_vec();
+        let action = py
+            .detach(|| self.0.act_on_observation(&state))
+            .map_err(value_error)?;
+        Ok(action.into_pyarray(py))
+    }
+
+    /// Writes the agent file (the same format as `fwpi learn --out`).
+    fn save(&self, path: PathBuf) -> PyResult<()> {
+        self.0.save(&path).map_err(value_error)
+    }
+
+    /// Reads an agent file written by `Agent.save` or `fwpi learn`.
+    #[staticmethod]
+    fn load(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
+        py.detach(|| RustAgent::load(&path))
+            .map(Agent)
+            .map_err(value_error)
+    }
+
+    /// fleet, single, joint or icm.
+    #[getter]
+    fn target_type(&self) -> String {
+        self.0.target_type.to_string()
+    }
+
+    /// Policy iterations run.
+    #[getter]
+    fn iterations(&self) -> usize {
+        self.0.diagnostics.iterations
+    }
+
+    /// Whether policy iteration converged before its cap.
+    #[getter]
+    fn converged(&self) -> bool {
+        self.0.diagnostics.converged
+    }
+
+    /// corr(G) per state dimension (fleet and icm), as a list of M × M arrays.
+    #[getter]
+    fn correlations<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<Option<Vec<Bound<'py, PyArray2<f64>>>>> {
+        self.0
+            .correlations()
+            .map(|dims| {
+                dims.iter()
+                    .map(|c| PyArray2::from_vec2(py, c).map_err(value_error))
+                    .collect()
+            })
+            .transpose()
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Agent(target_type={:?}, iterations={}, converged={})",
+            self.0.target_type.to_string(),
+            self.0.diagnostics.iterations,
+            self.0.diagnostics.converged
+        )
+    }
+}
+
+/// A built-in problem spec as JSON text.
+#[pyfunction]
+#[pyo3(signature = (name, planner="stable"))]
+fn spec_json(name: &str, planner: &str) -> PyResult<String> {
+    let spec = ProblemSpec::builtin(
+        parse::<BenchmarkName>("name", name)?,
+        parse::<Planner>("planner", planner)?,
+    )
+    .map_err(value_error)?;
+    serde_json::to_string(&spec).map_err(value_error)
+}
+
+fn problem(spec: &str) -> PyResult<fwpi::ValidProblem> {
+    let spec: ProblemSpec =
+        serde_json::from_str(spec).map_err(|e| PyValueError::new_err(format!("spec: {e}")))?;
+    spec.check().map_err(value_error)
+}
+
+/// Algorithm 1 on a CSV file in the command line's format.
+#[pyfunction]
+#[pyo3(signature = (path, spec, target, target_type="fleet", seed=0))]
+fn learn_csv(
+    py: Python<'_>,
+    path: PathBuf,
+    spec: &str,
+    target: &str,
+    target_type: &str,
+    seed: u64,
+) -> PyResult<Agent> {
+    let target_type = parse::<TargetType>("target_type", target_type)?;
+    let problem = problem(spec)?;
+    py.detach(|| {
+        let data = FleetTransitions::read_csv(&path, &problem)?;
+        learn_from_data(&problem, &data, target, target_type, seed)
+    })
+    .map(Agent)
+    .map_err(value_error)
+}
+
+/// Algorithm 1 on arrays: per member a name and (states, actions, next states) in data units.
+#[pyfunction]
+#[pyo3(signature = (names, states, actions, next_states, spec, target, target_type="fleet", seed=0))]
+#[allow(clippy::too_many_arguments)]
+fn learn_arrays(
+    py: Python<'_>,
+    names: Vec<String>,
+    states: Vec<PyReadonlyArray2<'_, f64>>,
+    actions: Vec<PyReadonlyArray2<'_, f64>>,
+    next_states: Vec<PyReadonlyArray2<'_, f64>>,
+    spec: &str,
+    target: &str,
+    target_type: &str,
+    seed: u64,
+) -> PyResult<Agent> {
+    let target_type = parse::<TargetType>("target_type", target_type)?;
+    let problem = problem(spec)?;
+    if states.len() != names.len()
+        || actions.len() != names.len()
+        || next_states.len() != names.len()
+    {
+        return Err(PyValueError::new_err(
+            "one (states, actions, next_states) triple per member",
+        ));
+    }
+    let mut columns = Vec::with_capacity(names.len());
+    for (k, name) in names.iter().enumerate() {
+        columns.push((
+            rows(&format!("{name}: states"), &states[k])?,
+            rows(&format!("{name}: actions"), &actions[k])?,
+            rows(&format!("{name}: next states"), &next_states[k])?,
+        ));
+    }
+    py.detach(|| {
+        let members: Vec<MemberRows<'_>> = names
+            .iter()
+            .zip(&columns)
+            .map(|(name, (s, a, n))| MemberRows {
+                name,
+                states: s,
+                actions: a,
+                next_states: n,
+            })
+            .collect();
+        let data = FleetTransitions::from_rows("data", &members, &problem)?;
+        learn_from_data(&problem, &data, target, target_type, seed)
+    })
+    .map(Agent)
+    .map_err(value_error)
+}
+
+/// Transitions of a built-in fleet's simulators in data units: per member (name, states,
+/// actions, next states), drawn as `fwpi simulate` draws them.
+#[pyfunction]
+#[pyo3(signature = (name, samples=None, seed=0))]
+fn simulate<'py>(
+    py: Python<'py>,
+    name: &str,
+    samples: Option<Vec<usize>>,
+    seed: u64,
+) -> PyResult<Vec<MemberArrays<'py>>> {
+    let name = parse::<BenchmarkName>("name", name)?;
+    let fleet = fwpi::simulate_fleet(name, samples, seed).map_err(value_error)?;
+    fleet
+        .into_iter()
+        .map(|(member, s, a, n)| {
+            Ok((
+                member,
+                PyArray2::from_vec2(py, &s).map_err(value_error)?,
+                PyArray2::from_vec2(py, &a).map_err(value_error)?,
+                PyArray2::from_vec2(py, &n).map_err(value_error)?,
+            ))
+        })
+        .collect()
+}
+
+#[pymodule]
+fn _fwpi(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<FleetGp>()?;
+    m.add_class::<Agent>()?;
+    m.add_function(wrap_pyfunction!(spec_json, m)?)?;
+    m.add_function(wrap_pyfunction!(learn_csv, m)?)?;
+    m.add_function(wrap_pyfunction!(learn_arrays, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    Ok(())
+}

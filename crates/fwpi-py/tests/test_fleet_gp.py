@@ -1,0 +1,98 @@
+"""FleetGP against the Rust crates (`gp eval|fit`) and GPy on the fixture."""
+
+import json
+
+import numpy as np
+import pytest
+
+import fwpi
+from conftest import run
+
+
+def members(doc):
+    return ([np.array(m["x"]) for m in doc["members"]], [np.array(m["y"]) for m in doc["members"]])
+
+
+def rust(xtask_bin, command, doc, tmp_path):
+    path = tmp_path / "input.json"
+    path.write_text(json.dumps(doc))
+    return json.loads(run([xtask_bin, "gp", command, path]))
+
+
+def close(a, b, rel):
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    return np.all(np.abs(a - b) <= rel * np.maximum(np.abs(b), 1.0))
+
+
+def test_evaluate_gives_the_rust_numbers_and_gpys(xtask_bin, gpy_fixture, tmp_path):
+    doc = gpy_fixture["eval"]["input"]
+    xs, ys = members(doc)
+    gp = fwpi.FleetGP.evaluate(xs, ys, doc["params"], doc["noise_variance"], target=doc["target"])
+    mean, variance = gp.predict(np.array(doc["test_x"]))
+    want = rust(xtask_bin, "eval", doc, tmp_path)
+    assert close(gp.log_marginal_likelihood, want["log_marginal_likelihood"], 1e-10)
+    assert close(mean, want["mean"], 1e-10) and close(variance, want["variance"], 1e-10)
+    assert close(gp.correlation, want["correlation"], 1e-10)
+    gpy = gpy_fixture["eval"]["expected"]
+    assert close(gp.log_marginal_likelihood, gpy["log_marginal_likelihood"], 1e-8)
+    assert close(mean, gpy["mean"], 1e-8) and close(variance, gpy["variance"], 1e-8)
+
+
+@pytest.mark.parametrize("model", ["fleet", "icm", "single", "joint"])
+def test_fit_gives_the_rust_fit(xtask_bin, gpy_fixture, tmp_path, model):
+    doc = dict(gpy_fixture["fit"]["input"], model=model, restarts=2, seed=3)
+    xs, ys = members(doc)
+    gp = fwpi.FleetGP.fit(xs, ys, target=doc["target"], model=model,
+                          noise=doc["noise_variance"], restarts=2, seed=3)
+    want = rust(xtask_bin, "fit", doc, tmp_path)
+    assert close(gp.log_marginal_likelihood, want["log_marginal_likelihood"], 1e-10)
+    assert close(gp.lengthscales, want["params"]["lengthscales"], 1e-10)
+    mean, variance = gp.predict(np.array(doc["test_x"]))
+    assert close(mean, want["mean"], 1e-10) and close(variance, want["variance"], 1e-10)
+    assert gp.model == model and (gp.correlation is None) == (model in ("single", "joint"))
+
+
+def test_fit_reaches_gpys_best_likelihood(gpy_fixture):
+    doc = gpy_fixture["fit"]["input"]
+    xs, ys = members(doc)
+    gp = fwpi.FleetGP.fit(xs, ys, target=doc["target"], noise=doc["noise_variance"], restarts=5)
+    best = gpy_fixture["fit"]["gpy_best_log_marginal_likelihood"]
+    assert gp.log_marginal_likelihood >= best - 1e-6 * abs(best)
+    g = gp.coregionalization
+    assert g.shape == (3, 3) and np.allclose(g, g.T)
+    c = gp.correlation
+    assert np.allclose(np.diag(c), 1.0)
+
+
+def test_fit_learns_the_noise_when_none_is_given():
+    rng = np.random.default_rng(4)
+    xs = [rng.uniform(0, 6, (n, 1)) for n in (30, 60)]
+    ys = [np.sin(x[:, 0]) + 0.1 * rng.standard_normal(len(x)) for x in xs]
+    gp = fwpi.FleetGP.fit(xs, ys, restarts=2)
+    assert 0.01 / 3 < gp.noise_variance < 0.01 * 3
+    held = fwpi.FleetGP.fit(xs, ys, noise=1e-6, restarts=2)
+    assert held.noise_variance == 1e-6
+    assert gp.log_marginal_likelihood >= held.log_marginal_likelihood
+
+
+def test_bad_input_raises_value_error():
+    x, y = np.zeros((3, 1)), np.zeros(3)
+    with pytest.raises(ValueError, match="3 rows but ys\\[0\\] has 2"):
+        fwpi.FleetGP.fit([x], [np.zeros(2)])
+    with pytest.raises(ValueError, match="expected a 2-d array"):
+        fwpi.FleetGP.fit([np.zeros(3)], [y])
+    with pytest.raises(ValueError, match="not an array of numbers"):
+        fwpi.FleetGP.fit([[["a"], ["b"], ["c"]]], [y])
+    with pytest.raises(ValueError, match="non-finite"):
+        fwpi.FleetGP.fit([x], [np.array([0.0, np.nan, 1.0])])
+    with pytest.raises(ValueError, match="model"):
+        fwpi.FleetGP.fit([x], [y], model="gpy")
+    with pytest.raises(ValueError, match="same non-zero length"):
+        fwpi.FleetGP.fit([], [])
+    gp = fwpi.FleetGP.fit([np.arange(4.0).reshape(-1, 1)], [np.sin(np.arange(4.0))], model="single")
+    with pytest.raises(ValueError, match="dimension"):
+        gp.predict(np.zeros((2, 3)))
+    with pytest.raises(ValueError, match="params"):
+        fwpi.FleetGP.evaluate([x], [y], {"lengthscales": [1.0]}, 0.1, model="single")
+    with pytest.raises(ValueError, match="variance"):
+        fwpi.FleetGP.evaluate([x], [y], {"lengthscales": [1.0], "variance": 1.0}, -1.0, model="single")

@@ -1,0 +1,119 @@
+"""Specs, learning and agents: the same files and numbers as the command line, and gymnasium."""
+
+import json
+import subprocess
+
+import numpy as np
+import pytest
+
+import fwpi
+from conftest import run
+
+
+def test_specs_are_the_command_lines(fwpi_bin):
+    for name in ("mountain-car", "cart-pole", "wind-farm"):
+        for planner in ("stable", "paper"):
+            cli = json.loads(run([fwpi_bin, "spec", name, "--planner", planner]))
+            assert fwpi.spec(name, planner) == cli
+
+
+def saved(path):
+    v = json.loads(path.read_text())
+    v["timings"] = None
+    for r in v["diagnostics"]["records"]:
+        r["seconds"] = None
+    return v
+
+
+def act_cli(fwpi_bin, agent_path, states):
+    lines = "".join(json.dumps({"state": list(map(float, s))}) + "\n" for s in states)
+    out = subprocess.run([str(fwpi_bin), "act", "--agent", str(agent_path)], input=lines,
+                         capture_output=True, text=True, check=True).stdout
+    return [json.loads(l)["action"] for l in out.splitlines()]
+
+
+def test_agents_go_both_ways_between_python_and_the_command_line(fwpi_bin, shipped_csv, tmp_path):
+    spec = fwpi.spec("mountain-car")
+    spec_path = tmp_path / "spec.json"
+    spec_path.write_text(json.dumps(spec))
+    # The same data and seed give the same agent file, from Python and from the command line.
+    py_agent = fwpi.learn(shipped_csv, spec, "target", seed=3)
+    py_path = tmp_path / "python.json"
+    py_agent.save(py_path)
+    cli_path = tmp_path / "cli.json"
+    run([fwpi_bin, "learn", "--data", shipped_csv, "--spec", spec_path, "--target", "target",
+         "--seed", "3", "--out", cli_path])
+    assert saved(py_path) == saved(cli_path)
+    # Arrays in, the same agent as the CSV.
+    rows = np.genfromtxt(shipped_csv, delimiter=",", names=True, dtype=None, encoding="utf-8")
+    data = {}
+    for m in ("target", "source-a", "source-b"):
+        r = rows[rows["member"] == m]
+        data[m] = (np.c_[r["position"], r["velocity"]], r["force"].reshape(-1, 1),
+                   np.c_[r["next_position"], r["next_velocity"]])
+    arrays_path = tmp_path / "arrays.json"
+    fwpi.learn(data, spec_path, "target", seed=3).save(arrays_path)
+    assert saved(arrays_path) == saved(py_path)
+    # Saved in Python, acting in the command line; saved by the command line, acting in Python.
+    states = np.random.default_rng(0).uniform([-1.1, -0.07], [0.55, 0.07], (25, 2))
+    from_cli = fwpi.Agent.load(cli_path)
+    expected = [py_agent.act(s).tolist() for s in states]
+    assert act_cli(fwpi_bin, py_path, states) == expected
+    assert [from_cli.act(s).tolist() for s in states] == expected
+
+
+def test_an_agent_from_gymnasium_data_reaches_gymnasiums_goal():
+    gymnasium = pytest.importorskip("gymnasium")
+    from fwpi import gym as fgym
+
+    data = fgym.mountain_car_fleet(seed=0)
+    assert [len(d[0]) for d in data.values()] == [20, 100, 100]
+    agent = fwpi.learn(data, fwpi.spec("mountain-car"), "target", seed=0)
+    env = gymnasium.make("MountainCarContinuous-v0")
+    for episode in range(3):
+        steps, reached = fgym.run_episode(agent, env, seed=episode)
+        assert reached, f"episode {episode}: not at the goal after {steps} steps"
+
+
+def test_cart_pole_fleet_sets_each_members_pole():
+    gymnasium = pytest.importorskip("gymnasium")
+    from fwpi import gym as fgym
+
+    data = fgym.cart_pole_fleet(seed=1, samples=(3, 4, 4))
+    # The same state and force move a heavier pole differently.
+    env = gymnasium.make("CartPole-v1")
+    env.reset(seed=0)
+    s, a, n = data["source-b"]
+    u = env.unwrapped
+    u.masspole, u.total_mass, u.polemass_length = 0.5, 1.5, 0.25
+    u.state = s[0].copy()
+    env.step(int(a[0, 0] > 0))
+    assert np.array_equal(np.asarray(u.state, dtype=float), n[0])
+    assert set(np.unique(np.concatenate([d[1] for d in data.values()]))) <= {-10.0, 10.0}
+
+
+def test_learning_errors_are_value_errors(shipped_csv):
+    spec = fwpi.spec("mountain-car")
+    with pytest.raises(ValueError, match='no member "nobody"'):
+        fwpi.learn(shipped_csv, spec, "nobody")
+    bad = json.loads(json.dumps(spec))
+    bad["learn"]["policy_iteration"]["gamma"] = 1.0
+    with pytest.raises(ValueError, match="γ = 1"):
+        fwpi.learn(shipped_csv, bad, "target")
+    bad = json.loads(json.dumps(spec))
+    bad["state"][0]["scael"] = 1.0
+    with pytest.raises(ValueError, match="unknown field"):
+        fwpi.learn(shipped_csv, bad, "target")
+    with pytest.raises(ValueError, match="target_type"):
+        fwpi.learn(shipped_csv, spec, "target", target_type="oracle-ish")
+    with pytest.raises(ValueError, match="2-d"):
+        fwpi.learn({"target": (np.zeros((2, 2, 2)), np.zeros((2, 1)), np.zeros((2, 2)))}, spec, "target")
+    with pytest.raises(ValueError, match="expected 2"):
+        fwpi.learn({"target": (np.zeros((3, 3)), np.zeros((3, 1)), np.zeros((3, 3)))}, spec, "target")
+    with pytest.raises(ValueError):
+        fwpi.spec("moon-car")
+    agent = fwpi.learn(shipped_csv, spec, "target")
+    with pytest.raises(ValueError, match="expected 2"):
+        agent.act([0.1])
+    with pytest.raises(ValueError):
+        fwpi.Agent.load("/nonexistent/agent.json")
