@@ -3,7 +3,8 @@
 //!
 //! The test walks the repository (the parent of this crate) over every `*.rs`, `*.md`, `*.toml`,
 //! `*.sh`, `*.sbatch` and `*.py` file. It skips `.git`, build output (directories whose name
-//! starts with `target`), the study's output at the root (`results`, `results-quick`) and any
+//! starts with `target`), Python virtual environments (`.venv*`) and `__pycache__`, the study's
+//! output at the root (`results`, `results-quick`) and any
 //! directory with a `.git` entry of its own (another checkout or worktree inside this one). It
 //! fails, listing every offence as `FILE:LINE: …`, on
 //!
@@ -163,6 +164,8 @@ fn collect(root: &Path, dir: &Path, files: &mut Vec<PathBuf>) {
         if kind.is_dir() {
             let skip = name == ".git"
                 || name.starts_with("target")
+                || name.starts_with(".venv")
+                || name == "__pycache__"
                 || (dir == root && OUTPUT_DIRS.contains(&name.as_str()))
                 || path.join(".git").exists();
             if !skip {
