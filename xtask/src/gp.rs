@@ -296,3 +296,29 @@ pub fn fit(text: &str, restarts: usize, seed: u64) -> anyhow::Result<Output> {
     )?;
     output(&input.model, &gp, &x_star, true)
 }
+
+/// Wall seconds of `reps` fits of the input, each from its JSON rows to the fitted model (as the
+/// Python package's `FleetGP.fit` goes from arrays): `cargo xtask bench regression`, the Rust
+/// side of the Python binding's overhead benchmark.
+pub fn time_fits(text: &str, reps: usize) -> anyhow::Result<Vec<f64>> {
+    let input = parse(text)?;
+    let model = model_of(&input)?;
+    let solver = solver_of(&input)?;
+    (0..reps)
+        .map(|_| {
+            let clock = std::time::Instant::now();
+            let data = data_of(&input)?;
+            let mut rng = ChaCha8Rng::seed_from_u64(input.seed.unwrap_or(0));
+            fit_regression(
+                data,
+                input.target,
+                model,
+                input.noise_variance,
+                input.restarts.unwrap_or(0),
+                solver,
+                &mut rng,
+            )?;
+            Ok(clock.elapsed().as_secs_f64())
+        })
+        .collect()
+}

@@ -132,6 +132,16 @@ enum BenchCommand {
         #[arg(long)]
         check: bool,
     },
+    /// Wall seconds of repeated fits of a `gp fit` input in this process (JSON on standard
+    /// output): the Rust side of the Python binding's overhead benchmark
+    /// (crates/fwpi-py/bench/binding_overhead.py).
+    Regression {
+        /// A `gp fit` input (docs/gp-json.md).
+        file: PathBuf,
+        /// Fits to time.
+        #[arg(long, default_value_t = 20)]
+        reps: usize,
+    },
     /// Where a run's time goes: mean seconds per stage for each benchmark under both planners,
     /// fleet and single targets, one run after the other on one thread.
     Runs {
@@ -326,6 +336,16 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     check,
                 },
         } => bench::fleet_scaling(&out, max_members, check),
+        Command::Bench {
+            command: BenchCommand::Regression { file, reps },
+        } => {
+            let seconds = gp::time_fits(&read_input(&file)?, reps)?;
+            println!(
+                "{}",
+                serde_json::json!({ "reps": reps, "seconds": seconds })
+            );
+            Ok(())
+        }
         Command::Bench {
             command: BenchCommand::Runs { out, seeds, only },
         } => run_stages::run_stages(&out, seeds, only.as_deref()),
