@@ -1,10 +1,14 @@
-//! Any input: Ok or Err, never a panic, and no non-finite number in an output. Agent files and
-//! experiment configurations with their numbers and lists changed at random, and env step lines
-//! with arbitrary states and actions (a bounded number of cases: the fuzzers go further).
+//! Any input: Ok or Err, never a panic, and no non-finite number in an output. Agent files,
+//! experiment configurations and problem specs with their numbers and lists changed at random,
+//! env step lines with arbitrary states and actions, and fleet CSV files with fields, rows and
+//! bytes changed at random (a bounded number of cases: the fuzzers go further).
 
 use std::sync::OnceLock;
 
-use fwpi::{Agent, Benchmark, Case, Experiment, SavedAgent, TargetType, run};
+use fwpi::{
+    Agent, Benchmark, BenchmarkName, Case, Experiment, FleetTransitions, Planner, ProblemSpec,
+    SavedAgent, TargetType, learn_from_data, run,
+};
 use proptest::prelude::*;
 use serde_json::Value;
 
@@ -152,6 +156,131 @@ proptest! {
         if fwpi::envs::step_json_lines(env, member, line.as_bytes(), &mut out).is_ok() {
             let text = String::from_utf8(out).unwrap();
             prop_assert!(!text.contains("null"), "{text}");
+        }
+    }
+}
+
+/// The shipped mountain-car CSV's first rows (a small fleet: the learning stays fast).
+fn small_csv() -> &'static str {
+    static CSV: OnceLock<String> = OnceLock::new();
+    CSV.get_or_init(|| {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../examples/data/mountain-car-fleet.csv"
+        );
+        let text = std::fs::read_to_string(path).unwrap();
+        let lines: Vec<&str> = text.lines().collect();
+        let mut keep = vec![lines[0]];
+        keep.extend(lines.iter().filter(|l| l.starts_with("target,")).take(6));
+        keep.extend(lines.iter().filter(|l| l.starts_with("source-a,")).take(8));
+        keep.join("\n") + "\n"
+    })
+}
+
+/// A change of a CSV text: a field replaced, a row dropped or repeated, a byte inserted.
+#[derive(Debug, Clone)]
+enum CsvEdit {
+    Field(usize, usize, String),
+    DropRow(usize),
+    RepeatRow(usize),
+    Byte(usize, u8),
+}
+
+fn csv_edits() -> impl Strategy<Value = Vec<CsvEdit>> {
+    let text = prop::sample::select(vec![
+        "", "nan", "inf", "-1e308", "1e400", "0x10", " 1 ", "\"", "target", "source-a", "a,b", "é",
+    ])
+    .prop_map(str::to_string);
+    let edit = prop_oneof![
+        3 => (any::<usize>(), any::<usize>(), text).prop_map(|(r, c, t)| CsvEdit::Field(r, c, t)),
+        1 => any::<usize>().prop_map(CsvEdit::DropRow),
+        1 => any::<usize>().prop_map(CsvEdit::RepeatRow),
+        1 => (any::<usize>(), any::<u8>()).prop_map(|(i, b)| CsvEdit::Byte(i, b)),
+    ];
+    prop::collection::vec(edit, 1..4)
+}
+
+fn apply_csv(text: &str, edits: &[CsvEdit]) -> Vec<u8> {
+    let mut rows: Vec<Vec<String>> = text
+        .lines()
+        .map(|l| l.split(',').map(str::to_string).collect())
+        .collect();
+    let mut bytes = None;
+    for e in edits {
+        let n = rows.len().max(1);
+        match e {
+            CsvEdit::Field(r, c, t) => {
+                if let Some(row) = rows.get_mut(r % n) {
+                    let k = c % row.len().max(1);
+                    if let Some(f) = row.get_mut(k) {
+                        *f = t.clone();
+                    }
+                }
+            }
+            CsvEdit::DropRow(r) if !rows.is_empty() => {
+                rows.remove(r % n);
+            }
+            CsvEdit::RepeatRow(r) if !rows.is_empty() => {
+                let row = rows[r % n].clone();
+                rows.insert(r % n, row);
+            }
+            CsvEdit::Byte(i, b) => bytes = Some((*i, *b)),
+            _ => {}
+        }
+    }
+    let mut out: Vec<u8> = rows
+        .iter()
+        .map(|r| r.join(","))
+        .collect::<Vec<_>>()
+        .join("\n")
+        .into_bytes();
+    if let Some((i, b)) = bytes {
+        let at = i % (out.len() + 1);
+        out.insert(at, b);
+    }
+    out
+}
+
+fn mountain_car_spec() -> &'static Value {
+    static SPEC: OnceLock<Value> = OnceLock::new();
+    SPEC.get_or_init(|| {
+        let mut spec = ProblemSpec::builtin(BenchmarkName::MountainCar, Planner::Stable).unwrap();
+        // Small enough to learn in milliseconds.
+        spec.support.design = fwpi::gprl::SupportDesign::Grid {
+            points_per_dim: vec![4, 4],
+        };
+        spec.learn.model.optimiser.max_iters = 20;
+        spec.learn.policy_iteration.max_iterations = 2;
+        serde_json::to_value(spec).unwrap()
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+
+    #[test]
+    fn edited_problem_specs_are_checked_or_refused(e in edits()) {
+        for name in BenchmarkName::ALL {
+            let spec = ProblemSpec::builtin(name, Planner::Stable).unwrap();
+            let v = apply(serde_json::to_value(spec).unwrap(), &e);
+            if let Ok(spec) = serde_json::from_value::<ProblemSpec>(v) {
+                let _ = spec.check();
+            }
+        }
+    }
+
+    #[test]
+    fn edited_fleet_csv_files_learn_or_are_refused(e in csv_edits(), spec_edits in edits()) {
+        let csv = apply_csv(small_csv(), &e);
+        let spec = apply(mountain_car_spec().clone(), &spec_edits[..spec_edits.len().min(1)]);
+        let Ok(problem) = serde_json::from_value::<ProblemSpec>(spec).map_err(|_| ()).and_then(|s| s.check().map_err(|_| ())) else {
+            return Ok(());
+        };
+        if let Ok(data) = FleetTransitions::from_reader(csv.as_slice(), "edited.csv", &problem)
+            && let Ok(agent) = learn_from_data(&problem, &data, "target", TargetType::Fleet, 0)
+            && let Ok(a) = agent.act_on_observation(&[-0.5, 0.0])
+        {
+            prop_assert!(finite(&a), "{a:?}");
         }
     }
 }
