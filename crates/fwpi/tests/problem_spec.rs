@@ -149,3 +149,15 @@ fn a_discrete_action_maps_through_offset_and_scale() {
     assert_eq!(problem.units().action_to_data(&[-1.0]).unwrap(), vec![0.0]);
     assert_eq!(problem.units().action_to_model(&[1.0]).unwrap(), vec![1.0]);
 }
+
+/// A fuzzing finding: a spec whose support grid has 16 × 11,111,111,116 states aborted the
+/// process allocating 4 TB; it is refused by the check.
+#[test]
+fn a_support_grid_too_large_to_allocate_is_refused() {
+    let mut spec = ProblemSpec::builtin(BenchmarkName::MountainCar, Planner::Stable).unwrap();
+    spec.support.design = fwpi::gprl::SupportDesign::Grid {
+        points_per_dim: vec![16, 11_111_111_116],
+    };
+    let err = spec.check().unwrap_err().to_string();
+    assert!(err.contains("support") && err.contains("refused"), "{err}");
+}

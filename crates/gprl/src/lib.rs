@@ -81,7 +81,7 @@ pub use iteration::{
 pub use model::{GaussianStates, IndependentDims, OutputKind, ScalarModel, TransitionModel};
 pub use policy::Policy;
 pub use reward::Reward;
-pub use support::{SupportDesign, SupportSet};
+pub use support::{MAX_CANDIDATES, MAX_SUPPORT_POINTS, SupportDesign, SupportSet};
 pub use value::{
     LengthScales, ValidValueGp, ValueFunction, ValueGp, ValueGpConfig, ValueHyperparameters,
     expected_kernel_row,

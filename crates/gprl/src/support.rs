@@ -45,7 +45,11 @@ impl SupportDesign {
         match self {
             SupportDesign::LatinHypercube { points }
             | SupportDesign::MaximinLatinHypercube { points, .. } => *points,
-            SupportDesign::Grid { points_per_dim } => points_per_dim.iter().product(),
+            // Saturating: a product beyond usize is refused by the size check, not wrapped.
+            SupportDesign::Grid { points_per_dim } => points_per_dim
+                .iter()
+                .try_fold(1usize, |a, &n| a.checked_mul(n))
+                .unwrap_or(usize::MAX),
         }
     }
 
@@ -103,6 +107,26 @@ pub struct SupportSet {
     bounds: Vec<(f64, f64)>,
 }
 
+/// More support states than this are refused before anything is allocated: the planner forms
+/// N × N matrices, which at a million states would need 8 TB (and the states themselves, at
+/// absurd sizes, could not be allocated at all).
+pub const MAX_SUPPORT_POINTS: usize = 1_000_000;
+
+/// More maximin candidates than this are refused: each costs N² distances, and a typo such as
+/// 10⁹ would make a study hang instead of fail.
+pub const MAX_CANDIDATES: usize = 10_000;
+
+fn check_size(n: usize) -> Result<()> {
+    if n > MAX_SUPPORT_POINTS {
+        return Err(GprlError::InvalidConfig(format!(
+            "a support set of {n} states is refused (at most {MAX_SUPPORT_POINTS}): the planner's \
+             N × N matrices would need {:.3e} bytes",
+            (n as f64) * (n as f64) * 8.0
+        )));
+    }
+    Ok(())
+}
+
 impl SupportSet {
     /// A centred Latin hypercube: for each dimension (in order) an independent random
     /// permutation π of 0..N−1 (Fisher–Yates, drawn from `rng`), and point i gets coordinate
@@ -118,6 +142,7 @@ impl SupportSet {
             ));
         }
         check_bounds(bounds)?;
+        check_size(n)?;
         let mut points = vec![vec![0.0; bounds.len()]; n];
         for (d, &(lo, hi)) in bounds.iter().enumerate() {
             let mut perm: Vec<usize> = (0..n).collect();
@@ -160,10 +185,10 @@ impl SupportSet {
         bounds: &[(f64, f64)],
         rng: &mut R,
     ) -> Result<Self> {
-        if candidates == 0 {
-            return Err(GprlError::InvalidConfig(
-                "a maximin Latin hypercube needs at least one candidate".into(),
-            ));
+        if candidates == 0 || candidates > MAX_CANDIDATES {
+            return Err(GprlError::InvalidConfig(format!(
+                "a maximin Latin hypercube needs 1 to {MAX_CANDIDATES} candidates, got {candidates}"
+            )));
         }
         let mut best = Self::latin_hypercube(n, bounds, rng)?;
         let mut best_distance = min_scaled_distance(&best.points, bounds);
@@ -193,7 +218,11 @@ impl SupportSet {
                 "a grid needs at least one point per dimension, got {points_per_dim:?}"
             )));
         }
-        let total: usize = points_per_dim.iter().product();
+        let total = SupportDesign::Grid {
+            points_per_dim: points_per_dim.to_vec(),
+        }
+        .points();
+        check_size(total)?;
         let points = (0..total)
             .map(|mut index| {
                 points_per_dim
