@@ -402,3 +402,29 @@ fn two_cases_of_one_benchmark_are_two_sets_of_runs() {
     // 2 cases × 2 target types × 2 seeds, none dropped as a duplicate.
     assert_eq!((loaded.records.len(), loaded.duplicates), (8, 0));
 }
+
+/// A write error (here: the disk is full) stops the study at once, naming the file, instead of
+/// computing every run for nothing.
+#[cfg(unix)]
+#[test]
+fn a_write_error_stops_the_study_at_once_naming_the_file() {
+    if !Path::new("/dev/full").exists() {
+        return;
+    }
+    let dir = Dir::new("disk-full");
+    let out = dir.0.join("out");
+    let mut study = tiny_study();
+    study.truncate(1);
+    study[0].runs = 6;
+    let cfg = dir.0.join("one.config.json");
+    std::fs::write(&cfg, serde_json::to_string(&study).unwrap()).unwrap();
+    std::fs::create_dir_all(out.join("mountain-car")).unwrap();
+    let runs = out.join("mountain-car/runs.jsonl");
+    std::os::unix::fs::symlink("/dev/full", &runs).unwrap();
+    let (ok, err) = try_reproduce(&out, &["--config", cfg.to_str().unwrap(), "--jobs", "1"]);
+    assert!(!ok, "a study that cannot write its records must fail");
+    assert!(err.contains(&runs.display().to_string()), "{err}");
+    assert!(err.contains("No space left"), "{err}");
+    // Stopped at once: no invocation was recorded as finished.
+    assert!(!out.join("study.json").exists());
+}

@@ -325,7 +325,9 @@ impl StudyWriter {
         let dir = self.out.join(experiment);
         std::fs::create_dir_all(&dir).map_err(|e| FwpiError::io(&dir, e))?;
         let runs = self.runs_file(experiment);
-        if let Ok(bytes) = std::fs::read(&runs)
+        // Only a regular file is read (a device such as /dev/full would never end).
+        if runs.is_file()
+            && let Ok(bytes) = std::fs::read(&runs)
             && bytes.last().is_some_and(|&b| b != b'\n')
         {
             append_line(&runs, "")?;
