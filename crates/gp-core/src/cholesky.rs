@@ -307,6 +307,7 @@ fn cholesky_scratch(n: usize) -> Result<MemBuffer> {
 /// strictly upper part. False when `a` is not numerically positive definite: the contents of
 /// `a` are then undefined.
 fn factor_in_place(mut a: MatMut<'_, f64>, scratch: &mut MemBuffer) -> bool {
+    let max_diag = (0..a.nrows()).map(|i| a[(i, i)]).fold(0.0, f64::max);
     let ok = llt::factor::cholesky_in_place(
         a.rb_mut(),
         Default::default(),
@@ -324,7 +325,21 @@ fn factor_in_place(mut a: MatMut<'_, f64>, scratch: &mut MemBuffer) -> bool {
             a[(i, j)] = 0.0;
         }
     }
-    factor_is_finite(a.rb())
+    factor_is_finite(a.rb()) && pivots_are_sound(a.rb(), max_diag)
+}
+
+/// Whether every pivot L_ii² of a factor of an n × n matrix whose largest diagonal entry is
+/// `max_diag` stands above rounding: L_ii² > n·ε·max_diag. A matrix that is singular in exact
+/// arithmetic (two equal inputs at zero noise) still factorises in floating point, with a pivot
+/// of about ε·A_ii made of rounding errors, and gives a log likelihood far beyond any true one
+/// (seen: 5.76e17) and a meaningless mean; such a factor is refused, so the jitter policy retries
+/// with jitter (reported) or the fit gets a typed error.
+pub fn pivots_are_sound(l: MatRef<'_, f64>, max_diag: f64) -> bool {
+    let tol = l.nrows() as f64 * f64::EPSILON * max_diag;
+    (0..l.nrows()).all(|i| {
+        let d = l[(i, i)];
+        d * d > tol
+    })
 }
 
 fn factor_is_finite(l: MatRef<'_, f64>) -> bool {

@@ -104,6 +104,7 @@ pub use faer;
 #[doc(hidden)]
 pub mod internal {
     pub use crate::alloc::try_zeros;
+    pub use crate::cholesky::pivots_are_sound;
     pub use crate::error::{ensure_finite, ensure_finite_matrix};
     pub use crate::fastmath::exp;
     pub use crate::fit::{clamp_inside, column_scales, lengthscale_transforms};

@@ -12,6 +12,7 @@ use super::gradient::contiguous;
 /// On success `a`'s lower triangle holds L and true is returned; false when the matrix is not
 /// numerically positive definite. The strictly upper part is neither read nor kept.
 pub(super) fn cholesky_in_place(a: &mut Mat<f64>, stack: &mut MemStack) -> bool {
+    let max_diag = (0..a.nrows()).map(|i| a[(i, i)]).fold(0.0, f64::max);
     let ok = llt::factor::cholesky_in_place(
         a.as_mut(),
         Default::default(),
@@ -20,7 +21,8 @@ pub(super) fn cholesky_in_place(a: &mut Mat<f64>, stack: &mut MemStack) -> bool 
         Default::default(),
     )
     .is_ok();
-    ok && factor_is_finite(a.as_ref())
+    // Pivots of rounding size mean a numerically singular block (gp-core's test, the same rule).
+    ok && factor_is_finite(a.as_ref()) && gp_core::internal::pivots_are_sound(a.as_ref(), max_diag)
 }
 
 pub(super) fn cholesky_scratch(dim: usize) -> StackReq {
