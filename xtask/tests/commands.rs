@@ -400,3 +400,24 @@ fn gp_noise_variance_is_required_by_eval_and_never_negative() {
         );
     }
 }
+
+/// Duplicated inputs at zero noise: `fit` used to exit 0 with no jitter and a likelihood made of
+/// rounding errors (5.76e17, mean [0, 0]); now the singular matrix is jittered and says so, and
+/// the mean interpolates the data.
+#[test]
+fn gp_fit_on_duplicated_inputs_at_zero_noise_reports_its_jitter() {
+    let input = serde_json::json!({
+        "model": "single",
+        "members": [{"x": [[0.0], [0.0], [1.0], [1.0], [2.0]], "y": [1.0, 1.0, 2.0, 2.0, 0.5]}],
+        "noise_variance": 0.0,
+        "test_x": [[1.0]],
+    });
+    let (ok, out, err) = xtask(&["gp", "fit", "-"], &input.to_string());
+    assert!(ok, "{err}");
+    let v: Value = serde_json::from_str(&out).unwrap();
+    let jitter = v["jitter"].as_f64().unwrap();
+    assert!(jitter > 0.0, "{out}");
+    let lml = v["log_marginal_likelihood"].as_f64().unwrap();
+    assert!(lml <= -2.5 * (2.0 * std::f64::consts::PI * jitter).ln(), "{lml}");
+    assert!((v["mean"][0].as_f64().unwrap() - 2.0).abs() < 1e-3, "{out}");
+}
