@@ -418,6 +418,9 @@ fn gp_fit_on_duplicated_inputs_at_zero_noise_reports_its_jitter() {
     let jitter = v["jitter"].as_f64().unwrap();
     assert!(jitter > 0.0, "{out}");
     let lml = v["log_marginal_likelihood"].as_f64().unwrap();
-    assert!(lml <= -2.5 * (2.0 * std::f64::consts::PI * jitter).ln(), "{lml}");
+    assert!(
+        lml <= -2.5 * (2.0 * std::f64::consts::PI * jitter).ln(),
+        "{lml}"
+    );
     assert!((v["mean"][0].as_f64().unwrap() - 2.0).abs() < 1e-3, "{out}");
 }
