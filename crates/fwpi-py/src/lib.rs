@@ -481,17 +481,8 @@ fn learn_arrays(
         ));
     }
     py.detach(|| {
-        let members: Vec<MemberRows<'_>> = names
-            .iter()
-            .zip(&columns)
-            .map(|(name, (s, a, n))| MemberRows {
-                name,
-                states: s,
-                actions: a,
-                next_states: n,
-            })
-            .collect();
-        let data = FleetTransitions::from_rows("data", &members, &problem)?;
+        let data =
+            FleetTransitions::from_rows("data", &MemberRows::zip(&names, &columns), &problem)?;
         learn_from_data(&problem, &data, target, target_type, seed)
     })
     .map(Agent)

@@ -62,9 +62,9 @@ pub use model::{
 pub use names::{BenchmarkName, ExperimentName};
 pub use planner::{Planner, StablePlanner};
 pub use problem::{
-    ActionDimSpec, ActionSpec, DimBound, DimUnits, FleetTransitions, MemberRows, ProblemSpec,
-    Region, RewardTerm, SimulatedMember, StateDimSpec, TerminalRegion, TerminationSpec, Units,
-    ValidProblem, member_name, needed_columns, simulate_fleet,
+    ActionDimSpec, ActionSpec, DimBound, DimUnits, FleetTransitions, MemberColumns, MemberRows,
+    ProblemSpec, Region, RewardTerm, SimulatedMember, StateDimSpec, TerminalRegion,
+    TerminationSpec, Units, ValidProblem, member_name, needed_columns, simulate_fleet,
 };
 pub use regression::{
     FleetParams, IcmParams, PlainParams, RegressionParams, fit_regression, initial_noise_variance,

@@ -75,13 +75,4 @@ fn bad_settings_are_refused_before_any_run() {
     let mut b = Benchmark::mountain_car();
     b.max_steps = 0;
     refused(&one_case(b), "episode cap");
-
-    // Two cases of one benchmark and level would be one row of the summary.
-    let mut e = one_case(Benchmark::mountain_car());
-    let mut other = e.cases[0].clone();
-    other.benchmark.learn.policy_iteration.gamma = 0.9;
-    e.cases.push(other.clone());
-    refused(&e, "cases 0 and 1 are both mountain-car");
-    e.cases[1].level = Some(0.9);
-    e.check().expect("distinct levels are distinct cases");
 }

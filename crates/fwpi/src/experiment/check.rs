@@ -33,9 +33,8 @@ impl Experiment {
     /// Checks every setting once, before any run, so that a study with a bad configuration stops
     /// before it starts instead of failing run by run: a name that is a plain directory name
     /// (letters, digits, `-`, `_`, `.`, not starting with `.`), at least one case, target type
-    /// and run, no target type twice, no two cases with the same benchmark and level; per case,
-    /// the sample counts against the fleet, the metric against the state, an episode cap ≥ 1,
-    /// and the whole problem as its runs see it ([`crate::ProblemSpec::check`]: the support
+    /// and run, no target type twice; per case, the sample counts against the fleet, the metric
+    /// against the state, an episode cap ≥ 1, and the whole problem as its runs see it ([`crate::ProblemSpec::check`]: the support
     /// design, the look-ahead, the transition fits, policy iteration with its value GP against
     /// the target's actions, reward and a support set drawn as a run would draw it).
     pub fn check(&self) -> Result<ValidExperiment> {
@@ -55,21 +54,6 @@ impl Experiment {
         for (k, t) in self.targets.iter().enumerate() {
             if self.targets[..k].contains(t) {
                 return Err(invalid(format!("target type {t} listed twice")));
-            }
-        }
-        // A case is known by its benchmark and level in the records' summary, the report and the
-        // figures: two cases alike in both would be merged there.
-        for (k, case) in self.cases.iter().enumerate() {
-            let name = case.benchmark.name;
-            if let Some(j) = self.cases[..k]
-                .iter()
-                .position(|c| c.benchmark.name == name && c.level == case.level)
-            {
-                return Err(invalid(format!(
-                    "cases {j} and {k} are both {name} at level {:?}: give them different levels \
-                     (or put them in different experiments)",
-                    case.level
-                )));
             }
         }
         for (k, case) in self.cases.iter().enumerate() {

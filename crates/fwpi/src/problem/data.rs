@@ -23,7 +23,7 @@ pub struct FleetTransitions {
 }
 
 /// One member's states, actions and next states, row by row.
-type Columns = (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>);
+pub type MemberColumns = (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>);
 
 /// One member's transitions in data units, row by row: states, actions and next states.
 #[derive(Debug, Clone, Copy)]
@@ -36,6 +36,22 @@ pub struct MemberRows<'a> {
     pub actions: &'a [Vec<f64>],
     /// One next state per row.
     pub next_states: &'a [Vec<f64>],
+}
+
+impl<'a> MemberRows<'a> {
+    /// One entry per member from the names and the (states, actions, next states) of each.
+    pub fn zip(names: &'a [String], columns: &'a [MemberColumns]) -> Vec<Self> {
+        names
+            .iter()
+            .zip(columns)
+            .map(|(name, (s, a, n))| MemberRows {
+                name,
+                states: s,
+                actions: a,
+                next_states: n,
+            })
+            .collect()
+    }
 }
 
 fn data_error(
@@ -154,7 +170,7 @@ impl FleetTransitions {
             .map(|n| column(n))
             .collect::<Result<Vec<_>>>()?;
         let mut members: Vec<String> = Vec::new();
-        let mut rows: Vec<Columns> = Vec::new();
+        let mut rows: Vec<MemberColumns> = Vec::new();
         for record in csv.records() {
             let record = record.map_err(csv_error)?;
             let line = record.position().map(|p| p.line());
@@ -212,17 +228,7 @@ impl FleetTransitions {
         if members.is_empty() {
             return Err(data_error(source, None, None, "there are no transitions"));
         }
-        let member_rows: Vec<MemberRows<'_>> = members
-            .iter()
-            .zip(&rows)
-            .map(|(name, (s, a, n))| MemberRows {
-                name,
-                states: s,
-                actions: a,
-                next_states: n,
-            })
-            .collect();
-        Self::from_rows(source, &member_rows, problem)
+        Self::from_rows(source, &MemberRows::zip(&members, &rows), problem)
     }
 
     /// Transitions given member by member in data units (the Python package's arrays): each row

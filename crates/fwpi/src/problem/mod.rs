@@ -26,7 +26,7 @@ mod spec;
 mod units;
 
 pub use check::{TerminalRegion, ValidProblem};
-pub use data::{FleetTransitions, MemberRows, needed_columns};
+pub use data::{FleetTransitions, MemberColumns, MemberRows, needed_columns};
 pub use simulate::{SimulatedMember, member_name, simulate_fleet};
 pub use spec::{
     ActionDimSpec, ActionSpec, DimBound, ProblemSpec, Region, RewardTerm, StateDimSpec,
