@@ -9,7 +9,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
-use crate::common::{DataArgs, Inputs, write_file};
+use crate::common::{DataArgs, Inputs, NoiseArg, write_file};
 
 /// One output dimension's fit, as printed and written.
 #[derive(Serialize)]
@@ -53,16 +53,9 @@ pub fn run(
     if model == TargetType::Oracle {
         bail!("the oracle is a simulator's true dynamics: there is nothing to fit");
     }
-    let inputs = input.load(|spec| {
-        let m = &mut spec.learn.model;
-        match noise {
-            None => m.learn_noise = true,
-            Some(v) => {
-                m.learn_noise = false;
-                m.noise_variance = v;
-            }
-        }
-    })?;
+    // Learned unless held: the default of `fit`, which shows what the data say.
+    let noise = noise.map_or(NoiseArg::Learn, NoiseArg::Fixed);
+    let inputs = input.load(|spec| noise.apply(&mut spec.learn.model))?;
     let counts = inputs.member_counts();
     let Inputs {
         problem,

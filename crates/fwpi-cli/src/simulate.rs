@@ -4,7 +4,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use anyhow::Result;
-use fwpi::{BenchmarkName, Planner, ProblemSpec, simulate_fleet};
+use fwpi::{BenchmarkName, Planner, ProblemSpec, needed_columns, simulate_fleet};
 
 use crate::common::write_file;
 
@@ -16,12 +16,8 @@ pub fn run(
     out: Option<&Path>,
 ) -> Result<()> {
     let members = simulate_fleet(name, samples, seed)?;
-    let spec = ProblemSpec::builtin(name, Planner::Stable)?;
-    let mut header = vec!["member".to_string()];
-    header.extend(spec.state.iter().map(|d| d.name.clone()));
-    header.extend(spec.action.dims.iter().map(|d| d.name.clone()));
-    header.extend(spec.state.iter().map(|d| format!("next_{}", d.name)));
-    let mut text = header.join(",");
+    let problem = ProblemSpec::builtin(name, Planner::Stable)?.check()?;
+    let mut text = format!("member,{}", needed_columns(&problem).join(","));
     text.push('\n');
     for (member, states, actions, next_states) in &members {
         for ((s, a), n) in states.iter().zip(actions).zip(next_states) {

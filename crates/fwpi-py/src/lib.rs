@@ -74,35 +74,35 @@ fn array1<'py>(obj: &Bound<'py, PyAny>, what: &str) -> PyResult<PyReadonlyArray1
     float_array(obj, 1, what)?.extract()
 }
 
+/// An error naming `what` at the first non-finite entry of `values`.
+fn check_finite<'a>(what: &str, mut values: impl Iterator<Item = &'a f64>) -> PyResult<()> {
+    match values.find(|x| !x.is_finite()) {
+        Some(x) => Err(PyValueError::new_err(format!(
+            "{what} has a non-finite entry ({x})"
+        ))),
+        None => Ok(()),
+    }
+}
+
 /// A (n, d) float64 array as a faer matrix.
 fn matrix(what: &str, a: &PyReadonlyArray2<'_, f64>) -> PyResult<Mat<f64>> {
     let v = a.as_array();
+    check_finite(what, v.iter())?;
     let (n, d) = v.dim();
-    let m = Mat::from_fn(n, d, |i, j| v[(i, j)]);
-    if let Some(x) = v.iter().find(|x| !x.is_finite()) {
-        return Err(PyValueError::new_err(format!(
-            "{what} has a non-finite entry ({x})"
-        )));
-    }
-    Ok(m)
+    Ok(Mat::from_fn(n, d, |i, j| v[(i, j)]))
 }
 
 fn vector(what: &str, a: &PyReadonlyArray1<'_, f64>) -> PyResult<Vec<f64>> {
-    let v: Vec<f64> = a.as_array().to_vec();
-    if let Some(x) = v.iter().find(|x| !x.is_finite()) {
-        return Err(PyValueError::new_err(format!(
-            "{what} has a non-finite entry ({x})"
-        )));
-    }
-    Ok(v)
+    let v = a.as_array();
+    check_finite(what, v.iter())?;
+    Ok(v.to_vec())
 }
 
 /// Rows of a (n, d) array.
 fn rows(what: &str, a: &PyReadonlyArray2<'_, f64>) -> PyResult<Vec<Vec<f64>>> {
-    let m = matrix(what, a)?;
-    Ok((0..m.nrows())
-        .map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect())
-        .collect())
+    let v = a.as_array();
+    check_finite(what, v.iter())?;
+    Ok(v.rows().into_iter().map(|r| r.to_vec()).collect())
 }
 
 /// The members' (inputs, outputs) as fleet data: as many `xs` as `ys`, each `x` (N_m, D) with

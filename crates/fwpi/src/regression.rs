@@ -71,14 +71,19 @@ pub enum RegressionParams {
 /// sample, or all equal) start at 0.1, as if their variance were 1 (gp-core's restarts make the
 /// same substitution).
 pub fn initial_noise_variance(y: &[f64]) -> f64 {
-    let n = y.len() as f64;
-    let mean = y.iter().sum::<f64>() / n;
-    let var = y.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
+    let var = output_variance(y);
     0.1 * if var.is_finite() && var > 0.0 {
         var
     } else {
         1.0
     }
+}
+
+/// The population variance of `y` (NaN when it is empty).
+pub(crate) fn output_variance(y: &[f64]) -> f64 {
+    let n = y.len() as f64;
+    let mean = y.iter().sum::<f64>() / n;
+    y.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n
 }
 
 fn check_model(model: TargetType) -> Result<()> {
@@ -91,7 +96,7 @@ fn check_model(model: TargetType) -> Result<()> {
 }
 
 /// The training set of `single` (the target's samples) or `joint` (all pooled).
-fn plain_training_set(
+pub(crate) fn plain_training_set(
     data: &FleetData,
     target: usize,
     model: TargetType,

@@ -1,7 +1,7 @@
 //! A benchmark: the fleet, the sample counts, the planner's settings, the episode and its metric.
 
 use envs::{Bounds, Env, Fleet};
-use gprl::{Convergence, PolicyIterationConfig, SpectralRadius, SupportDesign, SupportSet};
+use gprl::{Convergence, PolicyIterationConfig, SpectralRadius, SupportDesign};
 use serde::{Deserialize, Serialize};
 
 use crate::agent::LearnConfig;
@@ -65,15 +65,6 @@ impl SupportSpec {
     /// The box for `env`.
     pub fn bounds_for(&self, env: &dyn Env) -> Bounds {
         self.bounds.clone().unwrap_or_else(|| env.support_bounds())
-    }
-
-    /// The support states for `env` (drawing from `rng` for the Latin hypercubes).
-    pub fn build<R: rand::Rng + ?Sized>(&self, env: &dyn Env, rng: &mut R) -> Result<SupportSet> {
-        Ok(SupportSet::from_design(
-            &self.design,
-            &self.bounds_for(env),
-            rng,
-        )?)
     }
 }
 

@@ -34,9 +34,10 @@ impl Experiment {
     /// before it starts instead of failing run by run: a name that is a plain directory name
     /// (letters, digits, `-`, `_`, `.`, not starting with `.`), at least one case, target type
     /// and run, no target type twice; per case, the sample counts against the fleet, the metric
-    /// against the state, an episode cap ≥ 1, and the whole problem as its runs see it ([`crate::ProblemSpec::check`]: the support
-    /// design, the look-ahead, the transition fits, policy iteration with its value GP against
-    /// the target's actions, reward and a support set drawn as a run would draw it).
+    /// against the state, an episode cap ≥ 1, and the whole problem as its runs see it
+    /// ([`crate::ProblemSpec::check`]: the support design, the look-ahead, the transition fits,
+    /// policy iteration with its value GP against the target's actions, reward and a support set
+    /// drawn as a run would draw it).
     pub fn check(&self) -> Result<ValidExperiment> {
         let invalid =
             |what: String| FwpiError::Invalid(format!("experiment {:?}: {what}", self.name));

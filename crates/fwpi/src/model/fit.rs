@@ -17,6 +17,7 @@ use serde::{Deserialize, Serialize};
 use super::layout::StateLayout;
 use super::target::TargetType;
 use crate::error::{FwpiError, Result};
+use crate::regression::{initial_noise_variance, output_variance, plain_training_set};
 
 /// How the transition GPs are fitted.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -227,7 +228,7 @@ impl DimModel {
                     gp.kernel().variance() * s2,
                     gp.kernel().lengthscales().to_vec(),
                 )?;
-                let (x, y) = plain_samples(&data, target_type, target);
+                let (x, y) = plain_training_set(&data, target, target_type)?;
                 DimModel::Plain(ExactGp::fit(x.as_ref(), &y, kernel, noise, &config.jitter)?)
             }
             DimModel::Fleet(gp) => {
@@ -271,15 +272,6 @@ impl DimModel {
                 DimModel::Icm(rescaled)
             }
         })
-    }
-}
-
-/// The training set of a plain GP: the target's own samples (single) or all pooled (joint).
-fn plain_samples(data: &FleetData, target_type: TargetType, target: usize) -> (Mat<f64>, Vec<f64>) {
-    if target_type == TargetType::Single {
-        (data.x(target).to_owned(), data.y(target).to_vec())
-    } else {
-        data.pooled()
     }
 }
 
@@ -339,10 +331,7 @@ pub fn fit_dimension<R: Rng>(
         .collect::<Result<_>>()?;
     // The scale of the outputs the model is fitted to (1 without standardisation).
     let scale = if config.standardise_outputs {
-        let ys = fitted_outputs(&sets, target_type, target);
-        let n = ys.len() as f64;
-        let mean = ys.iter().sum::<f64>() / n;
-        let sd = (ys.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n).sqrt();
+        let sd = output_variance(&fitted_outputs(&sets, target_type, target)).sqrt();
         if sd > 0.0 && sd.is_finite() { sd } else { 1.0 }
     } else {
         1.0
@@ -352,7 +341,7 @@ pub fn fit_dimension<R: Rng>(
         .map(|(x, y)| (x.clone(), y.iter().map(|v| v / scale).collect()))
         .collect();
     let noise = if config.learn_noise {
-        crate::regression::initial_noise_variance(&fitted_outputs(&scaled, target_type, target))
+        initial_noise_variance(&fitted_outputs(&scaled, target_type, target))
     } else {
         config.noise_variance / (scale * scale)
     };
@@ -362,7 +351,7 @@ pub fn fit_dimension<R: Rng>(
     // original outputs.
     let fitted = match target_type {
         TargetType::Single | TargetType::Joint => {
-            let (x, y) = plain_samples(&scaled, target_type, target);
+            let (x, y) = plain_training_set(&scaled, target, target_type)?;
             let plain_config = config.plain_fit(noise).check(x.ncols())?;
             DimModel::Plain(gp_core::fit_hyperparameters(x.as_ref(), &y, &plain_config, rng)?.gp)
         }

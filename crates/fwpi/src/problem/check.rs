@@ -2,16 +2,16 @@
 
 use envs::Termination;
 use faer::MatRef;
-use gprl::{GaussianStates, Problem, Reward, SupportSet, TransitionModel};
+use gprl::{GaussianStates, Problem, Reward, SupportDesign, SupportSet, TransitionModel};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::agent::LearnConfig;
 use crate::error::{FwpiError, Result};
-use crate::experiment::SupportSpec;
 use crate::model::StateLayout;
 use crate::planner::Planner;
 
+use super::data::next_column;
 use super::spec::{DimBound, ProblemSpec, Region, TerminationSpec};
 use super::units::{DimUnits, Units};
 
@@ -21,13 +21,13 @@ pub struct ValidProblem {
     spec: ProblemSpec,
     units: Units,
     layout: StateLayout,
-    state_box: Vec<(f64, f64)>,
-    action_box: Vec<(f64, f64)>,
     actions: Vec<Vec<f64>>,
     reward: Reward,
     termination: Termination,
     region: Option<TerminalRegion>,
-    support: SupportSpec,
+    support_design: SupportDesign,
+    /// The support box (model units): the spec's, or the state box.
+    support_bounds: Vec<(f64, f64)>,
 }
 
 /// Terminal states in model units: inside or outside a box given on some dimensions.
@@ -68,16 +68,6 @@ impl ValidProblem {
         &self.layout
     }
 
-    /// The state box (model units).
-    pub fn state_box(&self) -> &[(f64, f64)] {
-        &self.state_box
-    }
-
-    /// The action box (model units).
-    pub fn action_box(&self) -> &[(f64, f64)] {
-        &self.action_box
-    }
-
     /// The planning grid (model units).
     pub fn actions(&self) -> &[Vec<f64>] {
         &self.actions
@@ -98,24 +88,16 @@ impl ValidProblem {
         self.region.as_ref().is_some_and(|r| r.contains(state))
     }
 
-    /// The support design and its box (model units).
-    pub fn support(&self) -> &SupportSpec {
-        &self.support
-    }
-
     /// The support box (model units).
     pub fn support_bounds(&self) -> &[(f64, f64)] {
-        self.support
-            .bounds
-            .as_deref()
-            .unwrap_or(self.state_box.as_slice())
+        &self.support_bounds
     }
 
     /// The support states (drawing from `rng` for the Latin hypercubes).
     pub fn support_set<R: rand::Rng + ?Sized>(&self, rng: &mut R) -> Result<SupportSet> {
         Ok(SupportSet::from_design(
-            &self.support.design,
-            self.support_bounds(),
+            &self.support_design,
+            &self.support_bounds,
             rng,
         )?)
     }
@@ -188,7 +170,7 @@ fn check_name(kind: &str, name: &str, taken: &mut Vec<String>) -> Result<()> {
         return Err(invalid(format!("the name {name:?} is used twice")));
     }
     taken.push(name.to_string());
-    taken.push(format!("next_{name}"));
+    taken.push(next_column(name));
     Ok(())
 }
 
@@ -237,10 +219,6 @@ impl ProblemSpec {
         let state_box = to_box(
             &units.state,
             self.state.iter().map(|d| (d.low, d.high)).collect(),
-        );
-        let action_box = to_box(
-            &units.action,
-            self.action.dims.iter().map(|d| (d.low, d.high)).collect(),
         );
         let layout = StateLayout {
             input_dims: self
@@ -353,7 +331,7 @@ impl ProblemSpec {
             }
         };
         let support_bounds = match &self.support.bounds {
-            None => state_box.clone(),
+            None => state_box,
             Some(b) => {
                 if b.len() != self.state.len() {
                     return Err(invalid(format!(
@@ -368,10 +346,6 @@ impl ProblemSpec {
                 to_box(&units.state, b.clone())
             }
         };
-        let support = SupportSpec {
-            design: self.support.design.clone(),
-            bounds: Some(support_bounds),
-        };
         let learn = &self.learn;
         if !(1..=3).contains(&learn.lookahead) {
             return Err(invalid(format!("look-ahead {} (1 to 3)", learn.lookahead)));
@@ -384,13 +358,12 @@ impl ProblemSpec {
             spec: self.clone(),
             units,
             layout,
-            state_box,
-            action_box,
             actions,
             reward,
             termination,
             region,
-            support,
+            support_design: self.support.design.clone(),
+            support_bounds,
         };
         // The support set as a run draws it (its first draws), so that the value GP's settings
         // are checked against the states they will see.

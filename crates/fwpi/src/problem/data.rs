@@ -149,55 +149,18 @@ impl FleetTransitions {
             }
         };
         let member_col = column("member")?;
-        let state_cols = spec
-            .state
-            .iter()
-            .map(|d| column(&d.name))
-            .collect::<Result<Vec<_>>>()?;
-        let action_cols = spec
-            .action
-            .dims
-            .iter()
-            .map(|d| column(&d.name))
-            .collect::<Result<Vec<_>>>()?;
-        let next_names: Vec<String> = spec
-            .state
-            .iter()
-            .map(|d| format!("next_{}", d.name))
-            .collect();
-        let next_cols = next_names
+        // The states', the actions' and the next states' columns, in that order.
+        let names = needed_columns(problem);
+        let cols = names
             .iter()
             .map(|n| column(n))
             .collect::<Result<Vec<_>>>()?;
+        let (ns, na) = (spec.state.len(), spec.action.dims.len());
         let mut members: Vec<String> = Vec::new();
         let mut rows: Vec<MemberColumns> = Vec::new();
         for record in csv.records() {
             let record = record.map_err(csv_error)?;
             let line = record.position().map(|p| p.line());
-            let field = |i: usize, name: &str| -> Result<f64> {
-                let text = record.get(i).unwrap_or("");
-                match text.parse::<f64>() {
-                    Ok(v) if v.is_finite() => Ok(v),
-                    Ok(_) => Err(data_error(
-                        source,
-                        line,
-                        Some(name),
-                        format!("{text:?} is not a finite number"),
-                    )),
-                    Err(_) => Err(data_error(
-                        source,
-                        line,
-                        Some(name),
-                        format!("{text:?} is not a number"),
-                    )),
-                }
-            };
-            let values = |cols: &[usize], names: &mut dyn Iterator<Item = &str>| {
-                cols.iter()
-                    .zip(names)
-                    .map(|(&i, n)| field(i, n))
-                    .collect::<Result<Vec<f64>>>()
-            };
             let member = record.get(member_col).unwrap_or("");
             if member.is_empty() {
                 return Err(data_error(
@@ -207,12 +170,31 @@ impl FleetTransitions {
                     "the member name is empty",
                 ));
             }
-            let state = values(&state_cols, &mut spec.state.iter().map(|d| d.name.as_str()))?;
-            let action = values(
-                &action_cols,
-                &mut spec.action.dims.iter().map(|d| d.name.as_str()),
-            )?;
-            let next = values(&next_cols, &mut next_names.iter().map(String::as_str))?;
+            let values = cols
+                .iter()
+                .zip(&names)
+                .map(|(&i, name)| {
+                    let text = record.get(i).unwrap_or("");
+                    match text.parse::<f64>() {
+                        Ok(v) if v.is_finite() => Ok(v),
+                        Ok(_) => Err(data_error(
+                            source,
+                            line,
+                            Some(name),
+                            format!("{text:?} is not a finite number"),
+                        )),
+                        Err(_) => Err(data_error(
+                            source,
+                            line,
+                            Some(name),
+                            format!("{text:?} is not a number"),
+                        )),
+                    }
+                })
+                .collect::<Result<Vec<f64>>>()?;
+            let (state, rest) = values.split_at(ns);
+            let (action, next) = rest.split_at(na);
+            let (state, action, next) = (state.to_vec(), action.to_vec(), next.to_vec());
             let m = match members.iter().position(|x| x == member) {
                 Some(m) => m,
                 None => {
@@ -309,6 +291,11 @@ impl FleetTransitions {
     }
 }
 
+/// The column of a state dimension's next value: `next_<name>`.
+pub(crate) fn next_column(name: &str) -> String {
+    format!("next_{name}")
+}
+
 /// The columns a problem's data need, after `member`.
 pub fn needed_columns(problem: &ValidProblem) -> Vec<String> {
     let spec = problem.spec();
@@ -316,7 +303,7 @@ pub fn needed_columns(problem: &ValidProblem) -> Vec<String> {
         .iter()
         .map(|d| d.name.clone())
         .chain(spec.action.dims.iter().map(|d| d.name.clone()))
-        .chain(spec.state.iter().map(|d| format!("next_{}", d.name)))
+        .chain(spec.state.iter().map(|d| next_column(&d.name)))
         .collect()
 }
 
