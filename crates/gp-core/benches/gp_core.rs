@@ -1,5 +1,7 @@
 //! Log marginal likelihood + gradient of an SE-ARD GP for N = 100, 500, 2000 and D = 3, and
-//! for one large GP (N = 5000, D = 1; the cost grows as N³, so N = 10,000 takes 8× as long:
+//! beside it faer's Cholesky factorisation + inverse of the same C alone, the floor of the
+//! evaluation as long as the gradient's trace terms read C⁻¹ (its ratio to the whole says how
+//! much of an evaluation is ours), and for one large GP (N = 5000, D = 1; the cost grows as N³, so N = 10,000 takes 8× as long:
 //! `cargo run --release -p gp-core --example large_gp` times that one with its memory).
 //! The allocator is mimalloc, as in `cargo xtask`: each evaluation allocates and frees n × n
 //! matrices, which the system allocator serves with fresh (zeroed) pages.
@@ -9,7 +11,9 @@ static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use faer::Mat;
-use gp_core::{JitterPolicy, SquaredExponential, log_marginal_likelihood_and_gradient};
+use gp_core::{
+    CholeskyFactor, JitterPolicy, SquaredExponential, log_marginal_likelihood_and_gradient,
+};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -24,6 +28,24 @@ fn bench(c: &mut Criterion) {
             .collect();
         let kernel = SquaredExponential::new(1.0, vec![0.8, 1.2, 1.5]).unwrap();
         bench_lml(&mut group, &x, &y, &kernel);
+    }
+    group.finish();
+    let mut group = c.benchmark_group("gp_core/llt_and_inverse");
+    group.sample_size(10);
+    for n in [100usize, 500, 2000] {
+        let mut rng = ChaCha8Rng::seed_from_u64(n as u64);
+        let x = Mat::from_fn(n, 3, |_, _| rng.random::<f64>() * 4.0 - 2.0);
+        let kernel = SquaredExponential::new(1.0, vec![0.8, 1.2, 1.5]).unwrap();
+        let mut c = kernel.gram(x.as_ref()).unwrap();
+        for i in 0..n {
+            c[(i, i)] += 1e-2;
+        }
+        group.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
+            b.iter(|| {
+                let factor = CholeskyFactor::try_exact(c.as_ref()).unwrap();
+                factor.inverse().unwrap()
+            })
+        });
     }
     group.finish();
 }
