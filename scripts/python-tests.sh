@@ -1,7 +1,17 @@
 #!/usr/bin/env bash
-# The Python package's tests: a virtual environment with maturin, numpy, gymnasium and pytest
-# from the package registry, the extension built into it, then pytest against the Rust binaries.
+# The Python package's tests: a virtual environment with numpy, gymnasium, FLORIS and pytest from the
+# package registry, the extension built into the package's source tree, then pytest against the
+# Rust binaries.
 # Usage: scripts/python-tests.sh [VENV_DIR]   (default .venv-ci; python3 must be 3.9 or newer)
+#
+# The extension, `fwpi` and `xtask` are built by one cargo invocation that selects the whole
+# workspace with its test targets, so that every dependency is resolved with the same features as
+# `cargo test --workspace` and nothing it built is compiled again (`maturin develop`, which
+# selects the Python package alone, would rebuild the dependency graph under other features).
+# What maturin adds for a development install is done here: the extension is built for the
+# virtual environment's interpreter and not linked to libpython (PYO3_PYTHON,
+# PYO3_BUILD_EXTENSION_MODULE), copied next to the package's Python sources under the name the
+# interpreter imports, and the sources are put on the path.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 venv="${1:-.venv-ci}"
@@ -11,17 +21,16 @@ if [ ! -x "$venv/bin/python" ]; then
 fi
 venv="$(cd "$venv" && pwd)"
 "$venv/bin/python" -m pip install --quiet --upgrade pip
-"$venv/bin/python" -m pip install --quiet "maturin>=1.9,<2" numpy gymnasium pytest
+"$venv/bin/python" -m pip install --quiet numpy gymnasium "floris>=4.7,<5" pytest
 
-# The binaries the tests compare against (the dev profile is optimised in this workspace).
-cargo build --quiet -p fwpi-cli -p xtask
+PYO3_PYTHON="$venv/bin/python" PYO3_BUILD_EXTENSION_MODULE=1 \
+    cargo build --quiet --workspace --lib --bins --tests
+suffix="$("$venv/bin/python" -c 'import sysconfig; print(sysconfig.get_config_var("EXT_SUFFIX"))')"
+package="$PWD/crates/fwpi-py/python"
+rm -f "$package"/fwpi/_fwpi.*.so
+cp target/debug/lib_fwpi.so "$package/fwpi/_fwpi$suffix"
 
-# maturin develop installs the extension into the active virtual environment.
-(
-    cd crates/fwpi-py
-    VIRTUAL_ENV="$venv" PATH="$venv/bin:$PATH" maturin develop --quiet
-)
-
-FWPI_BIN="$PWD/target/debug/fwpi" XTASK_BIN="$PWD/target/debug/xtask" \
+PYTHONPATH="$package${PYTHONPATH:+:$PYTHONPATH}" \
+    FWPI_BIN="$PWD/target/debug/fwpi" XTASK_BIN="$PWD/target/debug/xtask" \
     "$venv/bin/python" -m pytest crates/fwpi-py/tests crates/fwpi-py/python/fwpi/__init__.py \
     --doctest-modules -q

@@ -3,13 +3,16 @@
 
 The fleet target's transition fits are most of a fleet run's time (docs/results.md, "Where a
 run's time goes"), and fewer optimiser iterations is the lever that changes the records. This
-script puts numbers beside that decision without touching the defaults: it takes the built-in
-experiments (``cargo xtask reproduce --print-config``), keeps the fleet target only, moves them
-to seeds the report does not use (``--first-seed``, default 100), and runs them once as they are
-and once per variant of the transition model's optimiser settings (``--variant
-NAME:max_iters=200`` etc., repeatable; fields of ``fwpi::OptimiserConfig``). Then it prints, per
-experiment, the successes, how many runs kept their outcome, the median metric and the mean fit
-and run seconds beside the unchanged settings.
+script puts numbers beside that decision without touching the defaults: it takes built-in
+experiments (``cargo xtask reproduce --print-config``; ``--experiment NAME``, repeatable, default
+the paper's three flat ones), keeps the fleet target only (``--targets all`` keeps every target
+type of the experiment, ``--targets fleet,icm`` a list), moves them to seeds the report does not use (``--first-seed``, default
+100), and runs them once as they are and once per variant (``--variant NAME:max_iters=200`` etc.,
+repeatable). A variant's settings are fields of the transition model's ``fwpi::OptimiserConfig``
+(``max_iters``, ``memory``, ``grad_tol``, ``cost_tol``) or dotted paths into the benchmark's JSON
+(``learn.model.restarts=2``). Then it prints, per experiment, level and target type, the
+successes, how many runs kept their outcome, the median metric and the mean fit and run seconds
+beside the unchanged settings, and lists the seeds whose outcome changed.
 
 Every run is seeded, so the outcomes are exact; the seconds are wall seconds of runs sharing the
 machine (two at a time on two cores) and move by ±20%.
@@ -27,6 +30,7 @@ import subprocess
 import sys
 
 EXPERIMENTS = ["mountain-car", "cart-pole", "wind-farm"]
+OPTIMISER_FIELDS = ("max_iters", "memory", "grad_tol", "cost_tol")
 
 
 def parse_variant(text):
@@ -38,12 +42,39 @@ def parse_variant(text):
         field, _, value = item.partition("=")
         if not value:
             raise argparse.ArgumentTypeError(f"expected field=value in {text!r}, got {item!r}")
-        changes[field] = int(value) if field in ("max_iters", "memory") else float(value)
+        changes[field] = json.loads(value)
     return name, changes
 
 
+def apply(benchmark, field, value):
+    """Sets an optimiser field, or the value at a dotted path of the benchmark's JSON."""
+    if field in OPTIMISER_FIELDS:
+        path = ["learn", "model", "optimiser", field]
+    else:
+        path = field.split(".")
+    node = benchmark
+    for part in path[:-1]:
+        if not isinstance(node, dict) or part not in node:
+            sys.exit(f"no setting {field!r} in the benchmark (stopped at {part!r})")
+        node = node[part]
+    if not isinstance(node, dict) or path[-1] not in node:
+        sys.exit(f"no setting {field!r} in the benchmark")
+    node[path[-1]] = value
+
+
 def xtask(args):
-    return subprocess.run(["cargo", "xtask", *args], check=True, capture_output=True, text=True)
+    done = subprocess.run(["cargo", "xtask", *args], capture_output=True, text=True)
+    if done.returncode != 0:
+        sys.exit(f"cargo xtask {' '.join(args)} failed:\n{done.stderr}")
+    return done
+
+
+def outcome(record):
+    """Success where the benchmark has a criterion; else the metric to four digits (the wind
+    farm's final power in MW, higher is better)."""
+    if record["success"] is not None:
+        return record["success"]
+    return round(record["metric"], 4)
 
 
 def load(directory):
@@ -51,7 +82,8 @@ def load(directory):
     for path in directory.glob("*/runs*.jsonl"):
         for line in path.read_text().splitlines():
             r = json.loads(line)
-            records[(r["experiment"], r["seed"])] = r
+            key = (r["experiment"], r["benchmark"], r["level"] or 0.0, r["target"], r["seed"])
+            records[key] = r
     return records
 
 
@@ -61,9 +93,14 @@ def main():
     p.add_argument("--variant", type=parse_variant, action="append", required=True)
     p.add_argument("--first-seed", type=int, default=100)
     p.add_argument("--runs", type=int, default=50)
+    p.add_argument("--experiment", action="append", help="default: " + ", ".join(EXPERIMENTS))
+    p.add_argument(
+        "--targets", default="fleet", help="target types, comma-separated (default fleet), or all"
+    )
+    p.add_argument("--jobs", type=int, default=2)
     args = p.parse_args()
 
-    selected = [a for e in EXPERIMENTS for a in ("--experiment", e)]
+    selected = [a for e in (args.experiment or EXPERIMENTS) for a in ("--experiment", e)]
     experiments = json.loads(xtask(["reproduce", "--print-config", *selected]).stdout)
     args.out.mkdir(parents=True, exist_ok=True)
     studies = [("unchanged", {})] + args.variant
@@ -71,38 +108,58 @@ def main():
         config = []
         for e in experiments:
             e = copy.deepcopy(e)
-            e["targets"], e["first_seed"], e["runs"] = ["fleet"], args.first_seed, args.runs
+            if args.targets != "all":
+                wanted = args.targets.split(",")
+                e["targets"] = [t for t in e["targets"] if t in wanted]
+                if not e["targets"]:
+                    continue
+            e["first_seed"], e["runs"] = args.first_seed, args.runs
             for case in e["cases"]:
-                optimiser = case["benchmark"]["learn"]["model"]["optimiser"]
-                unknown = set(changes) - set(optimiser)
-                if unknown:
-                    sys.exit(f"{name}: no optimiser setting {sorted(unknown)}")
-                optimiser.update(changes)
+                for field, value in changes.items():
+                    apply(case["benchmark"], field, value)
             config.append(e)
         path = args.out / f"{name}.json"
         path.write_text(json.dumps(config, indent=1))
         print(f"running {name} {changes or ''}", file=sys.stderr)
-        xtask(["reproduce", "--config", str(path), "--out", str(args.out / name), "--quiet"])
+        xtask([
+            "reproduce", "--config", str(path), "--out", str(args.out / name), "--quiet",
+            "--jobs", str(args.jobs),
+        ])
 
     base = load(args.out / "unchanged")
     for name, changes in studies[1:]:
         other = load(args.out / name)
         print(f"\n{name} {changes}")
-        print("| experiment | successes | same outcome | median metric | fit s | run s |")
-        print("|---|---|---|---|---|---|")
-        for e in sorted({k[0] for k in base}):
-            keys = sorted(k for k in base if k[0] == e and k in other)
+        print(
+            "| experiment | benchmark | level | target | successes | same outcome "
+            "| median metric | fit s | run s |"
+        )
+        print("|---|---|---|---|---|---|---|---|---|")
+        changed = []
+        for group in sorted({k[:4] for k in base}):
+            keys = sorted(k for k in base if k[:4] == group and k in other)
+            if not keys:
+                continue
             a, b = [base[k] for k in keys], [other[k] for k in keys]
             wins = lambda rs: sum(bool(r["success"]) for r in rs)
-            same = sum(x["success"] == y["success"] for x, y in zip(a, b))
+            same = sum(outcome(x) == outcome(y) for x, y in zip(a, b))
+            changed += [
+                f"{k[0]} {k[1]} {k[2] or ''} {k[3]} seed {k[4]}: {outcome(x)} → {outcome(y)}"
+                for k, x, y in zip(keys, a, b)
+                if outcome(x) != outcome(y)
+            ]
             med = lambda rs: statistics.median(r["metric"] for r in rs)
             mean = lambda rs, f: statistics.mean(r[f] for r in rs)
             print(
-                f"| {e} | {wins(a)} → {wins(b)} of {len(keys)} | {same} | "
+                f"| {group[0]} | {group[1]} | {group[2] or '—'} | {group[3]} | "
+                f"{wins(a)} → {wins(b)} of {len(keys)} | {same} | "
                 f"{med(a):.4g} → {med(b):.4g} | "
                 f"{mean(a, 'fit_seconds'):.3f} → {mean(b, 'fit_seconds'):.3f} | "
                 f"{mean(a, 'seconds'):.3f} → {mean(b, 'seconds'):.3f} |"
             )
+        print("\noutcomes changed:" if changed else "\nno outcome changed")
+        for line in changed:
+            print("  " + line)
 
 
 if __name__ == "__main__":

@@ -196,7 +196,7 @@ pub fn fleet_scaling(out_dir: &Path, max_members: usize, check: bool) -> anyhow:
         } else {
             None
         };
-        eprintln!(
+        crate::note!(
             "members {members:5}  samples {samples:6}  block {:>11}  (from scratch {:>11})  dense {}",
             ms(block),
             ms(block_first),
@@ -223,7 +223,7 @@ pub fn fleet_scaling(out_dir: &Path, max_members: usize, check: bool) -> anyhow:
         block_seconds: time_reused(&data, &kernel, 2000)?,
         block_first_seconds: time_fresh(&data, &kernel, SolverKind::Block, 2000)?,
     };
-    eprintln!(
+    crate::note!(
         "fixture shape (M = 3, 20/100/100): block {:.1} µs  (from scratch {:.1} µs)  dense {:.1} µs",
         fixture.block_seconds * 1e6,
         fixture.block_first_seconds * 1e6,
@@ -259,7 +259,7 @@ pub fn fleet_scaling(out_dir: &Path, max_members: usize, check: bool) -> anyhow:
         }
     }
     for g in &goals {
-        eprintln!(
+        crate::note!(
             "goal {}: {:.4e} (limit {:.4e}) {}",
             g.goal,
             g.value,
@@ -278,12 +278,13 @@ pub fn fleet_scaling(out_dir: &Path, max_members: usize, check: bool) -> anyhow:
         fixture,
         goals,
     };
-    std::fs::write(
+    fwpi::write_atomic(
         &path,
-        serde_json::to_string_pretty(&report).map_err(anyhow::Error::from)?,
-    )
-    .map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))?;
-    eprintln!("wrote {}", path.display());
+        serde_json::to_string_pretty(&report)
+            .map_err(anyhow::Error::from)?
+            .as_bytes(),
+    )?;
+    crate::note!("wrote {}", path.display());
     if check && missed > 0 {
         return Err(anyhow::anyhow!("{missed} speed goal(s) missed"));
     }

@@ -234,7 +234,7 @@ pub fn check(options: &Options) -> anyhow::Result<()> {
                  scripts/slurm-single-node.sh start`"
             )
         })?;
-    eprintln!("cluster-check: Slurm partitions (nodes, CPUs, state): {nodes}");
+    crate::note!("cluster-check: Slurm partitions (nodes, CPUs, state): {nodes}");
     let dir = if options.dir.is_absolute() {
         options.dir.clone()
     } else {
@@ -249,7 +249,7 @@ pub fn check(options: &Options) -> anyhow::Result<()> {
 
     // 1. The unsharded study, here, on all cores.
     let jobs = std::thread::available_parallelism().map_or(1, |n| n.get());
-    eprintln!(
+    crate::note!(
         "cluster-check: 1/3 the unsharded study ({}) in {}",
         options.study.join(" "),
         unsharded.display()
@@ -279,7 +279,7 @@ pub fn check(options: &Options) -> anyhow::Result<()> {
             .current_dir(&root)
             .env("FWPI_OUT", &sharded)
             .env("FWPI_XTASK", &exe);
-        eprintln!(
+        crate::note!(
             "cluster-check:   FWPI_OUT={} sbatch {} scripts/{script} {}",
             sharded.display(),
             args.join(" "),
@@ -287,9 +287,10 @@ pub fn check(options: &Options) -> anyhow::Result<()> {
         );
         job_id(&command_output(&mut cmd)?)
     };
-    eprintln!(
+    crate::note!(
         "cluster-check: 2/3 a job array of {} shards, {} CPU(s) each, then the merge job",
-        options.shards, options.cpus_per_task
+        options.shards,
+        options.cpus_per_task
     );
     let t = Instant::now();
     let array = sbatch(
@@ -312,7 +313,7 @@ pub fn check(options: &Options) -> anyhow::Result<()> {
         "fwpi-merge.sbatch",
         &[],
     )?;
-    eprintln!("cluster-check:   array job {array}, merge job {merge}; waiting");
+    crate::note!("cluster-check:   array job {array}, merge job {merge}; waiting");
     let mut last_note = Instant::now();
     let merge_state = loop {
         let states = job_states(&merge)?;
@@ -335,7 +336,7 @@ pub fn check(options: &Options) -> anyhow::Result<()> {
             for (s, _) in &tasks {
                 *count.entry(s.as_str()).or_default() += 1;
             }
-            eprintln!(
+            crate::note!(
                 "cluster-check:   {} elapsed: array tasks {count:?}, merge {state}",
                 duration(t.elapsed())
             );
@@ -365,7 +366,7 @@ pub fn check(options: &Options) -> anyhow::Result<()> {
     }
 
     // 3. The comparison.
-    eprintln!("cluster-check: 3/3 comparing the merged records with the unsharded ones");
+    crate::note!("cluster-check: 3/3 comparing the merged records with the unsharded ones");
     let want = untimed_records(&unsharded)?;
     let got = untimed_records(&sharded)?;
     let mut problems = differences(&want, &got);
@@ -409,7 +410,7 @@ pub fn check(options: &Options) -> anyhow::Result<()> {
     );
     let run_seconds: f64 = loaded.records.iter().map(|r| r.seconds).sum();
     let longest = loaded.records.iter().map(|r| r.seconds).fold(0.0, f64::max);
-    eprintln!(
+    crate::note!(
         "cluster-check: {} records; unsharded {} on {jobs} threads; array of {} × {} CPU(s) {} \
          from submission to merged report; shards {} each; runs {:.0} s in all, the longest {:.1} s",
         want.len(),
@@ -429,14 +430,14 @@ pub fn check(options: &Options) -> anyhow::Result<()> {
         problems.push("the study has no records".into());
     }
     if problems.is_empty() {
-        eprintln!(
+        crate::note!(
             "cluster-check: passed: the array's merged records equal the unsharded study's \
              (timings aside)"
         );
         Ok(())
     } else {
         for p in problems.iter().take(20) {
-            eprintln!("  {p}");
+            crate::note!("  {p}");
         }
         Err(anyhow::anyhow!(
             "cluster-check failed: {} difference(s); outputs in {}",

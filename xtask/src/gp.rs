@@ -244,6 +244,10 @@ fn output(
         DimModel::Fleet(gp) => fleet_output(gp, x_star, with_params),
         DimModel::Icm(gp) => icm_output(gp, x_star, with_params),
         DimModel::Plain(gp) => plain_output(model, gp, x_star, with_params),
+        DimModel::Sparse(_) => Err(anyhow::anyhow!(
+            "gp eval and gp fit compute exact models only (a sparse approximation is a problem \
+             spec's model.approximation)"
+        )),
     }
 }
 

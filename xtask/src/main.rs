@@ -7,7 +7,7 @@ use std::time::Duration;
 
 use clap::{Parser, Subcommand};
 
-use xtask::{bench, cluster, gp, report, reproduce, run_stages};
+use xtask::{bench, cluster, gp, large_data, report, reproduce, run_stages};
 
 // GP fits allocate and free large matrices in tight loops; mimalloc is measured ~30% faster
 // than glibc's allocator on them (the value-GP likelihood at 200 support points).
@@ -37,7 +37,8 @@ enum Command {
     Reproduce {
         /// Run only this experiment (repeatable): mountain-car, cart-pole,
         /// cart-pole-no-termination, wind-farm, sensitivity, icm, oracle, sample-efficiency;
-        /// under the stable planner each is NAME-stable.
+        /// under the stable planner each is NAME-stable. Outside the default study, run only
+        /// when named: wind-farm-rows (stable planner only).
         #[arg(long = "experiment")]
         experiments: Vec<String>,
         /// The planners to run the experiments under: paper (GP policy iteration as the paper
@@ -155,6 +156,29 @@ enum BenchCommand {
         #[arg(long)]
         only: Option<String>,
     },
+    /// The sparse GPs (single and fleet, D = 3, mountain-car transitions) for N = 10³ … MAX:
+    /// seconds per bound + gradient, fit seconds, peak memory, held-out RMSE and the gap to the
+    /// exact GP where it still fits.
+    LargeData {
+        /// Output directory (the CSV goes to OUT/bench/large_data.csv).
+        #[arg(long, default_value = "results")]
+        out: PathBuf,
+        /// Largest N (10⁶ allowed).
+        #[arg(long, default_value_t = 100_000)]
+        max: usize,
+        /// Inducing inputs.
+        #[arg(long, default_value_t = 500)]
+        inducing: usize,
+        /// L-BFGS iterations per fit (one start).
+        #[arg(long, default_value_t = 100)]
+        fit_iters: u64,
+        /// Largest N at which the exact GP is fitted for comparison.
+        #[arg(long, default_value_t = 3000)]
+        exact_max: usize,
+        /// single, fleet or both.
+        #[arg(long, default_value = "both")]
+        kinds: String,
+    },
 }
 
 #[derive(Subcommand)]
@@ -270,7 +294,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 return writeln!(stdout).map_err(anyhow::Error::from);
             }
             let inv = reproduce::reproduce(&options)?;
-            eprintln!(
+            xtask::note!(
                 "{} runs in {:.1} s on {} thread{} ({} failed); results in {}",
                 inv.runs_done,
                 inv.wall_seconds,
@@ -280,14 +304,14 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 options.out.display()
             );
             if options.shard.is_some() {
-                eprintln!(
+                xtask::note!(
                     "sharded run: merge the shards with `cargo xtask report --out {}`",
                     options.out.display()
                 );
                 return failed_runs(&inv);
             }
             let summary = report::report(&options.out)?;
-            eprintln!("{summary}");
+            xtask::note!("{summary}");
             failed_runs(&inv)
         }
         Command::Report {
@@ -299,7 +323,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 ..Default::default()
             };
             let summary = report::report_with(&out, &options)?;
-            eprintln!("{summary}");
+            xtask::note!("{summary}");
             Ok(())
         }
         Command::ClusterCheck {
@@ -340,7 +364,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             command: BenchCommand::Regression { file, reps },
         } => {
             let seconds = gp::time_fits(&read_input(&file)?, reps)?;
-            println!(
+            xtask::say!(
                 "{}",
                 serde_json::json!({ "reps": reps, "seconds": seconds })
             );
@@ -349,6 +373,26 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Bench {
             command: BenchCommand::Runs { out, seeds, only },
         } => run_stages::run_stages(&out, seeds, only.as_deref()),
+        Command::Bench {
+            command:
+                BenchCommand::LargeData {
+                    out,
+                    max,
+                    inducing,
+                    fit_iters,
+                    exact_max,
+                    kinds,
+                },
+        } => large_data::large_data(
+            &out,
+            &large_data::LargeDataOptions {
+                max,
+                inducing,
+                fit_iters,
+                exact_max,
+                kinds,
+            },
+        ),
         Command::Env {
             command: EnvCommand::Step { name, member },
         } => envs::step_json_lines(
@@ -378,9 +422,28 @@ fn failed_runs(inv: &fwpi::study::Invocation) -> anyhow::Result<()> {
 fn main() -> ExitCode {
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
+        // The reader closed the pipe (`cargo xtask … | head`): the end it asked for, quietly.
+        Err(e) if closed_pipe(&e) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e}");
+            // Each cause once: most errors print their source already.
+            xtask::note!("error: {}", fwpi::error_chain(e.as_ref()));
             ExitCode::FAILURE
         }
     }
+}
+
+fn closed_pipe(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        let io = c.downcast_ref::<std::io::Error>().or_else(|| {
+            // The JSON-lines drivers wrap their i/o errors.
+            match c.downcast_ref::<fwpi::envs::EnvError>() {
+                Some(fwpi::envs::EnvError::Io(io)) => Some(io),
+                _ => None,
+            }
+        });
+        let json = c
+            .downcast_ref::<serde_json::Error>()
+            .and_then(serde_json::Error::io_error_kind);
+        io.map(std::io::Error::kind).or(json) == Some(std::io::ErrorKind::BrokenPipe)
+    })
 }

@@ -114,7 +114,7 @@ impl Progress {
         match self.mode {
             Mode::Hidden => {}
             Mode::Bar => self.bar.println(msg.as_ref()),
-            Mode::Lines => eprintln!("{}", msg.as_ref()),
+            Mode::Lines => crate::note!("{}", msg.as_ref()),
         }
     }
 
@@ -161,7 +161,7 @@ impl Progress {
             drop(stop);
             out
         });
-        eprintln!("{}", self.line());
+        crate::note!("{}", self.line());
         out
     }
 }

@@ -3,9 +3,14 @@
 //! Runs are independent and run in parallel (rayon); each finished run is appended to
 //! `OUT/<experiment>/runs.jsonl` at once, and a rerun skips the runs already recorded, so an
 //! interrupted study loses nothing. Every run is seeded and sequential inside, so the records do
-//! not depend on `--jobs` (timings aside).
+//! not depend on `--jobs` (timings aside). Runs of several experiments that compute the same
+//! thing (the same [`fwpi::study::computation_hash`], target type and seed: `icm`'s fleet runs
+//! are `mountain-car`'s, `sample-efficiency` at the paper's sample count is the flat
+//! experiment, …) are computed once and the record written for each of them (`computed_by`
+//! names the experiment that computed it); a record lost from one of them is copied back from
+//! another's.
 //!
-//! `--shard I/N` runs the study's runs number I, I + N, I + 2N, … (see [`in_shard`]), e.g. as
+//! `--shard I/N` runs the study's computations number I, I + N, I + 2N, … (see [`in_shard`]), e.g. as
 //! task I of a Slurm job array of N tasks (`docs/cluster.md`). Shards may share `OUT` on a
 //! network file system at the same time: each writes only files of its own
 //! (`runs.shard-I-of-N.jsonl`, `failures.shard-I-of-N.jsonl`, `OUT/study.shard-I-of-N.json`),
@@ -18,12 +23,12 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use fwpi::{BenchmarkName, Experiment, ExperimentName, Planner, ValidExperiment};
+use fwpi::{BenchmarkName, Experiment, ExperimentName, Planner, TargetType, ValidExperiment};
 
 use crate::progress::{self, Progress};
-use std::collections::HashSet;
+use std::collections::{HashMap, HashSet};
 
-use fwpi::study::{Failure, Invocation, RunKey, RunSpec, StudyWriter};
+use fwpi::study::{Failure, Invocation, RunKey, RunRecord, RunSpec, StudyWriter, computation_hash};
 use rayon::prelude::*;
 
 /// What to run.
@@ -99,6 +104,8 @@ pub fn select(options: &Options) -> anyhow::Result<Vec<Experiment>> {
             })?
         }
         None if options.quick => quick_experiments(),
+        // Optional experiments (outside the default study) run only when named.
+        None if !options.experiments.is_empty() => Experiment::catalogue(),
         None => Experiment::all(),
     };
     let planned: Vec<Experiment> = pool
@@ -148,8 +155,9 @@ pub fn select(options: &Options) -> anyhow::Result<Vec<Experiment>> {
     Ok(chosen)
 }
 
-/// Whether the run numbered `index` (counting the runs of the selected experiments in order,
-/// from 0) belongs to `shard` (None: the whole study). Round robin rather than contiguous blocks:
+/// Whether the computation numbered `index` (counting the distinct computations of the selected
+/// experiments' runs in order of their first run, from 0; the runs that share it go with it)
+/// belongs to `shard` (None: the whole study). Round robin rather than contiguous blocks:
 /// the experiments differ in cost by a factor of a hundred, and dealing the runs out like cards
 /// gives every shard about the same mix, so the shards of an array finish at about the same time.
 pub fn in_shard(index: usize, shard: Option<(usize, usize)>) -> bool {
@@ -167,37 +175,70 @@ pub fn reproduce(options: &Options) -> anyhow::Result<Invocation> {
         .iter()
         .map(Experiment::check)
         .collect::<fwpi::Result<_>>()?;
-    let mut todo: Vec<(usize, RunSpec)> = Vec::new();
-    let mut index = 0usize;
-    let mut skipped = 0usize;
     let writer = StudyWriter::new(&options.out, options.shard);
     let _lock = writer.lock()?;
     // A study file that does not parse would be found only after every run: refuse it now.
     writer.read_study()?;
+    // The study's runs grouped by what they compute (computation hash, target type, seed):
+    // each group is computed once and its record written for every run in it.
+    let mut groups: Vec<Vec<(usize, RunSpec)>> = Vec::new();
+    let mut group_of: HashMap<(String, TargetType, u64), usize> = HashMap::new();
+    for (k, e) in experiments.iter().enumerate() {
+        let computations: Vec<String> = e
+            .cases
+            .iter()
+            .map(|c| computation_hash(&c.benchmark))
+            .collect();
+        for spec in e.run_specs() {
+            let key = (computations[spec.case].clone(), spec.target, spec.seed);
+            let g = *group_of.entry(key).or_insert_with(|| {
+                groups.push(Vec::new());
+                groups.len() - 1
+            });
+            groups[g].push((k, spec));
+        }
+    }
+    let study_runs: usize = groups.iter().map(Vec::len).sum();
+    let mut recorded: Vec<HashMap<RunKey, RunRecord>> = Vec::new();
+    let mut identities: Vec<HashSet<_>> = Vec::new();
+    for e in &experiments {
+        let (done, unreadable) = writer.open_experiment(&e.name)?;
+        for line in unreadable {
+            // A line cut short by an interruption: its run is redone.
+            crate::note!("warning: unreadable line ignored, its run is redone: {line}");
+        }
+        identities.push(done.keys().map(RunKey::identity).collect());
+        recorded.push(done);
+    }
     // Runs recorded under another configuration of the same case: reusing them would be stale,
     // computing beside them would mix two settings in one summary.
     let mut stale: Vec<String> = Vec::new();
-    for (k, e) in experiments.iter().enumerate() {
-        let (done, unreadable) = writer.open_experiment(&e.name)?;
-        let identities: HashSet<_> = done.iter().map(RunKey::identity).collect();
-        for line in unreadable {
-            // A line cut short by an interruption: its run is redone.
-            eprintln!("warning: unreadable line ignored, its run is redone: {line}");
+    let mut todo: Vec<Vec<(usize, RunSpec)>> = Vec::new();
+    let mut copies: Vec<(RunRecord, RunSpec)> = Vec::new();
+    let (mut skipped, mut mine_runs) = (0usize, 0usize);
+    for (g, group) in groups.into_iter().enumerate() {
+        if !in_shard(g, options.shard) {
+            continue;
         }
-        for spec in e.run_specs() {
-            let mine = in_shard(index, options.shard);
-            index += 1;
-            if !mine {
-                continue;
-            }
+        mine_runs += group.len();
+        let mut missing = Vec::new();
+        let mut found: Option<RunRecord> = None;
+        for (k, spec) in group {
             let key = spec.key();
-            if done.contains(&key) {
+            if let Some(r) = recorded[k].get(&key) {
                 skipped += 1;
-            } else if identities.contains(&key.identity()) {
+                found.get_or_insert_with(|| r.clone());
+            } else if identities[k].contains(&key.identity()) {
                 stale.push(key.to_string());
             } else {
-                todo.push((k, spec));
+                missing.push((k, spec));
             }
+        }
+        match found {
+            // Another experiment's record of the same computation answers the rest.
+            Some(r) => copies.extend(missing.into_iter().map(|(_, spec)| (r.clone(), spec))),
+            None if !missing.is_empty() => todo.push(missing),
+            None => {}
         }
     }
     if let Some(first) = stale.first() {
@@ -209,16 +250,26 @@ pub fn reproduce(options: &Options) -> anyhow::Result<Invocation> {
             stale.len(),
         );
     }
+    for (record, spec) in &copies {
+        writer.append_record(&record.shared_with(spec))?;
+    }
+    let computations = todo.len();
+    let to_write: usize = todo.iter().map(Vec::len).sum();
     let mode = progress::mode(options.quiet, std::io::stderr().is_terminal());
-    let bar = Progress::new(mode, todo.len());
+    let bar = Progress::new(mode, computations);
     // A batch job's log should say first of all what it is doing and where the results go.
     bar.println(start_message(
         options,
         &writer,
         &experiments,
-        todo.len(),
-        skipped,
-        index,
+        Counts {
+            computations,
+            runs: to_write,
+            copied: copies.len(),
+            skipped,
+            study: study_runs,
+            shard: mine_runs,
+        },
     ));
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(options.jobs.max(1))
@@ -233,12 +284,13 @@ pub fn reproduce(options: &Options) -> anyhow::Result<Invocation> {
             // One job per run: runs take from 0.05 s to 10 s, and rayon's adaptive splitting would
             // otherwise hand the last few hundred runs to one thread as a single leaf while the
             // others sit idle (seen at the end of a full study: one busy thread for 20 minutes).
-            todo.par_iter().with_max_len(1).for_each(|(k, spec)| {
+            todo.par_iter().with_max_len(1).for_each(|group| {
                 // A write error stops the study: the runs not yet started are not computed for
                 // nothing (the error names the file).
                 if write_failed.load(Ordering::Relaxed) {
                     return;
                 }
+                let (k, spec) = &group[0];
                 let e = &experiments[*k];
                 let case = &e.cases[spec.case];
                 let result = fwpi::run(&e.name, case, spec.target, spec.seed);
@@ -246,16 +298,31 @@ pub fn reproduce(options: &Options) -> anyhow::Result<Invocation> {
                     .lock()
                     .expect("no thread panics while holding the lock");
                 let ok = result.is_ok();
-                let written = match result {
-                    Ok(out) => writer.append_record(&out.record),
+                let mut written = Ok(());
+                match result {
+                    Ok(out) => {
+                        let mut record = out.record;
+                        record.case = spec.case;
+                        for (i, (_, other)) in group.iter().enumerate() {
+                            let line = if i == 0 {
+                                record.clone()
+                            } else {
+                                record.shared_with(other)
+                            };
+                            written = written.and(writer.append_record(&line));
+                        }
+                    }
                     Err(err) => {
-                        *failed.lock().expect("lock") += 1;
-                        let f = Failure {
-                            run: spec.clone(),
-                            error: err.to_string(),
-                        };
-                        bar.println(format!("run failed: {}: {}", spec.key(), f.error));
-                        writer.append_failure(&f)
+                        *failed.lock().expect("lock") += group.len();
+                        let error = err.to_string();
+                        bar.println(format!("run failed: {}: {error}", spec.key()));
+                        for (_, other) in group {
+                            let f = Failure {
+                                run: other.clone(),
+                                error: error.clone(),
+                            };
+                            written = written.and(writer.append_failure(&f));
+                        }
                     }
                 };
                 if let Err(msg) = written {
@@ -275,7 +342,7 @@ pub fn reproduce(options: &Options) -> anyhow::Result<Invocation> {
         wall_seconds: started.elapsed().as_secs_f64(),
         threads: options.jobs.max(1),
         experiments: experiments.iter().map(|e| e.name.clone()).collect(),
-        runs_done: todo.len(),
+        runs_done: to_write + copies.len(),
         runs_failed: failed.into_inner().expect("lock"),
         quick: options.quick,
         shard: options.shard.map(|(i, n)| format!("{i}/{n}")),
@@ -284,28 +351,60 @@ pub fn reproduce(options: &Options) -> anyhow::Result<Invocation> {
     Ok(invocation)
 }
 
+/// How many runs an invocation has before it.
+struct Counts {
+    /// Computations to run.
+    computations: usize,
+    /// Records they write (a computation shared by several experiments writes one each).
+    runs: usize,
+    /// Records copied from another experiment's record of the same computation.
+    copied: usize,
+    /// Runs already recorded.
+    skipped: usize,
+    /// Runs of the whole study.
+    study: usize,
+    /// Runs of this shard (the whole study when unsharded).
+    shard: usize,
+}
+
 /// What an invocation is about to do, and where its records go.
 fn start_message(
     options: &Options,
     writer: &StudyWriter,
     experiments: &[ValidExperiment],
-    todo: usize,
-    skipped: usize,
-    study_runs: usize,
+    counts: Counts,
 ) -> String {
-    let scope = match options.shard {
-        Some((i, n)) => format!("shard {i}/{n} of a study of {study_runs} runs"),
-        None => format!("a study of {study_runs} runs"),
-    };
-    let skipped = if skipped > 0 {
-        format!(", {skipped} already recorded and skipped")
-    } else {
-        String::new()
-    };
     let plural = |n: usize, what: &str| format!("{n} {what}{}", if n == 1 { "" } else { "s" });
+    let scope = match options.shard {
+        Some((i, n)) => format!(
+            "shard {i}/{n} of a study of {}, {} of them in this shard",
+            plural(counts.study, "run"),
+            counts.shard
+        ),
+        None => format!("a study of {}", plural(counts.study, "run")),
+    };
+    let mut notes = String::new();
+    if counts.runs > counts.computations {
+        notes.push_str(&format!(
+            ", {} shared by experiments with the same computation",
+            plural(counts.runs - counts.computations, "record")
+        ));
+    }
+    if counts.copied > 0 {
+        notes.push_str(&format!(
+            ", {} copied from the same computation recorded for another experiment",
+            plural(counts.copied, "record")
+        ));
+    }
+    if counts.skipped > 0 {
+        notes.push_str(&format!(
+            ", {} already recorded and skipped",
+            counts.skipped
+        ));
+    }
     format!(
-        "reproduce: {} to do ({scope} in {}{skipped}) on {}; records go to {}, failures to {}",
-        plural(todo, "run"),
+        "reproduce: {} to do ({scope} in {}{notes}) on {}; records go to {}, failures to {}",
+        plural(counts.computations, "run"),
         plural(experiments.len(), "experiment"),
         plural(options.jobs.max(1), "thread"),
         writer.runs_file("<experiment>").display(),

@@ -101,7 +101,7 @@ pub fn run_stages(out: &Path, seeds: u64, filter: Option<&str>) -> anyhow::Resul
                 mean: mean(&runs),
                 runs,
             };
-            eprintln!(
+            crate::note!(
                 "{} {} {}: {:.3} s per run",
                 row.benchmark,
                 row.planner.name(),
@@ -111,12 +111,12 @@ pub fn run_stages(out: &Path, seeds: u64, filter: Option<&str>) -> anyhow::Resul
             rows.push(row);
         }
     }
-    println!("{}", table(&rows));
+    crate::say!("{}", table(&rows));
     let dir = out.join("bench");
     std::fs::create_dir_all(&dir).map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))?;
     let path = dir.join("run_stages.json");
     let json = serde_json::to_string_pretty(&rows).map_err(anyhow::Error::from)?;
-    std::fs::write(&path, json).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-    eprintln!("wrote {}", path.display());
+    fwpi::write_atomic(&path, json.as_bytes())?;
+    crate::note!("wrote {}", path.display());
     Ok(())
 }

@@ -33,6 +33,7 @@ fn record(
     let coregionalized = matches!(target, TargetType::Fleet | TargetType::Icm);
     RunRecord {
         experiment: experiment.into(),
+        case: 0,
         benchmark: benchmark.parse().unwrap(),
         planner: if experiment.ends_with("-stable") {
             Planner::Stable
@@ -69,6 +70,8 @@ fn record(
         start_state: vec![-0.5, 0.0],
         final_state: vec![0.45, 0.0],
         config: String::new(),
+        computation: String::new(),
+        computed_by: None,
     }
 }
 

@@ -246,6 +246,21 @@ fn without_a_terminal_progress_is_plain_lines() {
     );
 }
 
+/// `reproduce` with `args` after `--out OUT`, its start message and progress lines on standard
+/// error: (success, standard error).
+fn try_reproduce_verbose(out: &Path, args: &[&str]) -> (bool, String) {
+    let o = Command::new(env!("CARGO_BIN_EXE_xtask"))
+        .args(["reproduce", "--out"])
+        .arg(out)
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        o.status.success(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
 /// `reproduce` with `args` after `--quiet --out OUT`: (success, standard error).
 fn try_reproduce(out: &Path, args: &[&str]) -> (bool, String) {
     let o = Command::new(env!("CARGO_BIN_EXE_xtask"))
@@ -340,10 +355,26 @@ fn a_second_process_on_the_same_study_is_refused() {
         "{err}"
     );
     assert_eq!(runs_written(&out), 0);
-    // A shard locks only itself: shards of one study run side by side.
+    // Nor does a shard run beside an unsharded invocation (they would compute the same runs).
+    let (ok, err) = try_reproduce(&out, &["--config", cfg.to_str().unwrap(), "--shard", "0/2"]);
+    assert!(
+        !ok && err.contains("another process is writing this study"),
+        "{err}"
+    );
+    assert_eq!(runs_written(&out), 0);
+    drop(held);
+    // The shards of one study run side by side, and an unsharded invocation waits for them.
+    let shard = fwpi::study::StudyWriter::new(&out, Some((1, 2)))
+        .lock()
+        .unwrap();
     let (ok, err) = try_reproduce(&out, &["--config", cfg.to_str().unwrap(), "--shard", "0/2"]);
     assert!(ok, "{err}");
-    drop(held);
+    let (ok, err) = try_reproduce(&out, &["--config", cfg.to_str().unwrap()]);
+    assert!(
+        !ok && err.contains("another process is writing this study"),
+        "{err}"
+    );
+    drop(shard);
     let (ok, err) = try_reproduce(&out, &["--config", cfg.to_str().unwrap()]);
     assert!(ok, "{err}");
 }
@@ -401,6 +432,96 @@ fn two_cases_of_one_benchmark_are_two_sets_of_runs() {
     let loaded = fwpi::study::load_records(&out).unwrap();
     // 2 cases × 2 target types × 2 seeds, none dropped as a duplicate.
     assert_eq!((loaded.records.len(), loaded.duplicates), (8, 0));
+    let cases: std::collections::BTreeSet<usize> = loaded.records.iter().map(|r| r.case).collect();
+    assert_eq!(cases, [0, 1].into());
+    // The summary keeps the two cases apart, each with its own runs.
+    let summary = fwpi::study::summarise(&loaded.records, None);
+    let e = summary.experiment("mountain-car").unwrap();
+    assert_eq!(
+        e.cases.len(),
+        2,
+        "{:?}",
+        e.cases.iter().map(|c| &c.key).collect::<Vec<_>>()
+    );
+    for c in &e.cases {
+        assert!(c.targets.iter().all(|(_, s)| s.runs == 2), "{:?}", c.key);
+    }
+    // After an interruption (the last records lost) the same command resumes: nothing there
+    // is taken for a changed configuration.
+    let file = out.join("mountain-car").join("runs.jsonl");
+    let text = std::fs::read_to_string(&file).unwrap();
+    let kept: Vec<&str> = text.lines().take(5).collect();
+    std::fs::write(&file, kept.join("\n") + "\n").unwrap();
+    let (ok, err) = try_reproduce_verbose(&out, &["--config", cfg.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    assert!(err.contains("3 runs to do"), "{err}");
+    let again = fwpi::study::load_records(&out).unwrap();
+    assert_eq!((again.records.len(), again.duplicates), (8, 0));
+}
+
+#[test]
+fn runs_with_one_computation_are_computed_once_and_shared() {
+    let dir = Dir::new("shared");
+    let mut study = tiny_study();
+    study.truncate(1);
+    // A second experiment whose case computes what the first one's does: a level (a label)
+    // and the fleet's own sample counts written out change nothing that is computed.
+    let mut twin = study[0].clone();
+    twin.name = "twin".into();
+    twin.cases[0].level = Some(4.0);
+    let samples = twin.cases[0].benchmark.fleet().unwrap().samples;
+    twin.cases[0].benchmark.samples = Some(samples);
+    twin.targets = vec![TargetType::Fleet];
+    study.push(twin);
+    let cfg = dir.0.join("shared.json");
+    std::fs::write(&cfg, serde_json::to_string(&study).unwrap()).unwrap();
+    let out = dir.0.join("out");
+    let (ok, err) = try_reproduce_verbose(&out, &["--config", cfg.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    // 3 seeds × (single, fleet) + 3 fleet runs of the twin, computed 6 times.
+    assert!(
+        err.contains("6 runs to do") && err.contains("3 records shared"),
+        "{err}"
+    );
+    let loaded = fwpi::study::load_records(&out).unwrap();
+    assert_eq!(loaded.records.len(), 9);
+    let get = |e: &str, seed: u64| {
+        loaded
+            .records
+            .iter()
+            .find(|r| r.experiment == e && r.target == TargetType::Fleet && r.seed == seed)
+            .unwrap()
+            .clone()
+    };
+    for seed in 0..3 {
+        let (a, b) = (get("mountain-car", seed), get("twin", seed));
+        assert_eq!(a.computed_by, None);
+        assert_eq!(b.computed_by.as_deref(), Some("mountain-car"));
+        assert_eq!(
+            (b.level, a.computation.clone()),
+            (Some(4.0), b.computation.clone())
+        );
+        assert_ne!(a.config, b.config);
+        let strip = |mut r: RunRecord| {
+            r.experiment.clear();
+            r.level = None;
+            r.config.clear();
+            r.computed_by = None;
+            serde_json::to_string(&r).unwrap()
+        };
+        assert_eq!(strip(a), strip(b));
+    }
+    // A twin run lost is copied back from the record of its computation, not recomputed.
+    let file = out.join("twin").join("runs.jsonl");
+    let text = std::fs::read_to_string(&file).unwrap();
+    std::fs::write(&file, text.lines().next().unwrap().to_string() + "\n").unwrap();
+    let (ok, err) = try_reproduce_verbose(&out, &["--config", cfg.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    assert!(
+        err.contains("0 runs to do") && err.contains("2 records copied"),
+        "{err}"
+    );
+    assert_eq!(fwpi::study::load_records(&out).unwrap().records.len(), 9);
 }
 
 /// A write error (here: the disk is full) stops the study at once, naming the file, instead of

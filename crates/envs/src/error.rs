@@ -96,8 +96,10 @@ pub enum EnvError {
         /// Number of yaw angles passed.
         got: usize,
     },
-    /// A fleet name that is none of `mountain-car`, `cart-pole`, `wind-farm`.
-    #[error("unknown fleet {0:?} (expected mountain-car, cart-pole or wind-farm)")]
+    /// A fleet name that is none of `mountain-car`, `cart-pole`, `wind-farm`, `yaw-row-N`.
+    #[error(
+        "unknown fleet {0:?} (expected mountain-car, cart-pole, wind-farm or yaw-row-N, N = 2…8)"
+    )]
     UnknownFleet(String),
     /// A member index beyond the fleet's size.
     #[error("member {member} out of range: fleet {fleet} has {members} members")]
@@ -126,6 +128,28 @@ pub enum EnvError {
         line: usize,
         /// The parser's error.
         source: serde_json::Error,
+    },
+    /// A batch too large to allocate.
+    #[error("a batch of {count} transitions cannot be allocated ({bytes:.3e} bytes)")]
+    BatchTooLarge {
+        /// Transitions asked for.
+        count: usize,
+        /// The bytes they would take.
+        bytes: f64,
+    },
+    /// A line of the JSON-lines driver longer than a request can be.
+    #[error("line {line}: longer than {limit} bytes")]
+    LineTooLong {
+        /// 1-based line number.
+        line: usize,
+        /// The limit.
+        limit: u64,
+    },
+    /// A line of the JSON-lines driver that is not UTF-8 text.
+    #[error("line {line}: not valid UTF-8 text")]
+    NotUtf8 {
+        /// 1-based line number.
+        line: usize,
     },
     /// An error of the environment on a given line of the JSON-lines driver.
     #[error("line {line}: {source}")]

@@ -5,6 +5,7 @@ use crate::env::Env;
 use crate::error::{EnvError, Result};
 use crate::mountain_car::MountainCar;
 use crate::turbine_row::TurbineRow;
+use crate::yaw_row::{YawRow, YawRowConfig};
 use rand::RngExt;
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
@@ -29,7 +30,15 @@ pub struct Transition {
 /// generator state therefore always gives the same batch.
 pub fn sample_batch(env: &dyn Env, n: usize, rng: &mut dyn rand::Rng) -> Result<Vec<Transition>> {
     let actions = env.actions();
-    let mut batch = Vec::with_capacity(n);
+    // Fallible: `n` comes from the caller's input, and a count too large for memory is an
+    // error, not an abort.
+    let mut batch = Vec::new();
+    batch
+        .try_reserve_exact(n)
+        .map_err(|_| EnvError::BatchTooLarge {
+            count: n,
+            bytes: n as f64 * std::mem::size_of::<Transition>() as f64,
+        })?;
     for _ in 0..n {
         let state = env.sample_state(rng);
         let action = actions[rng.random_range(0..actions.len())].clone();
@@ -178,12 +187,42 @@ pub fn wind_farm_fleet() -> Fleet {
     }
 }
 
-/// The fleet called `name`: `"mountain-car"`, `"cart-pole"` or `"wind-farm"`.
+/// The efficiencies of the rows of [`yaw_row_fleet`]: per member, the efficiency of every
+/// turbine but the first (1.0 in the target, 0.9 in members 1–3, 0.8 in members 4–7), as the
+/// paper's wind farm has it for its downstream turbine.
+pub const YAW_ROW_DOWNSTREAM_EFFICIENCIES: [f64; 8] = [1.0, 0.9, 0.9, 0.9, 0.8, 0.8, 0.8, 0.8];
+
+/// A fleet of eight rows of `turbines` turbines ([`YawRow`], the paper's site, 500 m apart):
+/// the first turbine's efficiency is 1 in every row, every other turbine's is the member's
+/// [`YAW_ROW_DOWNSTREAM_EFFICIENCIES`] entry (the target 1.0, three rows at 0.9, four at 0.8);
+/// 50 samples each. With two turbines the members' efficiencies are the paper's wind farm's.
+/// Errors for a number of turbines outside 2…8.
+pub fn yaw_row_fleet(turbines: usize) -> Result<Fleet> {
+    let members = YAW_ROW_DOWNSTREAM_EFFICIENCIES
+        .iter()
+        .map(|&eta| {
+            let efficiencies = (0..turbines)
+                .map(|i| if i == 0 { 1.0 } else { eta })
+                .collect();
+            YawRow::new(YawRowConfig::with_efficiencies(efficiencies))
+                .map(|r| Arc::new(r) as Arc<dyn Env>)
+        })
+        .collect::<Result<Vec<_>>>()?;
+    Fleet::new(&format!("yaw-row-{turbines}"), members, vec![50; 8])
+}
+
+/// The fleet called `name`: `"mountain-car"`, `"cart-pole"`, `"wind-farm"` or `"yaw-row-N"`
+/// (N = 2…8, [`yaw_row_fleet`]).
 pub fn fleet_by_name(name: &str) -> Result<Fleet> {
     match name {
         "mountain-car" => Ok(mountain_car_fleet()),
         "cart-pole" => Ok(cart_pole_fleet()),
         "wind-farm" => Ok(wind_farm_fleet()),
-        other => Err(EnvError::UnknownFleet(other.to_string())),
+        other => match other.strip_prefix("yaw-row-").map(str::parse::<usize>) {
+            Some(Ok(n)) if (YawRow::MIN_TURBINES..=YawRow::MAX_TURBINES).contains(&n) => {
+                yaw_row_fleet(n)
+            }
+            _ => Err(EnvError::UnknownFleet(other.to_string())),
+        },
     }
 }

@@ -3,7 +3,10 @@
 use crate::error::{EnvError, Result, check_finite};
 use crate::fleet::fleet_by_name;
 use serde::{Deserialize, Serialize};
-use std::io::{BufRead, Write};
+use std::io::{BufRead, Read, Write};
+
+/// Longer input lines are refused (a request of a thousand numbers takes under 30 kB).
+const MAX_LINE_BYTES: u64 = 1 << 20;
 
 /// One input line.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -42,7 +45,8 @@ pub struct StepResponse {
 /// [`crate::Env::is_terminal`] of the next state. Numbers are written in the shortest form that
 /// parses back to the same `f64`, so the output can be compared bit for bit with another
 /// simulator. The output is flushed after every line, so the driver can be used interactively
-/// through a pipe. The first bad line stops the driver with an error naming its line number.
+/// through a pipe. The first bad line (not UTF-8, not a request, a state outside the box) stops
+/// the driver with an error naming its line number.
 pub fn step_json_lines(
     fleet_name: &str,
     member: usize,
@@ -51,17 +55,37 @@ pub fn step_json_lines(
 ) -> Result<()> {
     let fleet = fleet_by_name(fleet_name)?;
     let env = fleet.member(member)?;
-    for (n, line) in input.lines().enumerate() {
-        let line = line?;
-        let number = n + 1;
+    // Bytes, not `lines()`: a line that is not UTF-8 is refused by its number, not as the
+    // reader's anonymous "stream did not contain valid UTF-8"; and a line is read up to
+    // MAX_LINE_BYTES, never held whole (`/dev/zero` is one endless line).
+    let mut input = input;
+    let mut bytes = Vec::new();
+    let mut number = 0;
+    loop {
+        bytes.clear();
+        let read = (&mut input)
+            .take(MAX_LINE_BYTES + 1)
+            .read_until(b'\n', &mut bytes)?;
+        if read == 0 {
+            break;
+        }
+        number += 1;
+        if bytes.last() == Some(&b'\n') {
+            bytes.pop();
+        } else if bytes.len() as u64 > MAX_LINE_BYTES {
+            return Err(EnvError::LineTooLong {
+                line: number,
+                limit: MAX_LINE_BYTES,
+            });
+        }
+        let line = std::str::from_utf8(&bytes).map_err(|_| EnvError::NotUtf8 { line: number })?;
         if line.trim().is_empty() {
             continue;
         }
-        let request: StepRequest =
-            serde_json::from_str(&line).map_err(|source| EnvError::Json {
-                line: number,
-                source,
-            })?;
+        let request: StepRequest = serde_json::from_str(line).map_err(|source| EnvError::Json {
+            line: number,
+            source,
+        })?;
         let in_line = |e: EnvError| EnvError::Line {
             line: number,
             source: Box::new(e),
@@ -98,4 +122,31 @@ pub fn step_json_lines(
         output.flush()?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_line_that_is_not_utf8_is_refused_by_its_number() {
+        let mut input = b"{\"state\": [-0.5, 0.0], \"action\": [1.0]}\n".to_vec();
+        input.extend_from_slice(b"{\"state\": [\xff]}\n");
+        let mut output = Vec::new();
+        let err = step_json_lines("mountain-car", 0, input.as_slice(), &mut output).unwrap_err();
+        assert!(matches!(err, EnvError::NotUtf8 { line: 2 }), "{err}");
+        assert_eq!(err.to_string(), "line 2: not valid UTF-8 text");
+        // The first line was answered.
+        assert_eq!(String::from_utf8(output).unwrap().lines().count(), 1);
+    }
+
+    #[test]
+    fn an_endless_line_is_refused_by_its_length() {
+        let input = std::io::BufReader::new(std::io::repeat(0));
+        let err = step_json_lines("mountain-car", 0, input, Vec::new()).unwrap_err();
+        assert!(
+            matches!(err, EnvError::LineTooLong { line: 1, .. }),
+            "{err}"
+        );
+    }
 }

@@ -1,13 +1,15 @@
 //! # envs: the benchmark fleets of fwpi
 //!
 //! The three systems of "Fleet Control using Coregionalized Gaussian Process Policy
-//! Iteration", each as a fleet whose members differ in one physical parameter:
+//! Iteration", and rows of N turbines generalising its wind farm, each as a fleet whose members
+//! differ in one physical parameter:
 //!
 //! | fleet | environment | member parameter | members (target first) | samples |
 //! |---|---|---|---|---|
 //! | `mountain-car` | [`MountainCar`] (gym's continuous mountain car, observation `(x, v/0.07)`) | engine power | 1.5e−3, 1e−3, 1e−4 | 20, 100, 100 |
 //! | `cart-pole` | [`CartPole`] (gym's cart-pole, explicit Euler) | pole mass | 0.1, 0.2, 0.5 | 5, 50, 50 |
 //! | `wind-farm` | [`TurbineRow`] (two NREL 5-MW turbines, Gaussian wake, [`WakeRow`]) | downstream generator efficiency | 1.0, 0.9 ×3, 0.8 ×4 | 50 each |
+//! | `yaw-row-N` | [`YawRow`] (N = 2…8 turbines, the first N − 1 yaws controlled) | efficiency of every turbine but the first | 1.0, 0.9 ×3, 0.8 ×4 | 50 each |
 //!
 //! Everything a learner needs to know about an environment is on the [`Env`] trait: the state
 //! dimensions and, per dimension, whether it is a transition-model input and whether the model
@@ -57,6 +59,12 @@
 //! let best = row.integer_yaw_optimum();
 //! assert_eq!((best.yaw_up_deg.abs(), best.yaw_down_deg), (29.0, 0.0));
 //! assert!((best.power_w - 1_047_887.978).abs() < 1e-3);
+//!
+//! // A row of four turbines, three yaws controlled, and its optimum by serial refine.
+//! let four = envs::YawRow::new(envs::YawRowConfig::new(4))?;
+//! let optimum = four.optimum();
+//! assert_eq!(optimum.yaws_deg.len(), 3);
+//! assert!(optimum.gain_w() > 0.2 * four.zero_yaw_power_w()); // +22% over zero yaw
 //! # Ok::<(), envs::EnvError>(())
 //! ```
 //!
@@ -79,13 +87,16 @@ mod json_lines;
 mod mountain_car;
 mod turbine_row;
 mod wake;
+mod yaw_optimum;
+mod yaw_row;
 
 pub use cart_pole::CartPole;
 pub use env::{Bounds, Env, RewardSpec, StateDim, Termination, uniform};
 pub use error::{EnvError, Result};
 pub use fleet::{
-    Fleet, Transition, cart_pole_fleet, fleet_by_name, mountain_car_fleet,
-    mountain_car_sensitivity_fleet, sample_batch, wind_farm_fleet,
+    Fleet, Transition, YAW_ROW_DOWNSTREAM_EFFICIENCIES, cart_pole_fleet, fleet_by_name,
+    mountain_car_fleet, mountain_car_sensitivity_fleet, sample_batch, wind_farm_fleet,
+    yaw_row_fleet,
 };
 pub use json_lines::{StepRequest, StepResponse, step_json_lines};
 pub use mountain_car::MountainCar;
@@ -94,3 +105,5 @@ pub use wake::{
     NREL_5MW_CSV, PowerCurve, PowerCurveTable, Turbine, TurbineOutput, WakeGeometry, WakeParams,
     WakeRow, WakeRowSpec,
 };
+pub use yaw_optimum::{MAX_EXHAUSTIVE_POINTS, SerialRefine, YawOptimum};
+pub use yaw_row::{YawRow, YawRowConfig};

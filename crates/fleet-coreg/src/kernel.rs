@@ -149,6 +149,26 @@ impl FleetKernel {
         Self::from_kappa(members, target, w_target, w_source, kappa, lengthscales)
     }
 
+    /// The reference code's start of a fleet fit for `members` members (≥ 1) on `dims` inputs:
+    /// w_target and w_source each ~ 0.5·N(0, 1)/√(M − 1), drawn in that order from `rng`,
+    /// κ = 0.5, unit length scales. The exact and the sparse fleet fits both start here.
+    pub fn reference_start<R: rand::Rng + ?Sized>(
+        members: usize,
+        target: usize,
+        dims: usize,
+        rng: &mut R,
+    ) -> Result<Self> {
+        let m = members;
+        let scale = 0.5 / (m.saturating_sub(1).max(1) as f64).sqrt();
+        let w_t = (0..m.saturating_sub(1))
+            .map(|_| scale * gp_core::standard_normal(rng))
+            .collect();
+        let w_s = (0..m.saturating_sub(1))
+            .map(|_| scale * gp_core::standard_normal(rng))
+            .collect();
+        Self::from_kappa(m, target, w_t, w_s, vec![0.5; m], vec![1.0; dims])
+    }
+
     /// As [`FleetKernel::new`] with κ = α² given directly (κ ≥ 0).
     pub fn from_kappa(
         members: usize,

@@ -40,6 +40,33 @@
 //! # Ok::<(), fleet_coreg::FleetError>(())
 //! ```
 //!
+//! ## Sparse fleets
+//!
+//! For sources with long logs, [`SparseFleetGp`] shares m inducing inputs between the members
+//! (inducing variables f_m(Z) with covariance G ⊗ K_ZZ): the exact fleet model with k_SE replaced
+//! by its Nyström approximation, VFE or FITC, O(N m²) over all members' N samples, one noise
+//! variance per member, analytic gradients in every parameter and the inducing inputs, and the
+//! target's predictive kept as a `gp_core::SparsePosterior`. [`SparseIcmGp`] is the same for
+//! the ICM kernel.
+//!
+//! ```
+//! use fleet_coreg::{FleetData, SparseCoregFitConfig, SparseFleetGp};
+//! use gp_core::faer::Mat;
+//! use rand::SeedableRng;
+//!
+//! let grid = |n: usize| Mat::from_fn(n, 1, |i, _| -1.0 + 2.0 * i as f64 / (n - 1) as f64);
+//! let f = |x: &Mat<f64>, s: f64| (0..x.nrows()).map(|i| s * (3.0 * x[(i, 0)]).sin()).collect::<Vec<_>>();
+//! let (xt, xs) = (grid(6), grid(2000));
+//! let data = FleetData::new(vec![(xt.clone(), f(&xt, 1.0)), (xs.clone(), f(&xs, 1.5))])?;
+//! let mut config = SparseCoregFitConfig { inducing: 40, ..Default::default() };
+//! config.coreg.noise_variance = gp_core::ParamSetting::Fixed(1e-4);
+//! let config = config.check(1)?;
+//! let gp = SparseFleetGp::fit(data, 0, &config, &mut rand_chacha::ChaCha8Rng::seed_from_u64(0))?;
+//! let p = gp.predict(Mat::from_fn(1, 1, |_, _| 0.3).as_ref())?;
+//! assert!((p.mean[0] - 0.9f64.sin()).abs() < 0.05);
+//! # Ok::<(), fleet_coreg::FleetError>(())
+//! ```
+//!
 //! ## Conventions
 //! - Member index = position in [`FleetData`]; any member may be the target.
 //! - `w_target[k]`, `w_source[k]` belong to the k-th source in member order, the target skipped.
@@ -56,6 +83,7 @@ mod error;
 mod factor;
 mod kernel;
 mod model;
+mod sparse;
 
 pub use data::FleetData;
 pub use error::{FleetError, Result};
@@ -64,4 +92,8 @@ pub use kernel::{FleetKernel, IcmKernel, correlation};
 pub use model::{
     CoregFitConfig, CoregGp, CoregGradient, CoregKernel, FleetGp, FleetGradient, IcmGp,
     ValidCoregFit,
+};
+pub use sparse::{
+    SparseCoregFitConfig, SparseCoregGp, SparseCoregGradient, SparseFleetGp, SparseIcmGp,
+    ValidSparseCoregFit,
 };

@@ -619,11 +619,7 @@ impl FleetGp {
         if target >= m {
             return Err(FleetError::TargetOutOfRange { target, members: m });
         }
-        let scale = 0.5 / ((m - 1).max(1) as f64).sqrt();
-        let w_t = (0..m - 1).map(|_| scale * standard_normal(rng)).collect();
-        let w_s = (0..m - 1).map(|_| scale * standard_normal(rng)).collect();
-        let initial =
-            FleetKernel::from_kappa(m, target, w_t, w_s, vec![0.5; m], vec![1.0; data.dims()])?;
+        let initial = FleetKernel::reference_start(m, target, data.dims(), rng)?;
         Self::fit_from(data, target, initial, config, rng)
     }
 

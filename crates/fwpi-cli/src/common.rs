@@ -2,7 +2,9 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result, bail};
+use std::io::Write;
+
+use anyhow::{Context, Result};
 use fwpi::{BenchmarkName, FleetTransitions, Planner, ProblemSpec, ValidProblem};
 
 /// The inputs of `fit` and `learn`.
@@ -33,14 +35,8 @@ impl DataArgs {
         let problem = load_problem(&self.spec, edit)?;
         let data = FleetTransitions::read_csv(&self.data, &problem)?;
         let target = data.target(&self.target)?;
-        if data.outside_box > 0 {
-            eprintln!(
-                "warning: {}: {} of {} transitions start from a state or take an action outside \
-                 the spec's box (they are used; the box is where data are meant to be collected)",
-                self.data.display(),
-                data.outside_box,
-                data.batches.iter().map(Vec::len).sum::<usize>()
-            );
+        for warning in data.warnings() {
+            note(format_args!("warning: {warning}"));
         }
         Ok(Inputs {
             problem,
@@ -61,9 +57,29 @@ impl Inputs {
     }
 }
 
+/// Larger spec files are refused unread (a spec of a million grid actions takes about 30 MB).
+const MAX_SPEC_BYTES: u64 = 256 << 20;
+
+/// The text of `path`, refused past `limit` bytes (and read no further: `/dev/zero`).
+fn read_bounded(path: &Path, limit: u64) -> Result<String> {
+    use std::io::Read;
+    let file = std::fs::File::open(path).with_context(|| format!("{}", path.display()))?;
+    let mut bytes = Vec::new();
+    file.take(limit + 1)
+        .read_to_end(&mut bytes)
+        .with_context(|| format!("{}", path.display()))?;
+    if bytes.len() as u64 > limit {
+        anyhow::bail!(
+            "{}: larger than {limit} bytes, more than a problem spec can need",
+            path.display()
+        );
+    }
+    String::from_utf8(bytes).with_context(|| format!("{}: not UTF-8 text", path.display()))
+}
+
 /// Reads a problem spec, changes it by `edit` (the command line's overrides) and checks it.
 pub fn load_problem(path: &Path, edit: impl FnOnce(&mut ProblemSpec)) -> Result<ValidProblem> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("{}", path.display()))?;
+    let text = read_bounded(path, MAX_SPEC_BYTES)?;
     let mut spec: ProblemSpec =
         serde_json::from_str(&text).with_context(|| format!("{}", path.display()))?;
     edit(&mut spec);
@@ -116,24 +132,34 @@ impl NoiseArg {
     }
 }
 
-/// Writes `text` to `path` whole or not at all (a temporary file beside it, then a rename).
+/// Writes `text` to `path` whole or not at all ([`fwpi::write_atomic`]: a temporary file of a
+/// unique name beside it, then a rename; never over a FIFO or a device).
 pub fn write_file(path: &Path, text: &str) -> Result<()> {
-    let Some(name) = path.file_name() else {
-        bail!("{}: not a file name", path.display());
-    };
-    let mut tmp_name = std::ffi::OsString::from(".");
-    tmp_name.push(name);
-    tmp_name.push(".tmp");
-    let tmp = path.with_file_name(tmp_name);
-    std::fs::write(&tmp, text).with_context(|| format!("{}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("{}", path.display()))
+    Ok(fwpi::write_atomic(path, text.as_bytes())?)
+}
+
+/// A line on standard output. A write error (a closed pipe: `fwpi spec … | head`) is returned,
+/// and `main` ends quietly on a closed pipe.
+pub fn say(args: std::fmt::Arguments<'_>) -> Result<()> {
+    let mut out = std::io::stdout().lock();
+    out.write_fmt(args)?;
+    out.write_all(b"\n")?;
+    Ok(())
+}
+
+/// A line on standard error (progress and warnings). A closed standard error is ignored: the
+/// work goes on and its files are written.
+pub fn note(args: std::fmt::Arguments<'_>) {
+    let _ = writeln!(std::io::stderr().lock(), "{args}");
 }
 
 /// `fwpi spec`.
 pub fn print_spec(name: BenchmarkName, planner: Planner) -> Result<()> {
     let spec = ProblemSpec::builtin(name, planner)?;
-    println!("{}", pretty_json(&serde_json::to_string_pretty(&spec)?));
-    Ok(())
+    say(format_args!(
+        "{}",
+        pretty_json(&serde_json::to_string_pretty(&spec)?)
+    ))
 }
 
 /// serde_json's indented JSON with every list of numbers (and list of such lists) on one line,

@@ -53,6 +53,10 @@ pub fn run(
     if model == TargetType::Oracle {
         bail!("the oracle is a simulator's true dynamics: there is nothing to fit");
     }
+    // Before the work: an --out that cannot be written fails now, not after the fits.
+    if let Some(path) = out {
+        fwpi::check_output(path)?;
+    }
     // Learned unless held: the default of `fit`, which shows what the data say.
     let noise = noise.map_or(NoiseArg::Learn, NoiseArg::Fixed);
     let inputs = input.load(|spec| noise.apply(&mut spec.learn.model))?;
@@ -64,10 +68,17 @@ pub fn run(
     } = inputs;
     let spec = problem.spec();
     let layout = problem.layout();
+    // A periodic input is two model inputs, its angle's cosine and sine.
     let inputs: Vec<String> = layout
         .input_dims
         .iter()
-        .map(|&d| spec.state[d].name.clone())
+        .flat_map(|&d| {
+            let name = &spec.state[d].name;
+            match layout.period(d) {
+                Some(_) => vec![format!("cos({name})"), format!("sin({name})")],
+                None => vec![name.clone()],
+            }
+        })
         .chain(spec.action.dims.iter().map(|d| d.name.clone()))
         .collect();
     let config = &problem.learn().model;
@@ -93,12 +104,13 @@ pub fn run(
             model: SavedModel::of(&fitted),
         });
     }
-    println!(
+    say!(
         "{model} model of {:?} from {} (transitions: {counts})",
-        data.members[target], data.source,
+        data.members[target],
+        data.source,
     );
     for d in &dims {
-        println!("\n{}", d.output);
+        say!("\n{}", d.output);
         if let Some(row) = &d.correlation {
             let cells: Vec<String> = data
                 .members
@@ -106,7 +118,7 @@ pub fn run(
                 .zip(row)
                 .map(|(m, c)| format!("{m} {c:.3}"))
                 .collect();
-            println!(
+            say!(
                 "  corr({}, ·):     {}",
                 data.members[target],
                 cells.join(", ")
@@ -118,13 +130,13 @@ pub fn run(
             .zip(&d.lengthscales)
             .map(|(n, l)| format!("{n} {l:.4}"))
             .collect();
-        println!("  length scales:  {}", scales.join(", "));
-        println!(
+        say!("  length scales:  {}", scales.join(", "));
+        say!(
             "  noise variance: {:.4e} ({})",
             d.noise_variance,
             if d.noise_learned { "learned" } else { "held" }
         );
-        println!("  log likelihood: {:.3}", d.log_likelihood);
+        say!("  log likelihood: {:.3}", d.log_likelihood);
     }
     if let Some(path) = out {
         let file = FitFile {
@@ -136,7 +148,7 @@ pub fn run(
             dims,
         };
         write_file(path, &serde_json::to_string_pretty(&file)?)?;
-        eprintln!("models written to {}", path.display());
+        note!("models written to {}", path.display());
     }
     Ok(())
 }

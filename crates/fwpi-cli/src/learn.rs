@@ -16,6 +16,8 @@ pub fn run(
     noise: NoiseArg,
     out: &Path,
 ) -> Result<()> {
+    // Before the work: an --out that cannot be written fails now, not after policy iteration.
+    fwpi::check_output(out)?;
     let inputs = input.load(|spec| noise.apply(&mut spec.learn.model))?;
     let counts = inputs.member_counts();
     let Inputs {
@@ -23,7 +25,7 @@ pub fn run(
         data,
         target,
     } = inputs;
-    eprintln!(
+    note!(
         "learning for {:?} ({target_type} model, {} planner; transitions: {counts}) …",
         data.members[target],
         problem.planner(),
@@ -33,7 +35,7 @@ pub fn run(
     let d = &agent.diagnostics;
     let text = serde_json::to_string(&agent.to_saved()?)?;
     write_file(out, &text)?;
-    eprintln!(
+    note!(
         "done in {:.1} s (fit {:.1} s, policy iteration {:.1} s): {} iteration(s), {}; agent \
          written to {}",
         clock.elapsed().as_secs_f64(),

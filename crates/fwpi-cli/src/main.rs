@@ -6,6 +6,20 @@
 //! a built-in simulator in the same CSV format, to try the others on. The walk-through is the
 //! README's "Your own fleet" section; the formats are in docs/own-fleet.md.
 
+/// `println!` that returns a write error (a closed pipe) instead of panicking.
+macro_rules! say {
+    ($($arg:tt)*) => {
+        crate::common::say(format_args!($($arg)*))?
+    };
+}
+
+/// `eprintln!` that ignores a closed standard error instead of panicking.
+macro_rules! note {
+    ($($arg:tt)*) => {
+        crate::common::note(format_args!($($arg)*))
+    };
+}
+
 mod act;
 mod common;
 mod fit;
@@ -53,7 +67,7 @@ enum Command {
         #[arg(long, default_value = "fleet")]
         model: TargetType,
         /// Hold the noise variance at V (model units) instead of learning it.
-        #[arg(long, value_name = "V")]
+        #[arg(long, value_name = "V", value_parser = common::parse_noise)]
         noise: Option<f64>,
         /// Seed of the fits' random initialisation.
         #[arg(long, default_value_t = 0)]
@@ -132,9 +146,19 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        // The reader closed the pipe (`fwpi spec … | head`): the end it asked for, quietly.
+        Err(e) if closed_pipe(&e) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            // Each cause once: most errors print their source already.
+            note!("error: {}", fwpi::error_chain(e.as_ref()));
             ExitCode::FAILURE
         }
     }
+}
+
+fn closed_pipe(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        c.downcast_ref::<std::io::Error>()
+            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+    })
 }

@@ -1,6 +1,7 @@
 //! `fwpi simulate`: a built-in fleet's transitions in the CSV format of `fit` and `learn`.
 
 use std::fmt::Write as _;
+use std::io::Write as _;
 use std::path::Path;
 
 use anyhow::Result;
@@ -15,6 +16,9 @@ pub fn run(
     seed: u64,
     out: Option<&Path>,
 ) -> Result<()> {
+    if let Some(path) = out {
+        fwpi::check_output(path)?;
+    }
     let members = simulate_fleet(name, samples, seed)?;
     let problem = ProblemSpec::builtin(name, Planner::Stable)?.check()?;
     let mut text = format!("member,{}", needed_columns(&problem).join(","));
@@ -32,7 +36,8 @@ pub fn run(
     match out {
         Some(path) => write_file(path, &text),
         None => {
-            print!("{text}");
+            // A closed pipe (`fwpi simulate … | head`) is an error `main` ends on quietly.
+            std::io::stdout().lock().write_all(text.as_bytes())?;
             Ok(())
         }
     }

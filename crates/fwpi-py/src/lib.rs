@@ -1,9 +1,12 @@
 //! `fwpi._fwpi`: the compiled half of the Python package `fwpi` (the Python half, in
 //! `python/fwpi`, turns dicts and paths into what these functions take).
 //!
-//! Every function converts its arrays once (float64, checked shapes), releases the GIL for the
-//! numerical work, and turns every error of the Rust crates into a `ValueError` with the
-//! message: nothing here panics on bad input.
+//! Every function converts its arguments once (float64 arrays of checked shapes, integers in
+//! range, each error naming its argument), releases the GIL for the numerical work, and turns
+//! every error of the Rust crates into a `ValueError` with the message. Sizes are checked by the
+//! library before anything is allocated; as a last resort a panic in the work is caught here
+//! and raised as a `RuntimeError` (never pyo3's `PanicException`, which `except Exception`
+//! does not catch).
 
 use std::path::PathBuf;
 
@@ -14,7 +17,7 @@ use fwpi::{
     ProblemSpec, RegressionParams, TargetType, fit_regression, learn_from_data, regression_at,
 };
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
-use pyo3::exceptions::PyValueError;
+use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -32,6 +35,80 @@ type MemberArrays<'py> = (
 
 fn value_error(e: impl std::fmt::Display) -> PyErr {
     PyValueError::new_err(e.to_string())
+}
+
+/// `work` with a panic caught and raised as a `RuntimeError`: the interpreter and the caller's
+/// `except Exception` survive a bug of the library.
+fn guarded<T>(work: impl FnOnce() -> fwpi::Result<T>) -> PyResult<T> {
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(work)) {
+        Ok(result) => result.map_err(|e| value_error(fwpi::error_chain(&e))),
+        Err(panic) => {
+            let what = panic
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| panic.downcast_ref::<String>().cloned())
+                .unwrap_or_default();
+            Err(PyRuntimeError::new_err(format!(
+                "internal error of fwpi (please report it): {what}"
+            )))
+        }
+    }
+}
+
+/// `obj`'s `repr`, for messages.
+fn repr(obj: &Bound<'_, PyAny>) -> String {
+    obj.repr()
+        .map(|r| r.to_string())
+        .unwrap_or_else(|_| "?".into())
+}
+
+/// An integer argument from 0 to usize::MAX (`default` when not given), or an error naming it.
+fn usize_arg(name: &str, obj: Option<&Bound<'_, PyAny>>, default: usize) -> PyResult<usize> {
+    let Some(obj) = obj else {
+        return Ok(default);
+    };
+    obj.extract::<usize>().map_err(|_| {
+        PyValueError::new_err(format!(
+            "{name}: expected an integer ≥ 0, got {}",
+            repr(obj)
+        ))
+    })
+}
+
+/// A seed: an integer from 0 to 2⁶⁴ − 1 (0 when not given), or an error naming it.
+fn seed_arg(name: &str, obj: Option<&Bound<'_, PyAny>>) -> PyResult<u64> {
+    let Some(obj) = obj else {
+        return Ok(0);
+    };
+    obj.extract::<u64>().map_err(|_| {
+        PyValueError::new_err(format!(
+            "{name}: expected an integer from 0 to 2**64 - 1, got {}",
+            repr(obj)
+        ))
+    })
+}
+
+/// A list (or tuple, or any iterable but a string or a mapping) as its items, or a `TypeError`
+/// naming the argument.
+fn items<'py>(name: &str, what: &str, obj: &Bound<'py, PyAny>) -> PyResult<Vec<Bound<'py, PyAny>>> {
+    let refuse = || {
+        PyTypeError::new_err(format!(
+            "{name}: expected a list of {what}, got {}",
+            obj.get_type()
+                .name()
+                .map(|n| n.to_string())
+                .unwrap_or_else(|_| "?".into())
+        ))
+    };
+    if obj.is_none()
+        || obj.is_instance_of::<pyo3::types::PyString>()
+        || obj.is_instance_of::<pyo3::types::PyBytes>()
+        || obj.is_instance_of::<pyo3::types::PyDict>()
+    {
+        return Err(refuse());
+    }
+    let iter = obj.try_iter().map_err(|_| refuse())?;
+    iter.collect()
 }
 
 fn parse<T: std::str::FromStr>(what: &str, s: &str) -> PyResult<T>
@@ -107,7 +184,9 @@ fn rows(what: &str, a: &PyReadonlyArray2<'_, f64>) -> PyResult<Vec<Vec<f64>>> {
 
 /// The members' (inputs, outputs) as fleet data: as many `xs` as `ys`, each `x` (N_m, D) with
 /// the same D, each `y` (N_m,).
-fn fleet_data(xs: Vec<Bound<'_, PyAny>>, ys: Vec<Bound<'_, PyAny>>) -> PyResult<FleetData> {
+fn fleet_data(xs: &Bound<'_, PyAny>, ys: &Bound<'_, PyAny>) -> PyResult<FleetData> {
+    let xs = items("xs", "(N, D) arrays, one per member", xs)?;
+    let ys = items("ys", "(N,) arrays, one per member", ys)?;
     if xs.len() != ys.len() || xs.is_empty() {
         return Err(PyValueError::new_err(format!(
             "xs and ys must be lists of the same non-zero length (one array per member), got {} \
@@ -169,28 +248,38 @@ struct FleetGp {
 impl FleetGp {
     /// Evidence maximisation: the noise variance learned when `noise` is None, held otherwise.
     #[staticmethod]
-    #[pyo3(signature = (xs, ys, target=0, model="fleet", noise=None, restarts=0, seed=0, solver="block"))]
+    #[pyo3(signature = (xs, ys, target=None, model="fleet", noise=None, restarts=None, seed=None, solver="block"))]
     #[allow(clippy::too_many_arguments)]
     fn fit(
         py: Python<'_>,
-        xs: Vec<Bound<'_, PyAny>>,
-        ys: Vec<Bound<'_, PyAny>>,
-        target: usize,
+        xs: &Bound<'_, PyAny>,
+        ys: &Bound<'_, PyAny>,
+        target: Option<Bound<'_, PyAny>>,
         model: &str,
         noise: Option<f64>,
-        restarts: usize,
-        seed: u64,
+        restarts: Option<Bound<'_, PyAny>>,
+        seed: Option<Bound<'_, PyAny>>,
         solver: &str,
     ) -> PyResult<Self> {
+        let target = usize_arg("target", target.as_ref(), 0)?;
+        let restarts = usize_arg("restarts", restarts.as_ref(), 0)?;
+        let seed = seed_arg("seed", seed.as_ref())?;
+        if let Some(v) = noise
+            && !(v.is_finite() && v >= 0.0)
+        {
+            return Err(PyValueError::new_err(format!(
+                "noise: {v}: a noise variance must be finite and ≥ 0 (or None to learn it)"
+            )));
+        }
         let kind = regression_model(model)?;
         let solver = self::solver(solver)?;
         let data = fleet_data(xs, ys)?;
-        let fitted = py
-            .detach(|| {
+        let fitted = py.detach(|| {
+            guarded(|| {
                 let mut rng = ChaCha8Rng::seed_from_u64(seed);
                 fit_regression(data, target, kind, noise, restarts, solver, &mut rng)
             })
-            .map_err(value_error)?;
+        })?;
         Ok(Self {
             model: fitted,
             kind,
@@ -202,23 +291,34 @@ impl FleetGp {
     /// `w_target`, `w_source`, `alpha`; icm `lengthscales`, `w`, `kappa`; single and joint
     /// `lengthscales`, `variance`), the noise variance exactly on the diagonal.
     #[staticmethod]
-    #[pyo3(signature = (xs, ys, params, noise_variance, target=0, model="fleet", solver="block"))]
+    #[pyo3(signature = (xs, ys, params, noise_variance, target=None, model="fleet", solver="block"))]
     #[allow(clippy::too_many_arguments)]
     fn evaluate(
         py: Python<'_>,
-        xs: Vec<Bound<'_, PyAny>>,
-        ys: Vec<Bound<'_, PyAny>>,
+        xs: &Bound<'_, PyAny>,
+        ys: &Bound<'_, PyAny>,
         params: &Bound<'_, PyAny>,
         noise_variance: f64,
-        target: usize,
+        target: Option<Bound<'_, PyAny>>,
         model: &str,
         solver: &str,
     ) -> PyResult<Self> {
+        let target = usize_arg("target", target.as_ref(), 0)?;
         let kind = regression_model(model)?;
         let solver = self::solver(solver)?;
+        // JSON without NaN: a NaN is refused here with the argument's name, not by the parser
+        // as "expected value at line 1 column 19".
+        let kwargs = pyo3::types::PyDict::new(py);
+        kwargs.set_item("allow_nan", false)?;
         let text: String = py
             .import("json")?
-            .call_method1("dumps", (params,))?
+            .call_method("dumps", (params,), Some(&kwargs))
+            .map_err(|e| {
+                PyValueError::new_err(format!(
+                    "params: every hyperparameter must be a finite number in a dict of lists \
+                     ({e})"
+                ))
+            })?
             .extract()?;
         let invalid = |e: serde_json::Error| {
             PyValueError::new_err(format!("params for the {kind} model: {e}"))
@@ -236,9 +336,9 @@ impl FleetGp {
             )));
         }
         let data = fleet_data(xs, ys)?;
-        let model = py
-            .detach(|| regression_at(data, target, kind, params, noise_variance, solver))
-            .map_err(value_error)?;
+        let model = py.detach(|| {
+            guarded(|| regression_at(data, target, kind, params, noise_variance, solver))
+        })?;
         Ok(Self {
             model,
             kind,
@@ -256,9 +356,7 @@ impl FleetGp {
         noisy: bool,
     ) -> PyResult<MeanVariance<'py>> {
         let x = matrix("x", &array2(x, "x (n, D)")?)?;
-        let p = py
-            .detach(|| self.model.predict(x.as_ref()))
-            .map_err(value_error)?;
+        let p = py.detach(|| guarded(|| self.model.predict(x.as_ref())))?;
         let noise = if noisy {
             self.model.noise_variance()
         } else {
@@ -345,23 +443,21 @@ impl Agent {
         state: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let state = array1(state, "state")?.as_array().to_vec();
-        let action = py
-            .detach(|| self.0.act_on_observation(&state))
-            .map_err(value_error)?;
+        let action = py.detach(|| guarded(|| self.0.act_on_observation(&state)))?;
         Ok(action.into_pyarray(py))
     }
 
-    /// Writes the agent file (the same format as `fwpi learn --out`).
-    fn save(&self, path: PathBuf) -> PyResult<()> {
-        self.0.save(&path).map_err(value_error)
+    /// Writes the agent file (the same format as `fwpi learn --out`), whole or not at all: the
+    /// previous file stays intact when the write fails (a full disk), and a path that is not a
+    /// regular file (a FIFO, a device) is refused.
+    fn save(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
+        py.detach(|| guarded(|| self.0.save(&path)))
     }
 
     /// Reads an agent file written by `Agent.save` or `fwpi learn`.
     #[staticmethod]
     fn load(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
-        py.detach(|| RustAgent::load(&path))
-            .map(Agent)
-            .map_err(value_error)
+        py.detach(|| guarded(|| RustAgent::load(&path))).map(Agent)
     }
 
     /// fleet, single, joint or icm.
@@ -423,33 +519,49 @@ fn spec_json(name: &str, planner: &str) -> PyResult<String> {
 fn problem(spec: &str) -> PyResult<fwpi::ValidProblem> {
     let spec: ProblemSpec =
         serde_json::from_str(spec).map_err(|e| PyValueError::new_err(format!("spec: {e}")))?;
-    spec.check().map_err(value_error)
+    guarded(|| spec.check())
 }
 
 /// Algorithm 1 on a CSV file in the command line's format.
 #[pyfunction]
-#[pyo3(signature = (path, spec, target, target_type="fleet", seed=0))]
+#[pyo3(signature = (path, spec, target, target_type="fleet", seed=None))]
 fn learn_csv(
     py: Python<'_>,
     path: PathBuf,
     spec: &str,
     target: &str,
     target_type: &str,
-    seed: u64,
+    seed: Option<Bound<'_, PyAny>>,
 ) -> PyResult<Agent> {
+    let seed = seed_arg("seed", seed.as_ref())?;
     let target_type = parse::<TargetType>("target_type", target_type)?;
     let problem = problem(spec)?;
-    py.detach(|| {
-        let data = FleetTransitions::read_csv(&path, &problem)?;
-        learn_from_data(&problem, &data, target, target_type, seed)
-    })
-    .map(Agent)
-    .map_err(value_error)
+    let (agent, warnings) = py.detach(|| {
+        guarded(|| {
+            let data = FleetTransitions::read_csv(&path, &problem)?;
+            let agent = learn_from_data(&problem, &data, target, target_type, seed)?;
+            Ok((agent, data.warnings()))
+        })
+    })?;
+    warn_all(py, &warnings)?;
+    Ok(Agent(agent))
+}
+
+/// The data's warnings ([`FleetTransitions::warnings`]) as Python `UserWarning`s, as the command
+/// line prints them.
+fn warn_all(py: Python<'_>, warnings: &[String]) -> PyResult<()> {
+    let category = py.get_type::<pyo3::exceptions::PyUserWarning>();
+    for w in warnings {
+        let message = std::ffi::CString::new(w.replace('\0', " "))
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        PyErr::warn(py, &category, &message, 1)?;
+    }
+    Ok(())
 }
 
 /// Algorithm 1 on arrays: per member a name and (states, actions, next states) in data units.
 #[pyfunction]
-#[pyo3(signature = (names, states, actions, next_states, spec, target, target_type="fleet", seed=0))]
+#[pyo3(signature = (names, states, actions, next_states, spec, target, target_type="fleet", seed=None))]
 #[allow(clippy::too_many_arguments)]
 fn learn_arrays(
     py: Python<'_>,
@@ -460,8 +572,9 @@ fn learn_arrays(
     spec: &str,
     target: &str,
     target_type: &str,
-    seed: u64,
+    seed: Option<Bound<'_, PyAny>>,
 ) -> PyResult<Agent> {
+    let seed = seed_arg("seed", seed.as_ref())?;
     let target_type = parse::<TargetType>("target_type", target_type)?;
     let problem = problem(spec)?;
     if states.len() != names.len()
@@ -480,27 +593,40 @@ fn learn_arrays(
             rows(&format!("{name}: next states"), &next_states[k])?,
         ));
     }
-    py.detach(|| {
-        let data =
-            FleetTransitions::from_rows("data", &MemberRows::zip(&names, &columns), &problem)?;
-        learn_from_data(&problem, &data, target, target_type, seed)
-    })
-    .map(Agent)
-    .map_err(value_error)
+    let (agent, warnings) = py.detach(|| {
+        guarded(|| {
+            let data =
+                FleetTransitions::from_rows("data", &MemberRows::zip(&names, &columns), &problem)?;
+            let agent = learn_from_data(&problem, &data, target, target_type, seed)?;
+            Ok((agent, data.warnings()))
+        })
+    })?;
+    warn_all(py, &warnings)?;
+    Ok(Agent(agent))
 }
 
 /// Transitions of a built-in fleet's simulators in data units: per member (name, states,
 /// actions, next states), drawn as `fwpi simulate` draws them.
 #[pyfunction]
-#[pyo3(signature = (name, samples=None, seed=0))]
+#[pyo3(signature = (name, samples=None, seed=None))]
 fn simulate<'py>(
     py: Python<'py>,
     name: &str,
-    samples: Option<Vec<usize>>,
-    seed: u64,
+    samples: Option<Bound<'py, PyAny>>,
+    seed: Option<Bound<'py, PyAny>>,
 ) -> PyResult<Vec<MemberArrays<'py>>> {
     let name = parse::<BenchmarkName>("name", name)?;
-    let fleet = fwpi::simulate_fleet(name, samples, seed).map_err(value_error)?;
+    let seed = seed_arg("seed", seed.as_ref())?;
+    let samples = samples
+        .map(|s| {
+            items("samples", "sample counts, one per member", &s)?
+                .iter()
+                .enumerate()
+                .map(|(m, n)| usize_arg(&format!("samples[{m}]"), Some(n), 0))
+                .collect::<PyResult<Vec<usize>>>()
+        })
+        .transpose()?;
+    let fleet = py.detach(|| guarded(|| fwpi::simulate_fleet(name, samples, seed)))?;
     fleet
         .into_iter()
         .map(|(member, s, a, n)| {

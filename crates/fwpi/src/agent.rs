@@ -173,6 +173,23 @@ pub fn learn<R: Rng>(
             "the target {target} needs at least one transition"
         )));
     }
+    // The sizes before the fits: a transition table the planner could not hold is refused
+    // now, with its bytes (single models hold the target's rows, the others every member's,
+    // a sparse model its inducing inputs).
+    let data_rows = match target_type {
+        TargetType::Single => batches[target].len(),
+        _ => batches.iter().map(Vec::len).sum(),
+    };
+    let kernel_rows = match &problem.learn().model.approximation {
+        Some(a) => a.inducing.min(data_rows),
+        None => data_rows,
+    };
+    crate::size::check_planning(
+        support.len(),
+        problem.actions().len(),
+        kernel_rows,
+        problem.state_dim(),
+    )?;
     let layout = problem.layout().clone();
     let config = problem.learn();
     let start = Instant::now();
@@ -365,19 +382,40 @@ pub struct SavedAgent {
 impl Agent {
     /// The greedy action's index in the grid at `state`.
     pub fn act_index(&self, state: &[f64]) -> Result<usize> {
-        Ok(self.policy.act_index(self.dynamics.as_ref(), state)?)
+        let state = self.wrapped(state);
+        Ok(self.policy.act_index(self.dynamics.as_ref(), &state)?)
     }
 
     /// The greedy action at `state`, both in model units (the units the agent plans in).
     pub fn act(&self, state: &[f64]) -> Result<Vec<f64>> {
-        Ok(self.policy.act(self.dynamics.as_ref(), state)?.to_vec())
+        let state = self.wrapped(state);
+        Ok(self.policy.act(self.dynamics.as_ref(), &state)?.to_vec())
+    }
+
+    /// `state` with its periodic dimensions taken into their period.
+    fn wrapped(&self, state: &[f64]) -> Vec<f64> {
+        let mut state = state.to_vec();
+        self.layout.wrap(&mut state);
+        state
     }
 
     /// The greedy action at an observation in the data's units (gymnasium's, for the built-in
     /// problems), in the data's units: what the `fwpi act` command answers.
+    ///
+    /// A Q value that is not finite at this state is an error of this request (it would compare
+    /// false with every other and silently give the first grid action).
     pub fn act_on_observation(&self, observation: &[f64]) -> Result<Vec<f64>> {
         let state = self.units.state_to_model(observation)?;
-        self.units.action_to_data(&self.act(&state)?)
+        let q = (self.policy).action_values(self.dynamics.as_ref(), &state)?;
+        if let Some((a, v)) = q.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(FwpiError::Invalid(format!(
+                "the value of action {a} at this state is {v}: the agent cannot rank its actions \
+                 here"
+            )));
+        }
+        // The first of equal maxima, as `Policy::act_index` ranks them.
+        let best = (1..q.len()).fold(0, |best, a| if q[a] > q[best] { a } else { best });
+        self.units.action_to_data(&self.policy.actions[best])
     }
 
     /// The transition model (Gaussian next state) the agent plans with.
@@ -483,11 +521,11 @@ impl Agent {
         })
     }
 
-    /// Writes the agent as JSON.
+    /// Writes the agent as JSON, whole or not at all ([`crate::write_atomic`]).
     pub fn save(&self, path: &Path) -> Result<()> {
         let text = serde_json::to_string(&self.to_saved()?)
             .map_err(|source| FwpiError::json(path, source))?;
-        std::fs::write(path, text).map_err(|source| FwpiError::io(path, source))
+        crate::write_atomic(path, text.as_bytes())
     }
 
     /// Reads an agent written by [`Agent::save`].

@@ -53,6 +53,18 @@ pub enum FwpiError {
         /// What is wrong.
         message: String,
     },
+    /// A size whose arrays would exceed [`crate::MAX_RUN_BYTES`], refused before any work.
+    #[error(
+        "{what} is refused: it would need {bytes:.3e} bytes, more than the {} a run may hold \
+         (fwpi::MAX_RUN_BYTES)",
+        crate::MAX_RUN_BYTES
+    )]
+    TooLarge {
+        /// What, with its sizes.
+        what: String,
+        /// The bytes it would need.
+        bytes: f64,
+    },
     /// Another process is writing the same study (shard).
     #[error(
         "{}: another process is writing this study (or this shard of it); wait for it, or use \
@@ -89,6 +101,22 @@ fn data_message(source: &str, line: Option<u64>, column: Option<&str>, message: 
         .map(|c| format!(", column {c:?}"))
         .unwrap_or_default();
     format!("{source}{line}{column}: {message}")
+}
+
+/// `error` and its sources as one line, each cause once: a source whose text the message so far
+/// already contains (an error that prints its source, as most of fwpi's do) is not repeated.
+pub fn error_chain(error: &(dyn std::error::Error + 'static)) -> String {
+    let mut message = error.to_string();
+    let mut source = error.source();
+    while let Some(cause) = source {
+        let text = cause.to_string();
+        if !message.contains(&text) {
+            message.push_str(": ");
+            message.push_str(&text);
+        }
+        source = cause.source();
+    }
+    message
 }
 
 /// Result alias of fwpi.

@@ -35,7 +35,9 @@
 
 #![warn(missing_docs)]
 
+mod act_lines;
 mod agent;
+mod bounded;
 mod error;
 mod experiment;
 mod model;
@@ -44,22 +46,26 @@ mod planner;
 mod problem;
 mod regression;
 mod rollout;
+mod size;
 pub mod study;
+mod write;
 
+pub use act_lines::{MAX_REQUEST_BYTES, act_json_lines};
 pub use agent::{
     Agent, Diagnostics, GoalInPlanning, LearnConfig, SavedAgent, Timings, learn, learn_from_data,
     learn_with_true_dynamics,
 };
-pub use error::{FwpiError, Result};
+pub use bounded::{MAX_DATA_BYTES, MAX_LINE_BYTES};
+pub use error::{FwpiError, Result, error_chain};
 pub use experiment::{
     Benchmark, Case, Experiment, FleetSpec, RunOutput, StageSeconds, SupportSpec, ValidExperiment,
-    run, value_grid,
+    run, value_grid, yaw_row_optimum,
 };
 pub use model::{
-    DimModel, ModelConfig, SavedModel, SharedModel, StateLayout, TargetType, TrueDynamics,
-    fit_dimension, transition_model,
+    Approximation, DimModel, ModelConfig, SavedModel, SharedModel, SparseModel, StateLayout,
+    TargetType, TrueDynamics, fit_dimension, transition_model,
 };
-pub use names::{BenchmarkName, ExperimentName};
+pub use names::{BenchmarkName, ExperimentName, RowLength};
 pub use planner::{Planner, StablePlanner};
 pub use problem::{
     ActionDimSpec, ActionSpec, DimBound, DimUnits, FleetTransitions, MemberColumns, MemberRows,
@@ -71,6 +77,8 @@ pub use regression::{
     regression_at,
 };
 pub use rollout::{Metric, Rollout, Success, rollout};
+pub use size::MAX_RUN_BYTES;
+pub use write::{check_output, write_atomic};
 
 pub use envs;
 pub use fleet_coreg;

@@ -9,9 +9,54 @@ use serde::{Deserialize, Serialize};
 use crate::error::FwpiError;
 use crate::planner::Planner;
 
+/// The number of turbines of a row of the yaw-row family ([`BenchmarkName::YawRow`]), from
+/// [`envs::YawRow::MIN_TURBINES`] to [`envs::YawRow::MAX_TURBINES`] (2…8): a checked number,
+/// so that every benchmark name has a row to stand for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct RowLength(u8);
+
+impl RowLength {
+    /// Every row length, shortest first.
+    pub const ALL: [RowLength; 7] = [
+        RowLength(2),
+        RowLength(3),
+        RowLength(4),
+        RowLength(5),
+        RowLength(6),
+        RowLength(7),
+        RowLength(8),
+    ];
+
+    /// `turbines` as a row length; an error outside 2…8.
+    pub fn new(turbines: usize) -> Result<Self, FwpiError> {
+        Self::ALL
+            .into_iter()
+            .find(|r| r.turbines() == turbines)
+            .ok_or_else(|| {
+                FwpiError::Invalid(format!(
+                    "a yaw row has {} to {} turbines, not {turbines}",
+                    envs::YawRow::MIN_TURBINES,
+                    envs::YawRow::MAX_TURBINES
+                ))
+            })
+    }
+
+    /// The number of turbines N.
+    pub fn turbines(self) -> usize {
+        usize::from(self.0)
+    }
+
+    /// The number of controlled yaws, N − 1.
+    pub fn controlled(self) -> usize {
+        self.turbines() - 1
+    }
+}
+
 /// A benchmark: which system a run controls (its fleet kind, metric and labels).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
+///
+/// Serialised (and parsed) as its kebab-case name: `mountain-car`, `cart-pole`, `wind-farm`,
+/// `yaw-row-2` … `yaw-row-8`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum BenchmarkName {
     /// Mountain car (continuous actions, the goal at x = 0.45).
     MountainCar,
@@ -19,14 +64,34 @@ pub enum BenchmarkName {
     CartPole,
     /// A row of two wind turbines (yaw the upstream turbine for more row power).
     WindFarm,
+    /// A row of N wind turbines along the wind with the first N − 1 yaws controlled
+    /// (`envs::YawRow`; docs/experiments.md §17).
+    YawRow(RowLength),
 }
 
+const YAW_ROW_NAMES: [&str; 7] = [
+    "yaw-row-2",
+    "yaw-row-3",
+    "yaw-row-4",
+    "yaw-row-5",
+    "yaw-row-6",
+    "yaw-row-7",
+    "yaw-row-8",
+];
+
 impl BenchmarkName {
-    /// Every benchmark, in report order.
-    pub const ALL: [BenchmarkName; 3] = [
+    /// Every benchmark, in report order: the paper's three, then the yaw rows by length.
+    pub const ALL: [BenchmarkName; 10] = [
         BenchmarkName::MountainCar,
         BenchmarkName::CartPole,
         BenchmarkName::WindFarm,
+        BenchmarkName::YawRow(RowLength(2)),
+        BenchmarkName::YawRow(RowLength(3)),
+        BenchmarkName::YawRow(RowLength(4)),
+        BenchmarkName::YawRow(RowLength(5)),
+        BenchmarkName::YawRow(RowLength(6)),
+        BenchmarkName::YawRow(RowLength(7)),
+        BenchmarkName::YawRow(RowLength(8)),
     ];
 
     /// The kebab-case name used in files and reports.
@@ -35,6 +100,7 @@ impl BenchmarkName {
             BenchmarkName::MountainCar => "mountain-car",
             BenchmarkName::CartPole => "cart-pole",
             BenchmarkName::WindFarm => "wind-farm",
+            BenchmarkName::YawRow(n) => YAW_ROW_NAMES[n.turbines() - 2],
         }
     }
 
@@ -45,6 +111,9 @@ impl BenchmarkName {
             BenchmarkName::WindFarm => "final power (MW), higher is better",
             BenchmarkName::MountainCar => "Σ_t ‖(x, v/0.07) − goal‖², lower is better",
             BenchmarkName::CartPole => "Σ_t (x² + θ²), failed steps padded, lower is better",
+            BenchmarkName::YawRow(_) => {
+                "fraction of the optimal gain (P − P₀)/(P* − P₀), higher is better"
+            }
         }
     }
 }
@@ -62,7 +131,31 @@ impl FromStr for BenchmarkName {
         Self::ALL
             .into_iter()
             .find(|b| b.name() == s)
-            .ok_or_else(|| unknown("benchmark", s, Self::ALL.map(Self::name).as_slice()))
+            .ok_or_else(|| {
+                unknown(
+                    "benchmark",
+                    s,
+                    &[
+                        "mountain-car",
+                        "cart-pole",
+                        "wind-farm",
+                        "yaw-row-N (N = 2…8)",
+                    ],
+                )
+            })
+    }
+}
+
+impl Serialize for BenchmarkName {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.serialize_str(self.name())
+    }
+}
+
+impl<'de> Deserialize<'de> for BenchmarkName {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        let name = String::deserialize(deserializer)?;
+        name.parse().map_err(serde::de::Error::custom)
     }
 }
 
@@ -85,11 +178,14 @@ pub enum ExperimentName {
     Oracle,
     /// Success against the target's sample count.
     SampleEfficiency,
+    /// Rows of 2…6 turbines with N − 1 controlled yaws (not in the default study).
+    WindFarmRows,
 }
 
 impl ExperimentName {
-    /// Every experiment, in the study's order.
-    pub const ALL: [ExperimentName; 8] = [
+    /// Every experiment, in the study's order (the optional ones, outside the default study,
+    /// last).
+    pub const ALL: [ExperimentName; 9] = [
         ExperimentName::MountainCar,
         ExperimentName::CartPole,
         ExperimentName::CartPoleNoTermination,
@@ -98,6 +194,7 @@ impl ExperimentName {
         ExperimentName::Icm,
         ExperimentName::Oracle,
         ExperimentName::SampleEfficiency,
+        ExperimentName::WindFarmRows,
     ];
 
     /// The kebab-case name under the paper's planner (`mountain-car`).
@@ -111,6 +208,7 @@ impl ExperimentName {
             ExperimentName::Icm => "icm",
             ExperimentName::Oracle => "oracle",
             ExperimentName::SampleEfficiency => "sample-efficiency",
+            ExperimentName::WindFarmRows => "wind-farm-rows",
         }
     }
 
@@ -172,6 +270,18 @@ mod tests {
             }
         }
         assert!("mountain_car".parse::<BenchmarkName>().is_err());
+        for bad in ["yaw-row-1", "yaw-row-9", "yaw-row-", "yaw-row-03"] {
+            assert!(bad.parse::<BenchmarkName>().is_err(), "{bad}");
+            assert!(serde_json::from_str::<BenchmarkName>(&format!("\"{bad}\"")).is_err());
+        }
+        for (k, r) in RowLength::ALL.into_iter().enumerate() {
+            assert_eq!(RowLength::new(k + 2).unwrap(), r);
+            assert_eq!(
+                BenchmarkName::YawRow(r).name(),
+                format!("yaw-row-{}", k + 2)
+            );
+        }
+        assert!(RowLength::new(1).is_err() && RowLength::new(9).is_err());
         assert_eq!(ExperimentName::of("my-study"), None);
     }
 }

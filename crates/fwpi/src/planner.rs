@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 use crate::agent::GoalInPlanning;
 use crate::error::{FwpiError, Result};
 use crate::experiment::SupportSpec;
+use crate::names::RowLength;
 
 /// Which planner a benchmark's configuration is: a label carried into every run record.
 ///
@@ -88,7 +89,7 @@ impl std::str::FromStr for Planner {
 ///
 /// and in every case convergence when the greedy policy is unchanged (relative value tolerance
 /// 1e−6), at most 20 iterations, γ = 0.99 per step. Held hyperparameters make the run factorise
-/// K_V once and form M = W K_inv once ([`gprl::ValueHyperparameters`]). The constants were
+/// K_V once and iterate in β = C⁻¹v without forming W K_inv ([`gprl::ValueHyperparameters`]). The constants were
 /// chosen on seeds 100–149, apart from the seeds 0–49 the study reports; the measurements behind
 /// each choice are in docs/results.md.
 ///
@@ -182,6 +183,50 @@ impl StablePlanner {
                 bounds: None,
             },
             policy_iteration: stable_policy_iteration(1.0, vec![spacing, spacing, 1000.0], 0.1, 5),
+            goal: GoalInPlanning::Ignore,
+        }
+    }
+
+    /// A yaw row of N turbines (N − 1 controlled yaws; docs/experiments.md §17): a *flat* value
+    /// GP (every length scale 1000, far beyond the box; c² = 1, noise 0.1) on a maximin Latin
+    /// hypercube of 25 support states (the best of 20), actions held for 5 steps.
+    ///
+    /// A flat value function makes the greedy action the one with the largest expected reward
+    /// over the 5 steps it is held: a hill climb on the model's predicted power, 5° at a time,
+    /// re-decided at every step. Chosen on seeds 100–111 against the wind farm's settings carried
+    /// over (a grid of 21 cell centres per yaw with length scales of one spacing for up to two
+    /// yaws; a maximin Latin hypercube of 600 states with length scales of 1–30 times its
+    /// spacing for more): with the true dynamics those reach a median 0.65 (N = 2), 0.97
+    /// (N = 3), 0.16 and 0.57 (N = 4, 5; at most 0.68 with 3 to 30 spacings) of the optimal
+    /// gain, with γP expanding and negative values on the hypercubes; the flat value function
+    /// reaches 0.98–0.996 at every N, and the learned targets do better with it at N = 2 and 4
+    /// and as well at N = 3 (docs/results.md, "Rows of N turbines"). The power
+    /// rises along every path from zero yaw that the greedy steps take, so no value function is
+    /// needed to find the optimum; the value GP's interpolation errors on a sparse design are
+    /// larger than the differences between the yaws near it. The support states only pin that
+    /// constant, so a small design keeps the transition table cheap (25 × 3^(N−1) pairs).
+    ///
+    /// The one place the yaw rows' planner is set: a planner built for 3–8 controlled dimensions
+    /// replaces this function.
+    pub fn yaw_row(length: RowLength) -> Self {
+        const SUPPORT_POINTS: usize = 25;
+        const CANDIDATES: usize = 20;
+        const FLAT: f64 = 1000.0;
+        const HELD_STEPS: usize = 5;
+        Self {
+            support: SupportSpec {
+                design: SupportDesign::MaximinLatinHypercube {
+                    points: SUPPORT_POINTS,
+                    candidates: CANDIDATES,
+                },
+                bounds: None,
+            },
+            policy_iteration: stable_policy_iteration(
+                1.0,
+                vec![FLAT; length.turbines()],
+                0.1,
+                HELD_STEPS,
+            ),
             goal: GoalInPlanning::Ignore,
         }
     }

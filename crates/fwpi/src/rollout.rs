@@ -68,6 +68,17 @@ pub enum Metric {
         /// Scale factor.
         scale: f64,
     },
+    /// The fraction of an optimal gain the last state reaches, `(s_T[dim] − zero) / (optimum −
+    /// zero)`: 1 at the optimum, 0 at the baseline, negative below it (a yaw row's power
+    /// against its power at zero yaw and at the optimal yaws). Higher is better.
+    GainFraction {
+        /// Dimension.
+        dim: usize,
+        /// The baseline value of that dimension (the power at zero yaw, state units).
+        zero: f64,
+        /// Its optimal value (the power at the optimal yaws, state units), > `zero`.
+        optimum: f64,
+    },
 }
 
 impl Metric {
@@ -101,6 +112,7 @@ impl Metric {
                 sum + (horizon - scored) as f64 * padding
             }
             Metric::FinalValue { dim, scale } => scale * last[*dim],
+            Metric::GainFraction { dim, zero, optimum } => (last[*dim] - zero) / (optimum - zero),
         })
     }
 
@@ -139,6 +151,18 @@ impl Metric {
                     return invalid(format!("scale {scale} is not finite"));
                 }
             }
+            Metric::GainFraction { dim, zero, optimum } => {
+                if *dim >= state_dim {
+                    return invalid(format!(
+                        "dimension {dim} of a {state_dim}-dimensional state"
+                    ));
+                }
+                if !(zero.is_finite() && optimum.is_finite() && optimum > zero) {
+                    return invalid(format!(
+                        "the optimum {optimum} must be finite and above the baseline {zero}"
+                    ));
+                }
+            }
         }
         Ok(())
     }
@@ -154,6 +178,7 @@ impl Metric {
         match self {
             Metric::SumSquaredDistance { .. } => "Σ squared distance to the goal, lower is better",
             Metric::FinalValue { .. } => "final value, higher is better",
+            Metric::GainFraction { .. } => "fraction of the optimal gain, higher is better",
         }
     }
 }

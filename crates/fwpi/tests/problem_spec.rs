@@ -19,7 +19,10 @@ fn saved_without_timings(agent: &fwpi::Agent) -> serde_json::Value {
 
 #[test]
 fn a_spec_through_json_learns_the_benchmarks_agent() {
-    for name in BenchmarkName::ALL {
+    // The yaw rows share one path whatever their length; rows beyond four turbines (81 and more
+    // actions) would make this test slow.
+    let short = |b: &BenchmarkName| !matches!(b, BenchmarkName::YawRow(n) if n.turbines() > 4);
+    for name in BenchmarkName::ALL.into_iter().filter(short) {
         for planner in Planner::ALL {
             let paper = Benchmark::paper(name);
             let benchmark = match planner {

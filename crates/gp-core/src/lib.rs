@@ -47,6 +47,30 @@
 //! # Ok::<(), gp_core::GpError>(())
 //! ```
 //!
+//! ## Sparse GPs for long logs
+//!
+//! An exact GP is cubic in N. [`SparseGp`] replaces it by m inducing inputs Z: the collapsed
+//! variational bound of Titsias (2009) ([`SparseMethod::Vfe`]) or FITC ([`SparseMethod::Fitc`]),
+//! O(N m²) time, no N × N matrix, with analytic gradients in s², l, σ² and Z
+//! ([`sparse_bound_and_gradient`]); [`select_inducing`] picks Z by seeded k-means++ and
+//! [`fit_sparse`] fits everything as [`fit_hyperparameters`] does. The fitted model keeps only
+//! its [`SparsePosterior`] (Z and O(m²) numbers), O(m²) per prediction.
+//!
+//! ```
+//! use gp_core::{SparseFitConfig, fit_sparse, matrix_from_rows};
+//! use rand::SeedableRng;
+//!
+//! let xs: Vec<Vec<f64>> = (0..2000).map(|i| vec![i as f64 / 200.0]).collect();
+//! let ys: Vec<f64> = xs.iter().map(|x| x[0].sin()).collect();
+//! let x = matrix_from_rows(&xs)?;
+//! let config = SparseFitConfig { inducing: 30, ..Default::default() }.check(1)?;
+//! let fitted = fit_sparse(x.as_ref(), &ys, &config, &mut rand_chacha::ChaCha8Rng::seed_from_u64(0))?;
+//! let p = fitted.gp.predict(matrix_from_rows(&[vec![7.3]])?.as_ref())?;
+//! assert!((p.mean[0] - 7.3f64.sin()).abs() < 1e-2);
+//! assert_eq!(fitted.gp.inducing().nrows(), 30);
+//! # Ok::<(), gp_core::GpError>(())
+//! ```
+//!
 //! ## Conventions
 //! - Configurations are validated once into a checked type ([`GpFitConfig::check`] →
 //!   [`ValidGpFit`]), which the fitting functions take.
@@ -75,6 +99,7 @@ mod optimise;
 mod reduce;
 mod regression;
 mod simd;
+mod sparse;
 mod transform;
 
 pub use cholesky::{CholeskyFactor, JitterPolicy};
@@ -89,6 +114,10 @@ pub use optimise::{
 };
 pub use regression::{ExactGp, LmlGradient, Prediction, log_marginal_likelihood_and_gradient};
 pub use simd::set_enabled as set_simd_enabled;
+pub use sparse::{
+    FittedSparseGp, SparseFitConfig, SparseGp, SparseGradient, SparseMethod, SparsePosterior,
+    ValidSparseFit, fit_sparse, select_inducing, sparse_bound_and_gradient,
+};
 pub use transform::{ParameterSpace, Transform};
 
 /// Re-export of faer, whose matrices are the inputs of every function here.
@@ -112,4 +141,7 @@ pub mod internal {
     pub use crate::reduce::{q_times_k, weighted_sq_dev};
     pub use crate::regression::{LN_2PI, dot};
     pub use crate::simd::{dispatch, dispatch_wide};
+    pub use crate::sparse::{
+        CoregSparseBound, CoregSparseGradient, SparseMember, SparseProblem, coreg_sparse_bound,
+    };
 }

@@ -79,14 +79,14 @@ fn bench(c: &mut Criterion) {
     group.bench_function("sweep_without_value_refit", |b| {
         b.iter(|| {
             let acts = greedy_actions(&table, &vgp, 0.99, &absorbing).unwrap();
-            let (p, r) = evaluation_system(&table, &vgp, &acts, &absorbing, 0.0);
+            let (p, r) = evaluation_system(&table, &vgp, &acts, &absorbing, 0.0).unwrap();
             solve_evaluation(p.as_ref(), &r, 0.99)
         })
     });
     group.bench_function("sweep_with_value_refit", |b| {
         b.iter(|| {
             let acts = greedy_actions(&table, &vgp, 0.99, &absorbing).unwrap();
-            let (p, r) = evaluation_system(&table, &vgp, &acts, &absorbing, 0.0);
+            let (p, r) = evaluation_system(&table, &vgp, &acts, &absorbing, 0.0).unwrap();
             let v = solve_evaluation(p.as_ref(), &r, 0.99);
             ValueGp::fit(&vcfg, &v, Some(&vgp), &mut ChaCha8Rng::seed_from_u64(1)).unwrap()
         })

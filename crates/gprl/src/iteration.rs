@@ -2,6 +2,7 @@
 
 mod config;
 mod evaluation;
+mod held;
 mod improvement;
 mod transition_table;
 
@@ -10,10 +11,10 @@ pub use config::{
     ValidPolicyIteration,
 };
 pub(crate) use config::{check_repeat, discount, one};
-pub use evaluation::{
-    evaluation_system, evaluation_system_held, solve_evaluation, spectral_radius,
-};
-pub use improvement::{greedy_actions, greedy_actions_held};
+pub use evaluation::{evaluation_system, solve_evaluation, spectral_radius};
+use held::{KERNEL_ROW_BUDGET, KernelRows, evaluate_held, explicit_operator};
+pub use improvement::greedy_actions;
+use improvement::greedy_by;
 pub use transition_table::TransitionTable;
 pub(crate) use transition_table::predict_held;
 
@@ -31,12 +32,15 @@ pub struct IterationRecord {
     pub iteration: usize,
     /// mean((v_new − v_old)²).
     pub mean_squared_change: f64,
-    /// ‖γP‖_∞ = γ max_i Σ_j |P_ij| (≥ the spectral radius).
-    pub norm_bound: f64,
+    /// ‖γP‖_∞ = γ max_i Σ_j |P_ij| (≥ the spectral radius), where P was formed: every
+    /// iteration of the explicit form (evidence refits, the paper), the last iteration of the
+    /// held form (or every one under [`SpectralRadius::EveryIteration`]).
+    pub norm_bound: Option<f64>,
     /// ρ(γP) when computed.
     pub spectral_radius: Option<f64>,
-    /// The largest negative mass of a row of P, max_i Σ_j max(−P_ij, 0).
-    pub max_negative_row_mass: f64,
+    /// The largest negative mass of a row of P, max_i Σ_j max(−P_ij, 0), where P was formed
+    /// (as `norm_bound`).
+    pub max_negative_row_mass: Option<f64>,
     /// Smallest and largest support value.
     pub min_value: f64,
     /// Largest support value.
@@ -102,14 +106,19 @@ pub struct PolicyIterationResult {
 /// P = W K_inv is not a stochastic matrix: GP interpolation weights have negative lobes, and γP
 /// can have spectral radius ≥ 1, in which case the closed form gives exploding or negative
 /// values. Every iteration reports ‖γP‖_∞ (a cheap upper bound on the spectral radius), the
-/// spectral radius itself when asked, and the smallest support value.
+/// spectral radius itself when asked, and the smallest support value (under held
+/// hyperparameters P is formed at the last iteration only; see below).
 ///
 /// ## Held hyperparameters
 ///
 /// When the value GP keeps its hyperparameters between fits ([`crate::ValueHyperparameters`]
-/// other than evidence), K_inv and every W(μ_ia, σ²_ia) stay the same for the rest of the run, so
-/// M = W_all K_inv (one row per support state and action) is formed once; improvement is then
-/// Q = r + γ M v (a matrix–vector product) and P is M's rows of the greedy actions.
+/// other than evidence) and the operator is the closed form, C = K_V + σ²I and every
+/// W(μ_ia, σ²_ia) stay the same for the rest of the run, and the iteration works in the
+/// coordinates β = C⁻¹v: improvement is Q = r + γ W β (one pass over the kernel rows, kept while
+/// they fit 512 MiB, recomputed block by block otherwise) and evaluation solves
+/// (C − γ W_sel) β = r, v = r + γ W_sel β. Neither K_inv nor the (N·A) × N product W K_inv is
+/// formed on the way; P = W_sel K_inv is formed at the last iteration for its diagnostics
+/// (docs/derivations.md §6.7).
 ///
 /// ## Held actions (macro-actions)
 ///
@@ -125,6 +134,44 @@ pub fn policy_iteration<R: Rng + ?Sized>(
     rng: &mut R,
 ) -> Result<PolicyIterationResult> {
     config.check(problem)?.run(rng)
+}
+
+/// What one improvement + evaluation produced, before the convergence test.
+struct Step {
+    actions: Vec<usize>,
+    /// The new support values (non-finite where the evaluation diverged).
+    values: Vec<f64>,
+    /// P of the greedy actions where it was formed (the explicit form forms it every
+    /// iteration; the held form only where a diagnostic needs it).
+    p: Option<Mat<f64>>,
+    t_improve: f64,
+}
+
+/// ‖γP‖_∞ and the largest negative row mass of P.
+fn operator_norms(p: &Mat<f64>, gamma: f64) -> (f64, f64) {
+    let (n, m) = (p.nrows(), p.ncols());
+    let mut norm_bound: f64 = 0.0;
+    let mut negative_mass: f64 = 0.0;
+    for i in 0..n {
+        let (mut abs_sum, mut neg) = (0.0, 0.0);
+        for j in 0..m {
+            let v = p[(i, j)];
+            abs_sum += v.abs();
+            if v < 0.0 {
+                neg -= v;
+            }
+        }
+        norm_bound = norm_bound.max(gamma * abs_sum);
+        negative_mass = negative_mass.max(neg);
+    }
+    (norm_bound, negative_mass)
+}
+
+/// The held form's state: the basis its kernel rows and C belong to.
+struct HeldBasis {
+    gp: ValueGp,
+    rows: KernelRows,
+    covariance: Mat<f64>,
 }
 
 impl ValidPolicyIteration<'_> {
@@ -170,140 +217,131 @@ impl ValidPolicyIteration<'_> {
             table_seconds,
             setup_clock.elapsed().as_secs_f64() - table_seconds,
         ];
-        // M = W_all K_inv with the value GP it was formed for, while hyperparameters are held.
-        let mut held: Option<(ValueGp, Mat<f64>)> = None;
+        // Kernel rows and C of the basis the held form works in, while hyperparameters are held
+        // (the explicit form, with P = W K_inv every iteration, is the paper's and serves the
+        // row-normalised operator).
+        let held_form = config.operator == Operator::ClosedForm;
+        let mut held: Option<HeldBasis> = None;
         let mut actions = vec![usize::MAX; n];
         let mut records = Vec::new();
         let (mut converged, mut diverged, mut violated) = (false, false, false);
 
         for iteration in 1..=config.max_iterations {
             let clock = std::time::Instant::now();
-            if held
-                .as_ref()
-                .is_some_and(|(gp, _)| !gp.shares_basis(&value_gp))
-            {
+            if held.as_ref().is_some_and(|h| !h.gp.shares_basis(&value_gp)) {
                 held = None;
             }
-            if held.is_none() && value_config.holds(&value_gp) {
-                held = Some((value_gp.clone(), table.propagator(&value_gp)));
+            if held.is_none() && held_form && value_config.holds(&value_gp) {
+                held = Some(HeldBasis {
+                    rows: KernelRows::new(&table, &value_gp, KERNEL_ROW_BUDGET),
+                    covariance: value_gp.covariance()?,
+                    gp: value_gp.clone(),
+                });
             }
-            let new_actions = match &held {
-                Some((_, m)) => {
-                    greedy_actions_held(&table, m.as_ref(), &values, gamma, &absorbing)?
+            let last = iteration == config.max_iterations;
+            let step = match &held {
+                Some(h) => {
+                    self.held_step(&table, h, &value_gp, &absorbing, absorbing_value, clock)?
                 }
-                None => greedy_actions(&table, &value_gp, gamma, &absorbing)?,
+                None => {
+                    self.explicit_step(&table, &value_gp, &absorbing, absorbing_value, clock)?
+                }
             };
-            let t_improve = clock.elapsed().as_secs_f64();
-            let changed = new_actions
+            let changed = step
+                .actions
                 .iter()
                 .zip(&actions)
                 .filter(|(a, b)| a != b)
                 .count();
-            actions = new_actions;
-            let (mut p, r_sel) = match &held {
-                Some((_, m)) => evaluation_system_held(
-                    &table,
-                    m.as_ref(),
-                    &actions,
-                    &absorbing,
-                    absorbing_value,
-                ),
-                None => evaluation_system(&table, &value_gp, &actions, &absorbing, absorbing_value),
-            };
-            if config.operator == Operator::RowNormalised {
-                for i in (0..n).filter(|&i| !absorbing[i]) {
-                    let mut sum = 0.0;
-                    for j in 0..n {
-                        p[(i, j)] = p[(i, j)].max(0.0);
-                        sum += p[(i, j)];
-                    }
-                    if sum > 0.0 {
-                        for j in 0..n {
-                            p[(i, j)] /= sum;
-                        }
-                    }
-                }
-            }
-            let mut norm_bound: f64 = 0.0;
-            let mut negative_mass: f64 = 0.0;
-            for i in 0..n {
-                let (mut abs_sum, mut neg) = (0.0, 0.0);
-                for j in 0..n {
-                    let v = p[(i, j)];
-                    abs_sum += v.abs();
-                    if v < 0.0 {
-                        neg -= v;
-                    }
-                }
-                norm_bound = norm_bound.max(gamma * abs_sum);
-                negative_mass = negative_mass.max(neg);
-            }
-            let last = iteration == config.max_iterations;
-            let want_exact = match config.spectral_radius {
-                SpectralRadius::Bound => false,
-                SpectralRadius::EveryIteration => true,
-                SpectralRadius::Final => last,
-            };
-            let new_values = solve_evaluation(p.as_ref(), &r_sel, gamma);
-            let mut radius = None;
-            let compute_radius = |p: &Mat<f64>| -> Result<f64> {
-                let gp = Mat::from_fn(n, n, |i, j| gamma * p[(i, j)]);
-                spectral_radius(gp.as_ref())
-            };
-            if new_values.iter().any(|v| !v.is_finite()) {
-                diverged = true;
-                let rho = compute_radius(&p)?;
-                violated |= rho >= 1.0;
-                records.push(IterationRecord {
-                    iteration,
-                    mean_squared_change: f64::INFINITY,
-                    norm_bound,
-                    spectral_radius: Some(rho),
-                    max_negative_row_mass: negative_mass,
-                    min_value: f64::NAN,
-                    max_value: f64::NAN,
-                    actions_changed: changed,
-                    seconds: [t_improve, clock.elapsed().as_secs_f64() - t_improve, 0.0],
-                });
-                break;
-            }
+            actions = step.actions;
+            let new_values = step.values;
+            let finite = new_values.iter().all(|v| v.is_finite());
             let mse = new_values
                 .iter()
                 .zip(&values)
                 .map(|(a, b)| (a - b).powi(2))
                 .sum::<f64>()
                 / n as f64;
-            let done = match config.convergence {
-                Convergence::MeanSquaredChange { tolerance } => mse < tolerance,
-                Convergence::PolicyUnchanged { relative_tolerance } => {
-                    let change = new_values
-                        .iter()
-                        .zip(&values)
-                        .map(|(a, b)| (a - b).abs())
-                        .fold(0.0, f64::max);
-                    let size = values.iter().map(|v| v.abs()).fold(0.0, f64::max);
-                    iteration > 1 && changed == 0 && change <= relative_tolerance * size
+            let done = finite
+                && match config.convergence {
+                    Convergence::MeanSquaredChange { tolerance } => mse < tolerance,
+                    Convergence::PolicyUnchanged { relative_tolerance } => {
+                        let change = new_values
+                            .iter()
+                            .zip(&values)
+                            .map(|(a, b)| (a - b).abs())
+                            .fold(0.0, f64::max);
+                        let size = values.iter().map(|v| v.abs()).fold(0.0, f64::max);
+                        iteration > 1 && changed == 0 && change <= relative_tolerance * size
+                    }
+                };
+            // The held form forms P only where the diagnostics of the loop's last iteration (or
+            // of every iteration, when asked) need it.
+            let p = match step.p {
+                Some(p) => Some(p),
+                None if !finite
+                    || done
+                    || last
+                    || config.spectral_radius == SpectralRadius::EveryIteration =>
+                {
+                    let h = held.as_ref().expect("only the held form defers P");
+                    let rows = selected_rows(&table, &actions, &absorbing);
+                    let w_sel = h.rows.selected(&table, &h.gp, &rows);
+                    Some(explicit_operator(w_sel.as_ref(), value_gp.k_inv()?))
                 }
+                None => None,
             };
+            let norms = p.as_ref().map(|p| operator_norms(p, gamma));
+            let compute_radius = |p: &Mat<f64>| -> Result<f64> {
+                let gp = Mat::from_fn(n, n, |i, j| gamma * p[(i, j)]);
+                spectral_radius(gp.as_ref())
+            };
+            if !finite {
+                diverged = true;
+                let rho = compute_radius(p.as_ref().expect("formed for a divergence"))?;
+                violated |= rho >= 1.0;
+                records.push(IterationRecord {
+                    iteration,
+                    mean_squared_change: f64::INFINITY,
+                    norm_bound: norms.map(|n| n.0),
+                    spectral_radius: Some(rho),
+                    max_negative_row_mass: norms.map(|n| n.1),
+                    min_value: f64::NAN,
+                    max_value: f64::NAN,
+                    actions_changed: changed,
+                    seconds: [
+                        step.t_improve,
+                        clock.elapsed().as_secs_f64() - step.t_improve,
+                        0.0,
+                    ],
+                });
+                break;
+            }
+            let want_exact = match config.spectral_radius {
+                SpectralRadius::Bound => false,
+                SpectralRadius::EveryIteration => true,
+                SpectralRadius::Final => last,
+            };
+            let mut radius = None;
             if want_exact || (done && config.spectral_radius == SpectralRadius::Final) {
-                let rho = compute_radius(&p)?;
+                let rho = compute_radius(p.as_ref().expect("formed where a radius is wanted"))?;
                 violated |= rho >= 1.0;
                 radius = Some(rho);
             }
             values = new_values;
-            let t_eval = clock.elapsed().as_secs_f64() - t_improve;
+            let t_eval = clock.elapsed().as_secs_f64() - step.t_improve;
             value_gp = ValueGp::fit(value_config, &values, Some(&value_gp), rng)?;
-            let t_fit = clock.elapsed().as_secs_f64() - t_improve - t_eval;
+            let t_fit = clock.elapsed().as_secs_f64() - step.t_improve - t_eval;
             records.push(IterationRecord {
                 iteration,
                 mean_squared_change: mse,
-                norm_bound,
+                norm_bound: norms.map(|n| n.0),
                 spectral_radius: radius,
-                max_negative_row_mass: negative_mass,
+                max_negative_row_mass: norms.map(|n| n.1),
                 min_value: values.iter().cloned().fold(f64::INFINITY, f64::min),
                 max_value: values.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
                 actions_changed: changed,
-                seconds: [t_improve, t_eval, t_fit],
+                seconds: [step.t_improve, t_eval, t_fit],
             });
             if done {
                 converged = true;
@@ -325,4 +363,88 @@ impl ValidPolicyIteration<'_> {
             setup_seconds,
         })
     }
+
+    /// The explicit form (the paper's): greedy actions with the value GP's β, P = W_sel K_inv,
+    /// (row-normalised where asked), and the LU solve of (I − γP) v = r.
+    fn explicit_step(
+        &self,
+        table: &TransitionTable,
+        value_gp: &ValueGp,
+        absorbing: &[bool],
+        absorbing_value: f64,
+        clock: std::time::Instant,
+    ) -> Result<Step> {
+        let gamma = self.config().decision_discount();
+        let actions = greedy_actions(table, value_gp, gamma, absorbing)?;
+        let t_improve = clock.elapsed().as_secs_f64();
+        let (mut p, r_sel) =
+            evaluation_system(table, value_gp, &actions, absorbing, absorbing_value)?;
+        let n = table.points();
+        if self.config().operator == Operator::RowNormalised {
+            for i in (0..n).filter(|&i| !absorbing[i]) {
+                let mut sum = 0.0;
+                for j in 0..n {
+                    p[(i, j)] = p[(i, j)].max(0.0);
+                    sum += p[(i, j)];
+                }
+                if sum > 0.0 {
+                    for j in 0..n {
+                        p[(i, j)] /= sum;
+                    }
+                }
+            }
+        }
+        let values = solve_evaluation(p.as_ref(), &r_sel, gamma);
+        Ok(Step {
+            actions,
+            values,
+            p: Some(p),
+            t_improve,
+        })
+    }
+
+    /// The held form (module `held`): Q = r + γ W β over the kept or recomputed kernel rows,
+    /// then (C − γ W_sel) β = r.
+    fn held_step(
+        &self,
+        table: &TransitionTable,
+        basis: &HeldBasis,
+        value_gp: &ValueGp,
+        absorbing: &[bool],
+        absorbing_value: f64,
+        clock: std::time::Instant,
+    ) -> Result<Step> {
+        let gamma = self.config().decision_discount();
+        let wb = basis.rows.times(table, &basis.gp, value_gp.beta());
+        let actions = greedy_by(table, absorbing, |r| gamma * wb[r])?;
+        let t_improve = clock.elapsed().as_secs_f64();
+        let rows = selected_rows(table, &actions, absorbing);
+        let w_sel = basis.rows.selected(table, &basis.gp, &rows);
+        let r_sel: Vec<f64> = rows
+            .iter()
+            .map(|r| r.map_or(absorbing_value, |r| table.reward[r]))
+            .collect();
+        let (values, _beta) =
+            evaluate_held(basis.covariance.as_ref(), w_sel.as_ref(), &r_sel, gamma);
+        Ok(Step {
+            actions,
+            values,
+            p: None,
+            t_improve,
+        })
+    }
+}
+
+/// The table row of each support state's action (None for an absorbing state).
+fn selected_rows(
+    table: &TransitionTable,
+    actions: &[usize],
+    absorbing: &[bool],
+) -> Vec<Option<usize>> {
+    actions
+        .iter()
+        .zip(absorbing)
+        .enumerate()
+        .map(|(i, (&a, &abs))| (!abs).then(|| table.row(i, a)))
+        .collect()
 }

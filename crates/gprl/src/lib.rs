@@ -66,6 +66,7 @@
 mod error;
 mod iteration;
 mod model;
+mod period;
 mod policy;
 mod reward;
 mod support;
@@ -75,13 +76,17 @@ pub use error::{GprlError, Result};
 pub use iteration::{
     Absorbing, Convergence, IterationRecord, Operator, PolicyIterationConfig,
     PolicyIterationResult, Problem, SpectralRadius, TransitionTable, ValidPolicyIteration,
-    evaluation_system, evaluation_system_held, greedy_actions, greedy_actions_held,
-    policy_iteration, solve_evaluation, spectral_radius,
+    evaluation_system, greedy_actions, policy_iteration, solve_evaluation, spectral_radius,
 };
-pub use model::{GaussianStates, IndependentDims, OutputKind, ScalarModel, TransitionModel};
+pub use model::{
+    GaussianStates, IndependentDims, ModelInputs, OutputKind, ScalarModel, TransitionModel,
+};
+pub use period::Period;
 pub use policy::Policy;
 pub use reward::Reward;
-pub use support::{MAX_CANDIDATES, MAX_SUPPORT_POINTS, SupportDesign, SupportSet};
+pub use support::{
+    MAX_CANDIDATES, MAX_MAXIMIN_PAIRS, MAX_SUPPORT_POINTS, SupportDesign, SupportSet, check_maximin,
+};
 pub use value::{
     LengthScales, ValidValueGp, ValueFunction, ValueGp, ValueGpConfig, ValueHyperparameters,
     expected_kernel_row,

@@ -5,6 +5,7 @@ use gp_core::{ExactGp, Prediction};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{GprlError, Result};
+use crate::period::{Period, check_periods, period_of};
 
 /// Gaussian next states for a batch of state–action pairs: s' ~ N(mean, diag(variance)).
 #[derive(Debug, Clone, PartialEq)]
@@ -67,11 +68,124 @@ pub enum OutputKind {
     Absolute,
 }
 
+/// How a transition model sees a state–action pair: the state dimensions listed as inputs,
+/// a periodic one as (cos θ, sin θ) with θ its angle ([`Period::angle`]), then the action.
+///
+/// The one place that builds model inputs: fwpi's training sets and [`IndependentDims`]'s
+/// predictions both go through it, so a model is always asked what it was trained on.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModelInputs {
+    input_dims: Vec<usize>,
+    periods: Vec<Option<Period>>,
+    action_dim: usize,
+}
+
+impl ModelInputs {
+    /// Inputs from the state dimensions `input_dims` (in that order) and an action of
+    /// `action_dim` dimensions; `periods` gives each state dimension's period (empty: none is
+    /// periodic).
+    pub fn new(
+        input_dims: Vec<usize>,
+        periods: Vec<Option<Period>>,
+        action_dim: usize,
+    ) -> Result<Self> {
+        for p in periods.iter().flatten() {
+            p.validate()?;
+        }
+        if !periods.is_empty()
+            && let Some(&d) = input_dims.iter().find(|&&d| d >= periods.len())
+        {
+            return Err(GprlError::DimensionMismatch {
+                what: "input dimension index against the periods' state dimension".into(),
+                expected: periods.len(),
+                found: d,
+            });
+        }
+        Ok(Self {
+            input_dims,
+            periods,
+            action_dim,
+        })
+    }
+
+    /// The number of model inputs (a periodic state dimension counts twice).
+    pub fn width(&self) -> usize {
+        self.input_dims
+            .iter()
+            .map(|&d| {
+                if period_of(&self.periods, d).is_some() {
+                    2
+                } else {
+                    1
+                }
+            })
+            .sum::<usize>()
+            + self.action_dim
+    }
+
+    /// The state dimensions used as inputs.
+    pub fn input_dims(&self) -> &[usize] {
+        &self.input_dims
+    }
+
+    /// Each state dimension's period (empty: none is periodic).
+    pub fn periods(&self) -> &[Option<Period>] {
+        &self.periods
+    }
+
+    /// The inputs of row pair i of `states` and `actions`, one row per pair.
+    pub fn matrix(&self, states: MatRef<'_, f64>, actions: MatRef<'_, f64>) -> Mat<f64> {
+        self.build(
+            states.nrows(),
+            |i, d| states[(i, d)],
+            |i, k| actions[(i, k)],
+        )
+    }
+
+    /// The inputs of `n` pairs whose state entry (i, d) and action entry (i, k) the closures
+    /// give.
+    pub fn build(
+        &self,
+        n: usize,
+        state: impl Fn(usize, usize) -> f64,
+        action: impl Fn(usize, usize) -> f64,
+    ) -> Mat<f64> {
+        let mut x = Mat::<f64>::zeros(n, self.width());
+        let mut col = 0;
+        for &d in &self.input_dims {
+            match period_of(&self.periods, d) {
+                Some(p) => {
+                    for i in 0..n {
+                        let angle = p.angle(state(i, d));
+                        x[(i, col)] = angle.cos();
+                        x[(i, col + 1)] = angle.sin();
+                    }
+                    col += 2;
+                }
+                None => {
+                    for i in 0..n {
+                        x[(i, col)] = state(i, d);
+                    }
+                    col += 1;
+                }
+            }
+        }
+        for k in 0..self.action_dim {
+            for i in 0..n {
+                x[(i, col + k)] = action(i, k);
+            }
+        }
+        x
+    }
+}
+
 /// Independent per-dimension models wrapped as one [`TransitionModel`].
 ///
-/// The model inputs are the state dimensions listed in `input_dims` followed by the action. One
-/// scalar model per state dimension predicts its change ([`OutputKind::Delta`]) or its next value
-/// ([`OutputKind::Absolute`]); the predictive variances are the models' latent variances.
+/// The model inputs are the state dimensions listed in `input_dims` followed by the action
+/// ([`ModelInputs`]). One scalar model per state dimension predicts its change
+/// ([`OutputKind::Delta`]) or its next value ([`OutputKind::Absolute`]); the predictive variances
+/// are the models' latent variances. A periodic dimension's predicted next mean is wrapped into
+/// its period ([`IndependentDims::with_periods`]).
 ///
 /// From an uncertain state ([`TransitionModel::predict_uncertain`]) the models are evaluated at
 /// the mean, and a Δ dimension's variance is the state's variance plus the model's: the change
@@ -80,16 +194,14 @@ pub enum OutputKind {
 pub struct IndependentDims {
     models: Vec<Box<dyn ScalarModel>>,
     kinds: Vec<OutputKind>,
-    input_dims: Vec<usize>,
-    action_dim: usize,
+    inputs: ModelInputs,
 }
 
 impl std::fmt::Debug for IndependentDims {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("IndependentDims")
             .field("kinds", &self.kinds)
-            .field("input_dims", &self.input_dims)
-            .field("action_dim", &self.action_dim)
+            .field("inputs", &self.inputs)
             .finish_non_exhaustive()
     }
 }
@@ -119,21 +231,26 @@ impl IndependentDims {
         Ok(Self {
             models,
             kinds,
-            input_dims,
-            action_dim,
+            inputs: ModelInputs::new(input_dims, Vec::new(), action_dim)?,
         })
     }
 
-    /// The model inputs [s_inputs, a] for every row pair.
+    /// The same models on a state whose dimensions have these periods (one per state dimension;
+    /// empty: none is periodic): periodic inputs are seen as (cos θ, sin θ) and periodic
+    /// predictions wrapped into their period.
+    pub fn with_periods(mut self, periods: Vec<Option<Period>>) -> Result<Self> {
+        check_periods(&periods, self.models.len())?;
+        self.inputs = ModelInputs::new(
+            self.inputs.input_dims.clone(),
+            periods,
+            self.inputs.action_dim,
+        )?;
+        Ok(self)
+    }
+
+    /// The model inputs of every row pair.
     pub fn model_inputs(&self, states: MatRef<'_, f64>, actions: MatRef<'_, f64>) -> Mat<f64> {
-        let ni = self.input_dims.len();
-        Mat::from_fn(states.nrows(), ni + self.action_dim, |i, j| {
-            if j < ni {
-                states[(i, self.input_dims[j])]
-            } else {
-                actions[(i, j - ni)]
-            }
-        })
+        self.inputs.matrix(states, actions)
     }
 }
 
@@ -143,18 +260,18 @@ impl TransitionModel for IndependentDims {
     }
 
     fn action_dim(&self) -> usize {
-        self.action_dim
+        self.inputs.action_dim
     }
 
     fn predict(&self, states: MatRef<'_, f64>, actions: MatRef<'_, f64>) -> Result<GaussianStates> {
         let n = states.nrows();
         if states.ncols() != self.state_dim()
-            || actions.ncols() != self.action_dim
+            || actions.ncols() != self.inputs.action_dim
             || actions.nrows() != n
         {
             return Err(GprlError::DimensionMismatch {
                 what: "state/action batch against the model".into(),
-                expected: self.state_dim() + self.action_dim,
+                expected: self.state_dim() + self.inputs.action_dim,
                 found: states.ncols() + actions.ncols(),
             });
         }
@@ -174,11 +291,13 @@ impl TransitionModel for IndependentDims {
                     },
                 });
             }
+            let period = period_of(&self.inputs.periods, d);
             for i in 0..n {
-                mean[(i, d)] = match kind {
+                let m = match kind {
                     OutputKind::Delta => states[(i, d)] + p.mean[i],
                     OutputKind::Absolute => p.mean[i],
                 };
+                mean[(i, d)] = period.map_or(m, |p| p.wrap(m));
                 variance[(i, d)] = p.variance[i];
             }
         }

@@ -43,6 +43,10 @@ pub struct Policy {
 }
 
 /// Depths beyond 3 cost (number of actions)^depth model predictions per action choice.
+/// Larger values are refused by [`Policy::check`]: a discounted sum of rewards of this size is a
+/// broken file, and products of it in the look-ahead overflow.
+const MAX_VALUE: f64 = 1e100;
+
 fn check_depth(depth: usize) -> Result<()> {
     if (1..=3).contains(&depth) {
         Ok(())
@@ -132,6 +136,19 @@ impl Policy {
             return Err(GprlError::InvalidConfig(format!(
                 "value-function noise {} and mean {} must be finite (the noise ≥ 0)",
                 v.noise_variance, v.value_mean
+            )));
+        }
+        // A value is the mean plus value_scale × Σ β_i k(x, s_i) with 0 ≤ k ≤ the signal
+        // variance: bounded by this, and refused when it could overflow in a sum or a product
+        // of the look-ahead (finite entries can still make an infinite Q).
+        let bound = v.value_mean.abs()
+            + v.value_scale * v.signal_variance * v.beta.iter().map(|b| b.abs()).sum::<f64>();
+        let largest = v.values.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        if !(bound.is_finite() && bound <= MAX_VALUE && largest <= MAX_VALUE) {
+            return Err(GprlError::InvalidConfig(format!(
+                "the value function's values (largest {largest:e}) or their bound ({bound:e}, from \
+                 its mean, value scale, signal variance and β) exceed {MAX_VALUE:e}: acting on \
+                 them would overflow"
             )));
         }
         Ok(())
@@ -244,6 +261,7 @@ impl Policy {
                             support,
                             self.value.signal_variance,
                             &self.value.lengthscales,
+                            &self.value.periods,
                             &mean,
                             &var,
                             &mut row,

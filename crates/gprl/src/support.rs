@@ -5,6 +5,7 @@ use rand::{Rng, RngExt};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{GprlError, Result};
+use crate::period::{Period, check_periods};
 
 /// How support states are placed in their box.
 ///
@@ -105,6 +106,9 @@ pub struct SupportSet {
     /// One state per row (stored row-major for serialisation).
     points: Vec<Vec<f64>>,
     bounds: Vec<(f64, f64)>,
+    /// Each dimension's period (empty: none is periodic).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    periods: Vec<Option<Period>>,
 }
 
 /// More support states than this are refused before anything is allocated: the planner forms
@@ -115,6 +119,32 @@ pub const MAX_SUPPORT_POINTS: usize = 1_000_000;
 /// More maximin candidates than this are refused: each costs N² distances, and a typo such as
 /// 10⁹ would make a study hang instead of fail.
 pub const MAX_CANDIDATES: usize = 10_000;
+
+/// More point pairs than this over a maximin design's candidates are refused: the search
+/// compares every pair of every candidate (about 3 × 10⁸ pairs a second), and a design of a
+/// million points would not finish.
+pub const MAX_MAXIMIN_PAIRS: u128 = 4_000_000_000;
+
+/// Refuses a maximin Latin hypercube of `points` states and `candidates` candidates whose
+/// search would not end in seconds (or has no candidate).
+pub fn check_maximin(points: usize, candidates: usize) -> Result<()> {
+    if candidates == 0 || candidates > MAX_CANDIDATES {
+        return Err(GprlError::InvalidConfig(format!(
+            "a maximin Latin hypercube needs 1 to {MAX_CANDIDATES} candidates, got {candidates}"
+        )));
+    }
+    let n = points as u128;
+    let pairs = candidates as u128 * n * n.saturating_sub(1) / 2;
+    if candidates > 1 && pairs > MAX_MAXIMIN_PAIRS {
+        return Err(GprlError::InvalidConfig(format!(
+            "a maximin Latin hypercube of {points} points and {candidates} candidates compares \
+             {:.3e} pairs of points (at most {:.0e}): use fewer candidates or a plain Latin \
+             hypercube",
+            pairs as f64, MAX_MAXIMIN_PAIRS as f64
+        )));
+    }
+    Ok(())
+}
 
 fn check_size(n: usize) -> Result<()> {
     if n > MAX_SUPPORT_POINTS {
@@ -157,6 +187,7 @@ impl SupportSet {
         Ok(Self {
             points,
             bounds: bounds.to_vec(),
+            periods: Vec::new(),
         })
     }
 
@@ -185,11 +216,7 @@ impl SupportSet {
         bounds: &[(f64, f64)],
         rng: &mut R,
     ) -> Result<Self> {
-        if candidates == 0 || candidates > MAX_CANDIDATES {
-            return Err(GprlError::InvalidConfig(format!(
-                "a maximin Latin hypercube needs 1 to {MAX_CANDIDATES} candidates, got {candidates}"
-            )));
-        }
+        check_maximin(n, candidates)?;
         let mut best = Self::latin_hypercube(n, bounds, rng)?;
         let mut best_distance = min_scaled_distance(&best.points, bounds);
         for _ in 1..candidates {
@@ -239,6 +266,7 @@ impl SupportSet {
         Ok(Self {
             points,
             bounds: bounds.to_vec(),
+            periods: Vec::new(),
         })
     }
 
@@ -264,7 +292,40 @@ impl SupportSet {
                 bounds[k] = (bounds[k].0.min(v), bounds[k].1.max(v));
             }
         }
-        Ok(Self { points, bounds })
+        Ok(Self {
+            points,
+            bounds,
+            periods: Vec::new(),
+        })
+    }
+
+    /// The same states in a space whose dimensions have these periods (one per dimension; empty:
+    /// none is periodic). A periodic dimension's states must lie in its canonical interval
+    /// [low, low + P]: the value GP's kernel then sums over one period either side.
+    pub fn with_periods(mut self, periods: Vec<Option<Period>>) -> Result<Self> {
+        check_periods(&periods, self.dims())?;
+        for (d, p) in periods.iter().enumerate() {
+            let Some(p) = p else { continue };
+            let (lo, hi) = self.bounds[d];
+            if lo < p.low || hi > p.low + p.period {
+                return Err(GprlError::InvalidConfig(format!(
+                    "support dimension {d} spans [{lo}, {hi}], outside its period [{}, {}]",
+                    p.low,
+                    p.low + p.period
+                )));
+            }
+        }
+        self.periods = if periods.iter().all(Option::is_none) {
+            Vec::new()
+        } else {
+            periods
+        };
+        Ok(self)
+    }
+
+    /// Each dimension's period (empty: none is periodic).
+    pub fn periods(&self) -> &[Option<Period>] {
+        &self.periods
     }
 
     /// Number of points N.

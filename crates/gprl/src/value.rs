@@ -1,17 +1,20 @@
 //! The value GP over support states and the expectations GPRL needs from it.
 
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 
 use faer::{Mat, MatRef};
 use gp_core::internal::exp;
-use gp_core::{
-    ExactGp, GpFitConfig, JitterPolicy, OptimiserConfig, ParamSetting, SquaredExponential,
-};
+use gp_core::{GpFitConfig, JitterPolicy, OptimiserConfig, ParamSetting, SquaredExponential};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{GprlError, Result, check_finite};
+use crate::period::{Period, period_of};
 use crate::support::SupportSet;
+
+mod basis;
+
+use basis::Basis;
 
 /// Length scales of a value GP whose hyperparameters are held fixed.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -131,6 +134,16 @@ impl ValueGpConfig {
                 self.noise_variance
             )));
         }
+        if support.periods().iter().any(Option::is_some)
+            && !matches!(self.hyperparameters, ValueHyperparameters::Fixed { .. })
+        {
+            return Err(GprlError::InvalidConfig(
+                "a support set with periodic dimensions needs held value-GP hyperparameters \
+                 (ValueHyperparameters::Fixed, the stable planner): evidence fits of the \
+                 periodic kernel are not implemented"
+                    .into(),
+            ));
+        }
         let fixed = match &self.hyperparameters {
             ValueHyperparameters::Evidence => None,
             ValueHyperparameters::Fixed {
@@ -236,6 +249,10 @@ pub struct ValueFunction {
     pub value_scale: f64,
     /// β = K_inv v (raw values).
     pub beta: Vec<f64>,
+    /// Each state dimension's period (empty: none is periodic; the kernel sums over a periodic
+    /// dimension's images, crate::period).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub periods: Vec<Option<Period>>,
 }
 
 /// A fitted value GP.
@@ -256,8 +273,10 @@ pub struct ValueFunction {
 pub struct ValueGp {
     function: ValueFunction,
     support: Arc<Mat<f64>>,
-    gp: ExactGp,
-    k_inv: Arc<Mat<f64>>,
+    basis: Basis,
+    /// K_inv, formed the first time it is asked for (the held-hyperparameter planner never
+    /// needs it but for its final diagnostics); shared by the fits of one basis.
+    k_inv: Arc<OnceLock<Mat<f64>>>,
     /// Evidence fits behind the current hyperparameters (the frozen policy counts them).
     evidence_fits: usize,
 }
@@ -350,17 +369,17 @@ impl ValueGp {
     /// The same value GP (support, hyperparameters, factorisation) on other support values:
     /// one O(N²) solve.
     fn with_values(&self, values: &[f64], standardisation: (f64, f64)) -> Result<Self> {
-        let gp = self.gp.with_targets(values)?;
+        let basis = self.basis.with_targets(values)?;
         Ok(Self {
             function: ValueFunction {
                 values: values.to_vec(),
                 value_mean: standardisation.0,
                 value_scale: standardisation.1,
-                beta: gp.alpha().to_vec(),
+                beta: basis.alpha().to_vec(),
                 ..self.function.clone()
             },
             support: self.support.clone(),
-            gp,
+            basis,
             k_inv: self.k_inv.clone(),
             evidence_fits: self.evidence_fits,
         })
@@ -384,9 +403,9 @@ impl ValueGp {
     ) -> Result<Self> {
         let x = support.matrix();
         let kernel = SquaredExponential::new(signal_variance, lengthscales.clone())?;
-        let gp = ExactGp::fit(x.as_ref(), values, kernel, noise_variance, jitter)?;
-        let k_inv = gp.factor().inverse()?;
-        let beta = gp.alpha().to_vec();
+        let periods = support.periods().to_vec();
+        let basis = Basis::fit(x.clone(), values, kernel, &periods, noise_variance, jitter)?;
+        let beta = basis.alpha().to_vec();
         Ok(Self {
             function: ValueFunction {
                 support: support.points().to_vec(),
@@ -397,10 +416,11 @@ impl ValueGp {
                 value_mean: standardisation.0,
                 value_scale: standardisation.1,
                 beta,
+                periods,
             },
             support: Arc::new(x),
-            gp,
-            k_inv: Arc::new(k_inv),
+            basis,
+            k_inv: Arc::new(OnceLock::new()),
             evidence_fits: 0,
         })
     }
@@ -408,6 +428,11 @@ impl ValueGp {
     /// Rebuilds the full value GP from its serialisable part.
     pub fn from_function(function: &ValueFunction, jitter: &JitterPolicy) -> Result<Self> {
         let support = SupportSet::from_points(function.support.clone())?;
+        let support = if function.periods.is_empty() {
+            support
+        } else {
+            support.with_periods(function.periods.clone())?
+        };
         Self::from_hyperparameters(
             &support,
             &function.values,
@@ -434,9 +459,30 @@ impl ValueGp {
         &self.function.lengthscales
     }
 
-    /// K_inv = (K_V + σ²_V I)⁻¹ of the standardised fit.
-    pub fn k_inv(&self) -> MatRef<'_, f64> {
-        Mat::as_ref(&self.k_inv)
+    /// K_inv = (K_V + σ²_V I)⁻¹ of the standardised fit (formed from the Cholesky factor on
+    /// first use, then shared by every fit of the same basis).
+    pub fn k_inv(&self) -> Result<MatRef<'_, f64>> {
+        if self.k_inv.get().is_none() {
+            let inverse = self.basis.factor().inverse()?;
+            // Another thread may have set it meanwhile: both computed the same matrix.
+            let _ = self.k_inv.set(inverse);
+        }
+        Ok(self
+            .k_inv
+            .get()
+            .expect("set just above when it was empty")
+            .as_ref())
+    }
+
+    /// C = K_V + (σ²_V + jitter) I of the standardised fit: the matrix K_inv inverts, with the
+    /// jitter its factorisation needed.
+    pub fn covariance(&self) -> Result<Mat<f64>> {
+        let mut c = self.basis.gram(Mat::as_ref(&self.support))?;
+        let diagonal = self.function.noise_variance + self.basis.jitter();
+        for i in 0..c.nrows() {
+            c[(i, i)] += diagonal;
+        }
+        Ok(c)
     }
 
     /// β = K_inv v for the raw support values.
@@ -451,17 +497,118 @@ impl ValueGp {
 
     /// The jitter the factorisation needed.
     pub fn jitter(&self) -> f64 {
-        self.gp.jitter()
+        self.basis.jitter()
     }
 
     /// V(s) = k_V(s, S) β and its predictive variance in raw units, var(v)·(c² − k K_inv kᵀ).
     pub fn predict(&self, states: MatRef<'_, f64>) -> Result<gp_core::Prediction> {
-        let mut p = self.gp.predict(states)?;
+        let mut p = self.basis.predict(states)?;
         let scale2 = self.function.value_scale * self.function.value_scale;
         for v in &mut p.variance {
             *v *= scale2;
         }
         Ok(p)
+    }
+
+    /// The mean of [`ValueGp::predict`]'s variance over the n × n grid of the first two
+    /// dimensions of `bounds` that `fwpi::value_grid` lays out (the other dimensions at their
+    /// centre; n = 1 is the box's centre), without predicting at the n² points.
+    ///
+    /// The SE kernel factorises over dimensions, so at grid point (a, b) the kernel vector is
+    /// `k_j = c² e1[a, j] e2[b, j] e3[j]`, and the mean of c² − kᵀ K_inv k over the grid is
+    ///
+    /// ```text
+    /// c² − (c⁴ / n²) Σ_{j,l} K_inv[j,l] e3_j e3_l A[j,l] B[j,l],   A = E1ᵀE1, B = E2ᵀE2
+    /// ```
+    ///
+    /// (scaled by var(v) as the prediction is): O(n N² + N³) for N support states instead of
+    /// the O(n² N²) of predicting at every grid point. It equals the mean of the predicted
+    /// variances up to rounding (and to their clamping at 0, which only round-off triggers).
+    pub fn mean_variance_on_grid(&self, bounds: &[(f64, f64)], n: usize) -> Result<f64> {
+        let dims = self.function.lengthscales.len();
+        if bounds.len() != dims {
+            return Err(GprlError::DimensionMismatch {
+                what: "grid box against the value function's state dimension".into(),
+                expected: dims,
+                found: bounds.len(),
+            });
+        }
+        if n == 0 {
+            return Ok(f64::NAN);
+        }
+        let support = Mat::as_ref(&self.support);
+        let points = support.nrows();
+        let lengthscales = &self.function.lengthscales;
+        let coordinate = |d: usize, k: usize| {
+            let (lo, hi) = bounds[d];
+            if n == 1 {
+                0.5 * (lo + hi)
+            } else {
+                lo + (hi - lo) * k as f64 / (n - 1) as f64
+            }
+        };
+        // E_d[k, j] = exp(−(g_k − s_jd)² / (2λ_d²)) for the two grid dimensions (a single grid
+        // dimension when the state has one), and the other dimensions' product at the centre.
+        let periods = &self.function.periods;
+        let kernel_factor = |d: usize, x: f64, s: f64| {
+            let precision = 1.0 / (lengthscales[d] * lengthscales[d]);
+            match period_of(periods, d) {
+                Some(p) => p.factor(x - s, precision),
+                None => {
+                    let r = (x - s) / lengthscales[d];
+                    (-0.5 * r * r).exp()
+                }
+            }
+        };
+        let factor = |d: usize| {
+            Mat::from_fn(n, points, |k, j| {
+                kernel_factor(d, coordinate(d, k), support[(j, d)])
+            })
+        };
+        let gram = |e: &Mat<f64>| {
+            let mut g = Mat::<f64>::zeros(points, points);
+            faer::linalg::matmul::matmul(
+                g.as_mut(),
+                faer::Accum::Replace,
+                e.transpose(),
+                e.as_ref(),
+                1.0,
+                faer::Par::Seq,
+            );
+            g
+        };
+        let a = gram(&factor(0));
+        let b = (dims > 1).then(|| gram(&factor(1)));
+        let rest: Vec<f64> = (0..points)
+            .map(|j| {
+                (2..dims)
+                    .map(|d| {
+                        let (lo, hi) = bounds[d];
+                        kernel_factor(d, 0.5 * (lo + hi), support[(j, d)])
+                    })
+                    .product()
+            })
+            .collect();
+        let k_inv = self.k_inv()?;
+        let mut total = 0.0;
+        for l in 0..points {
+            let mut column = 0.0;
+            for j in 0..points {
+                let ab = match &b {
+                    Some(b) => a[(j, l)] * b[(j, l)],
+                    None => a[(j, l)] * n as f64,
+                };
+                column += k_inv[(j, l)] * rest[j] * ab;
+            }
+            total += column * rest[l];
+        }
+        let c2 = self.function.signal_variance;
+        // k(x, x): c², times the images' share on each periodic dimension.
+        let prior = (0..dims)
+            .filter(|&d| period_of(periods, d).is_some())
+            .fold(c2, |k, d| k * kernel_factor(d, 0.0, 0.0));
+        let scale2 = self.function.value_scale * self.function.value_scale;
+        Ok(scale2 * (prior - c2 * c2 * total / (n * n) as f64))
     }
 
     /// Writes W_j(μ, σ²) for every support point j into `out` (length N).
@@ -470,6 +617,7 @@ impl ValueGp {
             Mat::as_ref(&self.support),
             self.function.signal_variance,
             &self.function.lengthscales,
+            &self.function.periods,
             mean,
             variance,
             out,
@@ -477,11 +625,14 @@ impl ValueGp {
     }
 }
 
-/// W_j(μ, σ²) = c² Π_d λ_d / √(Π_d (λ_d² + σ_d²)) · exp(−½ Σ_d (μ_d − s_jd)² / (λ_d² + σ_d²)).
+/// W_j(μ, σ²) = c² Π_d λ_d / √(Π_d (λ_d² + σ_d²)) · exp(−½ Σ_d (μ_d − s_jd)² / (λ_d² + σ_d²)),
+/// a periodic dimension's Gaussian factor summed over its images (`periods`, one per state
+/// dimension; empty: none is periodic).
 pub fn expected_kernel_row(
     support: MatRef<'_, f64>,
     signal_variance: f64,
     lengthscales: &[f64],
+    periods: &[Option<Period>],
     mean: &[f64],
     variance: &[f64],
     out: &mut [f64],
@@ -496,6 +647,9 @@ pub fn expected_kernel_row(
         #[inline(always)]
         || {
             for (d, &l) in lengthscales.iter().enumerate() {
+                if period_of(periods, d).is_some() {
+                    continue;
+                }
                 let inv = 1.0 / (l * l + variance[d]);
                 let mu = mean[d];
                 let col = support.col(d);
@@ -512,5 +666,14 @@ pub fn expected_kernel_row(
                 *o = prefactor * exp(-0.5 * *o);
             }
         },
-    )
+    );
+    for (d, &l) in lengthscales.iter().enumerate() {
+        let Some(p) = period_of(periods, d) else {
+            continue;
+        };
+        let precision = 1.0 / (l * l + variance[d]);
+        for (j, o) in out.iter_mut().enumerate() {
+            *o *= p.factor(mean[d] - support[(j, d)], precision);
+        }
+    }
 }

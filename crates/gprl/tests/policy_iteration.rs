@@ -126,7 +126,7 @@ fn evaluation_solves_the_bellman_equation() {
     .unwrap();
     let absorbing = vec![false; 80];
     let acts = greedy_actions(&table, &vgp, 0.95, &absorbing).unwrap();
-    let (p, rr) = evaluation_system(&table, &vgp, &acts, &absorbing, 0.0);
+    let (p, rr) = evaluation_system(&table, &vgp, &acts, &absorbing, 0.0).unwrap();
     let v = solve_evaluation(p.as_ref(), &rr, 0.95);
     for i in 0..80 {
         let pv: f64 = (0..80).map(|j| p[(i, j)] * v[j]).sum();
@@ -283,7 +283,7 @@ fn absorbing_end_of_a_chain_keeps_value_zero() {
     let table = TransitionTable::new(&model, &support, &actions, &reward).unwrap();
     let none = vec![false; 50];
     let acts = greedy_actions(&table, &vgp, 0.9, &none).unwrap();
-    let (p, rr) = evaluation_system(&table, &vgp, &acts, &none, 0.0);
+    let (p, rr) = evaluation_system(&table, &vgp, &acts, &none, 0.0).unwrap();
     let v = solve_evaluation(p.as_ref(), &rr, 0.9);
     assert_eq!(res.support_actions, acts);
     for (a, b) in res.values.iter().zip(&v) {
@@ -376,8 +376,8 @@ fn diagnostics_and_operator_options() {
     for rec in &res.records {
         let rho = rec.spectral_radius.unwrap();
         assert!(
-            rho <= rec.norm_bound * (1.0 + 1e-9),
-            "ρ {rho} exceeds the bound {}",
+            rho <= rec.norm_bound.unwrap() * (1.0 + 1e-9),
+            "ρ {rho} exceeds the bound {:?}",
             rec.norm_bound
         );
         assert!(rec.min_value <= rec.max_value);
@@ -394,7 +394,7 @@ fn diagnostics_and_operator_options() {
     };
     let res = policy_iteration(&problem, &normalised, &mut r).unwrap();
     for rec in &res.records {
-        assert!(rec.max_negative_row_mass == 0.0);
+        assert!(rec.max_negative_row_mass == Some(0.0));
         assert!(
             rec.spectral_radius.unwrap() <= 0.99 + 1e-9,
             "a normalised operator is a contraction"
@@ -466,6 +466,7 @@ fn bad_configuration_returns_errors() {
         dims: vec![3],
         goal: vec![0.0],
         sigma: vec![0.1],
+        periods: Vec::new(),
     };
     let p = Problem {
         model: &model,

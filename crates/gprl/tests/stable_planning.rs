@@ -1,5 +1,5 @@
 //! The pieces of the stable planner: support designs, held value-GP hyperparameters, the
-//! propagator path, convergence by an unchanged policy, held actions.
+//! held form's kernel rows, convergence by an unchanged policy, held actions.
 
 mod common;
 
@@ -7,8 +7,7 @@ use common::*;
 use gp_core::faer::Mat;
 use gprl::{
     Convergence, LengthScales, Policy, PolicyIterationConfig, Problem, Reward, SupportDesign,
-    SupportSet, TransitionTable, ValueGp, ValueGpConfig, ValueHyperparameters, evaluation_system,
-    evaluation_system_held, greedy_actions, greedy_actions_held, policy_iteration,
+    SupportSet, TransitionTable, ValueGp, ValueGpConfig, ValueHyperparameters, policy_iteration,
 };
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -187,34 +186,6 @@ fn frozen_hyperparameters_follow_the_evidence_then_hold() {
     assert!(zero.check(&support).is_err());
 }
 
-#[test]
-fn the_propagator_gives_the_actions_and_system_of_the_kernel_rows() {
-    let model = integrator(0.1, 0.01);
-    let mut r = rng(5);
-    let support = SupportSet::latin_hypercube(50, &[(-1.0, 1.0)], &mut r).unwrap();
-    let actions = vec![vec![-1.0], vec![0.0], vec![1.0]];
-    let reward = Reward::new(vec![0], vec![0.0], vec![0.2]).unwrap();
-    let table = TransitionTable::new(&model, &support, &actions, &reward).unwrap();
-    let values: Vec<f64> = support.points().iter().map(|p| reward.at(p)).collect();
-    let config = fixed(1.0, LengthScales::Absolute(vec![0.15]));
-    let gp = ValueGp::fit(&config.check(&support).unwrap(), &values, None, &mut r).unwrap();
-    let m = table.propagator(&gp);
-    let mut absorbing = vec![false; 50];
-    absorbing[7] = true;
-    let held = greedy_actions_held(&table, m.as_ref(), &values, 0.95, &absorbing).unwrap();
-    let rows = greedy_actions(&table, &gp, 0.95, &absorbing).unwrap();
-    assert_eq!(held, rows);
-    let (p1, r1) = evaluation_system_held(&table, m.as_ref(), &held, &absorbing, 2.0);
-    let (p2, r2) = evaluation_system(&table, &gp, &held, &absorbing, 2.0);
-    assert_eq!(r1, r2);
-    for i in 0..50 {
-        for j in 0..50 {
-            assert!((p1[(i, j)] - p2[(i, j)]).abs() <= 1e-12 * (1.0 + p2[(i, j)].abs()));
-        }
-    }
-    assert!((0..50).all(|j| p1[(7, j)] == 0.0) && r1[7] == 2.0);
-}
-
 /// The 1-D integrator s' = s + 0.1a with its goal at 0 under held hyperparameters on a grid.
 fn held_integrator(
     convergence: Convergence,
@@ -348,4 +319,55 @@ fn a_policy_looks_ahead_through_its_held_action_and_round_trips() {
     let old: Policy = serde_json::from_value(old).unwrap();
     assert_eq!(old.action_repeat, 1);
     assert!(policy.clone().with_action_repeat(0).is_err());
+}
+
+#[test]
+fn the_grid_mean_variance_is_the_mean_of_the_predicted_variances() {
+    let mut r = rng(11);
+    for (bounds, n) in [
+        (vec![(-1.2, 0.6), (-1.0, 1.0)], 30),
+        (vec![(-1.0, 1.0), (-2.0, 2.0), (0.0, 3.0)], 17),
+        (vec![(-1.0, 1.0)], 9),
+        (vec![(-1.0, 1.0), (0.0, 1.0)], 1),
+    ] {
+        let support = SupportSet::latin_hypercube(60, &bounds, &mut r).unwrap();
+        let values: Vec<f64> = support
+            .points()
+            .iter()
+            .map(|p| (3.0 * p[0]).sin() + p.iter().sum::<f64>())
+            .collect();
+        let lengthscales = vec![0.4; bounds.len()];
+        let config = fixed(0.8, LengthScales::Absolute(lengthscales));
+        let gp = ValueGp::fit(&config.check(&support).unwrap(), &values, None, &mut r).unwrap();
+        // The grid fwpi::value_grid lays out: the first dimension fastest, others at the centre.
+        let dims = bounds.len();
+        let t = |d: usize, k: usize| {
+            let (lo, hi) = bounds[d];
+            if n == 1 {
+                0.5 * (lo + hi)
+            } else {
+                lo + (hi - lo) * k as f64 / (n - 1) as f64
+            }
+        };
+        let grid = Mat::from_fn(n * n, dims, |row, d| match d {
+            0 => t(0, row % n),
+            1 => t(1, row / n),
+            _ => 0.5 * (bounds[d].0 + bounds[d].1),
+        });
+        let p = gp.predict(grid.as_ref()).unwrap();
+        let direct = p.variance.iter().sum::<f64>() / p.variance.len() as f64;
+        let fast = gp.mean_variance_on_grid(&bounds, n).unwrap();
+        assert!(
+            (fast - direct).abs() <= 1e-9 * direct.abs().max(1e-12),
+            "{dims} dims, n = {n}: {fast} against {direct}"
+        );
+    }
+    let support = SupportSet::latin_hypercube(10, &[(0.0, 1.0)], &mut r).unwrap();
+    let values = vec![1.0; 10];
+    let config = fixed(1.0, LengthScales::Absolute(vec![0.3]));
+    let gp = ValueGp::fit(&config.check(&support).unwrap(), &values, None, &mut r).unwrap();
+    assert!(
+        gp.mean_variance_on_grid(&[(0.0, 1.0), (0.0, 1.0)], 5)
+            .is_err()
+    );
 }

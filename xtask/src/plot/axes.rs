@@ -94,14 +94,19 @@ pub(super) fn side_by_side<P>(
     size: (u32, u32),
     draw: impl Fn(&Area<'_>, &P) -> Result<(), DrawingAreaErrorKind<std::io::Error>>,
 ) -> anyhow::Result<()> {
-    let root = SVGBackend::new(path, size).into_drawing_area();
-    root.fill(&WHITE).map_err(draw_err(path))?;
-    let body = root.titled(title, (FONT, 24)).map_err(draw_err(path))?;
-    let areas = body.split_evenly((1, panels.len().max(1)));
-    for (panel, area) in panels.iter().zip(&areas) {
-        draw(area, panel).map_err(draw_err(path))?;
+    // Drawn into memory, then written whole (fwpi::write_atomic).
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        root.fill(&WHITE).map_err(draw_err(path))?;
+        let body = root.titled(title, (FONT, 24)).map_err(draw_err(path))?;
+        let areas = body.split_evenly((1, panels.len().max(1)));
+        for (panel, area) in panels.iter().zip(&areas) {
+            draw(area, panel).map_err(draw_err(path))?;
+        }
+        root.present().map_err(draw_err(path))?;
     }
-    root.present().map_err(draw_err(path))
+    Ok(fwpi::write_atomic(path, svg.as_bytes())?)
 }
 
 /// A continuous axis over [0, n) whose ticks sit at the centres of the n unit-wide groups (the

@@ -182,13 +182,18 @@ pub fn sensitivity_plot(
     rates: &[RateSeries],
     size: (u32, u32),
 ) -> anyhow::Result<()> {
-    let root = SVGBackend::new(path, size).into_drawing_area();
-    root.fill(&WHITE).map_err(draw_err(path))?;
-    let body = root.titled(title, (FONT, 24)).map_err(draw_err(path))?;
-    let (top, bottom) = body.split_vertically((size.1 as f64 * 0.6) as u32);
-    draw_box_panel(&top, boxes).map_err(draw_err(path))?;
-    draw_rates(&bottom, boxes, rates).map_err(draw_err(path))?;
-    root.present().map_err(draw_err(path))
+    // Drawn into memory, then written whole (fwpi::write_atomic).
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        root.fill(&WHITE).map_err(draw_err(path))?;
+        let body = root.titled(title, (FONT, 24)).map_err(draw_err(path))?;
+        let (top, bottom) = body.split_vertically((size.1 as f64 * 0.6) as u32);
+        draw_box_panel(&top, boxes).map_err(draw_err(path))?;
+        draw_rates(&bottom, boxes, rates).map_err(draw_err(path))?;
+        root.present().map_err(draw_err(path))?;
+    }
+    Ok(fwpi::write_atomic(path, svg.as_bytes())?)
 }
 
 pub(super) fn draw_rates(

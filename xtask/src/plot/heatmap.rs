@@ -9,24 +9,29 @@ pub fn correlation_heatmaps(
     maps: &[Heatmap],
     size: (u32, u32),
 ) -> anyhow::Result<()> {
-    let root = SVGBackend::new(path, size).into_drawing_area();
-    root.fill(&WHITE).map_err(draw_err(path))?;
-    let body = root.titled(title, (FONT, 24)).map_err(draw_err(path))?;
-    let (panels, bar) = body.split_horizontally(size.0.saturating_sub(110));
-    let areas = panels.split_evenly((1, maps.len().max(1)));
-    for (map, area) in maps.iter().zip(&areas) {
-        draw_heatmap(area, map).map_err(draw_err(path))?;
+    // Drawn into memory, then written whole (fwpi::write_atomic).
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        root.fill(&WHITE).map_err(draw_err(path))?;
+        let body = root.titled(title, (FONT, 24)).map_err(draw_err(path))?;
+        let (panels, bar) = body.split_horizontally(size.0.saturating_sub(110));
+        let areas = panels.split_evenly((1, maps.len().max(1)));
+        for (map, area) in maps.iter().zip(&areas) {
+            draw_heatmap(area, map).map_err(draw_err(path))?;
+        }
+        draw_colour_bar(
+            &bar,
+            -1.0,
+            1.0,
+            "correlation",
+            &|t| diverging(2.0 * t - 1.0),
+            40,
+        )
+        .map_err(draw_err(path))?;
+        root.present().map_err(draw_err(path))?;
     }
-    draw_colour_bar(
-        &bar,
-        -1.0,
-        1.0,
-        "correlation",
-        &|t| diverging(2.0 * t - 1.0),
-        40,
-    )
-    .map_err(draw_err(path))?;
-    root.present().map_err(draw_err(path))
+    Ok(fwpi::write_atomic(path, svg.as_bytes())?)
 }
 
 pub(super) fn draw_heatmap(

@@ -1,4 +1,5 @@
-//! Line charts over a numeric x axis (the sample-efficiency figure).
+//! Line charts over a numeric x axis (the sample-efficiency figure, the yaw rows' figures), with
+//! an optional spread (a vertical bar from a low to a high value) at each point.
 
 use super::*;
 
@@ -13,6 +14,9 @@ pub struct Line {
     pub dashed: bool,
     /// Points (x, y); a None y breaks the line.
     pub points: Vec<(f64, Option<f64>)>,
+    /// Spreads (x, low, high), each drawn as a vertical bar with caps in the line's colour
+    /// (e.g. the quartiles around a median); empty for none.
+    pub spread: Vec<(f64, f64, f64)>,
 }
 
 /// One chart of lines over a numeric x axis.
@@ -57,7 +61,12 @@ pub(super) fn draw_line_panel(
     let ys: Vec<f64> = panel
         .lines
         .iter()
-        .flat_map(|l| l.points.iter().filter_map(|p| p.1))
+        .flat_map(|l| {
+            l.points
+                .iter()
+                .filter_map(|p| p.1)
+                .chain(l.spread.iter().flat_map(|&(_, lo, hi)| [lo, hi]))
+        })
         .filter(|y| y.is_finite())
         .collect();
     if xs.is_empty() || ys.is_empty() {
@@ -126,9 +135,23 @@ pub(super) fn draw_line_panel(
             EmptyElement::at((t(x), y_lo)) + Text::new(label, (0, 4), style.clone()),
         ))?;
     }
+    // A bar's caps span a fixed share of the x range.
+    let cap = 0.008 * (x_hi - x_lo);
     for line in &panel.lines {
         let colour = target_colour(line.target);
         let stroke = colour.stroke_width(2);
+        for &(x, lo, hi) in &line.spread {
+            if !(x.is_finite() && lo.is_finite() && hi.is_finite()) || (panel.log_x && x <= 0.0) {
+                continue;
+            }
+            let thin = colour.mix(0.7).stroke_width(1);
+            let tx = t(x);
+            chart.draw_series([
+                PathElement::new(vec![(tx, lo), (tx, hi)], thin),
+                PathElement::new(vec![(tx - cap, lo), (tx + cap, lo)], thin),
+                PathElement::new(vec![(tx - cap, hi), (tx + cap, hi)], thin),
+            ])?;
+        }
         // Runs of consecutive known points are drawn as one path each.
         let mut runs: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
         for &(x, y) in &line.points {

@@ -57,6 +57,9 @@ pub(super) fn planner_title(planner: Planner) -> &'static str {
     }
 }
 
+/// A value with its spread: (centre, low, high).
+type Spread = (f64, f64, f64);
+
 /// Writes every figure the data allow; returns them and the problems met.
 pub fn write_figures(
     out: &Path,
@@ -390,12 +393,14 @@ pub fn write_figures(
                     label: label.clone(),
                     dashed,
                     points: points(&|s| s.success_rate.map(|r| 100.0 * r)),
+                    spread: Vec::new(),
                 });
                 median_lines.push(plot::Line {
                     target: t,
                     label,
                     dashed,
                     points: points(&|s| s.median),
+                    spread: Vec::new(),
                 });
             }
         }
@@ -440,6 +445,113 @@ pub fn write_figures(
             ),
             ExperimentName::SampleEfficiency.name(),
             true,
+        );
+    }
+    // (g) Yaw rows: the fraction of the optimal gain and the run time against the row's length.
+    for (planner, e) in under_planners(ExperimentName::WindFarmRows) {
+        let name = ExperimentName::WindFarmRows.under(planner);
+        let rows: Vec<(f64, &CaseSummary)> = e
+            .cases
+            .iter()
+            .filter_map(|c| match c.benchmark {
+                BenchmarkName::YawRow(n) => Some((n.turbines() as f64, c)),
+                _ => None,
+            })
+            .collect();
+        if rows.is_empty() {
+            continue;
+        }
+        let lines = |f: &dyn Fn(&TargetStats) -> Option<Spread>| -> Vec<plot::Line> {
+            TARGET_ORDER
+                .into_iter()
+                .filter(|t| rows.iter().any(|(_, c)| c.target(*t).is_some()))
+                .map(|t| {
+                    let at: Vec<(f64, Option<Spread>)> = rows
+                        .iter()
+                        .map(|(n, c)| (*n, c.target(t).and_then(f)))
+                        .collect();
+                    plot::Line {
+                        target: t,
+                        label: t.name().to_string(),
+                        dashed: t == TargetType::Oracle,
+                        points: at.iter().map(|(n, v)| (*n, v.map(|v| v.0))).collect(),
+                        spread: at
+                            .iter()
+                            .filter_map(|(n, v)| v.map(|v| (*n, v.1, v.2)))
+                            .collect(),
+                    }
+                })
+                .collect()
+        };
+        let gain = plot::LinePanel {
+            title: "median, quartiles as bars".into(),
+            x_label: "turbines in the row (N − 1 yaws controlled)".into(),
+            y_label: "fraction of the optimal gain (P − P₀)/(P* − P₀)".into(),
+            log_x: false,
+            y_range: None,
+            lines: lines(&|s| Some((s.median?, s.q1?, s.q3?))),
+            legend: Corner::LowerRight,
+        };
+        let file = format!("figures/{name}_gain.svg");
+        emit(
+            plot::line_charts(
+                &out.join(&file),
+                &format!(
+                    "{name}: fraction of the target row's optimal gain reached ({})",
+                    planner_title(planner)
+                ),
+                &[gain],
+                (900, 560),
+            ),
+            file,
+            format!(
+                "{name}: median fraction of the optimal gain per target type against the number \
+                 of turbines, quartiles as bars (oracle dashed)"
+            ),
+            &name,
+            false,
+        );
+        let second_lines = lines(&|s| {
+            let q = fwpi::study::stats::quartiles(&s.seconds)?;
+            Some((s.mean_seconds, q.q1, q.q3))
+        });
+        // Room above the longest runs for the legend.
+        let top = second_lines
+            .iter()
+            .flat_map(|l| {
+                l.points
+                    .iter()
+                    .filter_map(|p| p.1)
+                    .chain(l.spread.iter().map(|s| s.2))
+            })
+            .fold(0.0, f64::max);
+        let seconds = plot::LinePanel {
+            title: "mean seconds per run, quartiles as bars".into(),
+            x_label: "turbines in the row (N − 1 yaws controlled)".into(),
+            y_label: "seconds per run".into(),
+            log_x: false,
+            y_range: (top > 0.0).then(|| (-0.03 * top, 1.35 * top)),
+            lines: second_lines,
+            legend: Corner::UpperRight,
+        };
+        let file = format!("figures/{name}_seconds.svg");
+        emit(
+            plot::line_charts(
+                &out.join(&file),
+                &format!(
+                    "{name}: run time against the row's length ({})",
+                    planner_title(planner)
+                ),
+                &[seconds],
+                (900, 560),
+            ),
+            file,
+            format!(
+                "{name}: mean wall seconds of a run per target type against the number of \
+                 turbines, quartiles as bars"
+            ),
+            &name,
+            false,
         );
     }
     warnings.append(&mut figure_errors);

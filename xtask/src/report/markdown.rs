@@ -176,6 +176,86 @@ fn efficiency_table(md: &mut String, e: &ExperimentSummary) {
 }
 
 /// What the stable planner sets per benchmark, and how the planners' iterations ended.
+/// The yaw rows: the median fraction of the optimal gain per row length and target type, and
+/// the run times.
+fn rows_tables(md: &mut String, e: &ExperimentSummary) {
+    let rows: Vec<(fwpi::RowLength, &fwpi::study::CaseSummary)> = e
+        .cases
+        .iter()
+        .filter_map(|c| match c.benchmark {
+            BenchmarkName::YawRow(n) => Some((n, c)),
+            _ => None,
+        })
+        .collect();
+    let targets: Vec<TargetType> = TARGET_ORDER
+        .into_iter()
+        .filter(|t| rows.iter().any(|(_, c)| c.target(*t).is_some()))
+        .collect();
+    if rows.is_empty() || targets.is_empty() {
+        return;
+    }
+    let names: Vec<String> = targets.iter().map(|t| t.name().to_string()).collect();
+    let _ = writeln!(
+        md,
+        "Fraction of the target row's optimal gain reached, (P_T − P₀)/(P* − P₀), with P₀ the \
+         power at zero yaw and P* the optimum of the controlled yaws by serial refine on the \
+         true wake model: median [q1, q3] per row length and target type.\n"
+    );
+    let _ = writeln!(
+        md,
+        "| turbines | P₀ (MW) | P* (MW) | gain | {} |\n|---|---|---|---|{}",
+        names.join(" | "),
+        "---|".repeat(names.len())
+    );
+    for (n, c) in &rows {
+        let optimum = fwpi::yaw_row_optimum(*n);
+        let cells: Vec<String> = targets
+            .iter()
+            .map(|t| {
+                c.target(*t)
+                    .map_or("—".into(), |s| match (s.median, s.q1, s.q3) {
+                        (Some(m), Some(a), Some(b)) => format!("{m:.3} [{a:.3}, {b:.3}]"),
+                        _ => "—".into(),
+                    })
+            })
+            .collect();
+        let _ = writeln!(
+            md,
+            "| {} | {:.4} | {:.4} | {:+.1}% | {} |",
+            n.turbines(),
+            optimum.zero_yaw_power_w / 1e6,
+            optimum.power_w / 1e6,
+            100.0 * optimum.gain_w() / optimum.zero_yaw_power_w,
+            cells.join(" | ")
+        );
+    }
+    let _ = writeln!(
+        md,
+        "\nMean wall seconds of a run (fit / policy iteration) per row length and target type:\n"
+    );
+    let _ = writeln!(
+        md,
+        "| turbines | {} |\n|---|{}",
+        names.join(" | "),
+        "---|".repeat(names.len())
+    );
+    for (n, c) in &rows {
+        let cells: Vec<String> = targets
+            .iter()
+            .map(|t| {
+                c.target(*t).map_or("—".into(), |s| {
+                    format!(
+                        "{:.1} ({:.1} / {:.1})",
+                        s.mean_seconds, s.mean_fit_seconds, s.mean_policy_iteration_seconds
+                    )
+                })
+            })
+            .collect();
+        let _ = writeln!(md, "| {} | {} |", n.turbines(), cells.join(" | "));
+    }
+    md.push('\n');
+}
+
 fn stable_planner_section(md: &mut String, summary: &Summary) {
     let _ = writeln!(md, "## The stable planner\n");
     let _ = writeln!(
@@ -546,7 +626,13 @@ pub(super) fn render(
         if let Some(d) = &e.description {
             let _ = writeln!(md, "{d}. ");
         }
-        let metric = if e.nesting == Nesting::Benchmark {
+        let one_label = e
+            .cases
+            .windows(2)
+            .all(|w| w[0].benchmark.metric_label() == w[1].benchmark.metric_label());
+        let metric = if e.nesting == Nesting::Benchmark && one_label {
+            e.cases[0].benchmark.metric_label().to_string()
+        } else if e.nesting == Nesting::Benchmark {
             e.cases
                 .iter()
                 .map(|c| format!("{} {}", c.benchmark, c.benchmark.metric_label()))
@@ -587,6 +673,9 @@ pub(super) fn render(
                 }
             }
             md.push('\n');
+        }
+        if kind == Some(ExperimentName::WindFarmRows) {
+            rows_tables(&mut md, e);
         }
         for f in figures.iter().filter(|f| f.belongs_to(&e.name)) {
             let _ = writeln!(md, "![{}]({})\n", f.caption, f.file);
@@ -645,17 +734,31 @@ pub(super) fn render(
             );
         }
     }
-    let total: f64 = summary
-        .experiments
-        .iter()
-        .flat_map(|e| e.cases.iter().flat_map(|c| c.targets.iter()))
-        .map(|(_, s)| s.total_seconds)
-        .sum();
+    let all_stats = || {
+        summary
+            .experiments
+            .iter()
+            .flat_map(|e| e.cases.iter().flat_map(|c| c.targets.iter()))
+            .map(|(_, s)| s)
+    };
+    let total: f64 = all_stats().map(|s| s.computed_seconds).sum();
+    let shared: usize = all_stats().map(|s| s.shared_runs).sum();
+    let records: usize = all_stats().map(|s| s.runs).sum();
     let _ = writeln!(
         md,
         "\nSum of the runs' wall seconds: {total:.0} s ({}).\n",
         duration(total)
     );
+    if shared > 0 {
+        let _ = writeln!(
+            md,
+            "{shared} of the {records} records are shared with another experiment's run of the \
+             same computation (the same benchmark, target type and seed: `computation` in the \
+             record) and were computed once, for the experiment named in their `computed_by`; \
+             the sum above counts each computation once, the table's totals each experiment's \
+             records.\n"
+        );
+    }
     if let Some(s) = study
         && !s.invocations.is_empty()
     {

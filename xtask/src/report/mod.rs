@@ -128,8 +128,7 @@ pub fn report_with(out: &Path, options: &ReportOptions) -> anyhow::Result<Report
     }
     let summary_path = out.join("summary.json");
     let text = serde_json::to_string_pretty(&json).map_err(anyhow::Error::from)?;
-    std::fs::write(&summary_path, text + "\n")
-        .map_err(|e| anyhow::anyhow!("writing {}: {e}", summary_path.display()))?;
+    fwpi::write_atomic(&summary_path, (text + "\n").as_bytes())?;
 
     let md = render(
         &summary,
@@ -140,8 +139,7 @@ pub fn report_with(out: &Path, options: &ReportOptions) -> anyhow::Result<Report
         &warnings,
     );
     let report_path = out.join("report.md");
-    std::fs::write(&report_path, md)
-        .map_err(|e| anyhow::anyhow!("writing {}: {e}", report_path.display()))?;
+    fwpi::write_atomic(&report_path, md.as_bytes())?;
     warnings.extend(
         loaded
             .skipped_lines
@@ -157,4 +155,105 @@ pub fn report_with(out: &Path, options: &ReportOptions) -> anyhow::Result<Report
         warnings,
         claims,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use fwpi::study::{RunRecord, StudyWriter};
+    use fwpi::{Planner, TargetType};
+
+    use super::*;
+
+    fn record(benchmark: &str, target: TargetType, seed: u64, metric: f64) -> RunRecord {
+        RunRecord {
+            experiment: "wind-farm-rows-stable".into(),
+            case: 0,
+            benchmark: benchmark.parse().unwrap(),
+            planner: Planner::Stable,
+            target,
+            seed,
+            level: None,
+            metric,
+            success: None,
+            steps: 50,
+            iterations: 2,
+            converged: true,
+            diverged: false,
+            contraction_violated: false,
+            negative_values: false,
+            spectral_radius: Some(0.98),
+            max_norm_bound: 1.0,
+            min_support_value: 0.1,
+            max_support_value: 0.2,
+            seconds: 1.0 + seed as f64,
+            fit_seconds: 0.5,
+            policy_iteration_seconds: 0.3,
+            correlation: None,
+            value_mean_variance: 0.01,
+            model_jitter: Vec::new(),
+            absorbing_support_points: 0,
+            start_state: Vec::new(),
+            final_state: Vec::new(),
+            config: String::new(),
+            computation: String::new(),
+            computed_by: None,
+        }
+    }
+
+    /// The yaw rows' experiment gets its table of gain fractions per row length and target type
+    /// and its two figures, from records alone.
+    #[test]
+    fn the_rows_experiment_gets_its_table_and_figures() {
+        let out = std::env::temp_dir().join(format!("fwpi-rows-report-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&out);
+        let writer = StudyWriter::new(&out, None);
+        writer.open_experiment("wind-farm-rows-stable").unwrap();
+        for (n, benchmark) in ["yaw-row-2", "yaw-row-3", "yaw-row-4"].iter().enumerate() {
+            for seed in 0..4 {
+                let s = seed as f64;
+                for (target, metric) in [
+                    (TargetType::Single, 0.5 + 0.1 * s - 0.1 * n as f64),
+                    (TargetType::Fleet, 0.9 + 0.04 * s),
+                    (TargetType::Oracle, 0.99),
+                ] {
+                    writer
+                        .append_record(&record(benchmark, target, seed, metric))
+                        .unwrap();
+                }
+            }
+        }
+        let options = ReportOptions {
+            figures: true,
+            value_contours: false,
+            value_grid: 10,
+        };
+        let written = report_with(&out, &options).unwrap();
+        let md = std::fs::read_to_string(&written.report).unwrap();
+        let _ = std::fs::remove_dir_all(&out);
+        assert!(written.warnings.is_empty(), "{:?}", written.warnings);
+        let names: Vec<String> = written
+            .figures
+            .iter()
+            .map(|f| f.file_name().unwrap().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(
+            names,
+            [
+                "wind-farm-rows-stable_gain.svg",
+                "wind-farm-rows-stable_seconds.svg"
+            ]
+        );
+        assert!(md.contains("| turbines | P₀ (MW) | P* (MW) | gain | single | fleet | oracle |"));
+        // Medians [q1, q3] of the synthetic runs at N = 3: single 0.4 + 0.1 · (0, 1, 2, 3), fleet
+        // 0.9 + 0.04 · (0, 1, 2, 3).
+        assert!(
+            md.contains(
+                "| 3 | 1.2716 | 1.4331 | +12.7% | 0.550 [0.475, 0.625] | 0.960 [0.930, \
+                 0.990] | 0.990 [0.990, 0.990] |"
+            ),
+            "{md}"
+        );
+        assert!(md.contains("| 4 | 2.5 (0.5 / 0.3) | 2.5 (0.5 / 0.3) | 2.5 (0.5 / 0.3) |"));
+        assert!(md.contains("runs; metric: fraction of the optimal gain"));
+    }
 }

@@ -42,9 +42,32 @@ def spec(name: str, planner: str = "stable") -> dict:
     return json.loads(_fwpi.spec_json(name, planner))
 
 
+def _non_finite(value, path: str):
+    """The path (``spec['state'][0]['low']``) of the first NaN or infinity in ``value``."""
+    if isinstance(value, float) and not np.isfinite(value):
+        return path
+    if isinstance(value, Mapping):
+        items = value.items()
+    elif isinstance(value, (list, tuple)):
+        items = enumerate(value)
+    else:
+        return None
+    for key, item in items:
+        found = _non_finite(item, f"{path}[{key!r}]")
+        if found is not None:
+            return found
+    return None
+
+
 def _spec_text(spec_: Union[Mapping, str, os.PathLike]) -> str:
     if isinstance(spec_, Mapping):
-        return json.dumps(spec_)
+        where = _non_finite(spec_, "spec")
+        if where is not None:
+            raise ValueError(f"{where} is not a finite number: every number of a spec must be")
+        try:
+            return json.dumps(spec_, allow_nan=False)
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"spec: not a JSON spec ({e})") from None
     if isinstance(spec_, (str, os.PathLike)):
         with open(spec_, encoding="utf-8") as f:
             return f.read()
@@ -96,5 +119,5 @@ def learn(data: Data, spec: Union[Mapping, str, os.PathLike], target: str,
 def simulate(name: str, samples: Sequence[int] | None = None, seed: int = 0) -> dict:
     """Transitions of a built-in fleet's simulators (fwpi's own, as ``fwpi simulate``), in
     data units: ``{member: (states, actions, next_states)}``, target first."""
-    members = _fwpi.simulate(name, None if samples is None else list(samples), seed)
+    members = _fwpi.simulate(name, samples, seed)
     return {m: (s, a, n) for m, s, a, n in members}

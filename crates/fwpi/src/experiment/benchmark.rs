@@ -1,12 +1,14 @@
 //! A benchmark: the fleet, the sample counts, the planner's settings, the episode and its metric.
 
-use envs::{Bounds, Env, Fleet};
+use std::sync::OnceLock;
+
+use envs::{Bounds, Env, Fleet, YawOptimum, YawRow, YawRowConfig};
 use gprl::{Convergence, PolicyIterationConfig, SpectralRadius, SupportDesign};
 use serde::{Deserialize, Serialize};
 
 use crate::agent::LearnConfig;
 use crate::error::{FwpiError, Result};
-use crate::names::BenchmarkName;
+use crate::names::{BenchmarkName, RowLength};
 use crate::planner::{Planner, StablePlanner};
 use crate::rollout::{Metric, Success};
 
@@ -25,20 +27,41 @@ pub enum FleetSpec {
     CartPole,
     /// Rows of two turbines, downstream efficiency 1.0 (target), 0.9 ×3, 0.8 ×4.
     WindFarm,
+    /// Eight rows of `turbines` turbines with the first N − 1 yaws controlled, every turbine
+    /// but the first at efficiency 1.0 (target), 0.9 ×3, 0.8 ×4 ([`envs::yaw_row_fleet`]).
+    YawRow {
+        /// Turbines per row, 2…8.
+        turbines: usize,
+    },
 }
 
 impl FleetSpec {
-    /// The fleet, with its default sample counts.
-    pub fn build(&self) -> Fleet {
-        match self {
+    /// The fleet, with its default sample counts (an error for a yaw row of a length outside
+    /// 2…8).
+    pub fn build(&self) -> Result<Fleet> {
+        Ok(match self {
             FleetSpec::MountainCar => envs::mountain_car_fleet(),
             FleetSpec::MountainCarSensitivity { source_a_power } => {
                 envs::mountain_car_sensitivity_fleet(*source_a_power)
             }
             FleetSpec::CartPole => envs::cart_pole_fleet(),
             FleetSpec::WindFarm => envs::wind_farm_fleet(),
-        }
+            FleetSpec::YawRow { turbines } => {
+                envs::yaw_row_fleet(RowLength::new(*turbines)?.turbines())?
+            }
+        })
     }
+}
+
+/// The target row of the yaw-row family with `length` turbines (every efficiency 1) and its
+/// optimum by serial refine ([`YawRow::optimum`]), computed once per length and process.
+pub fn yaw_row_optimum(length: RowLength) -> &'static YawOptimum {
+    static OPTIMA: [OnceLock<YawOptimum>; 7] = [const { OnceLock::new() }; 7];
+    OPTIMA[length.turbines() - 2].get_or_init(|| {
+        YawRow::new(YawRowConfig::new(length.turbines()))
+            .expect("the target rows of 2 to 8 turbines are valid")
+            .optimum()
+    })
 }
 
 /// Where a benchmark's support states lie: a design in a box (None: the environment's support
@@ -110,6 +133,7 @@ impl Benchmark {
             BenchmarkName::MountainCar => Self::mountain_car(),
             BenchmarkName::CartPole => Self::cart_pole(),
             BenchmarkName::WindFarm => Self::wind_farm(),
+            BenchmarkName::YawRow(n) => Self::yaw_row(n),
         }
     }
 
@@ -200,11 +224,42 @@ impl Benchmark {
         }
     }
 
+    /// A row of `length` turbines with N − 1 controlled yaws (docs/experiments.md §17), set up as
+    /// the wind farm (§5) is: 8 rows × 50 samples, 300 Latin-hypercube support points, the
+    /// 3^(N−1) yaw-step actions, 10 iterations, 50 steps from zero yaw; the metric is the
+    /// fraction of the target row's optimal gain the last state reaches,
+    /// (P_T − P_zero)/(P_opt − P_zero), P_opt by serial refine ([`yaw_row_optimum`]).
+    pub fn yaw_row(length: RowLength) -> Self {
+        let optimum = yaw_row_optimum(length);
+        let target = YawRow::new(YawRowConfig::new(length.turbines()))
+            .expect("the target rows of 2 to 8 turbines are valid");
+        Self {
+            name: BenchmarkName::YawRow(length),
+            fleet: FleetSpec::YawRow {
+                turbines: length.turbines(),
+            },
+            samples: None,
+            planner: Planner::Paper,
+            support: SupportSpec::latin_hypercube(300),
+            learn: LearnConfig {
+                policy_iteration: pi_config(10, 0.0),
+                ..LearnConfig::default()
+            },
+            max_steps: 50,
+            metric: Metric::GainFraction {
+                dim: length.controlled(),
+                zero: target.zero_yaw_state()[length.controlled()],
+                optimum: target.power_entry(optimum.power_w),
+            },
+            success: Success::None,
+        }
+    }
+
     /// The same benchmark cut down so that a run takes a fraction of a second (4 target and 8
     /// source samples, 20 support points, 2 iterations, 30 L-BFGS iterations per fit, 12 steps):
     /// for smoke tests of the machinery, not for results.
     pub fn smoke_test(mut self) -> Self {
-        let members = self.fleet.build().len();
+        let members = self.fleet.build().map_or(1, |f| f.len());
         self.samples = Some((0..members).map(|m| if m == 0 { 4 } else { 8 }).collect());
         self.support.design = match self.support.design {
             SupportDesign::Grid { points_per_dim } => SupportDesign::Grid {
@@ -231,6 +286,11 @@ impl Benchmark {
             }
             FleetSpec::CartPole => StablePlanner::cart_pole(),
             FleetSpec::WindFarm => StablePlanner::wind_farm(),
+            // A length outside 2…8 is refused when the benchmark is checked; its planner here
+            // is the shortest row's.
+            FleetSpec::YawRow { turbines } => {
+                StablePlanner::yaw_row(RowLength::new(turbines).unwrap_or(RowLength::ALL[0]))
+            }
         };
         self.planner = Planner::Stable;
         self.support = plan.support;
@@ -245,7 +305,8 @@ impl Benchmark {
         let mut samples = self
             .samples
             .clone()
-            .unwrap_or_else(|| self.fleet.build().samples);
+            .or_else(|| self.fleet.build().ok().map(|f| f.samples))
+            .unwrap_or_default();
         if let Some(first) = samples.first_mut() {
             *first = target;
         }
@@ -255,7 +316,7 @@ impl Benchmark {
 
     /// The fleet with this benchmark's sample counts.
     pub fn fleet(&self) -> Result<Fleet> {
-        let mut fleet = self.fleet.build();
+        let mut fleet = self.fleet.build()?;
         if let Some(s) = &self.samples {
             if s.len() != fleet.len() {
                 return Err(FwpiError::Invalid(format!(

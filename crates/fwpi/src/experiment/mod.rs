@@ -10,7 +10,7 @@ mod benchmark;
 mod check;
 mod run;
 
-pub use benchmark::{Benchmark, FleetSpec, SupportSpec};
+pub use benchmark::{Benchmark, FleetSpec, SupportSpec, yaw_row_optimum};
 pub use check::ValidExperiment;
 pub use run::{RunOutput, StageSeconds, run, value_grid};
 
@@ -18,7 +18,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{FwpiError, Result};
 use crate::model::TargetType;
-use crate::names::ExperimentName;
+use crate::names::{ExperimentName, RowLength};
 use crate::planner::Planner;
 use crate::study::{RunSpec, config_hash};
 
@@ -204,6 +204,35 @@ impl Experiment {
         }
     }
 
+    /// Rows of 2 to 6 turbines with N − 1 controlled yaws (docs/experiments.md §17), one case
+    /// per row length, joint / single / fleet / oracle, 20 runs; its metric is the fraction of
+    /// the target row's optimal gain. Run under the stable planner only
+    /// (`wind-farm-rows-stable`) and outside the default study ([`Experiment::optional`]): its
+    /// runs of 4–6 turbines take seconds to tens of seconds each.
+    pub fn wind_farm_rows() -> Self {
+        Self {
+            name: ExperimentName::WindFarmRows.name().into(),
+            description: "rows of 2 to 6 turbines, N − 1 controlled yaws, fraction of the \
+                          optimal gain"
+                .into(),
+            cases: RowLength::ALL[..5]
+                .iter()
+                .map(|&n| Case {
+                    benchmark: Benchmark::yaw_row(n),
+                    level: None,
+                })
+                .collect(),
+            targets: vec![
+                TargetType::Joint,
+                TargetType::Single,
+                TargetType::Fleet,
+                TargetType::Oracle,
+            ],
+            runs: 20,
+            first_seed: 0,
+        }
+    }
+
     /// The same experiment under `planner`: under the stable planner its name gets the suffix
     /// `-stable` and every benchmark the stable planner's settings ([`Benchmark::stable`]).
     pub fn under(mut self, planner: Planner) -> Self {
@@ -256,13 +285,27 @@ impl Experiment {
         all
     }
 
-    /// An experiment of [`Experiment::all`] by name.
+    /// The built-in experiments outside the default study, run only when named
+    /// (`cargo xtask reproduce --experiment wind-farm-rows`): `wind-farm-rows-stable`.
+    pub fn optional() -> Vec<Self> {
+        vec![Self::wind_farm_rows().under(Planner::Stable)]
+    }
+
+    /// Every built-in experiment: the default study ([`Experiment::all`]), then the optional
+    /// ones ([`Experiment::optional`]).
+    pub fn catalogue() -> Vec<Self> {
+        let mut all = Self::all();
+        all.extend(Self::optional());
+        all
+    }
+
+    /// A built-in experiment ([`Experiment::catalogue`]) by name.
     pub fn by_name(name: &str) -> Result<Self> {
-        Self::all()
+        Self::catalogue()
             .into_iter()
             .find(|e| e.name == name)
             .ok_or_else(|| {
-                let names: Vec<String> = Self::all().into_iter().map(|e| e.name).collect();
+                let names: Vec<String> = Self::catalogue().into_iter().map(|e| e.name).collect();
                 FwpiError::Invalid(format!(
                     "unknown experiment {name:?} (one of {})",
                     names.join(", ")

@@ -10,11 +10,15 @@ use serde::{Deserialize, Serialize};
 use crate::agent::{Agent, learn, learn_with_true_dynamics};
 use crate::error::Result;
 use crate::model::TargetType;
+use crate::planner::Planner;
 use crate::problem::ProblemSpec;
 use crate::rollout::rollout;
-use crate::study::{RunRecord, config_hash};
+use crate::study::{RunRecord, computation_hash, config_hash};
 
 use super::Case;
+
+/// Points per side of the grid the record's `value_mean_variance` averages over.
+const VALUE_GRID: usize = 100;
 
 /// An n × n grid over the first two dimensions of `bounds` (others at their centre), row-major
 /// with the first dimension fastest; n = 1 is the box's centre.
@@ -93,14 +97,23 @@ pub fn run(experiment: &str, case: &Case, target: TargetType, seed: u64) -> Resu
     let episode = rollout(&agent, env, start_state.clone(), b.max_steps)?;
     let rollout_seconds = rollout_clock.elapsed().as_secs_f64();
     let grid_clock = Instant::now();
-    let grid = value_grid(problem.support_bounds(), 100);
     let value_gp = agent.policy.value_gp()?;
-    let pred = value_gp.predict(grid.as_ref())?;
-    let value_mean_variance = pred.variance.iter().sum::<f64>() / pred.variance.len() as f64;
+    let value_mean_variance = match b.planner {
+        // The paper planner's records keep the prediction at every grid point.
+        Planner::Paper => {
+            let grid = value_grid(problem.support_bounds(), VALUE_GRID);
+            let pred = value_gp.predict(grid.as_ref())?;
+            pred.variance.iter().sum::<f64>() / pred.variance.len() as f64
+        }
+        // The same mean from the kernel's product form, O(n N²) instead of O(n² N²).
+        Planner::Stable => value_gp.mean_variance_on_grid(problem.support_bounds(), VALUE_GRID)?,
+    };
     let value_grid_seconds = grid_clock.elapsed().as_secs_f64();
     let d = &agent.diagnostics;
     let record = RunRecord {
         experiment: experiment.to_string(),
+        // A study sets the case's index in its experiment (`RunSpec::case`); a lone run has one.
+        case: 0,
         benchmark: b.name,
         planner: b.planner,
         target,
@@ -115,7 +128,11 @@ pub fn run(experiment: &str, case: &Case, target: TargetType, seed: u64) -> Resu
         contraction_violated: d.contraction_violated,
         negative_values: d.negative_values,
         spectral_radius: d.records.last().and_then(|r| r.spectral_radius),
-        max_norm_bound: d.records.iter().map(|r| r.norm_bound).fold(0.0, f64::max),
+        max_norm_bound: d
+            .records
+            .iter()
+            .filter_map(|r| r.norm_bound)
+            .fold(0.0, f64::max),
         min_support_value: d
             .support_values
             .iter()
@@ -136,6 +153,8 @@ pub fn run(experiment: &str, case: &Case, target: TargetType, seed: u64) -> Resu
         start_state,
         final_state: episode.states.last().expect("non-empty").clone(),
         config: config_hash(case),
+        computation: computation_hash(b),
+        computed_by: None,
     };
     let t = agent.timings;
     let stages = StageSeconds {

@@ -5,10 +5,13 @@ use std::sync::Arc;
 
 use envs::Transition;
 use faer::{Mat, MatRef};
-use fleet_coreg::{CoregFitConfig, FleetData, FleetGp, FleetKernel, IcmGp, IcmKernel, SolverKind};
+use fleet_coreg::{
+    CoregFitConfig, FleetData, FleetGp, FleetKernel, IcmGp, IcmKernel, SolverKind,
+    SparseCoregFitConfig, SparseFleetGp, correlation,
+};
 use gp_core::{
-    ExactGp, GpFitConfig, JitterPolicy, OptimiserConfig, ParamSetting, Prediction,
-    SquaredExponential,
+    ExactGp, GpFitConfig, JitterPolicy, OptimiserConfig, ParamSetting, Prediction, SparseFitConfig,
+    SparseMethod, SparsePosterior, SquaredExponential,
 };
 use gprl::{IndependentDims, ScalarModel};
 use rand::Rng;
@@ -52,6 +55,27 @@ pub struct ModelConfig {
     /// target (19/25 successes against 18/25) and hurt the single target (13/25 against 19/25),
     /// whose 20-sample fits then more often ended in a worse basin.
     pub standardise_outputs: bool,
+    /// A sparse approximation of every fit (None: exact GPs, the paper's): for long logs, whose
+    /// exact GPs are cubic in the rows (docs/derivations.md §10–11).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub approximation: Option<Approximation>,
+}
+
+/// A sparse approximation of the transition fits: m inducing inputs shared by the members
+/// (chosen by seeded k-means++ on the fitted inputs, optionally optimised), the collapsed
+/// variational bound (VFE) or FITC. The fitted model keeps only the inducing inputs and the
+/// target's posterior over them: O(m²) per prediction, and an agent file of O(m²) numbers.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Approximation {
+    /// Number of inducing inputs m (≥ 1; more than the rows is the rows).
+    pub inducing: usize,
+    /// `"vfe"` (a lower bound on the exact evidence) or `"fitc"`.
+    #[serde(default)]
+    pub method: SparseMethod,
+    /// Whether the inducing inputs are optimised with the hyperparameters.
+    #[serde(default)]
+    pub optimise_inducing: bool,
 }
 
 fn is_false(b: &bool) -> bool {
@@ -100,9 +124,30 @@ impl ModelConfig {
     /// any data: the noise, the length-scale bounds, the optimiser and the jitter policy. (A fit
     /// on standardised outputs checks its rescaled noise again when it has the data.)
     pub fn check(&self, layout: &StateLayout) -> Result<()> {
-        let dims = layout.input_dims.len() + layout.action_dim;
+        let dims = layout.input_width();
         self.plain_fit(self.noise_variance).check(dims)?;
         self.coreg_fit(self.noise_variance).check(dims)?;
+        if let Some(a) = &self.approximation {
+            if a.inducing == 0 {
+                return Err(FwpiError::Invalid(
+                    "model.approximation.inducing: a sparse fit needs at least one inducing input"
+                        .into(),
+                ));
+            }
+            if self.standardise_outputs {
+                return Err(FwpiError::Invalid(
+                    "model.approximation with model.standardise_outputs: a sparse fit is not \
+                     rescaled; standardise the data's units instead"
+                        .into(),
+                ));
+            }
+            if !(self.learn_noise || self.noise_variance > 0.0) {
+                return Err(FwpiError::Invalid(format!(
+                    "model.approximation needs a positive noise variance, got {}",
+                    self.noise_variance
+                )));
+            }
+        }
         Ok(())
     }
 }
@@ -122,6 +167,7 @@ impl Default for ModelConfig {
             jitter: JitterPolicy::default(),
             solver: SolverKind::Block,
             standardise_outputs: false,
+            approximation: None,
         }
     }
 }
@@ -135,6 +181,31 @@ pub enum DimModel {
     Fleet(FleetGp),
     /// icm.
     Icm(IcmGp),
+    /// A sparse approximation of single, joint or fleet ([`Approximation`]).
+    Sparse(SparseModel),
+}
+
+/// A sparse model as fitted: the target's posterior over the inducing inputs, the bound at the
+/// fit, and for a fleet its coregionalization.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SparseModel {
+    /// The target's predictive (inducing inputs, kernel, noise and O(m²) numbers).
+    pub posterior: SparsePosterior,
+    /// VFE's bound or FITC's log likelihood at the fitted parameters.
+    pub bound: f64,
+    /// The jitter K_ZZ's factorisation needed.
+    pub jitter: f64,
+    /// The coregionalization matrix G (fleet), row by row.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub g: Option<Vec<Vec<f64>>>,
+}
+
+impl SparseModel {
+    fn g_mat(&self) -> Option<Mat<f64>> {
+        self.g
+            .as_ref()
+            .map(|g| Mat::from_fn(g.len(), g.len(), |i, j| g[i][j]))
+    }
 }
 
 impl DimModel {
@@ -144,6 +215,7 @@ impl DimModel {
             DimModel::Plain(_) => None,
             DimModel::Fleet(gp) => Some(gp.correlation()),
             DimModel::Icm(gp) => Some(gp.correlation()),
+            DimModel::Sparse(m) => m.g_mat().map(|g| correlation(g.as_ref())),
         }
     }
 
@@ -153,6 +225,7 @@ impl DimModel {
             DimModel::Plain(_) => None,
             DimModel::Fleet(gp) => Some(gp.g()),
             DimModel::Icm(gp) => Some(gp.g()),
+            DimModel::Sparse(m) => m.g_mat(),
         }
     }
 
@@ -162,6 +235,7 @@ impl DimModel {
             DimModel::Plain(gp) => gp.kernel().lengthscales().to_vec(),
             DimModel::Fleet(gp) => gp.lengthscales().to_vec(),
             DimModel::Icm(gp) => gp.lengthscales().to_vec(),
+            DimModel::Sparse(m) => m.posterior.kernel().lengthscales().to_vec(),
         }
     }
 
@@ -171,6 +245,7 @@ impl DimModel {
             DimModel::Plain(gp) => gp.noise_variance(),
             DimModel::Fleet(gp) => gp.noise_variance(),
             DimModel::Icm(gp) => gp.noise_variance(),
+            DimModel::Sparse(m) => m.posterior.noise_variance(),
         }
     }
 
@@ -180,6 +255,7 @@ impl DimModel {
             DimModel::Plain(gp) => gp.jitter(),
             DimModel::Fleet(gp) => gp.jitter(),
             DimModel::Icm(gp) => gp.jitter(),
+            DimModel::Sparse(m) => m.jitter,
         }
     }
 
@@ -189,6 +265,7 @@ impl DimModel {
             DimModel::Plain(gp) => gp.log_marginal_likelihood(),
             DimModel::Fleet(gp) => gp.log_marginal_likelihood(),
             DimModel::Icm(gp) => gp.log_marginal_likelihood(),
+            DimModel::Sparse(m) => m.bound,
         }
     }
 
@@ -198,6 +275,7 @@ impl DimModel {
             DimModel::Plain(gp) => gp.predict(inputs)?,
             DimModel::Fleet(gp) => gp.predict(inputs)?,
             DimModel::Icm(gp) => gp.predict(inputs)?,
+            DimModel::Sparse(m) => m.posterior.predict(inputs)?,
         })
     }
 
@@ -271,6 +349,8 @@ impl DimModel {
                 rescaled.set_optimisation(gp.optimisation().cloned());
                 DimModel::Icm(rescaled)
             }
+            // Never rescaled: the check refuses standardised outputs with an approximation.
+            DimModel::Sparse(m) => DimModel::Sparse(m.clone()),
         })
     }
 }
@@ -345,6 +425,10 @@ pub fn fit_dimension<R: Rng>(
     } else {
         config.noise_variance / (scale * scale)
     };
+    if let Some(approximation) = &config.approximation {
+        let data = Arc::new(FleetData::new(sets)?);
+        return fit_sparse_dimension(data, target, target_type, config, approximation, noise, rng);
+    }
     let original = Arc::new(FleetData::new(sets)?);
     let scaled = Arc::new(FleetData::new(scaled)?);
     // Fit on the scaled outputs, then condition the same model, amplitudes scaled back, on the
@@ -372,6 +456,78 @@ pub fn fit_dimension<R: Rng>(
     fitted.rescaled(scale, original, target_type, target, config)
 }
 
+/// [`fit_dimension`] under a sparse approximation: single and joint through
+/// `gp_core::fit_sparse`, fleet through `fleet_coreg::SparseFleetGp` (inducing inputs shared by
+/// the members).
+fn fit_sparse_dimension<R: Rng>(
+    data: Arc<FleetData>,
+    target: usize,
+    target_type: TargetType,
+    config: &ModelConfig,
+    approximation: &Approximation,
+    noise: f64,
+    rng: &mut R,
+) -> Result<DimModel> {
+    let Approximation {
+        inducing,
+        method,
+        optimise_inducing,
+    } = *approximation;
+    Ok(DimModel::Sparse(match target_type {
+        TargetType::Single | TargetType::Joint => {
+            let (x, y) = plain_training_set(&data, target, target_type)?;
+            let sparse = SparseFitConfig {
+                gp: config.plain_fit(noise),
+                inducing: inducing.min(x.nrows()),
+                method,
+                optimise_inducing,
+            }
+            .check(x.ncols())?;
+            let fitted = gp_core::fit_sparse(x.as_ref(), &y, &sparse, rng)?.gp;
+            SparseModel {
+                posterior: fitted.posterior().clone(),
+                bound: fitted.bound(),
+                jitter: fitted.jitter(),
+                g: None,
+            }
+        }
+        TargetType::Fleet => {
+            let rows: usize = (0..data.members()).map(|m| data.y(m).len()).sum();
+            let sparse = SparseCoregFitConfig {
+                coreg: config.coreg_fit(noise),
+                inducing: inducing.min(rows),
+                method,
+                optimise_inducing,
+            }
+            .check(data.dims())?;
+            let fitted = SparseFleetGp::fit(data, target, &sparse, rng)?;
+            let g = fitted.kernel().g();
+            SparseModel {
+                posterior: fitted.posterior().clone(),
+                bound: fitted.bound(),
+                jitter: fitted.jitter(),
+                g: Some(
+                    (0..g.nrows())
+                        .map(|i| (0..g.ncols()).map(|j| g[(i, j)]).collect())
+                        .collect(),
+                ),
+            }
+        }
+        TargetType::Icm => {
+            return Err(FwpiError::Invalid(
+                "model.approximation: the icm target type has no sparse fit in fwpi yet (fleet, \
+                 single and joint do)"
+                    .into(),
+            ));
+        }
+        TargetType::Oracle => {
+            return Err(FwpiError::Invalid(
+                "the oracle target type fits no model: use TrueDynamics".into(),
+            ));
+        }
+    }))
+}
+
 /// The per-dimension models as one gprl transition model.
 pub fn transition_model(models: &[Arc<DimModel>], layout: &StateLayout) -> Result<IndependentDims> {
     let boxed: Vec<Box<dyn ScalarModel>> = models
@@ -383,7 +539,8 @@ pub fn transition_model(models: &[Arc<DimModel>], layout: &StateLayout) -> Resul
         layout.kinds.clone(),
         layout.input_dims.clone(),
         layout.action_dim,
-    )?)
+    )?
+    .with_periods(layout.periods.clone())?)
 }
 
 #[cfg(test)]

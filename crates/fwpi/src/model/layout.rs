@@ -1,13 +1,15 @@
-//! The state layout: which state dimensions feed the models and what each output predicts.
+//! The state layout: which state dimensions feed the models, what each output predicts, and
+//! which dimensions are periodic (angles).
 
 use envs::{Env, Transition};
 use faer::Mat;
-use gprl::OutputKind;
+use gprl::{ModelInputs, OutputKind, Period};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{FwpiError, Result};
 
-/// Which state dimensions are model inputs, and what each output predicts.
+/// Which state dimensions are model inputs, what each output predicts, and each dimension's
+/// period.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StateLayout {
     /// State dimensions used as model inputs (before the action).
@@ -16,10 +18,15 @@ pub struct StateLayout {
     pub kinds: Vec<OutputKind>,
     /// Action dimension.
     pub action_dim: usize,
+    /// Per state dimension its period in model units, or empty where no dimension is periodic
+    /// (and in files written before periods). A periodic input is seen by the models as
+    /// (cos θ, sin θ), a periodic change is taken the short way round ([`Period::difference`]).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub periods: Vec<Option<Period>>,
 }
 
 impl StateLayout {
-    /// The layout an environment declares.
+    /// The layout an environment declares (no periodic dimension).
     pub fn of(env: &dyn Env) -> Self {
         let dims = env.state_dims();
         Self {
@@ -31,12 +38,50 @@ impl StateLayout {
                 .collect(),
             kinds: dims.iter().map(|d| d.output).collect(),
             action_dim: env.action_dim(),
+            periods: Vec::new(),
         }
     }
 
-    /// Model inputs [s_inputs, a] and the output of dimension `e` for a batch of transitions.
+    /// The period of state dimension `d`, if it is periodic.
+    pub fn period(&self, d: usize) -> Option<Period> {
+        self.periods.get(d).copied().flatten()
+    }
+
+    /// Whether some state dimension is periodic.
+    pub fn has_periods(&self) -> bool {
+        self.periods.iter().any(Option::is_some)
+    }
+
+    /// How the models see a state and an action ([`ModelInputs`]).
+    pub fn model_inputs(&self) -> Result<ModelInputs> {
+        Ok(ModelInputs::new(
+            self.input_dims.clone(),
+            self.periods.clone(),
+            self.action_dim,
+        )?)
+    }
+
+    /// The number of model inputs (a periodic input counts twice: cos and sin).
+    pub fn input_width(&self) -> usize {
+        self.input_dims
+            .iter()
+            .map(|&d| if self.period(d).is_some() { 2 } else { 1 })
+            .sum::<usize>()
+            + self.action_dim
+    }
+
+    /// `state` with its periodic dimensions taken into their period (model units).
+    pub fn wrap(&self, state: &mut [f64]) {
+        for (v, p) in state.iter_mut().zip(&self.periods) {
+            if let Some(p) = p {
+                *v = p.wrap(*v);
+            }
+        }
+    }
+
+    /// Model inputs [s_inputs, a] and the output of dimension `e` for a batch of transitions:
+    /// the change of `e` (the short way round if it is periodic) or its next value (wrapped).
     pub fn training_set(&self, batch: &[Transition], e: usize) -> Result<(Mat<f64>, Vec<f64>)> {
-        let ni = self.input_dims.len();
         for (k, t) in batch.iter().enumerate() {
             if t.state.len() != self.kinds.len()
                 || t.next_state.len() != self.kinds.len()
@@ -53,18 +98,19 @@ impl StateLayout {
                 )));
             }
         }
-        let x = Mat::from_fn(batch.len(), ni + self.action_dim, |i, j| {
-            if j < ni {
-                batch[i].state[self.input_dims[j]]
-            } else {
-                batch[i].action[j - ni]
-            }
-        });
+        let x = self.model_inputs()?.build(
+            batch.len(),
+            |i, d| batch[i].state[d],
+            |i, k| batch[i].action[k],
+        );
+        let period = self.period(e);
         let y = batch
             .iter()
-            .map(|t| match self.kinds[e] {
-                OutputKind::Delta => t.next_state[e] - t.state[e],
-                OutputKind::Absolute => t.next_state[e],
+            .map(|t| match (self.kinds[e], period) {
+                (OutputKind::Delta, None) => t.next_state[e] - t.state[e],
+                (OutputKind::Delta, Some(p)) => p.difference(t.next_state[e] - t.state[e]),
+                (OutputKind::Absolute, None) => t.next_state[e],
+                (OutputKind::Absolute, Some(p)) => p.wrap(t.next_state[e]),
             })
             .collect();
         Ok((x, y))

@@ -20,7 +20,9 @@ mod oracle;
 mod saved;
 mod target;
 
-pub use fit::{DimModel, ModelConfig, SharedModel, fit_dimension, transition_model};
+pub use fit::{
+    Approximation, DimModel, ModelConfig, SharedModel, SparseModel, fit_dimension, transition_model,
+};
 pub use layout::StateLayout;
 pub use oracle::TrueDynamics;
 pub use saved::SavedModel;

@@ -5,7 +5,7 @@ use fleet_coreg::{FleetData, FleetGp, FleetKernel, IcmGp, IcmKernel, SolverKind}
 use gp_core::{ExactGp, JitterPolicy, SquaredExponential};
 use serde::{Deserialize, Serialize};
 
-use super::fit::DimModel;
+use super::fit::{DimModel, SparseModel};
 use crate::error::Result;
 
 /// A fitted model in a form that can be saved and rebuilt without refitting.
@@ -47,6 +47,8 @@ pub enum SavedModel {
         /// Noise variance.
         noise_variance: f64,
     },
+    /// A sparse model: the target's posterior over its inducing inputs, not the data.
+    Sparse(SparseModel),
 }
 
 fn rows(m: MatRef<'_, f64>) -> Vec<Vec<f64>> {
@@ -84,6 +86,7 @@ impl SavedModel {
                 target: gp.target(),
                 noise_variance: gp.noise_variance(),
             },
+            DimModel::Sparse(m) => SavedModel::Sparse(m.clone()),
         }
     }
 
@@ -138,6 +141,17 @@ impl SavedModel {
                     SolverKind::Dense,
                     jitter,
                 )?)
+            }
+            SavedModel::Sparse(m) => {
+                m.posterior.validate()?;
+                if let Some(g) = &m.g
+                    && g.iter().any(|row| row.len() != g.len())
+                {
+                    return Err(crate::error::FwpiError::Invalid(
+                        "a saved sparse model's G is not square".into(),
+                    ));
+                }
+                DimModel::Sparse(m.clone())
             }
         })
     }

@@ -1,6 +1,6 @@
 //! The built-in benchmarks as problem specs, in the units of their real systems.
 
-use envs::{CartPole, MountainCar, Termination, TurbineRow};
+use envs::{CartPole, MountainCar, Termination, TurbineRow, YawRow, YawRowConfig};
 
 use crate::error::{FwpiError, Result};
 use crate::experiment::{Benchmark, SupportSpec};
@@ -16,7 +16,7 @@ use super::units::DimUnits;
 /// An action dimension of a built-in system in its data units: name, box, and the data units of
 /// one model unit.
 struct DataDim {
-    name: &'static str,
+    name: String,
     low: f64,
     high: f64,
     scale: f64,
@@ -25,7 +25,7 @@ struct DataDim {
 impl DataDim {
     fn units(&self) -> DimUnits {
         DimUnits {
-            name: self.name.into(),
+            name: self.name.clone(),
             scale: self.scale,
             offset: 0.0,
         }
@@ -36,15 +36,24 @@ impl DataDim {
 /// car and cart-pole, degrees and watts for the turbine row; and its terminal region (data
 /// units).
 struct DataUnits {
-    /// Name and the data units of one model unit (the box is the benchmark's sampling box).
-    state: Vec<(&'static str, f64)>,
+    /// Name, the data units of one model unit and the data value of model value 0 (the box is
+    /// the benchmark's sampling box).
+    state: Vec<DimUnits>,
     action: Vec<DataDim>,
     region: Option<Region>,
 }
 
-fn dim(name: &'static str, low: f64, high: f64, scale: f64) -> DataDim {
+fn unit(name: &str, scale: f64) -> DimUnits {
+    DimUnits {
+        name: name.into(),
+        scale,
+        offset: 0.0,
+    }
+}
+
+fn dim(name: &str, low: f64, high: f64, scale: f64) -> DataDim {
     DataDim {
-        name,
+        name: name.into(),
         low,
         high,
         scale,
@@ -55,7 +64,10 @@ fn data_units(name: BenchmarkName) -> DataUnits {
     match name {
         // gymnasium's MountainCarContinuous-v0: velocity in its raw units (the model's is v/0.07).
         BenchmarkName::MountainCar => DataUnits {
-            state: vec![("position", 1.0), ("velocity", MountainCar::MAX_SPEED)],
+            state: vec![
+                unit("position", 1.0),
+                unit("velocity", MountainCar::MAX_SPEED),
+            ],
             action: vec![dim("force", -1.0, 1.0, 1.0)],
             region: Some(Region::Inside(vec![
                 DimBound {
@@ -74,10 +86,10 @@ fn data_units(name: BenchmarkName) -> DataUnits {
         // +10 N, 0 is −10 N).
         BenchmarkName::CartPole => DataUnits {
             state: vec![
-                ("x", 1.0),
-                ("x_dot", 1.0),
-                ("theta", 1.0),
-                ("theta_dot", 1.0),
+                unit("x", 1.0),
+                unit("x_dot", 1.0),
+                unit("theta", 1.0),
+                unit("theta_dot", 1.0),
             ],
             action: vec![dim(
                 "force",
@@ -102,9 +114,9 @@ fn data_units(name: BenchmarkName) -> DataUnits {
         // (the model's in 10 kW).
         BenchmarkName::WindFarm => DataUnits {
             state: vec![
-                ("yaw_up", TurbineRow::MAX_YAW_DEG),
-                ("yaw_down", TurbineRow::MAX_YAW_DEG),
-                ("power", TurbineRow::POWER_UNIT_W),
+                unit("yaw_up", TurbineRow::MAX_YAW_DEG),
+                unit("yaw_down", TurbineRow::MAX_YAW_DEG),
+                unit("power", TurbineRow::POWER_UNIT_W),
             ],
             action: vec![
                 dim("turn_up", -1.0, 1.0, 1.0),
@@ -112,6 +124,29 @@ fn data_units(name: BenchmarkName) -> DataUnits {
             ],
             region: None,
         },
+        // As the two-turbine row: yaws in degrees (the model's are yaw/45°), yaw changes in
+        // degrees, the total power in watts (the model's is the power above zero yaw in
+        // N × 5 kW); turbine 1 is upstream.
+        BenchmarkName::YawRow(n) => {
+            let row = YawRow::new(YawRowConfig::new(n.turbines()))
+                .expect("the target rows of 2 to 8 turbines are valid");
+            let k = n.controlled();
+            let mut state: Vec<DimUnits> = (1..=k)
+                .map(|i| unit(&format!("yaw_{i}"), YawRow::MAX_YAW_DEG))
+                .collect();
+            state.push(DimUnits {
+                name: "power".into(),
+                scale: row.power_unit_w(),
+                offset: row.power_offset_w(),
+            });
+            DataUnits {
+                state,
+                action: (1..=k)
+                    .map(|i| dim(&format!("turn_{i}"), -1.0, 1.0, 1.0))
+                    .collect(),
+                region: None,
+            }
+        }
     }
 }
 
@@ -141,30 +176,22 @@ impl ProblemSpec {
                 benchmark.name
             )));
         }
-        let state_units: Vec<DimUnits> = table
-            .state
-            .iter()
-            .map(|&(name, scale)| DimUnits {
-                name: name.into(),
-                scale,
-                offset: 0.0,
-            })
-            .collect();
+        let state_units: Vec<DimUnits> = table.state.clone();
         let action_units: Vec<DimUnits> = table.action.iter().map(DataDim::units).collect();
         // The state box is where the benchmark draws its transitions: the box to collect data in.
         let state = env_dims
             .iter()
-            .zip(&table.state)
             .zip(env.sampling_bounds())
             .zip(&state_units)
-            .map(|(((e, &(name, scale)), (lo, hi)), u)| StateDimSpec {
-                name: name.into(),
+            .map(|((e, (lo, hi)), u)| StateDimSpec {
+                name: u.name.clone(),
                 low: u.to_data_exact(lo),
                 high: u.to_data_exact(hi),
-                scale,
-                offset: 0.0,
+                scale: u.scale,
+                offset: u.offset,
                 model_input: e.model_input,
                 output: e.output,
+                periodic: false,
             })
             .collect();
         let action = ActionSpec {
@@ -172,7 +199,7 @@ impl ProblemSpec {
                 .action
                 .iter()
                 .map(|d| ActionDimSpec {
-                    name: d.name.into(),
+                    name: d.name.clone(),
                     low: d.low,
                     high: d.high,
                     scale: d.scale,
@@ -200,8 +227,12 @@ impl ProblemSpec {
                 RewardTerm {
                     dim: u.name.clone(),
                     goal: u.to_data_exact(goal),
-                    // A width converts without the offset (built-in offsets are 0).
-                    width: u.to_data_exact(sigma),
+                    // A width is a difference of values: it converts without the offset.
+                    width: DimUnits {
+                        offset: 0.0,
+                        ..u.clone()
+                    }
+                    .to_data_exact(sigma),
                 }
             })
             .collect();

@@ -2,7 +2,7 @@
 
 use envs::Termination;
 use faer::MatRef;
-use gprl::{GaussianStates, Problem, Reward, SupportDesign, SupportSet, TransitionModel};
+use gprl::{GaussianStates, Period, Problem, Reward, SupportDesign, SupportSet, TransitionModel};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -95,11 +95,10 @@ impl ValidProblem {
 
     /// The support states (drawing from `rng` for the Latin hypercubes).
     pub fn support_set<R: rand::Rng + ?Sized>(&self, rng: &mut R) -> Result<SupportSet> {
-        Ok(SupportSet::from_design(
-            &self.support_design,
-            &self.support_bounds,
-            rng,
-        )?)
+        Ok(
+            SupportSet::from_design(&self.support_design, &self.support_bounds, rng)?
+                .with_periods(self.layout.periods.clone())?,
+        )
     }
 
     /// Model fitting and policy iteration.
@@ -220,6 +219,21 @@ impl ProblemSpec {
             &units.state,
             self.state.iter().map(|d| (d.low, d.high)).collect(),
         );
+        // A periodic dimension's box is one period: [low, high) in data units.
+        let periods: Vec<Option<Period>> = if self.state.iter().any(|d| d.periodic) {
+            self.state
+                .iter()
+                .zip(&units.state)
+                .map(|(d, u)| {
+                    d.periodic
+                        .then(|| Period::new(u.to_model(d.low), (d.high - d.low) / u.scale))
+                        .transpose()
+                        .map_err(|e| invalid(format!("state {:?}: {e}", d.name)))
+                })
+                .collect::<Result<_>>()?
+        } else {
+            Vec::new()
+        };
         let layout = StateLayout {
             input_dims: self
                 .state
@@ -230,6 +244,7 @@ impl ProblemSpec {
                 .collect(),
             kinds: self.state.iter().map(|d| d.output).collect(),
             action_dim: self.action.dims.len(),
+            periods,
         };
         if self.action.grid.is_empty() {
             return Err(invalid("the action grid is empty".into()));
@@ -285,7 +300,9 @@ impl ProblemSpec {
             goal.push(units.state[d].to_model(t.goal));
             sigma.push(units.state[d].width_to_model(t.width));
         }
-        let reward = Reward::new(dims, goal, sigma).map_err(|e| invalid(e.to_string()))?;
+        let reward = Reward::new(dims, goal, sigma)
+            .and_then(|r| r.with_periods(&layout.periods))
+            .map_err(|e| invalid(e.to_string()))?;
         let region_of = |region: &Region| -> Result<TerminalRegion> {
             let (inside, list) = match region {
                 Region::Inside(l) => (true, l),
@@ -342,6 +359,13 @@ impl ProblemSpec {
                 }
                 for (&(lo, hi), d) in b.iter().zip(&self.state) {
                     check_box("support box of", &d.name, lo, hi)?;
+                    if d.periodic && (lo < d.low || hi > d.high) {
+                        return Err(invalid(format!(
+                            "the support box of the periodic dimension {:?}, [{lo}, {hi}], \
+                             leaves its period [{}, {})",
+                            d.name, d.low, d.high
+                        )));
+                    }
                 }
                 to_box(&units.state, b.clone())
             }
@@ -365,11 +389,32 @@ impl ProblemSpec {
             support_design: self.support.design.clone(),
             support_bounds,
         };
+        // The sizes before the draw: a support set or an action grid too large for memory is
+        // refused by its bytes, not found out by an allocation.
+        crate::size::check_planning(
+            self.support.design.points(),
+            problem.actions.len(),
+            0,
+            problem.state_dim(),
+        )?;
         // The support set as a run draws it (its first draws), so that the value GP's settings
-        // are checked against the states they will see.
-        let support_set = problem
-            .support_set(&mut ChaCha8Rng::seed_from_u64(0))
-            .map_err(|e| invalid(format!("the support: {e}")))?;
+        // are checked against the states they will see. A maximin design's first candidate
+        // stands in for it: the same box and size, without the O(candidates × N²) search.
+        let check_design = match &self.support.design {
+            SupportDesign::MaximinLatinHypercube { points, candidates } => {
+                gprl::check_maximin(*points, *candidates)
+                    .map_err(|e| invalid(format!("the support: {e}")))?;
+                SupportDesign::LatinHypercube { points: *points }
+            }
+            other => other.clone(),
+        };
+        let support_set = SupportSet::from_design(
+            &check_design,
+            &problem.support_bounds,
+            &mut ChaCha8Rng::seed_from_u64(0),
+        )
+        .and_then(|s| s.with_periods(problem.layout.periods.clone()))
+        .map_err(|e| invalid(format!("the support: {e}")))?;
         let shape = Shape {
             state: problem.state_dim(),
             action: problem.action_dim(),

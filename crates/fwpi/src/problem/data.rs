@@ -3,6 +3,7 @@
 use std::path::Path;
 
 use envs::Transition;
+use gprl::OutputKind;
 
 use crate::error::{FwpiError, Result};
 
@@ -19,7 +20,12 @@ pub struct FleetTransitions {
     pub batches: Vec<Vec<Transition>>,
     /// Transitions whose state or action has an entry outside the spec's box (kept, and worth a
     /// warning: the box is where data are meant to be collected; next states may leave it).
+    /// A periodic dimension is never outside: it is taken into its period.
     pub outside_box: usize,
+    /// State dimensions whose change is modelled, not declared periodic, whose value jumps by nearly the width of their
+    /// box (at least 3/4 of it) in some transitions, with the number of such transitions: the
+    /// mark of an angle recorded wrapped, whose model the jumps break.
+    pub wrap_jumps: Vec<(String, usize)>,
 }
 
 /// One member's states, actions and next states, row by row.
@@ -69,6 +75,30 @@ fn data_error(
 }
 
 impl FleetTransitions {
+    /// What is worth a warning about the data (none on data collected as the spec says): the
+    /// transitions outside the spec's box, and dimensions that look like undeclared angles.
+    pub fn warnings(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        if self.outside_box > 0 {
+            out.push(format!(
+                "{}: {} of {} transitions start from a state or take an action outside the \
+                 spec's box (they are used; the box is where data are meant to be collected)",
+                self.source,
+                self.outside_box,
+                self.batches.iter().map(Vec::len).sum::<usize>()
+            ));
+        }
+        for (name, count) in &self.wrap_jumps {
+            out.push(format!(
+                "{}: in {count} transitions state {name:?} jumps by nearly the width of its box: \
+                 if it is an angle recorded wrapped, declare it periodic (\"periodic\": true, \
+                 the box one period) so that its change is taken the short way round",
+                self.source
+            ));
+        }
+        out
+    }
+
     /// The index of member `name`, which must have at least two transitions (the target's model
     /// needs them).
     pub fn target(&self, name: &str) -> Result<usize> {
@@ -103,6 +133,21 @@ impl FleetTransitions {
     pub fn read_csv(path: &Path, problem: &ValidProblem) -> Result<Self> {
         let source = path.display().to_string();
         let file = std::fs::File::open(path).map_err(|e| FwpiError::io(path, e))?;
+        if let Ok(meta) = file.metadata()
+            && meta.is_file()
+            && meta.len() > crate::MAX_DATA_BYTES
+        {
+            return Err(data_error(
+                &source,
+                None,
+                None,
+                format!(
+                    "{} bytes, more than the {} a data file may have (fwpi::MAX_DATA_BYTES)",
+                    meta.len(),
+                    crate::MAX_DATA_BYTES
+                ),
+            ));
+        }
         Self::from_reader(std::io::BufReader::new(file), &source, problem)
     }
 
@@ -116,6 +161,9 @@ impl FleetTransitions {
             let line = e.position().map(|p| p.line());
             data_error(source, line, None, csv_message(&e))
         };
+        // Bounded: a parser that buffers a record never holds more than a row can need.
+        let reader =
+            crate::bounded::Bounded::new(reader, crate::MAX_DATA_BYTES, crate::MAX_LINE_BYTES);
         let mut csv = csv::ReaderBuilder::new()
             .has_headers(true)
             .trim(csv::Trim::All)
@@ -157,6 +205,8 @@ impl FleetTransitions {
             .collect::<Result<Vec<_>>>()?;
         let (ns, na) = (spec.state.len(), spec.action.dims.len());
         let mut members: Vec<String> = Vec::new();
+        // Member name → index: one lookup per row, whatever the number of members.
+        let mut index: std::collections::HashMap<String, usize> = Default::default();
         let mut rows: Vec<MemberColumns> = Vec::new();
         for record in csv.records() {
             let record = record.map_err(csv_error)?;
@@ -176,7 +226,16 @@ impl FleetTransitions {
                 .map(|(&i, name)| {
                     let text = record.get(i).unwrap_or("");
                     match text.parse::<f64>() {
-                        Ok(v) if v.is_finite() => Ok(v),
+                        Ok(v) if v.is_finite() && v.abs() <= MAX_DATA_VALUE => Ok(v),
+                        Ok(v) if v.is_finite() => Err(data_error(
+                            source,
+                            line,
+                            Some(name),
+                            format!(
+                                "{v:e} is too large for a GP fit (its square overflows): at most \
+                                 {MAX_DATA_VALUE:e} in magnitude"
+                            ),
+                        )),
                         Ok(_) => Err(data_error(
                             source,
                             line,
@@ -195,11 +254,12 @@ impl FleetTransitions {
             let (state, rest) = values.split_at(ns);
             let (action, next) = rest.split_at(na);
             let (state, action, next) = (state.to_vec(), action.to_vec(), next.to_vec());
-            let m = match members.iter().position(|x| x == member) {
-                Some(m) => m,
+            let m = match index.get(member) {
+                Some(&m) => m,
                 None => {
                     members.push(member.to_string());
                     rows.push(Default::default());
+                    index.insert(member.to_string(), members.len() - 1);
                     members.len() - 1
                 }
             };
@@ -223,10 +283,15 @@ impl FleetTransitions {
         let units = problem.units();
         let spec = problem.spec();
         let mut outside_box = 0;
+        let layout = problem.layout();
+        let mut jumps = vec![0usize; spec.state.len()];
+        let columns = needed_columns(problem);
         let mut names = Vec::with_capacity(members.len());
         let mut batches = Vec::with_capacity(members.len());
+        // A set: one lookup per member, whatever their number.
+        let mut seen = std::collections::HashSet::with_capacity(members.len());
         for m in members {
-            if names.iter().any(|n| n == m.name) {
+            if !seen.insert(m.name) {
                 return Err(data_error(
                     source,
                     None,
@@ -265,17 +330,44 @@ impl FleetTransitions {
                         format!("member {:?}, transition {k}: {e}", m.name),
                     )
                 };
+                let values = s.iter().chain(a.iter()).chain(n.iter());
+                if let Some((v, column)) =
+                    (values.zip(&columns)).find(|(v, _)| v.is_finite() && v.abs() > MAX_DATA_VALUE)
+                {
+                    return Err(data_error(
+                        source,
+                        None,
+                        Some(column),
+                        format!(
+                            "member {:?}, transition {k}: {v:e} is too large for a GP fit (its \
+                             square overflows): at most {MAX_DATA_VALUE:e} in magnitude",
+                            m.name
+                        ),
+                    ));
+                }
                 let outside = s
                     .iter()
                     .zip(&spec.state)
-                    .any(|(v, d)| *v < d.low || *v > d.high)
+                    .any(|(v, d)| !d.periodic && (*v < d.low || *v > d.high))
                     || a.iter()
                         .zip(&spec.action.dims)
                         .any(|(v, d)| *v < d.low || *v > d.high);
+                if s.len() == spec.state.len() && n.len() == spec.state.len() {
+                    for (e, d) in spec.state.iter().enumerate() {
+                        let delta = d.output == OutputKind::Delta;
+                        if delta && !d.periodic && (n[e] - s[e]).abs() >= 0.75 * (d.high - d.low) {
+                            jumps[e] += 1;
+                        }
+                    }
+                }
+                let mut state = units.state_to_model(s).map_err(at)?;
+                let mut next_state = units.state_to_model(n).map_err(at)?;
+                layout.wrap(&mut state);
+                layout.wrap(&mut next_state);
                 batch.push(Transition {
-                    state: units.state_to_model(s).map_err(at)?,
+                    state,
                     action: units.action_to_model(a).map_err(at)?,
-                    next_state: units.state_to_model(n).map_err(at)?,
+                    next_state,
                 });
                 outside_box += usize::from(outside);
             }
@@ -287,9 +379,20 @@ impl FleetTransitions {
             members: names,
             batches,
             outside_box,
+            wrap_jumps: spec
+                .state
+                .iter()
+                .zip(jumps)
+                .filter(|&(_, count)| count > 0)
+                .map(|(d, count)| (d.name.clone(), count))
+                .collect(),
         })
     }
 }
+
+/// Larger data values are refused with their line and column: squared in a kernel or a
+/// likelihood they overflow, and the fit would fail without saying which row caused it.
+const MAX_DATA_VALUE: f64 = 1e100;
 
 /// The column of a state dimension's next value: `next_<name>`.
 pub(crate) fn next_column(name: &str) -> String {

@@ -43,6 +43,10 @@ pub fn simulate_fleet(
     }
     let fleet = benchmark.fleet()?;
     let problem = ProblemSpec::builtin(name, Planner::Stable)?.check()?;
+    crate::size::check_samples(
+        &fleet.samples,
+        2 * problem.state_dim() + problem.action_dim(),
+    )?;
     let units = problem.units();
     let to_data = |values: &[f64], dims: &[super::DimUnits]| -> Vec<f64> {
         values

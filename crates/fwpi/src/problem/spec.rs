@@ -65,6 +65,13 @@ pub struct StateDimSpec {
     /// (`absolute`).
     #[serde(default = "delta")]
     pub output: OutputKind,
+    /// Whether the dimension is periodic (an angle) with the period `high − low`: its values
+    /// are taken modulo the period into [low, high), the models see it as (cos θ, sin θ) and
+    /// predict its change the short way round, and the reward and the value GP wrap around.
+    /// Data may record it wrapped or unwrapped: the agent is the same. Needs the stable
+    /// planner (held value-GP hyperparameters).
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub periodic: bool,
 }
 
 /// The action dimensions and the discrete grid the planner chooses from.
@@ -163,6 +170,10 @@ fn one() -> f64 {
 
 fn yes() -> bool {
     true
+}
+
+fn is_false(b: &bool) -> bool {
+    !*b
 }
 
 fn delta() -> OutputKind {

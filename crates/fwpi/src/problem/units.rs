@@ -145,7 +145,8 @@ fn convert(
                 Ok(u)
             } else {
                 Err(FwpiError::Invalid(format!(
-                    "{what} entry {:?} is {v}: every entry must be a finite number",
+                    "{what} entry {:?} is {v:e}, {u:e} in model units: every entry must be a \
+                     finite number in both",
                     d.name
                 )))
             }

@@ -59,7 +59,7 @@ pub fn member_labels(m: usize) -> Vec<String> {
 /// The metric's axis label of an experiment: its first benchmark's, or "metric" for an
 /// experiment that is not a built-in one.
 pub fn experiment_metric_label(name: &str) -> String {
-    Experiment::all()
+    Experiment::catalogue()
         .iter()
         .find(|e| e.name == name)
         .and_then(|e| e.cases.first())

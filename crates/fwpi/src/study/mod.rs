@@ -37,10 +37,10 @@ pub use format::{fixed2, num, opt_num, pct, plain};
 pub use labels::{
     base_name, dim_name, experiment_metric_label, level_label, member_labels, output_dim_names,
 };
-pub use record::{RunKey, RunRecord, RunSpec, config_hash};
+pub use record::{NUMERICS_VERSION, RunKey, RunRecord, RunSpec, computation_hash, config_hash};
 pub use store::{
     Failure, Invocation, Loaded, Study, StudyLock, StudyWriter, load_records, load_study,
-    recorded_keys, run_files, shard_file_name,
+    recorded_runs, run_files, shard_file_name,
 };
 pub use summary::{
     CaseSummary, ExperimentSummary, Nesting, Summary, TARGET_ORDER, TargetStats, summarise,

@@ -6,7 +6,7 @@
 //! beside `OUT/study.json`. Reading merges them: a run key seen twice keeps its first record,
 //! `runs.jsonl` first, then the shards in name order.
 
-use std::collections::{BTreeMap, HashSet};
+use std::collections::{BTreeMap, HashMap, HashSet};
 use std::fs::OpenOptions;
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
@@ -149,11 +149,14 @@ pub struct Failure {
     pub error: String,
 }
 
-/// Reads every `OUT/*/runs*.jsonl` (known experiments first, in [`Experiment::all`] order, then
+/// Reads every `OUT/*/runs*.jsonl` (known experiments first, in [`Experiment::catalogue`] order, then
 /// other directories by name), deduplicating by run key (first occurrence wins).
 pub fn load_records(out: &Path) -> Result<Loaded> {
     let entries = std::fs::read_dir(out).map_err(|e| FwpiError::io(out, e))?;
-    let known: Vec<String> = Experiment::all().into_iter().map(|e| e.name).collect();
+    let known: Vec<String> = Experiment::catalogue()
+        .into_iter()
+        .map(|e| e.name)
+        .collect();
     let mut dirs: Vec<PathBuf> = entries
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| p.is_dir())
@@ -207,22 +210,22 @@ pub fn load_records(out: &Path) -> Result<Loaded> {
     Ok(loaded)
 }
 
-/// The keys of the runs recorded in every `runs*.jsonl` of an experiment directory, and the
-/// lines that did not parse ("file:line: error"; a line cut short by an interruption: its run
-/// is redone).
-pub fn recorded_keys(dir: &Path) -> Result<(HashSet<RunKey>, Vec<String>)> {
-    let mut keys = HashSet::new();
+/// The runs recorded in every `runs*.jsonl` of an experiment directory, by key (the first
+/// record of a key), and the lines that did not parse ("file:line: error"; a line cut short by an
+/// interruption: its run is redone).
+pub fn recorded_runs(dir: &Path) -> Result<(HashMap<RunKey, RunRecord>, Vec<String>)> {
+    let mut runs = HashMap::new();
     let mut unreadable = Vec::new();
     for path in run_files(dir) {
         read_runs(
             &path,
             |r| {
-                keys.insert(r.key());
+                runs.entry(r.key()).or_insert(r);
             },
             &mut unreadable,
         )?;
     }
-    Ok((keys, unreadable))
+    Ok((runs, unreadable))
 }
 
 /// Hands every record of the runs file `path` to `record`, in file order; a line that does not
@@ -291,26 +294,46 @@ impl StudyWriter {
     }
 
     /// Locks the study (this shard of it) for this process, until the returned guard is dropped
-    /// or the process ends (an operating-system lock: a killed run leaves no stale lock behind).
+    /// or the process ends (operating-system locks: a killed run leaves no stale lock behind).
     /// A second invocation on the same directory and shard is refused ([`FwpiError::Busy`])
-    /// instead of computing every run a second time; the shards of one study lock separately and
-    /// run side by side.
+    /// instead of computing every run a second time. The shards of one study run side by side:
+    /// each holds the directory's lock shared and its shard's exclusively, while an unsharded
+    /// invocation holds the directory's exclusively, so it and a shard never run on one
+    /// directory at once.
     pub fn lock(&self) -> Result<StudyLock> {
         std::fs::create_dir_all(&self.out).map_err(|e| FwpiError::io(&self.out, e))?;
-        let path = self
-            .out
-            .join(shard_file_name(".reproduce", "lock", self.shard));
-        let file = OpenOptions::new()
-            .create(true)
-            .truncate(false)
-            .write(true)
-            .open(&path)
-            .map_err(|e| FwpiError::io(&path, e))?;
-        match file.try_lock() {
-            Ok(()) => Ok(StudyLock { _file: file }),
-            Err(std::fs::TryLockError::WouldBlock) => Err(FwpiError::Busy { path }),
-            Err(std::fs::TryLockError::Error(e)) => Err(FwpiError::io(&path, e)),
+        let open = |path: &Path| {
+            OpenOptions::new()
+                .create(true)
+                .truncate(false)
+                .write(true)
+                .open(path)
+                .map_err(|e| FwpiError::io(path, e))
+        };
+        let busy = |path: PathBuf, e: std::fs::TryLockError| match e {
+            std::fs::TryLockError::WouldBlock => FwpiError::Busy { path },
+            std::fs::TryLockError::Error(e) => FwpiError::io(&path, e),
+        };
+        let directory = self.out.join(shard_file_name(".reproduce", "lock", None));
+        let whole = open(&directory)?;
+        let mut files = Vec::new();
+        match self.shard {
+            None => {
+                whole.try_lock().map_err(|e| busy(directory, e))?;
+                files.push(whole);
+            }
+            Some(_) => {
+                whole.try_lock_shared().map_err(|e| busy(directory, e))?;
+                files.push(whole);
+                let path = self
+                    .out
+                    .join(shard_file_name(".reproduce", "lock", self.shard));
+                let shard = open(&path)?;
+                shard.try_lock().map_err(|e| busy(path, e))?;
+                files.push(shard);
+            }
         }
+        Ok(StudyLock { _files: files })
     }
 
     /// The study file this invocation records itself in.
@@ -318,10 +341,13 @@ impl StudyWriter {
         self.out.join(shard_file_name("study", "json", self.shard))
     }
 
-    /// Creates the directory of `experiment` and returns the keys already recorded there (by any
-    /// invocation or shard) with the unreadable lines met. An interrupted write can leave the last
+    /// Creates the directory of `experiment` and returns the runs already recorded there (by any
+    /// invocation or shard), by key, with the unreadable lines met. An interrupted write can leave the last
     /// line without its newline: one is added, so that the next record is not glued to it.
-    pub fn open_experiment(&self, experiment: &str) -> Result<(HashSet<RunKey>, Vec<String>)> {
+    pub fn open_experiment(
+        &self,
+        experiment: &str,
+    ) -> Result<(HashMap<RunKey, RunRecord>, Vec<String>)> {
         let dir = self.out.join(experiment);
         std::fs::create_dir_all(&dir).map_err(|e| FwpiError::io(&dir, e))?;
         let runs = self.runs_file(experiment);
@@ -332,7 +358,7 @@ impl StudyWriter {
         {
             append_line(&runs, "")?;
         }
-        recorded_keys(&dir)
+        recorded_runs(&dir)
     }
 
     /// Appends `record` to its experiment's runs file.
@@ -374,14 +400,14 @@ impl StudyWriter {
         study.invocations.push(invocation.clone());
         let text = serde_json::to_string_pretty(&study)
             .map_err(|source| FwpiError::json(&path, source))?;
-        write_atomically(&path, &text)
+        crate::write_atomic(&path, text.as_bytes())
     }
 }
 
 /// Holds a study's lock ([`StudyWriter::lock`]) while it lives.
 #[derive(Debug)]
 pub struct StudyLock {
-    _file: std::fs::File,
+    _files: Vec<std::fs::File>,
 }
 
 fn append_line(path: &Path, line: &str) -> Result<()> {
@@ -394,17 +420,6 @@ fn append_line(path: &Path, line: &str) -> Result<()> {
     f.write_all(format!("{line}\n").as_bytes())
         .and_then(|_| f.flush())
         .map_err(|e| FwpiError::io(path, e))
-}
-
-/// Writes `text` to a temporary file beside `path`, then renames it over `path`.
-fn write_atomically(path: &Path, text: &str) -> Result<()> {
-    let name = path
-        .file_name()
-        .and_then(|n| n.to_str())
-        .unwrap_or("study.json");
-    let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
-    std::fs::write(&tmp, text).map_err(|e| FwpiError::io(&tmp, e))?;
-    std::fs::rename(&tmp, path).map_err(|e| FwpiError::io(path, e))
 }
 
 #[cfg(test)]

@@ -1,5 +1,7 @@
 //! Runs grouped by experiment, case and target type, with their statistics (`summary.json`).
 
+use std::collections::{BTreeSet, HashMap};
+
 use serde::Serialize;
 use serde_json::{Map, Value, json};
 
@@ -54,6 +56,12 @@ pub struct TargetStats {
     pub mean_policy_iteration_seconds: f64,
     /// Total wall seconds of the runs.
     pub total_seconds: f64,
+    /// Records copied from another experiment's run of the same computation (`computed_by`):
+    /// computed once, for that experiment.
+    pub shared_runs: usize,
+    /// Wall seconds of the runs computed for this experiment (the copies' time is their
+    /// computing experiment's).
+    pub computed_seconds: f64,
     /// Mean policy-iteration iterations.
     pub mean_iterations: f64,
     /// Fraction of runs whose policy iteration converged.
@@ -87,6 +95,9 @@ pub struct TargetStats {
     /// The finite metrics, in seed order (for the figures).
     #[serde(skip)]
     pub metrics: Vec<f64>,
+    /// The runs' wall seconds, in seed order (for the figures).
+    #[serde(skip)]
+    pub seconds: Vec<f64>,
 }
 
 impl TargetStats {
@@ -140,6 +151,12 @@ impl TargetStats {
                 .sum::<f64>()
                 / n,
             total_seconds,
+            shared_runs: records.iter().filter(|r| r.computed_by.is_some()).count(),
+            computed_seconds: records
+                .iter()
+                .filter(|r| r.computed_by.is_none())
+                .map(|r| r.seconds)
+                .sum(),
             mean_iterations: records.iter().map(|r| r.iterations as f64).sum::<f64>() / n,
             converged_rate: rate(records, |r| r.converged),
             contraction_violated_rate: rate(records, |r| r.contraction_violated),
@@ -156,6 +173,7 @@ impl TargetStats {
             best_value_mean_variance: best.map(|r| r.value_mean_variance),
             non_finite_metrics: records.len() - metrics.len(),
             metrics,
+            seconds: records.iter().map(|r| r.seconds).collect(),
         }
     }
 
@@ -207,7 +225,7 @@ impl CaseSummary {
 pub struct ExperimentSummary {
     /// Name.
     pub name: String,
-    /// One-line description ([`Experiment::all`]), if the experiment is a known one.
+    /// One-line description ([`Experiment::catalogue`]), if the experiment is a known one.
     pub description: Option<String>,
     /// Keying of the cases.
     pub nesting: Nesting,
@@ -237,7 +255,7 @@ impl ExperimentSummary {
 /// Everything the report is made of.
 #[derive(Debug, Clone)]
 pub struct Summary {
-    /// Experiments with records, known ones in [`Experiment::all`] order, then others by name.
+    /// Experiments with records, known ones in [`Experiment::catalogue`] order, then others by name.
     pub experiments: Vec<ExperimentSummary>,
     /// Total wall seconds of the study (study.json).
     pub wall_seconds: Option<f64>,
@@ -296,7 +314,7 @@ impl Summary {
 
 /// Groups `records` by experiment, case and target type and computes the statistics.
 pub fn summarise(records: &[RunRecord], study: Option<&Study>) -> Summary {
-    let all = Experiment::all();
+    let all = Experiment::catalogue();
     let mut names: Vec<String> = Vec::new();
     for r in records {
         if !names.contains(&r.experiment) {
@@ -326,22 +344,44 @@ pub fn summarise(records: &[RunRecord], study: Option<&Study>) -> Summary {
                     recs.iter().any(|r| r.benchmark != recs[0].benchmark),
                 ),
             };
+            // Cases that share a benchmark and level (other settings) are told apart by their
+            // index in the experiment.
+            let mut cases_at: HashMap<(BenchmarkName, Option<u64>), BTreeSet<usize>> =
+                HashMap::new();
+            for r in &recs {
+                cases_at
+                    .entry((r.benchmark, r.level.map(f64::to_bits)))
+                    .or_default()
+                    .insert(r.case);
+            }
+            let split = cases_at.values().any(|c| c.len() > 1);
             let nesting = match (levels, benchmarks, def) {
                 (true, true, _) => Nesting::BenchmarkLevel,
                 (true, false, _) => Nesting::Level,
                 (false, true, _) => Nesting::Benchmark,
                 (false, false, Some(d)) if d.cases.len() > 1 => Nesting::Benchmark,
+                (false, false, _) if split => Nesting::Benchmark,
                 (false, false, _) => Nesting::Flat,
             };
             let level_key = |l: Option<f64>| l.map_or("none".into(), level_label);
+            let shared = |r: &RunRecord| {
+                cases_at
+                    .get(&(r.benchmark, r.level.map(f64::to_bits)))
+                    .is_some_and(|c| c.len() > 1)
+            };
             let key_of = |r: &RunRecord| -> Option<String> {
-                match nesting {
+                let key = match nesting {
                     Nesting::Flat => None,
                     Nesting::Level => Some(level_key(r.level)),
                     Nesting::Benchmark => Some(r.benchmark.to_string()),
                     Nesting::BenchmarkLevel => {
                         Some(format!("{} {}", r.benchmark, level_key(r.level)))
                     }
+                };
+                if shared(r) {
+                    key.map(|k| format!("{k} #{}", r.case))
+                } else {
+                    key
                 }
             };
             // Cases in order of appearance, then sorted as the experiment defines them.
@@ -353,16 +393,20 @@ pub fn summarise(records: &[RunRecord], study: Option<&Study>) -> Summary {
                 }
             }
             let case_order = |k: &Option<String>, r: &RunRecord| -> (usize, f64, String) {
-                let defined = def.and_then(|d| {
-                    d.cases.iter().position(|c| match nesting {
-                        Nesting::Flat => true,
-                        Nesting::Level => c.level.map(level_label) == *k,
-                        Nesting::Benchmark => Some(c.benchmark.name.to_string()) == *k,
-                        Nesting::BenchmarkLevel => {
-                            Some(format!("{} {}", c.benchmark.name, level_key(c.level))) == *k
-                        }
+                let defined = if shared(r) {
+                    Some(r.case)
+                } else {
+                    def.and_then(|d| {
+                        d.cases.iter().position(|c| match nesting {
+                            Nesting::Flat => true,
+                            Nesting::Level => c.level.map(level_label) == *k,
+                            Nesting::Benchmark => Some(c.benchmark.name.to_string()) == *k,
+                            Nesting::BenchmarkLevel => {
+                                Some(format!("{} {}", c.benchmark.name, level_key(c.level))) == *k
+                            }
+                        })
                     })
-                });
+                };
                 (
                     defined.unwrap_or(usize::MAX),
                     r.level.unwrap_or(0.0),

@@ -16,7 +16,7 @@ pub fn evaluation_system(
     actions: &[usize],
     absorbing: &[bool],
     absorbing_value: f64,
-) -> (Mat<f64>, Vec<f64>) {
+) -> Result<(Mat<f64>, Vec<f64>)> {
     let n = table.points();
     let mut w_sel = Mat::<f64>::zeros(n, n);
     let mut r_sel = vec![0.0; n];
@@ -39,36 +39,11 @@ pub fn evaluation_system(
         p.as_mut(),
         faer::Accum::Replace,
         w_sel.as_ref(),
-        value_gp.k_inv(),
+        value_gp.k_inv()?,
         1.0,
         faer::Par::Seq,
     );
-    (p, r_sel)
-}
-
-/// P (M's rows of the chosen actions) and r; absorbing states get a zero row and r = value.
-pub fn evaluation_system_held(
-    table: &TransitionTable,
-    propagator: MatRef<'_, f64>,
-    actions: &[usize],
-    absorbing: &[bool],
-    absorbing_value: f64,
-) -> (Mat<f64>, Vec<f64>) {
-    let n = table.points();
-    let mut p = Mat::<f64>::zeros(n, n);
-    let mut r_sel = vec![0.0; n];
-    for i in 0..n {
-        if absorbing[i] {
-            r_sel[i] = absorbing_value;
-            continue;
-        }
-        let r = table.row(i, actions[i]);
-        for j in 0..n {
-            p[(i, j)] = propagator[(r, j)];
-        }
-        r_sel[i] = table.reward[r];
-    }
-    (p, r_sel)
+    Ok((p, r_sel))
 }
 
 /// Solves (I − γP) v = r by LU with partial pivoting (faer).

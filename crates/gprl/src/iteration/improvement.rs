@@ -1,7 +1,6 @@
 //! Policy improvement: the greedy action of every support state,
 //! a*_i = argmax_a r(μ_ia, σ²_ia) + γ W(μ_ia, σ²_ia)ᵀ K_inv v (the first action wins ties).
 
-use faer::{Mat, MatRef};
 use gp_core::internal::dot;
 
 use crate::error::{GprlError, Result};
@@ -11,7 +10,7 @@ use super::transition_table::TransitionTable;
 
 /// The first action with the largest r_ia + `future`(row i·A + a) per support state (ties to the
 /// first; absorbing states get action 0, which is never used); a non-finite Q is an error.
-fn greedy_by(
+pub(crate) fn greedy_by(
     table: &TransitionTable,
     absorbing: &[bool],
     mut future: impl FnMut(usize) -> f64,
@@ -56,26 +55,4 @@ pub fn greedy_actions(
         table.kernel_row(value_gp, r, &mut scratch, &mut row);
         gamma * dot(&row, beta)
     })
-}
-
-/// The greedy action per support state from the propagator M ([`TransitionTable::propagator`]):
-/// argmax_a r_ia + γ (M v)_ia (first action wins ties; absorbing states get action 0).
-pub fn greedy_actions_held(
-    table: &TransitionTable,
-    propagator: MatRef<'_, f64>,
-    values: &[f64],
-    gamma: f64,
-    absorbing: &[bool],
-) -> Result<Vec<usize>> {
-    let mut mv = Mat::<f64>::zeros(propagator.nrows(), 1);
-    let v = MatRef::from_column_major_slice(values, values.len(), 1);
-    faer::linalg::matmul::matmul(
-        mv.as_mut(),
-        faer::Accum::Replace,
-        propagator,
-        v,
-        1.0,
-        faer::Par::Seq,
-    );
-    greedy_by(table, absorbing, |r| gamma * mv[(r, 0)])
 }

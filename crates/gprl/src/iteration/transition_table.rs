@@ -91,33 +91,6 @@ impl TransitionTable {
         }
         value_gp.expected_kernel_row(&scratch.0, &scratch.1, out);
     }
-
-    /// M = W_all K_inv: row i·A + a is W(μ_ia, σ²_ia)ᵀ K_inv, so that Q = r + γ M v and P is M's
-    /// rows of the chosen actions. Formed once per run when the value GP's hyperparameters are
-    /// held.
-    pub fn propagator(&self, value_gp: &ValueGp) -> Mat<f64> {
-        let n = self.points();
-        let rows = self.mean.nrows();
-        let mut w = Mat::<f64>::zeros(rows, n);
-        let mut row = vec![0.0; n];
-        let mut scratch = (vec![0.0; self.dims], vec![0.0; self.dims]);
-        for r in 0..rows {
-            self.kernel_row(value_gp, r, &mut scratch, &mut row);
-            for (j, &x) in row.iter().enumerate() {
-                w[(r, j)] = x;
-            }
-        }
-        let mut m = Mat::<f64>::zeros(rows, n);
-        faer::linalg::matmul::matmul(
-            m.as_mut(),
-            faer::Accum::Replace,
-            w.as_ref(),
-            value_gp.k_inv(),
-            1.0,
-            faer::Par::Seq,
-        );
-        m
-    }
 }
 
 /// Checks a batch prediction of `rows` state–action pairs (row r is state r / na, action r % na).

@@ -1,0 +1,176 @@
+//! Sparse transition fits (`learn.model.approximation`): predictions close to the exact fits',
+//! agents that keep the posterior over the inducing inputs instead of the data, and settings
+//! refused where a sparse fit cannot honour them.
+
+use fwpi::{
+    Agent, Approximation, BenchmarkName, FleetTransitions, MemberRows, ModelConfig, Planner,
+    ProblemSpec, SavedAgent, TargetType, ValidProblem, fit_dimension, learn_from_data,
+    simulate_fleet,
+};
+use gp_core::SparseMethod;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+fn problem(approximation: Option<Approximation>) -> ValidProblem {
+    let mut spec = ProblemSpec::builtin(BenchmarkName::MountainCar, Planner::Stable).unwrap();
+    spec.learn.model.learn_noise = true;
+    spec.learn.model.approximation = approximation;
+    spec.check().unwrap()
+}
+
+fn data(problem: &ValidProblem, samples: Vec<usize>, seed: u64) -> FleetTransitions {
+    let fleet = simulate_fleet(BenchmarkName::MountainCar, Some(samples), seed).unwrap();
+    let rows: Vec<MemberRows> = fleet
+        .iter()
+        .map(|(name, s, a, n)| MemberRows {
+            name,
+            states: s,
+            actions: a,
+            next_states: n,
+        })
+        .collect();
+    FleetTransitions::from_rows("mountain-car", &rows, problem).unwrap()
+}
+
+/// The root mean square error of each output dimension's predicted mean on the target's
+/// transitions of `held_out`.
+fn rmse(
+    models: &[fwpi::DimModel],
+    problem: &ValidProblem,
+    held_out: &FleetTransitions,
+) -> Vec<f64> {
+    let layout = problem.layout();
+    models
+        .iter()
+        .enumerate()
+        .map(|(e, m)| {
+            let (x, y) = layout.training_set(&held_out.batches[0], e).unwrap();
+            let p = m.predict(x.as_ref()).unwrap();
+            let sum: f64 = y
+                .iter()
+                .enumerate()
+                .map(|(i, v)| (p.mean[i] - v).powi(2))
+                .sum();
+            (sum / y.len() as f64).sqrt()
+        })
+        .collect()
+}
+
+fn fit_all(
+    problem: &ValidProblem,
+    data: &FleetTransitions,
+    target_type: TargetType,
+) -> Vec<fwpi::DimModel> {
+    let config: &ModelConfig = &problem.learn().model;
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    (0..problem.state_dim())
+        .map(|e| {
+            fit_dimension(
+                &data.batches,
+                problem.layout(),
+                e,
+                0,
+                target_type,
+                config,
+                &mut rng,
+            )
+            .unwrap()
+        })
+        .collect()
+}
+
+#[test]
+fn sparse_fits_predict_as_well_as_the_exact_ones() {
+    let exact = problem(None);
+    let sparse = problem(Some(Approximation {
+        inducing: 200,
+        method: SparseMethod::Vfe,
+        optimise_inducing: false,
+    }));
+    let train = data(&exact, vec![30, 200, 200], 1);
+    let held_out = data(&exact, vec![300, 1, 1], 9);
+    for target_type in [TargetType::Fleet, TargetType::Single] {
+        let e = rmse(&fit_all(&exact, &train, target_type), &exact, &held_out);
+        let models = fit_all(&sparse, &train, target_type);
+        assert!(
+            models
+                .iter()
+                .all(|m| matches!(m, fwpi::DimModel::Sparse(_)))
+        );
+        let s = rmse(&models, &sparse, &held_out);
+        for (d, (x, y)) in e.iter().zip(&s).enumerate() {
+            assert!(
+                *y <= 1.2 * x + 1e-6,
+                "{target_type} dimension {d}: held-out RMSE sparse {y:e}, exact {x:e}"
+            );
+        }
+        if target_type == TargetType::Single {
+            // 200 inducing inputs for the target's 30 rows are its rows: the exact GP.
+            for (x, y) in e.iter().zip(&s) {
+                assert!(
+                    (x - y).abs() <= 1e-5 * x,
+                    "single: sparse {y:e}, exact {x:e}"
+                );
+            }
+        }
+        if target_type == TargetType::Fleet {
+            let c = models[0].correlation().unwrap();
+            assert_eq!((c.nrows(), c.ncols()), (3, 3));
+            assert!((c[(0, 0)] - 1.0).abs() < 1e-12);
+        }
+    }
+}
+
+#[test]
+fn a_sparse_agent_keeps_its_posterior_not_its_data() {
+    let sparse = problem(Some(Approximation {
+        inducing: 30,
+        method: SparseMethod::Fitc,
+        optimise_inducing: false,
+    }));
+    let train = data(&sparse, vec![20, 200, 200], 3);
+    let agent = learn_from_data(&sparse, &train, "target", TargetType::Fleet, 4).unwrap();
+    let saved = agent.to_saved().unwrap();
+    let text = serde_json::to_string(&saved).unwrap();
+    let value: serde_json::Value = serde_json::from_str(&text).unwrap();
+    for m in value["models"].as_array().unwrap() {
+        assert_eq!(m["kind"], "sparse", "{m}");
+        assert!(m.get("members").is_none() && m.get("x").is_none());
+    }
+    let loaded = Agent::from_saved(serde_json::from_str::<SavedAgent>(&text).unwrap()).unwrap();
+    for k in 0..20 {
+        let state = [-1.0 + 0.07 * k as f64, -0.06 + 0.006 * k as f64];
+        assert_eq!(
+            agent.act_on_observation(&state).unwrap(),
+            loaded.act_on_observation(&state).unwrap()
+        );
+    }
+}
+
+#[test]
+fn settings_a_sparse_fit_cannot_honour_are_refused() {
+    let mut spec = ProblemSpec::builtin(BenchmarkName::MountainCar, Planner::Stable).unwrap();
+    spec.learn.model.approximation = Some(Approximation {
+        inducing: 0,
+        method: SparseMethod::Vfe,
+        optimise_inducing: false,
+    });
+    assert!(spec.check().unwrap_err().to_string().contains("inducing"));
+    spec.learn.model.approximation = Some(Approximation {
+        inducing: 10,
+        method: SparseMethod::Vfe,
+        optimise_inducing: false,
+    });
+    spec.learn.model.standardise_outputs = true;
+    assert!(
+        spec.check()
+            .unwrap_err()
+            .to_string()
+            .contains("standardise")
+    );
+    spec.learn.model.standardise_outputs = false;
+    let problem = spec.check().unwrap();
+    let train = data(&problem, vec![10, 20, 20], 5);
+    let e = learn_from_data(&problem, &train, "target", TargetType::Icm, 0).unwrap_err();
+    assert!(e.to_string().contains("icm"), "{e}");
+}
