@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# The Python package's tests: a virtual environment with numpy, gymnasium, FLORIS and pytest from the
-# package registry, the extension built into the package's source tree, then pytest against the
-# Rust binaries.
+# The Python package's tests: a virtual environment with numpy, gymnasium, FLORIS, pytest and
+# hypothesis from the package registry, the extension built into the package's source tree, then
+# pytest against the Rust binaries.
 # Usage: scripts/python-tests.sh [VENV_DIR]   (default .venv-ci; python3 must be 3.9 or newer)
 #
 # The extension, `fwpi` and `xtask` are built by one cargo invocation that selects the whole
@@ -21,7 +21,7 @@ if [ ! -x "$venv/bin/python" ]; then
 fi
 venv="$(cd "$venv" && pwd)"
 "$venv/bin/python" -m pip install --quiet --upgrade pip
-"$venv/bin/python" -m pip install --quiet numpy gymnasium "floris>=4.7,<5" pytest
+"$venv/bin/python" -m pip install --quiet numpy gymnasium "floris>=4.7,<5" pytest hypothesis
 
 PYO3_PYTHON="$venv/bin/python" PYO3_BUILD_EXTENSION_MODULE=1 \
     cargo build --quiet --workspace --lib --bins --tests

@@ -15,7 +15,7 @@
 //! its optimum, and the VFE bound at the exact optimum's parameters (the gap the approximation
 //! leaves at equal parameters). Prints a table and writes OUT/bench/large_data.csv.
 
-use std::io::Write;
+use std::fmt::Write;
 use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
@@ -317,11 +317,14 @@ pub fn large_data(out: &Path, opts: &LargeDataOptions) -> Result<()> {
     let dir = out.join("bench");
     std::fs::create_dir_all(&dir)?;
     let path = dir.join("large_data.csv");
-    let mut csv = std::fs::File::create(&path)?;
+    // The whole file is rewritten (atomically) after each row: a long run leaves every row
+    // measured so far, and a reader never sees half a row.
+    let mut csv = String::new();
     writeln!(
         csv,
         "kind,n,m,eval_seconds,fit_seconds,fit_evaluations,peak_mb,bound_fitted,rmse_sparse,exact_fit_seconds,rmse_exact,exact_lml,bound_at_exact,gap_relative"
     )?;
+    fwpi::write_atomic(&path, csv.as_bytes())?;
     println!(
         "{:<7} {:>9} {:>4} {:>9} {:>9} {:>6} {:>9} {:>11} {:>11} {:>9} {:>11} {:>12} {:>12} {:>10}",
         "kind",
@@ -385,7 +388,7 @@ pub fn large_data(out: &Path, opts: &LargeDataOptions) -> Result<()> {
                 o(row.bound_at_exact),
                 o(row.gap()),
             )?;
-            csv.flush()?;
+            fwpi::write_atomic(&path, csv.as_bytes())?;
         }
     }
     println!("wrote {}", path.display());

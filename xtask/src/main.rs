@@ -214,8 +214,9 @@ enum EnvCommand {
     /// θ̇) in metres, m/s, radians and rad/s (gymnasium's observation); action −1 or +1 (a force of
     /// ∓10 N, gymnasium's actions 0 and 1). wind-farm: state (upstream yaw/45°, downstream
     /// yaw/45°, row power/10 kW), yaws in [−1, 1]; action (Δ upstream, Δ downstream) in degrees
-    /// from {−1, 0, 1}². A state outside the environment's state box is refused, as is a step
-    /// whose result is not finite.
+    /// from {−1, 0, 1}². A bad line (not UTF-8, not a request, a state outside the environment's
+    /// state box, a step whose result is not finite) is answered with {"error": "line N: …"} and
+    /// the next line is read.
     Step {
         /// mountain-car, cart-pole or wind-farm.
         name: String,

@@ -156,17 +156,30 @@ fn env_step_runs_the_true_dynamics() {
     assert_eq!(lines[1]["terminal"], true);
     let (ok, _, _) = xtask(&["env", "step", "cart-pole", "--member", "7"], input);
     assert!(!ok, "member 7 of cart-pole does not exist");
-    // A state outside the state box (here a raw 1e308) is refused with its units named, not
-    // answered with nulls.
+    // A state outside the state box (here a raw 1e308) is answered with an error naming its
+    // line and units, not with nulls, and the next line is still answered.
     let (ok, out, err) = xtask(
         &["env", "step", "mountain-car"],
-        "{\"state\": [1e308, 0.0], \"action\": [0.0]}\n",
+        "{\"state\": [1e308, 0.0], \"action\": [0.0]}\nnot json\n{\"state\": [-0.5, 0.0], \"action\": [1.0]}\n",
     );
-    assert!(!ok && !out.contains("null"), "{out}");
+    assert!(ok, "{err}");
+    let lines: Vec<Value> = out
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 3, "{out}");
+    let first = lines[0]["error"].as_str().unwrap();
     assert!(
-        err.contains("outside mountain-car's state box") && !err.contains("panicked"),
-        "{err}"
+        first.starts_with("line 1: ") && first.contains("outside mountain-car's state box"),
+        "{first}"
     );
+    assert!(
+        lines[1]["error"]
+            .as_str()
+            .unwrap()
+            .starts_with("line 2: invalid JSON input")
+    );
+    assert!(lines[2]["next_state"].is_array());
 }
 
 #[test]

@@ -98,7 +98,7 @@ pub use fleet::{
     mountain_car_fleet, mountain_car_sensitivity_fleet, sample_batch, wind_farm_fleet,
     yaw_row_fleet,
 };
-pub use json_lines::{StepRequest, StepResponse, step_json_lines};
+pub use json_lines::{StepRequest, StepResponse, read_line_bounded, step_json_lines};
 pub use mountain_car::MountainCar;
 pub use turbine_row::{TurbineRow, TurbineRowConfig, YawSetting};
 pub use wake::{

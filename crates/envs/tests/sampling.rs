@@ -211,42 +211,65 @@ fn json_lines_driver() {
             .unwrap()
     );
 
-    // Errors name the line.
-    let err = |fleet: &str, member: usize, input: &str| {
-        envs::step_json_lines(fleet, member, input.as_bytes(), Vec::new()).unwrap_err()
+    // A bad line is answered with an error naming it, and the exchange goes on.
+    let errors = |fleet: &str, member: usize, input: &str| -> Vec<Option<String>> {
+        let mut out = Vec::new();
+        envs::step_json_lines(fleet, member, input.as_bytes(), &mut out).unwrap();
+        String::from_utf8(out)
+            .unwrap()
+            .lines()
+            .map(|l| {
+                let v: serde_json::Value = serde_json::from_str(l).unwrap();
+                v.get("error").map(|e| e.as_str().unwrap().to_string())
+            })
+            .collect()
     };
     let ok = "{\"state\": [-0.5, 0.0], \"action\": [1.0]}\n";
-    assert!(matches!(
-        err("mountain-car", 0, &format!("{ok}not json\n")),
-        EnvError::Json { line: 2, .. }
-    ));
-    assert!(matches!(
-        err("mountain-car", 0, "{\"state\": [1], \"actions\": [1]}"),
-        EnvError::Json { line: 1, .. }
-    ));
-    match err(
+    let got = errors("mountain-car", 0, &format!("{ok}not json\n{ok}"));
+    assert_eq!(got.len(), 3);
+    assert!(got[0].is_none() && got[2].is_none());
+    assert!(
+        got[1]
+            .as_ref()
+            .unwrap()
+            .starts_with("line 2: invalid JSON input")
+    );
+    let got = errors("mountain-car", 0, "{\"state\": [1], \"actions\": [1]}");
+    assert!(
+        got[0]
+            .as_ref()
+            .unwrap()
+            .starts_with("line 1: invalid JSON input")
+    );
+    let got = errors(
         "mountain-car",
         0,
         &format!("{ok}{ok}{{\"state\": [0.1], \"action\": [1]}}"),
-    ) {
-        EnvError::Line { line: 3, source } => {
-            assert!(matches!(*source, EnvError::StateDimension { .. }))
-        }
-        e => panic!("unexpected {e}"),
-    }
+    );
+    assert_eq!(
+        got[2].as_deref(),
+        Some("line 3: state has dimension 1, mountain-car expects 2")
+    );
+    let got = errors("cart-pole", 0, "{\"state\":[0,0,0,0],\"action\":[0.5]}");
+    assert!(
+        got[0]
+            .as_ref()
+            .unwrap()
+            .starts_with("line 1: action [0.5] is not in")
+    );
+    // An unknown fleet or member ends the driver before any line.
+    let err = |fleet: &str, member: usize| {
+        envs::step_json_lines(fleet, member, ok.as_bytes(), Vec::new()).unwrap_err()
+    };
     assert!(matches!(
-        err("cart-pole", 0, "{\"state\":[0,0,0,0],\"action\":[0.5]}"),
-        EnvError::Line { .. }
-    ));
-    assert!(matches!(
-        err("wind-farm", 8, ok),
+        err("wind-farm", 8),
         EnvError::MemberOutOfRange {
             member: 8,
             members: 8,
             ..
         }
     ));
-    assert!(matches!(err("acrobot", 0, ok), EnvError::UnknownFleet(_)));
+    assert!(matches!(err("acrobot", 0), EnvError::UnknownFleet(_)));
 }
 
 fn in_bounds(state: &[f64], bounds: &[(f64, f64)]) -> bool {

@@ -1,7 +1,7 @@
 //! The JSON-lines protocol of `fwpi act`: one request `{"state": [...]}` per line in, one
 //! answer per line out, so that a program in any language can drive an agent.
 
-use std::io::{BufRead, Read, Write};
+use std::io::{BufRead, Write};
 
 use serde::{Deserialize, Serialize};
 
@@ -21,46 +21,6 @@ struct Answer<'a> {
 /// Longer request lines are answered with an error (and skipped to their end) instead of being
 /// held in memory: a state of a thousand numbers takes under 30 kB.
 pub const MAX_REQUEST_BYTES: u64 = 1 << 20;
-
-/// One line of `input` without its newline into `line`: `Ok(None)` at the end of the input,
-/// `Ok(Some(false))` for a line longer than [`MAX_REQUEST_BYTES`] (its rest is read and dropped).
-fn next_line(input: &mut impl BufRead, line: &mut Vec<u8>) -> std::io::Result<Option<bool>> {
-    line.clear();
-    let n = input
-        .by_ref()
-        .take(MAX_REQUEST_BYTES + 1)
-        .read_until(b'\n', line)?;
-    if n == 0 {
-        return Ok(None);
-    }
-    if line.last() == Some(&b'\n') {
-        line.pop();
-        return Ok(Some(true));
-    }
-    if (line.len() as u64) <= MAX_REQUEST_BYTES {
-        // The last line, without a newline.
-        return Ok(Some(true));
-    }
-    // Drop the rest of the long line, chunk by chunk.
-    loop {
-        let buf = input.fill_buf()?;
-        if buf.is_empty() {
-            break;
-        }
-        match buf.iter().position(|&b| b == b'\n') {
-            Some(i) => {
-                input.consume(i + 1);
-                break;
-            }
-            None => {
-                let n = buf.len();
-                input.consume(n);
-            }
-        }
-    }
-    line.clear();
-    Ok(Some(false))
-}
 
 /// The answer to one request line.
 fn answer(agent: &Agent, number: usize, bytes: &[u8], whole: bool) -> String {
@@ -95,7 +55,7 @@ pub fn act_json_lines(
 ) -> std::io::Result<()> {
     let mut line = Vec::new();
     let mut number = 0;
-    while let Some(whole) = next_line(&mut input, &mut line)? {
+    while let Some(whole) = envs::read_line_bounded(&mut input, &mut line, MAX_REQUEST_BYTES)? {
         number += 1;
         if whole && line.iter().all(u8::is_ascii_whitespace) {
             continue;
@@ -105,23 +65,4 @@ pub fn act_json_lines(
         output.flush()?;
     }
     Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn long_lines_are_cut_and_the_next_line_is_read() {
-        let mut text = vec![b'x'; (MAX_REQUEST_BYTES + 10) as usize];
-        text.extend_from_slice(b"\nnext\nlast");
-        let mut input = text.as_slice();
-        let mut line = Vec::new();
-        assert_eq!(next_line(&mut input, &mut line).unwrap(), Some(false));
-        assert_eq!(next_line(&mut input, &mut line).unwrap(), Some(true));
-        assert_eq!(line, b"next");
-        assert_eq!(next_line(&mut input, &mut line).unwrap(), Some(true));
-        assert_eq!(line, b"last");
-        assert_eq!(next_line(&mut input, &mut line).unwrap(), None);
-    }
 }

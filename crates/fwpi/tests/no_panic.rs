@@ -154,8 +154,18 @@ proptest! {
         let line = serde_json::json!({"state": state, "action": action}).to_string() + "\n";
         let mut out = Vec::new();
         if fwpi::envs::step_json_lines(env, member, line.as_bytes(), &mut out).is_ok() {
+            // One answer: an error naming line 1, or a next state of finite numbers.
             let text = String::from_utf8(out).unwrap();
-            prop_assert!(!text.contains("null"), "{text}");
+            prop_assert_eq!(text.lines().count(), 1, "{}", text);
+            let answer: serde_json::Value = serde_json::from_str(text.trim_end()).unwrap();
+            match answer.get("error") {
+                Some(e) => prop_assert!(e.as_str().unwrap().starts_with("line 1: "), "{}", e),
+                None => prop_assert!(answer["next_state"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .all(|v| v.as_f64().is_some_and(f64::is_finite)), "{}", text),
+            }
         }
     }
 }
