@@ -16,10 +16,14 @@ pub struct DataArgs {
     /// The problem spec (JSON, as `fwpi spec` prints it).
     #[arg(long)]
     pub spec: PathBuf,
-    /// The member to learn for (a value of the data's member column).
+    /// The member to learn for (a value of the data's member column); for `learn`, `all`
+    /// learns one agent per member, each its own target.
     #[arg(long)]
     pub target: String,
 }
+
+/// The `--target` of `learn` that means every member.
+pub const ALL_MEMBERS: &str = "all";
 
 /// The problem, the data and the target's index, checked in that order; nothing is written
 /// before all three are valid.
@@ -32,17 +36,27 @@ pub struct Inputs {
 impl DataArgs {
     /// The spec (changed by `edit` before it is checked), then the data, then the target.
     pub fn load(&self, edit: impl FnOnce(&mut ProblemSpec)) -> Result<Inputs> {
-        let problem = load_problem(&self.spec, edit)?;
-        let data = FleetTransitions::read_csv(&self.data, &problem)?;
+        let (problem, data) = self.load_fleet(edit)?;
         let target = data.target(&self.target)?;
-        for warning in data.warnings() {
-            note(format_args!("warning: {warning}"));
-        }
         Ok(Inputs {
             problem,
             data,
             target,
         })
+    }
+
+    /// The spec (changed by `edit`) and the data, for a command that learns for every member;
+    /// the data's warnings are printed.
+    pub fn load_fleet(
+        &self,
+        edit: impl FnOnce(&mut ProblemSpec),
+    ) -> Result<(ValidProblem, FleetTransitions)> {
+        let problem = load_problem(&self.spec, edit)?;
+        let data = FleetTransitions::read_csv(&self.data, &problem)?;
+        for warning in data.warnings() {
+            note(format_args!("warning: {warning}"));
+        }
+        Ok((problem, data))
     }
 }
 

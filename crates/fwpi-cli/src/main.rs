@@ -90,7 +90,8 @@ enum Command {
         /// number (model units) to hold.
         #[arg(long, default_value = "spec")]
         noise: common::NoiseArg,
-        /// Where to write the agent (JSON).
+        /// Where to write the agent (JSON); with `--target all`, a directory (made if missing)
+        /// that receives one agent file per member, OUT/MEMBER.json.
         #[arg(long)]
         out: PathBuf,
     },

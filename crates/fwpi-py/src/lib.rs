@@ -522,29 +522,57 @@ fn problem(spec: &str) -> PyResult<fwpi::ValidProblem> {
     guarded(|| spec.check())
 }
 
-/// Algorithm 1 on a CSV file in the command line's format.
+/// Algorithm 1 on a CSV file in the command line's format, for `target` or (None) every member.
 #[pyfunction]
 #[pyo3(signature = (path, spec, target, target_type="fleet", seed=None))]
 fn learn_csv(
     py: Python<'_>,
     path: PathBuf,
     spec: &str,
-    target: &str,
+    target: Option<&str>,
     target_type: &str,
     seed: Option<Bound<'_, PyAny>>,
-) -> PyResult<Agent> {
+) -> PyResult<Vec<(String, Agent)>> {
     let seed = seed_arg("seed", seed.as_ref())?;
     let target_type = parse::<TargetType>("target_type", target_type)?;
     let problem = problem(spec)?;
-    let (agent, warnings) = py.detach(|| {
+    learn_on(py, &problem, target, target_type, seed, |problem| {
+        FleetTransitions::read_csv(&path, problem)
+    })
+}
+
+/// Algorithm 1 on the data `read` gives: for the member `target`, or with `None` for every
+/// member, each its own target ([`fwpi::learn_fleet`], in parallel). The agents with their
+/// members' names, in the data's order; the data's warnings become Python warnings.
+fn learn_on(
+    py: Python<'_>,
+    problem: &fwpi::ValidProblem,
+    target: Option<&str>,
+    target_type: TargetType,
+    seed: u64,
+    read: impl FnOnce(&fwpi::ValidProblem) -> fwpi::Result<FleetTransitions> + Send,
+) -> PyResult<Vec<(String, Agent)>> {
+    let (agents, warnings) = py.detach(|| {
         guarded(|| {
-            let data = FleetTransitions::read_csv(&path, &problem)?;
-            let agent = learn_from_data(&problem, &data, target, target_type, seed)?;
-            Ok((agent, data.warnings()))
+            let data = read(problem)?;
+            let agents = match target {
+                Some(target) => vec![(
+                    target.to_string(),
+                    learn_from_data(problem, &data, target, target_type, seed)?,
+                )],
+                None => {
+                    let learned = fwpi::learn_fleet(problem, &data, target_type, seed, |_, _| {});
+                    (data.members.iter().cloned())
+                        .zip(learned)
+                        .map(|(m, agent)| agent.map(|a| (m, a)))
+                        .collect::<fwpi::Result<Vec<_>>>()?
+                }
+            };
+            Ok((agents, data.warnings()))
         })
     })?;
     warn_all(py, &warnings)?;
-    Ok(Agent(agent))
+    Ok(agents.into_iter().map(|(m, a)| (m, Agent(a))).collect())
 }
 
 /// The data's warnings ([`FleetTransitions::warnings`]) as Python `UserWarning`s, as the command
@@ -559,7 +587,8 @@ fn warn_all(py: Python<'_>, warnings: &[String]) -> PyResult<()> {
     Ok(())
 }
 
-/// Algorithm 1 on arrays: per member a name and (states, actions, next states) in data units.
+/// Algorithm 1 on arrays, for `target` or (None) every member: per member a name and (states,
+/// actions, next states) in data units.
 #[pyfunction]
 #[pyo3(signature = (names, states, actions, next_states, spec, target, target_type="fleet", seed=None))]
 #[allow(clippy::too_many_arguments)]
@@ -570,10 +599,10 @@ fn learn_arrays(
     actions: Vec<PyReadonlyArray2<'_, f64>>,
     next_states: Vec<PyReadonlyArray2<'_, f64>>,
     spec: &str,
-    target: &str,
+    target: Option<&str>,
     target_type: &str,
     seed: Option<Bound<'_, PyAny>>,
-) -> PyResult<Agent> {
+) -> PyResult<Vec<(String, Agent)>> {
     let seed = seed_arg("seed", seed.as_ref())?;
     let target_type = parse::<TargetType>("target_type", target_type)?;
     let problem = problem(spec)?;
@@ -593,16 +622,9 @@ fn learn_arrays(
             rows(&format!("{name}: next states"), &next_states[k])?,
         ));
     }
-    let (agent, warnings) = py.detach(|| {
-        guarded(|| {
-            let data =
-                FleetTransitions::from_rows("data", &MemberRows::zip(&names, &columns), &problem)?;
-            let agent = learn_from_data(&problem, &data, target, target_type, seed)?;
-            Ok((agent, data.warnings()))
-        })
-    })?;
-    warn_all(py, &warnings)?;
-    Ok(Agent(agent))
+    learn_on(py, &problem, target, target_type, seed, |problem| {
+        FleetTransitions::from_rows("data", &MemberRows::zip(&names, &columns), problem)
+    })
 }
 
 /// Transitions of a built-in fleet's simulators in data units: per member (name, states,

@@ -40,6 +40,7 @@ mod agent;
 mod bounded;
 mod error;
 mod experiment;
+mod fleet_wide;
 mod model;
 mod names;
 mod planner;
@@ -61,6 +62,7 @@ pub use experiment::{
     Benchmark, Case, Experiment, FleetSpec, RunOutput, StageSeconds, SupportSpec, ValidExperiment,
     run, value_grid, yaw_row_optimum,
 };
+pub use fleet_wide::learn_fleet;
 pub use model::{
     Approximation, DimModel, ModelConfig, SavedModel, SharedModel, SparseModel, StateLayout,
     TargetType, TrueDynamics, fit_dimension, transition_model,

@@ -33,7 +33,7 @@ import numpy as np
 from ._fwpi import Agent, FleetGP
 from . import _fwpi
 
-__all__ = ["Agent", "FleetGP", "learn", "simulate", "spec"]
+__all__ = ["Agent", "FleetGP", "learn", "learn_fleet", "simulate", "spec"]
 
 
 def spec(name: str, planner: str = "stable") -> dict:
@@ -98,6 +98,27 @@ def learn(data: Data, spec: Union[Mapping, str, os.PathLike], target: str,
     format. ``spec`` is a dict (``fwpi.spec(...)``, edited) or a spec file's path. Random draws
     come from ``seed`` as in ``fwpi learn``, so both give the same agent on the same data.
     """
+    if not isinstance(target, str):
+        raise TypeError("target: expected a member's name (a str)")
+    return _learn(data, spec, target, target_type, seed)[0][1]
+
+
+def learn_fleet(data: Data, spec: Union[Mapping, str, os.PathLike], target_type: str = "fleet",
+                seed: int = 0) -> dict:
+    """Every member its own target: ``{member: Agent}``, one agent per member of ``data``, each
+    learned as ``learn(data, spec, member, target_type, seed)`` would learn it (the same numbers),
+    in parallel over the members (as ``fwpi learn --target all``).
+
+    >>> import fwpi
+    >>> data = fwpi.simulate("mountain-car", samples=[10, 10, 10])
+    >>> agents = fwpi.learn_fleet(data, fwpi.spec("mountain-car"))
+    >>> sorted(agents) == sorted(data)
+    True
+    """
+    return dict(_learn(data, spec, None, target_type, seed))
+
+
+def _learn(data: Data, spec, target, target_type: str, seed: int) -> list:
     text = _spec_text(spec)
     if isinstance(data, (str, os.PathLike)):
         return _fwpi.learn_csv(os.fspath(data), text, target, target_type, seed)

@@ -1,0 +1,153 @@
+//! `fwpi learn --target all`: one agent file per member, each the agent `--target MEMBER`
+//! learns (timings aside), and the outputs checked before the work.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn fwpi(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_fwpi"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("fwpi-every-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// A small fleet's CSV (members `target`, `source-a`, `source-b`) and the mountain-car spec.
+fn inputs(dir: &Path) -> (String, String) {
+    let data = dir.join("fleet.csv");
+    let spec = dir.join("spec.json");
+    let path = |p: &Path| p.to_str().unwrap().to_string();
+    let out = fwpi(&[
+        "simulate",
+        "mountain-car",
+        "--samples",
+        "12,12,12",
+        "--out",
+        &path(&data),
+    ]);
+    assert!(out.status.success());
+    let out = fwpi(&["spec", "mountain-car"]);
+    std::fs::write(&spec, out.stdout).unwrap();
+    (path(&data), path(&spec))
+}
+
+/// An agent file without its timings (`timings`, and each policy-iteration record's
+/// `seconds`: the only parts that depend on the clock).
+fn agent_without_timings(path: &Path) -> serde_json::Value {
+    fn strip(v: &mut serde_json::Value) {
+        match v {
+            serde_json::Value::Object(map) => {
+                map.remove("timings");
+                map.remove("seconds");
+                map.values_mut().for_each(strip);
+            }
+            serde_json::Value::Array(items) => items.iter_mut().for_each(strip),
+            _ => {}
+        }
+    }
+    let mut agent = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    strip(&mut agent);
+    agent
+}
+
+#[test]
+fn every_member_gets_the_agent_of_its_own_run() {
+    let dir = scratch("agents");
+    let (data, spec) = inputs(&dir);
+    let agents = dir.join("agents");
+    let out = fwpi(&[
+        "learn",
+        "--data",
+        &data,
+        "--spec",
+        &spec,
+        "--target",
+        "all",
+        "--out",
+        agents.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8(out.stderr).unwrap();
+    assert!(out.status.success(), "{stderr}");
+    assert!(stderr.contains("[3/3]"), "progress per member: {stderr}");
+    let mut files: Vec<String> = std::fs::read_dir(&agents)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    files.sort();
+    assert_eq!(files, ["source-a.json", "source-b.json", "target.json"]);
+    for member in ["target", "source-b"] {
+        let one = dir.join(format!("{member}-alone.json"));
+        let out = fwpi(&[
+            "learn",
+            "--data",
+            &data,
+            "--spec",
+            &spec,
+            "--target",
+            member,
+            "--out",
+            one.to_str().unwrap(),
+        ]);
+        assert!(out.status.success());
+        assert_eq!(
+            agent_without_timings(&agents.join(format!("{member}.json"))),
+            agent_without_timings(&one),
+            "{member}"
+        );
+    }
+}
+
+#[test]
+fn an_out_that_is_a_file_or_member_names_that_are_not_file_names_are_refused() {
+    let dir = scratch("refused");
+    let (data, spec) = inputs(&dir);
+    let file = dir.join("agent.json");
+    std::fs::write(&file, "{}").unwrap();
+    let out = fwpi(&[
+        "learn",
+        "--data",
+        &data,
+        "--spec",
+        &spec,
+        "--target",
+        "all",
+        "--out",
+        file.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8(out.stderr).unwrap();
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("--out is a directory"), "{stderr}");
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), "{}");
+
+    let text = std::fs::read_to_string(&data).unwrap();
+    let renamed = dir.join("renamed.csv");
+    std::fs::write(&renamed, text.replace("source-a,", "../escape,")).unwrap();
+    let agents = dir.join("agents");
+    let out = fwpi(&[
+        "learn",
+        "--data",
+        renamed.to_str().unwrap(),
+        "--spec",
+        &spec,
+        "--target",
+        "all",
+        "--out",
+        agents.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8(out.stderr).unwrap();
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("\"../escape\" cannot name an agent file"),
+        "{stderr}"
+    );
+    assert!(
+        !agents.exists(),
+        "nothing is made before the names are checked"
+    );
+}
