@@ -33,6 +33,7 @@ macro_rules! note {
 
 pub mod bench;
 pub mod cluster;
+pub mod fleet_wide;
 pub mod gp;
 pub mod large_data;
 pub mod plot;

@@ -7,7 +7,7 @@ use std::time::Duration;
 
 use clap::{Parser, Subcommand};
 
-use xtask::{bench, cluster, gp, large_data, report, reproduce, run_stages};
+use xtask::{bench, cluster, fleet_wide, gp, large_data, report, reproduce, run_stages};
 
 // GP fits allocate and free large matrices in tight loops; mimalloc is measured ~30% faster
 // than glibc's allocator on them (the value-GP likelihood at 200 support points).
@@ -155,6 +155,26 @@ enum BenchCommand {
         /// Only run types whose benchmark name contains this (e.g. mountain-car).
         #[arg(long)]
         only: Option<String>,
+    },
+    /// Every member of a large fleet of mountain cars its own target (`fwpi learn --target
+    /// all`): the wall time of all agents, fleet and single models, and each agent's success in
+    /// its own car.
+    FleetWide {
+        /// Output directory (the CSV goes to OUT/bench/fleet_wide.csv).
+        #[arg(long, default_value = "results")]
+        out: PathBuf,
+        /// Fleet members.
+        #[arg(long, default_value_t = 100)]
+        members: usize,
+        /// Transitions per member.
+        #[arg(long, default_value_t = 20)]
+        samples: usize,
+        /// Engine powers uniform within ± this fraction of the target's.
+        #[arg(long, default_value_t = 0.2)]
+        spread: f64,
+        /// Seed of the powers, data, learning and start states.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
     },
     /// The sparse GPs (single and fleet, D = 3, mountain-car transitions) for N = 10³ … MAX:
     /// seconds per bound + gradient, fit seconds, peak memory, held-out RMSE and the gap to the
@@ -392,6 +412,24 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 fit_iters,
                 exact_max,
                 kinds,
+            },
+        ),
+        Command::Bench {
+            command:
+                BenchCommand::FleetWide {
+                    out,
+                    members,
+                    samples,
+                    spread,
+                    seed,
+                },
+        } => fleet_wide::fleet_wide(
+            &out,
+            &fleet_wide::FleetWideOptions {
+                members,
+                samples,
+                spread,
+                seed,
             },
         ),
         Command::Env {

@@ -20,6 +20,45 @@ pub struct DataArgs {
     /// learns one agent per member, each its own target.
     #[arg(long)]
     pub target: String,
+    /// Fit sparse GPs with M inducing inputs (shared by the members, chosen by seeded
+    /// k-means++), for long logs: O(N·M²) instead of O(N³) (the spec's
+    /// learn.model.approximation; default: the spec's, exact GPs in the built-in specs).
+    #[arg(long, value_name = "M")]
+    pub inducing: Option<usize>,
+    /// The sparse approximation with --inducing: vfe (a lower bound on the evidence, the
+    /// default) or fitc.
+    #[arg(
+        long,
+        value_name = "METHOD",
+        default_value = "vfe",
+        requires = "inducing"
+    )]
+    pub sparse_method: SparseMethodArg,
+}
+
+/// `--sparse-method`.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum SparseMethodArg {
+    /// The collapsed variational bound (Titsias 2009).
+    Vfe,
+    /// The fully independent training conditional (Snelson & Ghahramani 2006).
+    Fitc,
+}
+
+impl DataArgs {
+    /// The command line's change to the spec's model settings: `--inducing`.
+    fn apply_sparse(&self, spec: &mut ProblemSpec) {
+        if let Some(inducing) = self.inducing {
+            spec.learn.model.approximation = Some(fwpi::Approximation {
+                inducing,
+                method: match self.sparse_method {
+                    SparseMethodArg::Vfe => fwpi::gp_core::SparseMethod::Vfe,
+                    SparseMethodArg::Fitc => fwpi::gp_core::SparseMethod::Fitc,
+                },
+                optimise_inducing: false,
+            });
+        }
+    }
 }
 
 /// The `--target` of `learn` that means every member.
@@ -51,7 +90,10 @@ impl DataArgs {
         &self,
         edit: impl FnOnce(&mut ProblemSpec),
     ) -> Result<(ValidProblem, FleetTransitions)> {
-        let problem = load_problem(&self.spec, edit)?;
+        let problem = load_problem(&self.spec, |spec| {
+            self.apply_sparse(spec);
+            edit(spec)
+        })?;
         let data = FleetTransitions::read_csv(&self.data, &problem)?;
         for warning in data.warnings() {
             note(format_args!("warning: {warning}"));

@@ -247,8 +247,11 @@ struct FleetGp {
 #[pymethods]
 impl FleetGp {
     /// Evidence maximisation: the noise variance learned when `noise` is None, held otherwise.
+    /// With `inducing=m`, a sparse GP (fleet, single, joint) with m inducing inputs shared by
+    /// the members: `sparse_method` "vfe" (a lower bound on the evidence) or "fitc", the
+    /// inducing inputs chosen by seeded k-means++ and optimised when `optimise_inducing`.
     #[staticmethod]
-    #[pyo3(signature = (xs, ys, target=None, model="fleet", noise=None, restarts=None, seed=None, solver="block"))]
+    #[pyo3(signature = (xs, ys, target=None, model="fleet", noise=None, restarts=None, seed=None, solver="block", inducing=None, sparse_method="vfe", optimise_inducing=false))]
     #[allow(clippy::too_many_arguments)]
     fn fit(
         py: Python<'_>,
@@ -260,10 +263,36 @@ impl FleetGp {
         restarts: Option<Bound<'_, PyAny>>,
         seed: Option<Bound<'_, PyAny>>,
         solver: &str,
+        inducing: Option<Bound<'_, PyAny>>,
+        sparse_method: &str,
+        optimise_inducing: bool,
     ) -> PyResult<Self> {
         let target = usize_arg("target", target.as_ref(), 0)?;
         let restarts = usize_arg("restarts", restarts.as_ref(), 0)?;
         let seed = seed_arg("seed", seed.as_ref())?;
+        let approximation = match inducing {
+            None => None,
+            Some(m) => Some(fwpi::Approximation {
+                inducing: match usize_arg("inducing", Some(&m), 0)? {
+                    0 => {
+                        return Err(PyValueError::new_err(
+                            "inducing: at least 1 inducing input (or None for an exact GP)",
+                        ));
+                    }
+                    m => m,
+                },
+                method: match sparse_method {
+                    "vfe" => fwpi::gp_core::SparseMethod::Vfe,
+                    "fitc" => fwpi::gp_core::SparseMethod::Fitc,
+                    other => {
+                        return Err(PyValueError::new_err(format!(
+                            "sparse_method: {other:?}: expected \"vfe\" or \"fitc\""
+                        )));
+                    }
+                },
+                optimise_inducing,
+            }),
+        };
         if let Some(v) = noise
             && !(v.is_finite() && v >= 0.0)
         {
@@ -277,7 +306,12 @@ impl FleetGp {
         let fitted = py.detach(|| {
             guarded(|| {
                 let mut rng = ChaCha8Rng::seed_from_u64(seed);
-                fit_regression(data, target, kind, noise, restarts, solver, &mut rng)
+                match approximation {
+                    None => fit_regression(data, target, kind, noise, restarts, solver, &mut rng),
+                    Some(a) => fwpi::fit_regression_sparse(
+                        data, target, kind, noise, restarts, a, &mut rng,
+                    ),
+                }
             })
         })?;
         Ok(Self {
@@ -406,6 +440,15 @@ impl FleetGp {
     #[getter]
     fn jitter(&self) -> f64 {
         self.model.jitter()
+    }
+
+    /// The number of inducing inputs of a sparse fit (None for an exact GP).
+    #[getter]
+    fn inducing(&self) -> Option<usize> {
+        match &self.model {
+            DimModel::Sparse(m) => Some(m.posterior.inducing().nrows()),
+            _ => None,
+        }
     }
 
     /// fleet, icm, single or joint.

@@ -96,3 +96,29 @@ def test_bad_input_raises_value_error():
         fwpi.FleetGP.evaluate([x], [y], {"lengthscales": [1.0]}, 0.1, model="single")
     with pytest.raises(ValueError, match="variance"):
         fwpi.FleetGP.evaluate([x], [y], {"lengthscales": [1.0], "variance": 1.0}, -1.0, model="single")
+
+
+def test_sparse_fits_predict_like_the_exact_fit_and_say_so():
+    rng = np.random.default_rng(4)
+    xs = [rng.uniform(0, 5, (n, 1)) for n in (8, 150, 150)]
+    ys = [np.sin(xs[0][:, 0]), 1.1 * np.sin(xs[1][:, 0]), np.cos(xs[2][:, 0])]
+    exact = fwpi.FleetGP.fit(xs, ys, model="fleet", noise=1e-4, seed=0)
+    x = np.linspace(0.2, 4.8, 25)[:, None]
+    for method in ("vfe", "fitc"):
+        sparse = fwpi.FleetGP.fit(xs, ys, model="fleet", noise=1e-4, seed=0, inducing=30,
+                                  sparse_method=method)
+        assert sparse.inducing == 30 and exact.inducing is None
+        mean, variance = sparse.predict(x)
+        # The target has 8 points of its own: what it predicts between them comes from the
+        # source it trusts, as the exact fleet GP's does.
+        assert np.max(np.abs(mean - np.sin(x[:, 0]))) < 0.05, method
+        assert np.all(variance >= 0)
+        assert sparse.correlation[0, 1] > 0.9, sparse.correlation
+    single = fwpi.FleetGP.fit(xs, ys, model="single", inducing=5, seed=0)
+    assert single.inducing == 5 and single.correlation is None
+    with pytest.raises(ValueError, match="icm"):
+        fwpi.FleetGP.fit(xs, ys, model="icm", inducing=10)
+    with pytest.raises(ValueError, match="^inducing"):
+        fwpi.FleetGP.fit(xs, ys, inducing=0)
+    with pytest.raises(ValueError, match="^sparse_method"):
+        fwpi.FleetGP.fit(xs, ys, inducing=10, sparse_method="dtc")

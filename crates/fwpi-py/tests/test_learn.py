@@ -117,3 +117,17 @@ def test_learning_errors_are_value_errors(shipped_csv):
         agent.act([0.1])
     with pytest.raises(ValueError):
         fwpi.Agent.load("/nonexistent/agent.json")
+
+
+def test_learn_fleet_gives_every_member_the_agent_of_its_own_learn():
+    data = fwpi.simulate("mountain-car", samples=[12, 12, 12], seed=3)
+    spec = fwpi.spec("mountain-car")
+    agents = fwpi.learn_fleet(data, spec, target_type="fleet", seed=1)
+    assert list(agents) == list(data)
+    states = [[-0.5, 0.0], [-1.0, 0.03], [0.3, -0.05]]
+    for member in ("target", list(data)[2]):
+        alone = fwpi.learn(data, spec, member, target_type="fleet", seed=1)
+        for s in states:
+            assert np.array_equal(agents[member].act(s), alone.act(s))
+    with pytest.raises(TypeError, match="target"):
+        fwpi.learn(data, spec, None)

@@ -75,8 +75,8 @@ pub use problem::{
     TerminationSpec, Units, ValidProblem, member_name, needed_columns, simulate_fleet,
 };
 pub use regression::{
-    FleetParams, IcmParams, PlainParams, RegressionParams, fit_regression, initial_noise_variance,
-    regression_at,
+    FleetParams, IcmParams, PlainParams, RegressionParams, fit_regression, fit_regression_sparse,
+    initial_noise_variance, regression_at,
 };
 pub use rollout::{Metric, Rollout, Success, rollout};
 pub use size::MAX_RUN_BYTES;

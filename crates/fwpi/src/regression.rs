@@ -14,7 +14,7 @@ use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{FwpiError, Result};
-use crate::model::{DimModel, TargetType};
+use crate::model::{Approximation, DimModel, ModelConfig, TargetType, fit_sparse_dimension};
 
 /// Hyperparameters of the fleet model.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -224,4 +224,51 @@ pub fn fit_regression<R: Rng>(
             DimModel::Plain(gp_core::fit_hyperparameters(x.as_ref(), &y, &config, rng)?.gp)
         }
     })
+}
+
+/// [`fit_regression`] under a sparse approximation (fleet, single and joint): `approximation`'s
+/// inducing inputs shared by the members, the hyperparameters and the noise (held at
+/// `noise_variance`, or learned from [`initial_noise_variance`] when it is `None`) fitted to the
+/// bound, with the fit settings of a problem spec's `learn.model` ([`ModelConfig`]'s defaults).
+/// The model is what `fwpi learn` fits under `learn.model.approximation`; the icm model has no
+/// sparse fit.
+pub fn fit_regression_sparse<R: Rng>(
+    data: FleetData,
+    target: usize,
+    model: TargetType,
+    noise_variance: Option<f64>,
+    restarts: usize,
+    approximation: Approximation,
+    rng: &mut R,
+) -> Result<DimModel> {
+    check_model(model)?;
+    if target >= data.members() {
+        return Err(FwpiError::Invalid(format!(
+            "target {target} out of range for {} members",
+            data.members()
+        )));
+    }
+    let fitted_outputs: Vec<f64> = match model {
+        TargetType::Single => data.y(target).to_vec(),
+        _ => (0..data.members())
+            .flat_map(|m| data.y(m).to_vec())
+            .collect(),
+    };
+    let config = ModelConfig {
+        noise_variance: noise_variance.unwrap_or(0.0),
+        learn_noise: noise_variance.is_none(),
+        restarts,
+        approximation: Some(approximation),
+        ..ModelConfig::default()
+    };
+    let noise = noise_variance.unwrap_or_else(|| initial_noise_variance(&fitted_outputs));
+    fit_sparse_dimension(
+        std::sync::Arc::new(data),
+        target,
+        model,
+        &config,
+        &approximation,
+        noise,
+        rng,
+    )
 }

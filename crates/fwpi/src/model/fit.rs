@@ -459,7 +459,7 @@ pub fn fit_dimension<R: Rng>(
 /// [`fit_dimension`] under a sparse approximation: single and joint through
 /// `gp_core::fit_sparse`, fleet through `fleet_coreg::SparseFleetGp` (inducing inputs shared by
 /// the members).
-fn fit_sparse_dimension<R: Rng>(
+pub(crate) fn fit_sparse_dimension<R: Rng>(
     data: Arc<FleetData>,
     target: usize,
     target_type: TargetType,

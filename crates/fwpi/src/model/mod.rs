@@ -20,6 +20,7 @@ mod oracle;
 mod saved;
 mod target;
 
+pub(crate) use fit::fit_sparse_dimension;
 pub use fit::{
     Approximation, DimModel, ModelConfig, SharedModel, SparseModel, fit_dimension, transition_model,
 };
