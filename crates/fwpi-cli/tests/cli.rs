@@ -426,3 +426,61 @@ fn column_order_and_extra_columns_do_not_change_the_agent() {
     assert_eq!(agents[0], agents[1]);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `--inducing M` fits sparse GPs (the spec's `learn.model.approximation`): `fit` says so in its
+/// models, and `learn`'s agent keeps the inducing inputs, not the data.
+#[test]
+fn inducing_fits_sparse_models_in_fit_and_learn() {
+    let dir = scratch("inducing");
+    let spec = write_spec(&dir, "mountain-car");
+    let data = repo_file("examples/data/mountain-car-fleet.csv");
+    let model = dir.join("model.json");
+    run_ok(
+        fwpi()
+            .args(["fit", "--target", "target", "--inducing", "15", "--out"])
+            .arg(&model)
+            .arg("--data")
+            .arg(&data)
+            .arg("--spec")
+            .arg(&spec),
+    );
+    let fit: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&model).unwrap()).unwrap();
+    for d in fit["dims"].as_array().unwrap() {
+        let saved = &d["model"];
+        assert_eq!(saved["kind"], "sparse", "{saved}");
+        assert_eq!(d["correlation"].as_array().unwrap().len(), 3);
+    }
+    let agent = dir.join("agent.json");
+    run_ok(
+        fwpi()
+            .args(["learn", "--target", "target", "--inducing", "15"])
+            .args(["--sparse-method", "fitc", "--out"])
+            .arg(&agent)
+            .arg("--data")
+            .arg(&data)
+            .arg("--spec")
+            .arg(&spec),
+    );
+    let saved: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&agent).unwrap()).unwrap();
+    assert!(
+        saved["models"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|m| m["kind"] == "sparse"),
+        "{}",
+        saved["models"]
+    );
+    // --sparse-method alone is refused by the parser (it needs --inducing).
+    let out = fwpi()
+        .args(["fit", "--target", "target", "--sparse-method", "fitc", "--data"])
+        .arg(&data)
+        .arg("--spec")
+        .arg(&spec)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let _ = std::fs::remove_dir_all(&dir);
+}
