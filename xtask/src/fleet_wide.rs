@@ -3,8 +3,8 @@
 //! A fleet of `members` mountain cars whose engine powers are drawn uniformly within ±`spread`
 //! of the paper's target power (1.5 × 10⁻³), each with `samples` transitions of its own drawn
 //! uniformly over the sampling box. `fwpi::learn_fleet` learns one agent per member, under the
-//! stable planner, with the fleet model (each member borrowing from all the others) and with the
-//! single model (its own data only); each agent then drives its own car from a start state drawn
+//! stable planner, with the fleet model (each member borrowing from all the others, or from its
+//! nearest few: `--sources`) and with the single model (its own data only); each agent then drives its own car from a start state drawn
 //! as the benchmark draws it, and succeeds as the benchmark's runs do (the goal within the
 //! step cap). Prints the wall time of each fleet-wide learn and the success counts, and writes
 //! OUT/bench/fleet_wide.csv (one row per member and model).
@@ -16,7 +16,7 @@ use std::time::Instant;
 
 use anyhow::Result;
 use envs::{Env, MountainCar, sample_batch};
-use fwpi::{Benchmark, FleetTransitions, ProblemSpec, TargetType, learn_fleet, rollout};
+use fwpi::{Benchmark, FleetTransitions, ProblemSpec, Sources, TargetType, learn_fleet, rollout};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -31,6 +31,8 @@ pub struct FleetWideOptions {
     pub spread: f64,
     /// Seed of the powers, the data, the learning and the start states.
     pub seed: u64,
+    /// The fleet model's source choices to measure (the single model is measured once).
+    pub sources: Vec<Sources>,
 }
 
 /// What one member's agent did in its own car.
@@ -71,7 +73,7 @@ pub fn fleet_wide(out: &Path, opts: &FleetWideOptions) -> Result<()> {
     let dir = out.join("bench");
     std::fs::create_dir_all(&dir)?;
     let path = dir.join("fleet_wide.csv");
-    let mut csv = String::from("model,member,power,seconds,success,steps\n");
+    let mut csv = String::from("model,sources,member,power,seconds,success,steps\n");
     println!(
         "{} mountain cars, powers within ±{:.0}% of {:e}, {} transitions each, stable planner, \
          {} threads",
@@ -81,9 +83,11 @@ pub fn fleet_wide(out: &Path, opts: &FleetWideOptions) -> Result<()> {
         opts.samples,
         rayon::current_num_threads()
     );
-    for target_type in [TargetType::Fleet, TargetType::Single] {
+    let runs = (opts.sources.iter().map(|&s| (TargetType::Fleet, s)))
+        .chain([(TargetType::Single, Sources::All)]);
+    for (target_type, sources) in runs {
         let clock = Instant::now();
-        let agents = learn_fleet(&problem, &data, target_type, opts.seed, |_, _| {});
+        let agents = learn_fleet(&problem, &data, target_type, sources, opts.seed, |_, _| {});
         let wall = clock.elapsed().as_secs_f64();
         let mut outcomes = Vec::with_capacity(agents.len());
         for (k, agent) in agents.into_iter().enumerate() {
@@ -104,8 +108,12 @@ pub fn fleet_wide(out: &Path, opts: &FleetWideOptions) -> Result<()> {
         }
         let successes = outcomes.iter().filter(|o| o.success).count();
         let mean_seconds = outcomes.iter().map(|o| o.seconds).sum::<f64>() / outcomes.len() as f64;
+        let label = match target_type {
+            TargetType::Single => target_type.to_string(),
+            _ => format!("{target_type} ({sources})"),
+        };
         println!(
-            "{target_type:<6}: all {} agents in {wall:.1} s wall ({mean_seconds:.2} s per agent \
+            "{label:<19}: all {} agents in {wall:.1} s wall ({mean_seconds:.2} s per agent \
              on one thread); {successes}/{} reach the goal in their own car",
             outcomes.len(),
             outcomes.len()
@@ -113,7 +121,7 @@ pub fn fleet_wide(out: &Path, opts: &FleetWideOptions) -> Result<()> {
         for (k, o) in outcomes.iter().enumerate() {
             writeln!(
                 csv,
-                "{target_type},car-{k},{},{},{},{}",
+                "{target_type},{sources},car-{k},{},{},{},{}",
                 cars[k].power, o.seconds, o.success, o.steps
             )?;
         }

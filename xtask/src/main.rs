@@ -175,6 +175,10 @@ enum BenchCommand {
         /// Seed of the powers, data, learning and start states.
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        /// The fleet model's sources to measure, comma-separated: all, nearest-K.
+        #[arg(long, value_delimiter = ',', default_value = "all",
+              value_parser = |s: &str| s.parse::<fwpi::Sources>().map_err(|e| e.to_string()))]
+        sources: Vec<fwpi::Sources>,
     },
     /// The sparse GPs (single and fleet, D = 3, mountain-car transitions) for N = 10³ … MAX:
     /// seconds per bound + gradient, fit seconds, peak memory, held-out RMSE and the gap to the
@@ -422,6 +426,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     samples,
                     spread,
                     seed,
+                    sources,
                 },
         } => fleet_wide::fleet_wide(
             &out,
@@ -430,6 +435,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 samples,
                 spread,
                 seed,
+                sources,
             },
         ),
         Command::Env {

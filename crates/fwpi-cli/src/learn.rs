@@ -6,7 +6,7 @@ use std::time::Instant;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use anyhow::{Result, bail};
-use fwpi::{TargetType, learn_fleet, learn_from_data};
+use fwpi::{Sources, TargetType, learn_fleet, learn_from_data};
 
 use crate::common::{ALL_MEMBERS, DataArgs, Inputs, NoiseArg, write_file};
 
@@ -14,12 +14,16 @@ use crate::common::{ALL_MEMBERS, DataArgs, Inputs, NoiseArg, write_file};
 pub fn run(
     input: &DataArgs,
     target_type: TargetType,
+    sources: Option<Sources>,
     seed: u64,
     noise: NoiseArg,
     out: &Path,
 ) -> Result<()> {
     if input.target == ALL_MEMBERS {
-        return run_all(input, target_type, seed, noise, out);
+        return run_all(input, target_type, sources.unwrap_or_default(), seed, noise, out);
+    }
+    if sources.is_some() {
+        bail!("--sources chooses each member's sources with --target {ALL_MEMBERS}");
     }
     // Before the work: an --out that cannot be written fails now, not after policy iteration.
     fwpi::check_output(out)?;
@@ -80,6 +84,7 @@ fn file_name_of(member: &str) -> Option<String> {
 fn run_all(
     input: &DataArgs,
     target_type: TargetType,
+    sources: Sources,
     seed: u64,
     noise: NoiseArg,
     out: &Path,
@@ -118,12 +123,12 @@ fn run_all(
     let members = data.members.len();
     note!(
         "learning for all {members} members ({target_type} model, {} planner, each its own \
-         target, in parallel) …",
+         target, sources: {sources}, in parallel) …",
         problem.planner(),
     );
     let clock = Instant::now();
     let done = AtomicUsize::new(0);
-    let agents = learn_fleet(&problem, &data, target_type, seed, |k, agent| {
+    let agents = learn_fleet(&problem, &data, target_type, sources, seed, |k, agent| {
         let n = done.fetch_add(1, Ordering::Relaxed) + 1;
         match agent {
             Ok(agent) => note!(

@@ -90,6 +90,10 @@ enum Command {
         /// number (model units) to hold.
         #[arg(long, default_value = "spec")]
         noise: common::NoiseArg,
+        /// With `--target all`, each member's sources: `all` (every other member, the
+        /// default) or `nearest-K` (the K members whose own GPs predict its transitions best).
+        #[arg(long, value_parser = |s: &str| s.parse::<fwpi::Sources>().map_err(|e| e.to_string()))]
+        sources: Option<fwpi::Sources>,
         /// Where to write the agent (JSON); with `--target all`, a directory (made if missing)
         /// that receives one agent file per member, OUT/MEMBER.json.
         #[arg(long)]
@@ -135,8 +139,9 @@ fn main() -> ExitCode {
             target_type,
             seed,
             noise,
+            sources,
             out,
-        } => learn::run(&input, target_type, seed, noise, &out),
+        } => learn::run(&input, target_type, sources, seed, noise, &out),
         Command::Act { agent } => act::run(&agent),
         Command::Simulate {
             name,

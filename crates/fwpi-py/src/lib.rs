@@ -567,7 +567,7 @@ fn problem(spec: &str) -> PyResult<fwpi::ValidProblem> {
 
 /// Algorithm 1 on a CSV file in the command line's format, for `target` or (None) every member.
 #[pyfunction]
-#[pyo3(signature = (path, spec, target, target_type="fleet", seed=None))]
+#[pyo3(signature = (path, spec, target, target_type="fleet", seed=None, sources="all"))]
 fn learn_csv(
     py: Python<'_>,
     path: PathBuf,
@@ -575,11 +575,13 @@ fn learn_csv(
     target: Option<&str>,
     target_type: &str,
     seed: Option<Bound<'_, PyAny>>,
+    sources: &str,
 ) -> PyResult<Vec<(String, Agent)>> {
     let seed = seed_arg("seed", seed.as_ref())?;
     let target_type = parse::<TargetType>("target_type", target_type)?;
+    let sources = parse::<fwpi::Sources>("sources", sources)?;
     let problem = problem(spec)?;
-    learn_on(py, &problem, target, target_type, seed, |problem| {
+    learn_on(py, &problem, target, target_type, sources, seed, |problem| {
         FleetTransitions::read_csv(&path, problem)
     })
 }
@@ -592,6 +594,7 @@ fn learn_on(
     problem: &fwpi::ValidProblem,
     target: Option<&str>,
     target_type: TargetType,
+    sources: fwpi::Sources,
     seed: u64,
     read: impl FnOnce(&fwpi::ValidProblem) -> fwpi::Result<FleetTransitions> + Send,
 ) -> PyResult<Vec<(String, Agent)>> {
@@ -604,7 +607,8 @@ fn learn_on(
                     learn_from_data(problem, &data, target, target_type, seed)?,
                 )],
                 None => {
-                    let learned = fwpi::learn_fleet(problem, &data, target_type, seed, |_, _| {});
+                    let learned =
+                        fwpi::learn_fleet(problem, &data, target_type, sources, seed, |_, _| {});
                     (data.members.iter().cloned())
                         .zip(learned)
                         .map(|(m, agent)| agent.map(|a| (m, a)))
@@ -633,7 +637,7 @@ fn warn_all(py: Python<'_>, warnings: &[String]) -> PyResult<()> {
 /// Algorithm 1 on arrays, for `target` or (None) every member: per member a name and (states,
 /// actions, next states) in data units.
 #[pyfunction]
-#[pyo3(signature = (names, states, actions, next_states, spec, target, target_type="fleet", seed=None))]
+#[pyo3(signature = (names, states, actions, next_states, spec, target, target_type="fleet", seed=None, sources="all"))]
 #[allow(clippy::too_many_arguments)]
 fn learn_arrays(
     py: Python<'_>,
@@ -645,9 +649,11 @@ fn learn_arrays(
     target: Option<&str>,
     target_type: &str,
     seed: Option<Bound<'_, PyAny>>,
+    sources: &str,
 ) -> PyResult<Vec<(String, Agent)>> {
     let seed = seed_arg("seed", seed.as_ref())?;
     let target_type = parse::<TargetType>("target_type", target_type)?;
+    let sources = parse::<fwpi::Sources>("sources", sources)?;
     let problem = problem(spec)?;
     if states.len() != names.len()
         || actions.len() != names.len()
@@ -665,7 +671,7 @@ fn learn_arrays(
             rows(&format!("{name}: next states"), &next_states[k])?,
         ));
     }
-    learn_on(py, &problem, target, target_type, seed, |problem| {
+    learn_on(py, &problem, target, target_type, sources, seed, |problem| {
         FleetTransitions::from_rows("data", &MemberRows::zip(&names, &columns), problem)
     })
 }

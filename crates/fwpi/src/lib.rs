@@ -62,7 +62,7 @@ pub use experiment::{
     Benchmark, Case, Experiment, FleetSpec, RunOutput, StageSeconds, SupportSpec, ValidExperiment,
     run, value_grid, yaw_row_optimum,
 };
-pub use fleet_wide::learn_fleet;
+pub use fleet_wide::{Sources, learn_fleet, nearest_sources};
 pub use model::{
     Approximation, DimModel, ModelConfig, SavedModel, SharedModel, SparseModel, StateLayout,
     TargetType, TrueDynamics, fit_dimension, transition_model,

@@ -104,10 +104,12 @@ def learn(data: Data, spec: Union[Mapping, str, os.PathLike], target: str,
 
 
 def learn_fleet(data: Data, spec: Union[Mapping, str, os.PathLike], target_type: str = "fleet",
-                seed: int = 0) -> dict:
-    """Every member its own target: ``{member: Agent}``, one agent per member of ``data``, each
-    learned as ``learn(data, spec, member, target_type, seed)`` would learn it (the same numbers),
-    in parallel over the members (as ``fwpi learn --target all``).
+                seed: int = 0, sources: str = "all") -> dict:
+    """Every member its own target: ``{member: Agent}``, one agent per member of ``data``, in
+    parallel over the members (as ``fwpi learn --target all``). With ``sources="all"`` each agent
+    is the one ``learn(data, spec, member, target_type, seed)`` learns; with
+    ``sources="nearest-K"`` each member borrows only from the K members whose own GPs predict
+    its transitions best (for large fleets of similar members, docs/python.md).
 
     >>> import fwpi
     >>> data = fwpi.simulate("mountain-car", samples=[10, 10, 10])
@@ -115,13 +117,13 @@ def learn_fleet(data: Data, spec: Union[Mapping, str, os.PathLike], target_type:
     >>> sorted(agents) == sorted(data)
     True
     """
-    return dict(_learn(data, spec, None, target_type, seed))
+    return dict(_learn(data, spec, None, target_type, seed, sources))
 
 
-def _learn(data: Data, spec, target, target_type: str, seed: int) -> list:
+def _learn(data: Data, spec, target, target_type: str, seed: int, sources: str = "all") -> list:
     text = _spec_text(spec)
     if isinstance(data, (str, os.PathLike)):
-        return _fwpi.learn_csv(os.fspath(data), text, target, target_type, seed)
+        return _fwpi.learn_csv(os.fspath(data), text, target, target_type, seed, sources)
     if not isinstance(data, Mapping):
         raise TypeError("data must map member names to (states, actions, next_states), or be a CSV path")
     names, states, actions, nexts = [], [], [], []
@@ -134,7 +136,8 @@ def _learn(data: Data, spec, target, target_type: str, seed: int) -> list:
         states.append(_float_matrix(f"{name}: states", s))
         actions.append(_float_matrix(f"{name}: actions", a))
         nexts.append(_float_matrix(f"{name}: next states", n))
-    return _fwpi.learn_arrays(names, states, actions, nexts, text, target, target_type, seed)
+    return _fwpi.learn_arrays(names, states, actions, nexts, text, target, target_type, seed,
+                              sources)
 
 
 def simulate(name: str, samples: Sequence[int] | None = None, seed: int = 0) -> dict:
