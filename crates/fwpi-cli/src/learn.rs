@@ -20,7 +20,14 @@ pub fn run(
     out: &Path,
 ) -> Result<()> {
     if input.target == ALL_MEMBERS {
-        return run_all(input, target_type, sources.unwrap_or_default(), seed, noise, out);
+        return run_all(
+            input,
+            target_type,
+            sources.unwrap_or_default(),
+            seed,
+            noise,
+            out,
+        );
     }
     if sources.is_some() {
         bail!("--sources chooses each member's sources with --target {ALL_MEMBERS}");

@@ -475,7 +475,14 @@ fn inducing_fits_sparse_models_in_fit_and_learn() {
     );
     // --sparse-method alone is refused by the parser (it needs --inducing).
     let out = fwpi()
-        .args(["fit", "--target", "target", "--sparse-method", "fitc", "--data"])
+        .args([
+            "fit",
+            "--target",
+            "target",
+            "--sparse-method",
+            "fitc",
+            "--data",
+        ])
         .arg(&data)
         .arg("--spec")
         .arg(&spec)

@@ -151,3 +151,53 @@ fn an_out_that_is_a_file_or_member_names_that_are_not_file_names_are_refused() {
         "nothing is made before the names are checked"
     );
 }
+
+#[test]
+fn nearest_sources_give_each_member_a_two_member_model() {
+    let dir = scratch("nearest");
+    let (data, spec) = inputs(&dir);
+    let agents = dir.join("agents");
+    let out = fwpi(&[
+        "learn",
+        "--data",
+        &data,
+        "--spec",
+        &spec,
+        "--target",
+        "all",
+        "--sources",
+        "nearest-1",
+        "--out",
+        agents.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8(out.stderr).unwrap();
+    assert!(out.status.success(), "{stderr}");
+    assert!(stderr.contains("sources: nearest-1"), "{stderr}");
+    for member in ["target", "source-a", "source-b"] {
+        let agent = agent_without_timings(&agents.join(format!("{member}.json")));
+        for model in agent["models"].as_array().unwrap() {
+            assert_eq!(model["members"].as_array().unwrap().len(), 2, "{member}");
+        }
+    }
+    // --sources is for --target all only.
+    let one = dir.join("one.json");
+    let out = fwpi(&[
+        "learn",
+        "--data",
+        &data,
+        "--spec",
+        &spec,
+        "--target",
+        "target",
+        "--sources",
+        "nearest-1",
+        "--out",
+        one.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(
+        String::from_utf8(out.stderr)
+            .unwrap()
+            .contains("--target all")
+    );
+}

@@ -581,9 +581,15 @@ fn learn_csv(
     let target_type = parse::<TargetType>("target_type", target_type)?;
     let sources = parse::<fwpi::Sources>("sources", sources)?;
     let problem = problem(spec)?;
-    learn_on(py, &problem, target, target_type, sources, seed, |problem| {
-        FleetTransitions::read_csv(&path, problem)
-    })
+    learn_on(
+        py,
+        &problem,
+        target,
+        target_type,
+        sources,
+        seed,
+        |problem| FleetTransitions::read_csv(&path, problem),
+    )
 }
 
 /// Algorithm 1 on the data `read` gives: for the member `target`, or with `None` for every
@@ -671,9 +677,15 @@ fn learn_arrays(
             rows(&format!("{name}: next states"), &next_states[k])?,
         ));
     }
-    learn_on(py, &problem, target, target_type, sources, seed, |problem| {
-        FleetTransitions::from_rows("data", &MemberRows::zip(&names, &columns), problem)
-    })
+    learn_on(
+        py,
+        &problem,
+        target,
+        target_type,
+        sources,
+        seed,
+        |problem| FleetTransitions::from_rows("data", &MemberRows::zip(&names, &columns), problem),
+    )
 }
 
 /// Transitions of a built-in fleet's simulators in data units: per member (name, states,

@@ -131,3 +131,14 @@ def test_learn_fleet_gives_every_member_the_agent_of_its_own_learn():
             assert np.array_equal(agents[member].act(s), alone.act(s))
     with pytest.raises(TypeError, match="target"):
         fwpi.learn(data, spec, None)
+
+
+def test_learn_fleet_with_nearest_sources():
+    data = fwpi.simulate("mountain-car", samples=[12, 12, 12], seed=3)
+    agents = fwpi.learn_fleet(data, fwpi.spec("mountain-car"), sources="nearest-1")
+    assert list(agents) == list(data)
+    for agent in agents.values():
+        # Two members in each fleet model: the target and its nearest source.
+        assert all(len(c) == 2 for c in agent.correlations)
+    with pytest.raises(ValueError, match="^sources"):
+        fwpi.learn_fleet(data, fwpi.spec("mountain-car"), sources="nearest-0")

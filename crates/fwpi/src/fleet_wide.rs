@@ -86,7 +86,9 @@ pub fn learn_fleet(
             let agent = match &chosen {
                 None => learn_from_data(problem, data, &data.members[t], target_type, seed),
                 Some(Err(e)) => Err(FwpiError::Invalid(format!("choosing the sources: {e}"))),
-                Some(Ok(chosen)) => learn_with_sources(problem, data, t, &chosen[t], target_type, seed),
+                Some(Ok(chosen)) => {
+                    learn_with_sources(problem, data, t, &chosen[t], target_type, seed)
+                }
             };
             on_done(t, &agent);
             agent
@@ -164,7 +166,10 @@ pub fn nearest_sources(
                     let n = y.len() as f64;
                     let mean = y.iter().sum::<f64>() / n;
                     let var = y.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
-                    let mse = (p.mean.iter().zip(y)).map(|(a, b)| (a - b).powi(2)).sum::<f64>() / n;
+                    let mse = (p.mean.iter().zip(y))
+                        .map(|(a, b)| (a - b).powi(2))
+                        .sum::<f64>()
+                        / n;
                     score += mse / var.max(f64::MIN_POSITIVE);
                 }
                 scores.push((score, s));

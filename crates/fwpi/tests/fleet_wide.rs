@@ -39,10 +39,17 @@ fn fleet() -> FleetTransitions {
 #[test]
 fn nearest_sources_are_the_members_of_the_same_power() {
     let nearest = nearest_sources(&problem(), &fleet(), 1, 0).unwrap();
-    assert_eq!(nearest, vec![vec![3], vec![4], nearest[2].clone(), vec![0], vec![1]]);
+    assert_eq!(
+        nearest,
+        vec![vec![3], vec![4], nearest[2].clone(), vec![0], vec![1]]
+    );
     assert_ne!(nearest[2], vec![2]);
     let two = nearest_sources(&problem(), &fleet(), 2, 0).unwrap();
-    assert!(two.iter().enumerate().all(|(t, s)| s.len() == 2 && !s.contains(&t)));
+    assert!(
+        two.iter()
+            .enumerate()
+            .all(|(t, s)| s.len() == 2 && !s.contains(&t))
+    );
     assert!(nearest_sources(&problem(), &fleet(), 0, 0).is_err());
 }
 
@@ -50,7 +57,14 @@ fn nearest_sources_are_the_members_of_the_same_power() {
 fn agents_are_those_of_their_own_runs() {
     let (problem, data) = (problem(), fleet());
     let states = [[-0.5, 0.0], [-1.0, 0.03], [0.3, -0.05]];
-    let all = learn_fleet(&problem, &data, TargetType::Fleet, Sources::All, 3, |_, _| {});
+    let all = learn_fleet(
+        &problem,
+        &data,
+        TargetType::Fleet,
+        Sources::All,
+        3,
+        |_, _| {},
+    );
     let nearest = learn_fleet(
         &problem,
         &data,
@@ -60,7 +74,8 @@ fn agents_are_those_of_their_own_runs() {
         |_, _| {},
     );
     for t in [0, 4] {
-        let alone = learn_from_data(&problem, &data, &data.members[t], TargetType::Fleet, 3).unwrap();
+        let alone =
+            learn_from_data(&problem, &data, &data.members[t], TargetType::Fleet, 3).unwrap();
         let source = [3, 1][usize::from(t == 4)];
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         let support = problem.support_set(&mut rng).unwrap();
@@ -68,17 +83,32 @@ fn agents_are_those_of_their_own_runs() {
         let pair = learn(&problem, &batches, 0, TargetType::Fleet, &support, &mut rng).unwrap();
         let (all_t, nearest_t) = (all[t].as_ref().unwrap(), nearest[t].as_ref().unwrap());
         for s in states {
-            assert_eq!(all_t.act_on_observation(&s).unwrap(), alone.act_on_observation(&s).unwrap());
-            assert_eq!(nearest_t.act_on_observation(&s).unwrap(), pair.act_on_observation(&s).unwrap());
+            assert_eq!(
+                all_t.act_on_observation(&s).unwrap(),
+                alone.act_on_observation(&s).unwrap()
+            );
+            assert_eq!(
+                nearest_t.act_on_observation(&s).unwrap(),
+                pair.act_on_observation(&s).unwrap()
+            );
         }
         // The nearest-1 model has two members: the target and its source.
-        assert!(nearest_t.correlations().unwrap().iter().all(|row| row.len() == 2));
+        assert!(
+            nearest_t
+                .correlations()
+                .unwrap()
+                .iter()
+                .all(|row| row.len() == 2)
+        );
     }
 }
 
 #[test]
 fn sources_parse_and_print() {
-    for (text, sources) in [("all", Sources::All), ("nearest-3", Sources::Nearest { k: 3 })] {
+    for (text, sources) in [
+        ("all", Sources::All),
+        ("nearest-3", Sources::Nearest { k: 3 }),
+    ] {
         assert_eq!(text.parse::<Sources>().unwrap(), sources);
         assert_eq!(sources.to_string(), text);
     }
