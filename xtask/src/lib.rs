@@ -7,6 +7,7 @@
 //! - `cargo xtask bench fleet-scaling`: dense against block fleet likelihoods as the fleet grows.
 //! - `cargo xtask bench runs`: where a run's time goes, stage by stage.
 //! - `cargo xtask bench large-data`: the sparse GPs (single and fleet) on 10³ … 10⁶ transitions.
+//! - `cargo xtask bench fleet-wide`: every member of a large fleet its own target.
 //! - `cargo xtask reproduce`: every experiment of the paper; `cargo xtask report`: summary, report, figures.
 //! - `cargo xtask cluster-check`: the Slurm job array of `docs/cluster.md` against an unsharded
 //!   study (needs a running Slurm; not part of `cargo test`).
