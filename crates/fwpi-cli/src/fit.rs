@@ -11,6 +11,9 @@ use serde::Serialize;
 
 use crate::common::{DataArgs, Inputs, NoiseArg, write_file};
 
+/// Fleets of at least this many rows get a progress line per output dimension.
+const LONG_FIT_ROWS: usize = 1000;
+
 /// One output dimension's fit, as printed and written.
 #[derive(Serialize)]
 struct DimFit {
@@ -84,12 +87,22 @@ pub fn run(
     let config = &problem.learn().model;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut dims = Vec::new();
+    // Exact fits of a thousand rows and more take seconds to minutes here: say what is done.
+    let rows: usize = data.batches.iter().map(Vec::len).sum();
+    let long = rows >= LONG_FIT_ROWS;
     for (e, state) in spec.state.iter().enumerate() {
-        let fitted = fit_dimension(&data.batches, layout, e, target, model, config, &mut rng)?;
         let output = match layout.kinds[e] {
             OutputKind::Delta => format!("Δ{}", state.name),
             OutputKind::Absolute => state.name.clone(),
         };
+        let clock = std::time::Instant::now();
+        if long {
+            note!("fitting {output} ({} of {}) …", e + 1, spec.state.len());
+        }
+        let fitted = fit_dimension(&data.batches, layout, e, target, model, config, &mut rng)?;
+        if long {
+            note!("fitted {output} in {:.1} s", clock.elapsed().as_secs_f64());
+        }
         dims.push(DimFit {
             output,
             inputs: inputs.clone(),

@@ -479,15 +479,55 @@ struct Agent(RustAgent);
 
 #[pymethods]
 impl Agent {
-    /// The greedy action at `state` (data units), as a float64 array.
-    fn act<'py>(
-        &self,
-        py: Python<'py>,
-        state: &Bound<'py, PyAny>,
-    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let state = array1(state, "state")?.as_array().to_vec();
-        let action = py.detach(|| guarded(|| self.0.act_on_observation(&state)))?;
-        Ok(action.into_pyarray(py))
+    /// The greedy action at `state` (data units): a state of shape (D,) gives an action of
+    /// shape (A,), a batch of states (n, D) the actions (n, A). The actions are float32 when the
+    /// states are (gymnasium's `Box` spaces), float64 otherwise.
+    fn act<'py>(&self, py: Python<'py>, state: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+        let numpy = py.import("numpy")?;
+        let given = numpy
+            .call_method1("asarray", (state,))
+            .map_err(|e| PyValueError::new_err(format!("state: not an array of numbers ({e})")))?;
+        let float32 = given.getattr("dtype")?.eq(numpy.getattr("float32")?)?;
+        let ndim: usize = given.getattr("ndim")?.extract()?;
+        let actions = match ndim {
+            1 => {
+                let state = array1(&given, "state")?.as_array().to_vec();
+                let action = py.detach(|| guarded(|| self.0.act_on_observation(&state)))?;
+                action.into_pyarray(py).into_any()
+            }
+            2 => {
+                let states = array2(&given, "state")?;
+                let rows: Vec<Vec<f64>> = states
+                    .as_array()
+                    .rows()
+                    .into_iter()
+                    .map(|r| r.to_vec())
+                    .collect();
+                let actions = py.detach(|| {
+                    guarded(|| {
+                        rows.iter()
+                            .map(|s| self.0.act_on_observation(s))
+                            .collect::<fwpi::Result<Vec<_>>>()
+                    })
+                })?;
+                let width = self.0.layout.action_dim;
+                let flat: Vec<f64> = actions.concat();
+                flat.into_pyarray(py)
+                    .into_any()
+                    .call_method1("reshape", ((rows.len(), width),))?
+            }
+            _ => {
+                return Err(PyValueError::new_err(format!(
+                    "state: expected a state (D,) or a batch of states (n, D), got {ndim} \
+                     dimensions"
+                )));
+            }
+        };
+        if float32 {
+            actions.call_method1("astype", (numpy.getattr("float32")?,))
+        } else {
+            Ok(actions)
+        }
     }
 
     /// Writes the agent file (the same format as `fwpi learn --out`), whole or not at all: the
@@ -519,6 +559,19 @@ impl Agent {
     #[getter]
     fn converged(&self) -> bool {
         self.0.diagnostics.converged
+    }
+
+    /// Whether the support values left the finite numbers (the paper's planner can diverge;
+    /// the stable planner is the remedy).
+    #[getter]
+    fn diverged(&self) -> bool {
+        self.0.diagnostics.diverged
+    }
+
+    /// Whether the evaluation step's contraction bound ‖γP‖∞ < 1 failed in some iteration.
+    #[getter]
+    fn contraction_violated(&self) -> bool {
+        self.0.diagnostics.contraction_violated
     }
 
     /// corr(G) per state dimension (fleet and icm), as a list of M × M arrays.
@@ -624,6 +677,23 @@ fn learn_on(
             Ok((agents, data.warnings()))
         })
     })?;
+    let mut warnings = warnings;
+    // What the command line says after a learn, as warnings.
+    for (member, agent) in &agents {
+        let d = &agent.diagnostics;
+        if d.diverged {
+            warnings.push(format!(
+                "{member:?}: policy iteration DIVERGED (the values are not finite: try the \
+                 stable planner)"
+            ));
+        } else if !d.converged {
+            warnings.push(format!(
+                "{member:?}: policy iteration stopped at its iteration cap ({} iterations) \
+                 without converging",
+                d.iterations
+            ));
+        }
+    }
     warn_all(py, &warnings)?;
     Ok(agents.into_iter().map(|(m, a)| (m, Agent(a))).collect())
 }

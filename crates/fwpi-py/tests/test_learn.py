@@ -71,7 +71,7 @@ def test_an_agent_from_gymnasium_data_reaches_gymnasiums_goal():
     agent = fwpi.learn(data, fwpi.spec("mountain-car"), "target", seed=0)
     env = gymnasium.make("MountainCarContinuous-v0")
     for episode in range(3):
-        steps, reached = fgym.run_episode(agent, env, seed=episode)
+        steps, reached, _ = fgym.run_episode(agent, env, seed=episode)
         assert reached, f"episode {episode}: not at the goal after {steps} steps"
 
 
@@ -142,3 +142,44 @@ def test_learn_fleet_with_nearest_sources():
         assert all(len(c) == 2 for c in agent.correlations)
     with pytest.raises(ValueError, match="^sources"):
         fwpi.learn_fleet(data, fwpi.spec("mountain-car"), sources="nearest-0")
+
+
+def test_agent_act_takes_batches_and_keeps_float32():
+    data = fwpi.simulate("mountain-car", samples=[12, 12, 12], seed=3)
+    agent = fwpi.learn(data, fwpi.spec("mountain-car"), "target")
+    states = np.array([[-0.5, 0.0], [-1.0, 0.03], [0.3, -0.05]])
+    batch = agent.act(states)
+    assert batch.shape == (3, 1) and batch.dtype == np.float64
+    for row, state in zip(batch, states):
+        assert np.array_equal(row, agent.act(state))
+    assert agent.act(states.astype(np.float32)).dtype == np.float32
+    assert agent.act(states[0].astype(np.float32)).dtype == np.float32
+    assert agent.act(np.zeros((0, 2))).shape == (0, 1)
+    with pytest.raises(ValueError, match="^state"):
+        agent.act(np.zeros((2, 2, 2)))
+
+
+def test_episodes_report_their_return_and_evaluate_policy_summarises():
+    gymnasium = pytest.importorskip("gymnasium")
+    from fwpi import gym as fgym
+
+    agent = fwpi.learn(fgym.mountain_car_fleet(seed=0), fwpi.spec("mountain-car"), "target")
+    env = gymnasium.make("MountainCarContinuous-v0")
+    episode = fgym.run_episode(agent, env, seed=0)
+    # +100 at the goal, less 0.1·a² per step: an episode that reaches it has a positive return.
+    assert episode.terminated and 0 < episode.episode_return < 100
+    assert fgym.run_episode(agent, env, seed=0, observation_to_state=lambda o: o) == episode
+    mean, std = fgym.evaluate_policy(agent, env, n_episodes=3)
+    assert 0 < mean < 100 and std >= 0
+    with pytest.raises(ValueError, match="n_episodes"):
+        fgym.evaluate_policy(agent, env, n_episodes=0)
+
+
+def test_a_learn_stopped_at_its_iteration_cap_warns_and_says_so():
+    data = fwpi.simulate("mountain-car", samples=[12, 12, 12], seed=3)
+    spec = fwpi.spec("mountain-car")
+    spec["learn"]["policy_iteration"]["max_iterations"] = 1
+    with pytest.warns(UserWarning, match="iteration cap"):
+        agent = fwpi.learn(data, spec, "target")
+    assert not agent.converged and not agent.diverged
+    assert isinstance(agent.contraction_violated, bool)

@@ -164,7 +164,10 @@ def test_agent_act_returns_or_raises(state):
     agent = small_agent()
     action = ordinary(lambda: agent.act(state))
     if action is not None:
-        assert action.shape == (1,) and np.all(np.isfinite(action))
+        # One action per state: (1,) for a state, (n, 1) for a batch of n.
+        given = np.asarray(state, dtype=float)
+        expected = (1,) if given.ndim == 1 else (given.shape[0], 1)
+        assert action.shape == expected and np.all(np.isfinite(action))
 
 
 _AGENT = []

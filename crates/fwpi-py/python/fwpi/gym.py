@@ -12,7 +12,7 @@ the next state the one it stored, so a row is exactly what gymnasium computed.
 
 from __future__ import annotations
 
-from typing import Callable, Dict, Mapping, Sequence, Tuple
+from typing import Callable, Dict, Mapping, NamedTuple, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -131,18 +131,48 @@ def wind_farm_fleet(seed: int = 0, samples: Sequence[int] | None = None) -> Dict
     return fwpi.simulate("wind-farm", samples, seed)
 
 
-def run_episode(agent: "fwpi.Agent", env, seed: int, max_steps: int = 200, discrete_grid=None):
-    """One episode of ``env`` driven by ``agent`` from ``env.reset(seed=seed)``: returns
-    ``(steps, terminated)``. For a discrete action space give the spec's grid: the agent's
-    action is mapped to its index."""
+class Episode(NamedTuple):
+    """One episode: its length, whether it ended in a terminal state (rather than by truncation
+    or the step cap), and its return (the sum of the environment's rewards)."""
+    steps: int
+    terminated: bool
+    episode_return: float
+
+
+def run_episode(agent: "fwpi.Agent", env, seed: int, max_steps: int = 200, discrete_grid=None,
+                observation_to_state: Optional[Callable[[np.ndarray], np.ndarray]] = None
+                ) -> Episode:
+    """One episode of ``env`` driven by ``agent`` from ``env.reset(seed=seed)``.
+
+    For a discrete action space give the spec's grid: the agent's action is mapped to its index.
+    ``observation_to_state`` turns an observation into the spec's state when they differ (a
+    pendulum observes cos θ, sin θ, θ̇; its spec's state is θ, θ̇); by default the observation
+    is the state.
+    """
     obs, _ = env.reset(seed=seed)
+    total = 0.0
     for step in range(1, max_steps + 1):
-        action = agent.act(np.asarray(obs, dtype=np.float64))
+        state = obs if observation_to_state is None else observation_to_state(obs)
+        action = agent.act(np.asarray(state, dtype=np.float64))
         if discrete_grid is not None:
             env_action = int(np.argmin([np.abs(np.asarray(g) - action).sum() for g in discrete_grid]))
         else:
             env_action = action.astype(np.float32)
-        obs, _reward, terminated, truncated, _info = env.step(env_action)
+        obs, reward, terminated, truncated, _info = env.step(env_action)
+        total += float(reward)
         if terminated or truncated:
-            return step, bool(terminated)
-    return max_steps, False
+            return Episode(step, bool(terminated), total)
+    return Episode(max_steps, False, total)
+
+
+def evaluate_policy(agent: "fwpi.Agent", env, n_episodes: int = 10, seed: int = 0,
+                    max_steps: int = 200, discrete_grid=None,
+                    observation_to_state: Optional[Callable[[np.ndarray], np.ndarray]] = None
+                    ) -> Tuple[float, float]:
+    """The mean and standard deviation of the returns of ``n_episodes`` episodes (as
+    stable-baselines3's ``evaluate_policy``), episode k reset with ``seed + k``."""
+    if n_episodes < 1:
+        raise ValueError("n_episodes: at least 1")
+    returns = [run_episode(agent, env, seed + k, max_steps, discrete_grid,
+                           observation_to_state).episode_return for k in range(n_episodes)]
+    return float(np.mean(returns)), float(np.std(returns))
