@@ -8,6 +8,7 @@
 //! - `cargo xtask bench runs`: where a run's time goes, stage by stage.
 //! - `cargo xtask bench large-data`: the sparse GPs (single and fleet) on 10³ … 10⁶ transitions.
 //! - `cargo xtask bench fleet-wide`: every member of a large fleet its own target.
+//! - `cargo xtask bench near-copies`: a near-copy of a source and the target's model.
 //! - `cargo xtask reproduce`: every experiment of the paper; `cargo xtask report`: summary, report, figures.
 //! - `cargo xtask cluster-check`: the Slurm job array of `docs/cluster.md` against an unsharded
 //!   study (needs a running Slurm; not part of `cargo test`).
@@ -37,6 +38,7 @@ pub mod cluster;
 pub mod fleet_wide;
 pub mod gp;
 pub mod large_data;
+pub mod near_copies;
 pub mod plot;
 pub mod progress;
 pub mod report;

@@ -7,7 +7,9 @@ use std::time::Duration;
 
 use clap::{Parser, Subcommand};
 
-use xtask::{bench, cluster, fleet_wide, gp, large_data, report, reproduce, run_stages};
+use xtask::{
+    bench, cluster, fleet_wide, gp, large_data, near_copies, report, reproduce, run_stages,
+};
 
 // GP fits allocate and free large matrices in tight loops; mimalloc is measured ~30% faster
 // than glibc's allocator on them (the value-GP likelihood at 200 support points).
@@ -179,6 +181,26 @@ enum BenchCommand {
         #[arg(long, value_delimiter = ',', default_value = "all",
               value_parser = |s: &str| s.parse::<fwpi::Sources>().map_err(|e| e.to_string()))]
         sources: Vec<fwpi::Sources>,
+    },
+    /// What a near-copy of a source does to the target's model: the paper's mountain-car fleet,
+    /// with a near-copy of a source, with an exact copy; fleet, ICM, fleet with the nearest
+    /// source only and single models, scored on held-out target transitions.
+    NearCopies {
+        /// Output directory (the CSV goes to OUT/bench/near_copies.csv).
+        #[arg(long, default_value = "results")]
+        out: PathBuf,
+        /// Seeds 0..N−1.
+        #[arg(long, default_value_t = 10)]
+        seeds: u64,
+        /// Target transitions.
+        #[arg(long, default_value_t = 20)]
+        target: usize,
+        /// Transitions per source.
+        #[arg(long, default_value_t = 100)]
+        source: usize,
+        /// Held-out target transitions.
+        #[arg(long, default_value_t = 1000)]
+        held_out: usize,
     },
     /// The sparse GPs (single and fleet, D = 3, mountain-car transitions) for N = 10³ … MAX:
     /// seconds per bound + gradient, fit seconds, peak memory, held-out RMSE and the gap to the
@@ -436,6 +458,24 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 spread,
                 seed,
                 sources,
+            },
+        ),
+        Command::Bench {
+            command:
+                BenchCommand::NearCopies {
+                    out,
+                    seeds,
+                    target,
+                    source,
+                    held_out,
+                },
+        } => near_copies::near_copies(
+            &out,
+            &near_copies::NearCopiesOptions {
+                seeds,
+                target,
+                source,
+                held_out,
             },
         ),
         Command::Env {
