@@ -63,8 +63,9 @@ enum Command {
     Fit {
         #[command(flatten)]
         input: common::DataArgs,
-        /// fleet, single, joint or icm.
-        #[arg(long, default_value = "fleet")]
+        /// fleet, single, joint or icm (`--target-type` is the same flag, as `learn` once
+        /// named it).
+        #[arg(long, visible_alias = "target-type", default_value = "fleet")]
         model: TargetType,
         /// Hold the noise variance at V (model units) instead of learning it.
         #[arg(long, value_name = "V", value_parser = common::parse_noise)]
@@ -80,8 +81,9 @@ enum Command {
     Learn {
         #[command(flatten)]
         input: common::DataArgs,
-        /// fleet, single, joint or icm.
-        #[arg(long, default_value = "fleet")]
+        /// The target's model: fleet, single, joint or icm (as `fit --model`; `--target-type`
+        /// is the same flag, by its former name).
+        #[arg(long = "model", visible_alias = "target-type", default_value = "fleet")]
         target_type: TargetType,
         /// Seed of the support design and the fits' random initialisation.
         #[arg(long, default_value_t = 0)]

@@ -491,3 +491,40 @@ fn inducing_fits_sparse_models_in_fit_and_learn() {
     assert_eq!(out.status.code(), Some(2));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `learn --model` and `learn --target-type` (its former name) are one flag, as in `fit`.
+#[test]
+fn model_and_target_type_are_one_flag() {
+    let dir = scratch("model-flag");
+    let spec = write_spec(&dir, "mountain-car");
+    let data = repo_file("examples/data/mountain-car-fleet.csv");
+    let mut agents = Vec::new();
+    for (flag, name) in [("--model", "a.json"), ("--target-type", "b.json")] {
+        let out = dir.join(name);
+        run_ok(
+            fwpi()
+                .args(["learn", "--target", "target", flag, "single", "--out"])
+                .arg(&out)
+                .arg("--data")
+                .arg(&data)
+                .arg("--spec")
+                .arg(&spec),
+        );
+        let agent: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+        assert_eq!(agent["target_type"], "single");
+        agents.push(agent["policy"].clone());
+    }
+    assert_eq!(agents[0], agents[1]);
+    for flag in ["--model", "--target-type"] {
+        let printed = run_ok(
+            fwpi()
+                .args(["fit", "--target", "target", flag, "joint", "--data"])
+                .arg(&data)
+                .arg("--spec")
+                .arg(&spec),
+        );
+        assert!(printed.starts_with("joint model"), "{printed}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
