@@ -11,6 +11,14 @@ fn fwpi(args: &[&str]) -> Output {
         .unwrap()
 }
 
+/// `fwpi learn --data DATA --spec SPEC --target TARGET EXTRA… --out OUT`.
+fn learn(data: &str, spec: &str, target: &str, extra: &[&str], out: &str) -> Output {
+    let mut args = vec!["learn", "--data", data, "--spec", spec, "--target", target];
+    args.extend_from_slice(extra);
+    args.extend(["--out", out]);
+    fwpi(&args)
+}
+
 fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("fwpi-every-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
@@ -61,17 +69,7 @@ fn every_member_gets_the_agent_of_its_own_run() {
     let dir = scratch("agents");
     let (data, spec) = inputs(&dir);
     let agents = dir.join("agents");
-    let out = fwpi(&[
-        "learn",
-        "--data",
-        &data,
-        "--spec",
-        &spec,
-        "--target",
-        "all",
-        "--out",
-        agents.to_str().unwrap(),
-    ]);
+    let out = learn(&data, &spec, "all", &[], agents.to_str().unwrap());
     let stderr = String::from_utf8(out.stderr).unwrap();
     assert!(out.status.success(), "{stderr}");
     assert!(stderr.contains("[3/3]"), "progress per member: {stderr}");
@@ -83,17 +81,7 @@ fn every_member_gets_the_agent_of_its_own_run() {
     assert_eq!(files, ["source-a.json", "source-b.json", "target.json"]);
     for member in ["target", "source-b"] {
         let one = dir.join(format!("{member}-alone.json"));
-        let out = fwpi(&[
-            "learn",
-            "--data",
-            &data,
-            "--spec",
-            &spec,
-            "--target",
-            member,
-            "--out",
-            one.to_str().unwrap(),
-        ]);
+        let out = learn(&data, &spec, member, &[], one.to_str().unwrap());
         assert!(out.status.success());
         assert_eq!(
             agent_without_timings(&agents.join(format!("{member}.json"))),
@@ -109,17 +97,7 @@ fn an_out_that_is_a_file_or_member_names_that_are_not_file_names_are_refused() {
     let (data, spec) = inputs(&dir);
     let file = dir.join("agent.json");
     std::fs::write(&file, "{}").unwrap();
-    let out = fwpi(&[
-        "learn",
-        "--data",
-        &data,
-        "--spec",
-        &spec,
-        "--target",
-        "all",
-        "--out",
-        file.to_str().unwrap(),
-    ]);
+    let out = learn(&data, &spec, "all", &[], file.to_str().unwrap());
     let stderr = String::from_utf8(out.stderr).unwrap();
     assert_eq!(out.status.code(), Some(1), "{stderr}");
     assert!(stderr.contains("--out is a directory"), "{stderr}");
@@ -129,17 +107,13 @@ fn an_out_that_is_a_file_or_member_names_that_are_not_file_names_are_refused() {
     let renamed = dir.join("renamed.csv");
     std::fs::write(&renamed, text.replace("source-a,", "../escape,")).unwrap();
     let agents = dir.join("agents");
-    let out = fwpi(&[
-        "learn",
-        "--data",
+    let out = learn(
         renamed.to_str().unwrap(),
-        "--spec",
         &spec,
-        "--target",
         "all",
-        "--out",
+        &[],
         agents.to_str().unwrap(),
-    ]);
+    );
     let stderr = String::from_utf8(out.stderr).unwrap();
     assert_eq!(out.status.code(), Some(1), "{stderr}");
     assert!(
@@ -157,19 +131,13 @@ fn nearest_sources_give_each_member_a_two_member_model() {
     let dir = scratch("nearest");
     let (data, spec) = inputs(&dir);
     let agents = dir.join("agents");
-    let out = fwpi(&[
-        "learn",
-        "--data",
+    let out = learn(
         &data,
-        "--spec",
         &spec,
-        "--target",
         "all",
-        "--sources",
-        "nearest-1",
-        "--out",
+        &["--sources", "nearest-1"],
         agents.to_str().unwrap(),
-    ]);
+    );
     let stderr = String::from_utf8(out.stderr).unwrap();
     assert!(out.status.success(), "{stderr}");
     assert!(stderr.contains("sources: nearest-1"), "{stderr}");
@@ -181,19 +149,13 @@ fn nearest_sources_give_each_member_a_two_member_model() {
     }
     // --sources is for --target all only.
     let one = dir.join("one.json");
-    let out = fwpi(&[
-        "learn",
-        "--data",
+    let out = learn(
         &data,
-        "--spec",
         &spec,
-        "--target",
         "target",
-        "--sources",
-        "nearest-1",
-        "--out",
+        &["--sources", "nearest-1"],
         one.to_str().unwrap(),
-    ]);
+    );
     assert_eq!(out.status.code(), Some(1));
     assert!(
         String::from_utf8(out.stderr)
