@@ -318,7 +318,10 @@ pub fn coreg_sparse_bound(p: &SparseProblem<'_>, gradient: bool) -> Result<Coreg
             }
         }
     }
-    let b_factor = CholeskyFactor::new(bm.as_ref(), &JitterPolicy::none())?;
+    // 𝓑 ≥ I in exact arithmetic, but at small noise variances its entries grow like 1/σ² and
+    // rounding can make its factorisation fail the pivot rule: the K_ZZ jitter policy retries
+    // with jitter there too (a factorisation that succeeds without it is unchanged).
+    let b_factor = CholeskyFactor::new(bm.as_ref(), p.jitter)?;
     drop(bm);
     let mut beta_w = vec![0.0; big];
     for c in 0..mm {
