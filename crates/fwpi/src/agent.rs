@@ -223,6 +223,20 @@ pub fn learn_from_data(
     target_type: TargetType,
     seed: u64,
 ) -> Result<Agent> {
+    let target = data.target(target)?;
+    learn_seeded(problem, &data.batches, target, target_type, seed)
+}
+
+/// [`learn`] on `batches` for member `target`, its random draws from one `ChaCha8Rng` seeded
+/// with `seed` (the support design first): what [`learn_from_data`] runs once the target is
+/// found, and what `learn_fleet` runs on a target's chosen sources.
+pub(crate) fn learn_seeded(
+    problem: &ValidProblem,
+    batches: &[Vec<Transition>],
+    target: usize,
+    target_type: TargetType,
+    seed: u64,
+) -> Result<Agent> {
     if target_type == TargetType::Oracle {
         return Err(FwpiError::Invalid(
             "the oracle target type plans with a simulator's true dynamics: it cannot learn \
@@ -230,17 +244,9 @@ pub fn learn_from_data(
                 .into(),
         ));
     }
-    let target = data.target(target)?;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let support = problem.support_set(&mut rng)?;
-    learn(
-        problem,
-        &data.batches,
-        target,
-        target_type,
-        &support,
-        &mut rng,
-    )
+    learn(problem, batches, target, target_type, &support, &mut rng)
 }
 
 /// Policy iteration with the target's *true* dynamics as a zero-variance model (the oracle

@@ -22,7 +22,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::agent::{Agent, learn, learn_from_data};
+use crate::agent::{Agent, learn_from_data, learn_seeded};
 use crate::error::{FwpiError, Result};
 use crate::model::{DimModel, TargetType, fit_dimension};
 use crate::problem::{FleetTransitions, ValidProblem};
@@ -112,9 +112,7 @@ fn learn_with_sources(
         .chain(sources.iter().copied())
         .map(|m| data.batches[m].clone())
         .collect();
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let support = problem.support_set(&mut rng)?;
-    learn(problem, &batches, 0, target_type, &support, &mut rng)
+    learn_seeded(problem, &batches, 0, target_type, seed)
 }
 
 /// For every member of `data`, the `k` other members (indices, best first, ties by member
