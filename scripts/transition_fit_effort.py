@@ -15,7 +15,9 @@ successes, how many runs kept their outcome, the median metric and the mean fit 
 beside the unchanged settings, and lists the seeds whose outcome changed.
 
 Every run is seeded, so the outcomes are exact; the seconds are wall seconds of runs sharing the
-machine (two at a time on two cores) and move by ±20%.
+machine (two at a time on two cores) and move by ±20%. A study whose directory exists is resumed
+(`cargo xtask reproduce` skips the runs it holds), so a second call with more variants reruns
+only the new ones.
 
     python3 scripts/transition_fit_effort.py --out /tmp/effort \\
         --variant iters200:max_iters=200 --variant tol:grad_tol=1e-3,cost_tol=1e-5
@@ -62,8 +64,11 @@ def apply(benchmark, field, value):
     node[path[-1]] = value
 
 
+XTASK = ["cargo", "xtask"]
+
+
 def xtask(args):
-    done = subprocess.run(["cargo", "xtask", *args], capture_output=True, text=True)
+    done = subprocess.run([*XTASK, *args], capture_output=True, text=True)
     if done.returncode != 0:
         sys.exit(f"cargo xtask {' '.join(args)} failed:\n{done.stderr}")
     return done
@@ -98,7 +103,14 @@ def main():
         "--targets", default="fleet", help="target types, comma-separated (default fleet), or all"
     )
     p.add_argument("--jobs", type=int, default=2)
+    p.add_argument(
+        "--xtask",
+        help="a built xtask binary to run instead of `cargo xtask` (e.g. one built at another "
+        "commit, so that the sources can change while the studies run)",
+    )
     args = p.parse_args()
+    if args.xtask:
+        XTASK[:] = [args.xtask]
 
     selected = [a for e in (args.experiment or EXPERIMENTS) for a in ("--experiment", e)]
     experiments = json.loads(xtask(["reproduce", "--print-config", *selected]).stdout)

@@ -5,6 +5,11 @@
 //! and compares the records the merge read with the unsharded ones, everything but the
 //! wall-clock timings. Not part of `cargo test`: it needs a running Slurm (on one machine:
 //! `sudo scripts/slurm-single-node.sh start`) and takes minutes.
+//!
+//! From the shards' timings it also measures how well a shard keeps its CPUs busy (the shard
+//! efficiency: the run seconds a shard computed over its CPUs × its wall time), and with
+//! `--project DIR` projects the wall time of the study in DIR (a finished `reproduce` results
+//! directory, e.g. the full default study) on a cluster: [`projected_wall`].
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -29,6 +34,91 @@ pub struct Options {
     pub dir: PathBuf,
     /// Give up (and cancel the jobs) after this long.
     pub timeout: Duration,
+    /// A finished study to project onto a cluster from the shards' efficiency, and the cores
+    /// per node of the projection.
+    pub project: Option<(PathBuf, usize)>,
+}
+
+/// The wall time of a study on `nodes` nodes of `cores` cores, one shard per node:
+///
+/// ```text
+/// wall ≈ W / (nodes · cores · efficiency) + longest + merge
+/// ```
+///
+/// with W the study's run seconds (each run's wall time where it was measured, a record shared
+/// by experiments counted once), `efficiency` the measured fraction of a shard's CPU time that
+/// went to runs (a shard's last runs leave cores idle; starting and writing records cost a
+/// little), `longest` the longest run (the array cannot end before it) and `merge` the time the
+/// merge job takes to read every record and write the report. Queue wait is left out.
+pub fn projected_wall(
+    run_seconds: f64,
+    efficiency: f64,
+    longest: f64,
+    merge: f64,
+    nodes: usize,
+    cores: usize,
+) -> f64 {
+    run_seconds / ((nodes * cores) as f64 * efficiency) + longest + merge
+}
+
+/// The shards' efficiency: the run seconds they computed over Σ CPUs × shard wall seconds.
+fn shard_efficiency(run_seconds: f64, shard_walls: &[f64], cpus: usize) -> f64 {
+    let capacity: f64 = shard_walls.iter().map(|w| w * cpus as f64).sum();
+    if capacity > 0.0 {
+        run_seconds / capacity
+    } else {
+        1.0
+    }
+}
+
+/// Run seconds (records shared by experiments counted once) and the longest run of a study.
+fn study_run_seconds(out: &Path) -> anyhow::Result<(f64, f64, usize)> {
+    let loaded = load_records(out)?;
+    let own = loaded.records.iter().filter(|r| r.computed_by.is_none());
+    let (mut total, mut longest, mut runs) = (0.0, 0.0f64, 0);
+    for r in own {
+        total += r.seconds;
+        longest = longest.max(r.seconds);
+        runs += 1;
+    }
+    Ok((total, longest, runs))
+}
+
+/// Times `xtask report` on a copy of `study`'s records (what the merge job does), in seconds.
+fn merge_seconds(exe: &Path, study: &Path, scratch: &Path) -> anyhow::Result<f64> {
+    remove_dir(scratch)?;
+    copy_tree(study, scratch)?;
+    let t = Instant::now();
+    let status = Command::new(exe)
+        .args(["report", "--out"])
+        .arg(scratch)
+        .status()
+        .map_err(|e| anyhow::anyhow!("running {} report: {e}", exe.display()))?;
+    if !status.success() {
+        return Err(anyhow::anyhow!(
+            "the report on {} failed: {status}",
+            scratch.display()
+        ));
+    }
+    Ok(t.elapsed().as_secs_f64())
+}
+
+/// Copies a results directory's files (records and study files; figures and reports too).
+fn copy_tree(from: &Path, to: &Path) -> anyhow::Result<()> {
+    std::fs::create_dir_all(to).map_err(|e| anyhow::anyhow!("creating {}: {e}", to.display()))?;
+    for entry in
+        std::fs::read_dir(from).map_err(|e| anyhow::anyhow!("reading {}: {e}", from.display()))?
+    {
+        let entry = entry.map_err(|e| anyhow::anyhow!("reading {}: {e}", from.display()))?;
+        let (src, dst) = (entry.path(), to.join(entry.file_name()));
+        if src.is_dir() {
+            copy_tree(&src, &dst)?;
+        } else {
+            std::fs::copy(&src, &dst)
+                .map_err(|e| anyhow::anyhow!("copying {}: {e}", src.display()))?;
+        }
+    }
+    Ok(())
 }
 
 /// Record fields that measure wall-clock time and so differ from one execution to the next.
@@ -429,6 +519,21 @@ pub fn check(options: &Options) -> anyhow::Result<()> {
     if want.is_empty() {
         problems.push("the study has no records".into());
     }
+    let computed: f64 = loaded
+        .records
+        .iter()
+        .filter(|r| r.computed_by.is_none())
+        .map(|r| r.seconds)
+        .sum();
+    let efficiency = shard_efficiency(computed, &shard_walls, options.cpus_per_task);
+    crate::note!(
+        "cluster-check: shard efficiency {efficiency:.2} (run seconds {computed:.0} over {} CPU(s) \
+         × the shards' wall seconds)",
+        options.cpus_per_task
+    );
+    if let Some((study, cores)) = &options.project {
+        project(&exe, study, &dir, efficiency, *cores)?;
+    }
     if problems.is_empty() {
         crate::note!(
             "cluster-check: passed: the array's merged records equal the unsharded study's \
@@ -447,10 +552,56 @@ pub fn check(options: &Options) -> anyhow::Result<()> {
     }
 }
 
+/// Prints the projected wall time of the finished study in `study` on 1 … 16 nodes of `cores`.
+fn project(
+    exe: &Path,
+    study: &Path,
+    dir: &Path,
+    efficiency: f64,
+    cores: usize,
+) -> anyhow::Result<()> {
+    let (run_seconds, longest, runs) = study_run_seconds(study)?;
+    if runs == 0 {
+        return Err(anyhow::anyhow!(
+            "--project {}: no records to project",
+            study.display()
+        ));
+    }
+    crate::note!(
+        "cluster-check: timing the merge of {} (its report, on a copy)",
+        study.display()
+    );
+    let merge = merge_seconds(exe, study, &dir.join("projection-merge"))?;
+    crate::note!(
+        "cluster-check: projection of {} ({runs} runs computed, {run_seconds:.0} run seconds, \
+         the longest {longest:.1} s, merge {merge:.0} s, shard efficiency {efficiency:.2}), \
+         wall ≈ W / (nodes · cores · efficiency) + longest + merge, queue wait aside:",
+        study.display()
+    );
+    for nodes in [1, 2, 4, 8, 16] {
+        let wall = projected_wall(run_seconds, efficiency, longest, merge, nodes, cores);
+        crate::note!(
+            "cluster-check:   {nodes:>2} nodes × {cores} cores: {}",
+            duration(Duration::from_secs_f64(wall))
+        );
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use serde_json::json;
+
+    #[test]
+    fn the_projection_divides_the_run_time_and_adds_the_serial_parts() {
+        // 4,800 run seconds on 8 × 2 cores at efficiency 0.8: 375 s, plus 10 s + 15 s.
+        assert_eq!(projected_wall(4800.0, 0.8, 10.0, 15.0, 8, 2), 400.0);
+        // More nodes never go below the longest run and the merge.
+        assert!(projected_wall(4800.0, 0.8, 10.0, 15.0, 1 << 20, 2) > 25.0);
+        assert_eq!(shard_efficiency(90.0, &[50.0, 50.0], 1), 0.9);
+        assert_eq!(shard_efficiency(90.0, &[], 1), 1.0);
+    }
 
     #[test]
     fn differences_name_runs_and_fields() {

@@ -113,6 +113,13 @@ enum Command {
         /// Minutes to wait for the array and the merge job before cancelling them.
         #[arg(long, default_value_t = 30)]
         timeout_minutes: u64,
+        /// A finished study's results directory (e.g. the full default study) whose wall time
+        /// on 1–16 nodes to project from the shards' measured efficiency (docs/cluster.md).
+        #[arg(long)]
+        project: Option<PathBuf>,
+        /// Cores per node in the projection.
+        #[arg(long, default_value_t = 2)]
+        project_cores: usize,
     },
     /// Benchmarks that write their results under `results/bench/`.
     Bench {
@@ -157,6 +164,12 @@ enum BenchCommand {
         /// Only run types whose benchmark name contains this (e.g. mountain-car).
         #[arg(long)]
         only: Option<String>,
+        /// Target types to time, comma-separated (fleet, single, joint, icm, oracle), or all.
+        #[arg(long, default_value = "fleet,single")]
+        targets: String,
+        /// The planners: paper, stable or both.
+        #[arg(long, default_value = "both")]
+        planner: String,
     },
     /// Every member of a large fleet of mountain cars its own target (`fwpi learn --target
     /// all`): the wall time of all agents, fleet and single models, and each agent's success in
@@ -381,6 +394,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             runs,
             dir,
             timeout_minutes,
+            project,
+            project_cores,
         } => {
             // Validated here so that a typo fails before anything is submitted.
             reproduce::parse_planners(&planner)?;
@@ -397,6 +412,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 study,
                 dir,
                 timeout: Duration::from_secs(timeout_minutes.saturating_mul(60)),
+                project: project.map(|p| (p, project_cores.max(1))),
             })
         }
         Command::Bench {
@@ -418,8 +434,26 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
         Command::Bench {
-            command: BenchCommand::Runs { out, seeds, only },
-        } => run_stages::run_stages(&out, seeds, only.as_deref()),
+            command:
+                BenchCommand::Runs {
+                    out,
+                    seeds,
+                    only,
+                    targets,
+                    planner,
+                },
+        } => {
+            let targets = if targets == "all" {
+                Vec::new()
+            } else {
+                targets
+                    .split(',')
+                    .map(|t| t.trim().parse::<fwpi::TargetType>())
+                    .collect::<Result<Vec<_>, _>>()?
+            };
+            let planners = reproduce::parse_planners(&planner)?;
+            run_stages::run_stages(&out, seeds, only.as_deref(), &targets, &planners)
+        }
         Command::Bench {
             command:
                 BenchCommand::LargeData {

@@ -74,15 +74,36 @@ fn table(rows: &[Row]) -> String {
     out
 }
 
-/// Times `seeds` runs of every run type whose benchmark name contains `filter`, one after the
-/// other on this thread.
-pub fn run_stages(out: &Path, seeds: u64, filter: Option<&str>) -> anyhow::Result<()> {
+/// Times `seeds` runs of every run type whose benchmark name contains `filter`, for each of
+/// `targets` (every target type when empty: fleet, single, joint, icm, oracle), under
+/// `planners`, one after the other on this thread.
+pub fn run_stages(
+    out: &Path,
+    seeds: u64,
+    filter: Option<&str>,
+    targets: &[TargetType],
+    planners: &[fwpi::Planner],
+) -> anyhow::Result<()> {
+    let every = [
+        TargetType::Fleet,
+        TargetType::Single,
+        TargetType::Joint,
+        TargetType::Icm,
+        TargetType::Oracle,
+    ];
+    let targets = if targets.is_empty() {
+        &every[..]
+    } else {
+        targets
+    };
     let mut rows = Vec::new();
     for benchmark in benchmarks() {
-        if filter.is_some_and(|f| !benchmark.name.name().contains(f)) {
+        if filter.is_some_and(|f| !benchmark.name.name().contains(f))
+            || !planners.contains(&benchmark.planner)
+        {
             continue;
         }
-        for target in [TargetType::Fleet, TargetType::Single] {
+        for &target in targets {
             let case = Case {
                 benchmark: benchmark.clone(),
                 level: None,

@@ -68,7 +68,7 @@ pub use model::{
     TargetType, TrueDynamics, fit_dimension, transition_model,
 };
 pub use names::{BenchmarkName, ExperimentName, RowLength};
-pub use planner::{Planner, StablePlanner};
+pub use planner::{Planner, StablePlanner, WAKE_FIT_ITERATIONS};
 pub use problem::{
     ActionDimSpec, ActionSpec, DimBound, DimUnits, FleetTransitions, MemberColumns, MemberRows,
     ProblemSpec, Region, RewardTerm, SimulatedMember, StateDimSpec, TerminalRegion,

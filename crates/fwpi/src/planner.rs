@@ -86,6 +86,7 @@ impl std::str::FromStr for Planner {
 /// | value-GP noise | 0.15 | 0.1 | 0.1 |
 /// | action held for | 1 step | 3 steps | 5 steps |
 /// | goal states | absorbing at R_max/(1 − γ) | (failure absorbing at 0, as the paper planner) | — |
+/// | transition fits' L-BFGS iterations | at most 1,000 (GPy's, as the yaw rows) | at most 1,000 | at most 200 |
 ///
 /// and in every case convergence when the greedy policy is unchanged (relative value tolerance
 /// 1e−6), at most 20 iterations, γ = 0.99 per step. Held hyperparameters make the run factorise
@@ -109,7 +110,29 @@ pub struct StablePlanner {
     pub policy_iteration: PolicyIterationConfig,
     /// How goal states enter planning.
     pub goal: GoalInPlanning,
+    /// The transition fits' L-BFGS iteration cap per start: [`WAKE_FIT_ITERATIONS`] on the wind
+    /// farm, GPy's 1,000 (as the paper's planner) everywhere else.
+    pub fit_iterations: u64,
 }
+
+/// GPy's `optimize()` default iteration cap, which the reference code calls and the paper's
+/// planner keeps.
+const GPY_FIT_ITERATIONS: u64 = 1000;
+
+/// The stable planner's cap on the wind farm's transition fits' L-BFGS iterations per start.
+///
+/// The wind farm's fleet fits run to GPy's cap of 1,000 iterations and are 85% of a fleet run's
+/// time. Measured on seeds 100–149 (docs/results.md, "The stable planner's transition fits"),
+/// a cap of 200 keeps the wind-farm-stable experiment's median final power (1.0477 MW for the
+/// fleet target; 42 of 50 fleet runs end at the same power to four digits, the others within
+/// ±0.0006 MW) at a seventh of the fit time. On mountain car and cart-pole the same cap, a cap
+/// of 100, and looser tolerances (gradient 1e−3, cost 1e−5) all lost successes where the
+/// target has 2–10 transitions (the fleet and ICM fits of sample-efficiency-stable: e.g.
+/// cart-pole fleet at 2 transitions 49 → 45 of 50, ICM 49 → 38), whose fits need their long
+/// runs, so those benchmarks keep GPy's cap. So do the yaw rows: on seeds 100–111 the cap
+/// raised the fleet target's median fraction of the optimal gain at 4 and 5 turbines (0.935 →
+/// 0.984, 0.749 → 0.781) and lowered it at 6 (0.563 → 0.487).
+pub const WAKE_FIT_ITERATIONS: u64 = 200;
 
 fn stable_policy_iteration(
     signal_variance: f64,
@@ -150,6 +173,7 @@ impl StablePlanner {
             },
             policy_iteration: stable_policy_iteration(1.0, vec![0.6, 0.5], 0.15, 1),
             goal: GoalInPlanning::Absorbing,
+            fit_iterations: GPY_FIT_ITERATIONS,
         }
     }
 
@@ -166,6 +190,7 @@ impl StablePlanner {
             },
             policy_iteration: stable_policy_iteration(0.3, vec![0.8, 0.7, 0.07, 0.7], 0.1, 3),
             goal: GoalInPlanning::Ignore,
+            fit_iterations: GPY_FIT_ITERATIONS,
         }
     }
 
@@ -184,6 +209,7 @@ impl StablePlanner {
             },
             policy_iteration: stable_policy_iteration(1.0, vec![spacing, spacing, 1000.0], 0.1, 5),
             goal: GoalInPlanning::Ignore,
+            fit_iterations: WAKE_FIT_ITERATIONS,
         }
     }
 
@@ -228,6 +254,7 @@ impl StablePlanner {
                 HELD_STEPS,
             ),
             goal: GoalInPlanning::Ignore,
+            fit_iterations: GPY_FIT_ITERATIONS,
         }
     }
 }

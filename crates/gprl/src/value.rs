@@ -268,6 +268,23 @@ pub struct ValueFunction {
 /// every variance of the standardised fit scaled by var(v), so P = W K_inv is scale-free.
 ///
 /// Expected kernel row under s' ~ N(μ, diag σ²):
+/// The distinct values of `column` (in order of first appearance) and each entry's index into
+/// them; values are distinct when their bits differ.
+fn distinct_coordinates(column: faer::ColRef<'_, f64>) -> (Vec<f64>, Vec<usize>) {
+    let mut seen = std::collections::HashMap::new();
+    let mut distinct = Vec::new();
+    let index = (0..column.nrows())
+        .map(|j| {
+            let x = column[j];
+            *seen.entry(x.to_bits()).or_insert_with(|| {
+                distinct.push(x);
+                distinct.len() - 1
+            })
+        })
+        .collect();
+    (distinct, index)
+}
+
 /// W_j(μ, σ²) = c² Π_d λ_d / √(Π_d (λ_d² + σ_d²)) · exp(−½ Σ_d (μ_d − s_jd)² / (λ_d² + σ_d²)).
 #[derive(Debug, Clone)]
 pub struct ValueGp {
@@ -560,13 +577,15 @@ impl ValueGp {
                 }
             }
         };
-        let factor = |d: usize| {
-            Mat::from_fn(n, points, |k, j| {
-                kernel_factor(d, coordinate(d, k), support[(j, d)])
-            })
-        };
-        let gram = |e: &Mat<f64>| {
-            let mut g = Mat::<f64>::zeros(points, points);
+        // A grid support repeats each coordinate: the Gram matrix E_dᵀE_d is formed over the
+        // distinct coordinates of dimension d (6 instead of 900 columns on cart-pole's grid) and
+        // read through each support point's index into them.
+        let gram = |d: usize| {
+            let (distinct, index) = distinct_coordinates(support.col(d));
+            let e = Mat::from_fn(n, distinct.len(), |k, u| {
+                kernel_factor(d, coordinate(d, k), distinct[u])
+            });
+            let mut g = Mat::<f64>::zeros(distinct.len(), distinct.len());
             faer::linalg::matmul::matmul(
                 g.as_mut(),
                 faer::Accum::Replace,
@@ -575,10 +594,10 @@ impl ValueGp {
                 1.0,
                 faer::Par::Seq,
             );
-            g
+            (g, index)
         };
-        let a = gram(&factor(0));
-        let b = (dims > 1).then(|| gram(&factor(1)));
+        let (a, a_index) = gram(0);
+        let b = (dims > 1).then(|| gram(1));
         let rest: Vec<f64> = (0..points)
             .map(|j| {
                 (2..dims)
@@ -594,9 +613,10 @@ impl ValueGp {
         for l in 0..points {
             let mut column = 0.0;
             for j in 0..points {
+                let a_jl = a[(a_index[j], a_index[l])];
                 let ab = match &b {
-                    Some(b) => a[(j, l)] * b[(j, l)],
-                    None => a[(j, l)] * n as f64,
+                    Some((b, b_index)) => a_jl * b[(b_index[j], b_index[l])],
+                    None => a_jl * n as f64,
                 };
                 column += k_inv[(j, l)] * rest[j] * ab;
             }

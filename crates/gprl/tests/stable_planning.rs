@@ -330,37 +330,45 @@ fn the_grid_mean_variance_is_the_mean_of_the_predicted_variances() {
         (vec![(-1.0, 1.0)], 9),
         (vec![(-1.0, 1.0), (0.0, 1.0)], 1),
     ] {
-        let support = SupportSet::latin_hypercube(60, &bounds, &mut r).unwrap();
-        let values: Vec<f64> = support
-            .points()
-            .iter()
-            .map(|p| (3.0 * p[0]).sin() + p.iter().sum::<f64>())
-            .collect();
-        let lengthscales = vec![0.4; bounds.len()];
-        let config = fixed(0.8, LengthScales::Absolute(lengthscales));
-        let gp = ValueGp::fit(&config.check(&support).unwrap(), &values, None, &mut r).unwrap();
-        // The grid fwpi::value_grid lays out: the first dimension fastest, others at the centre.
-        let dims = bounds.len();
-        let t = |d: usize, k: usize| {
-            let (lo, hi) = bounds[d];
-            if n == 1 {
-                0.5 * (lo + hi)
-            } else {
-                lo + (hi - lo) * k as f64 / (n - 1) as f64
-            }
-        };
-        let grid = Mat::from_fn(n * n, dims, |row, d| match d {
-            0 => t(0, row % n),
-            1 => t(1, row / n),
-            _ => 0.5 * (bounds[d].0 + bounds[d].1),
-        });
-        let p = gp.predict(grid.as_ref()).unwrap();
-        let direct = p.variance.iter().sum::<f64>() / p.variance.len() as f64;
-        let fast = gp.mean_variance_on_grid(&bounds, n).unwrap();
-        assert!(
-            (fast - direct).abs() <= 1e-9 * direct.abs().max(1e-12),
-            "{dims} dims, n = {n}: {fast} against {direct}"
-        );
+        // A hypercube (every coordinate distinct) and a grid (each coordinate repeated, the
+        // case the distinct-coordinate Gram matrices serve).
+        let grid_points: Vec<usize> = (0..bounds.len()).map(|d| [6, 5, 4][d]).collect();
+        for support in [
+            SupportSet::latin_hypercube(60, &bounds, &mut r).unwrap(),
+            SupportSet::grid(&grid_points, &bounds).unwrap(),
+        ] {
+            let values: Vec<f64> = support
+                .points()
+                .iter()
+                .map(|p| (3.0 * p[0]).sin() + p.iter().sum::<f64>())
+                .collect();
+            let lengthscales = vec![0.4; bounds.len()];
+            let config = fixed(0.8, LengthScales::Absolute(lengthscales));
+            let gp = ValueGp::fit(&config.check(&support).unwrap(), &values, None, &mut r).unwrap();
+            // The grid fwpi::value_grid lays out: the first dimension fastest, others at the centre.
+            let dims = bounds.len();
+            let t = |d: usize, k: usize| {
+                let (lo, hi) = bounds[d];
+                if n == 1 {
+                    0.5 * (lo + hi)
+                } else {
+                    lo + (hi - lo) * k as f64 / (n - 1) as f64
+                }
+            };
+            let grid = Mat::from_fn(n * n, dims, |row, d| match d {
+                0 => t(0, row % n),
+                1 => t(1, row / n),
+                _ => 0.5 * (bounds[d].0 + bounds[d].1),
+            });
+            let p = gp.predict(grid.as_ref()).unwrap();
+            let direct = p.variance.iter().sum::<f64>() / p.variance.len() as f64;
+            let fast = gp.mean_variance_on_grid(&bounds, n).unwrap();
+            assert!(
+                (fast - direct).abs() <= 1e-9 * direct.abs().max(1e-12),
+                "{dims} dims, n = {n}, {} support states: {fast} against {direct}",
+                support.len()
+            );
+        }
     }
     let support = SupportSet::latin_hypercube(10, &[(0.0, 1.0)], &mut r).unwrap();
     let values = vec![1.0; 10];

@@ -296,6 +296,7 @@ impl Benchmark {
         self.support = plan.support;
         self.learn.policy_iteration = plan.policy_iteration;
         self.learn.goal = plan.goal;
+        self.learn.model.optimiser.max_iters = plan.fit_iterations;
         self
     }
 
