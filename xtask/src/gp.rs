@@ -135,9 +135,8 @@ fn test_inputs(input: &Input, dims: usize) -> anyhow::Result<Mat<f64>> {
 
 fn solver_of(input: &Input) -> anyhow::Result<SolverKind> {
     match input.solver.as_deref() {
-        None | Some("block") => Ok(SolverKind::Block),
-        Some("dense") => Ok(SolverKind::Dense),
-        Some(other) => Err(anyhow::anyhow!("unknown solver {other:?} (block or dense)")),
+        None => Ok(SolverKind::Block),
+        Some(name) => Ok(name.parse::<SolverKind>()?),
     }
 }
 

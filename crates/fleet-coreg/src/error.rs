@@ -55,6 +55,16 @@ pub enum FleetError {
         /// Why.
         reason: String,
     },
+    /// A name (of a solver) that is none of the known ones.
+    #[error("unknown {what} {name:?} ({expected})")]
+    UnknownName {
+        /// What was named.
+        what: &'static str,
+        /// The name given.
+        name: String,
+        /// The names that exist.
+        expected: &'static str,
+    },
     /// The block solver was asked to handle a coregionalization matrix that couples sources.
     #[error("the arrowhead block solver needs G[s, s'] = 0 between sources; G[{a}, {b}] = {value}")]
     NotArrowhead {

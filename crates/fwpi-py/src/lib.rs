@@ -219,13 +219,7 @@ fn regression_model(model: &str) -> PyResult<TargetType> {
 }
 
 fn solver(name: &str) -> PyResult<SolverKind> {
-    match name {
-        "block" => Ok(SolverKind::Block),
-        "dense" => Ok(SolverKind::Dense),
-        other => Err(PyValueError::new_err(format!(
-            "unknown solver {other:?} (block or dense)"
-        ))),
-    }
+    name.parse::<SolverKind>().map_err(value_error)
 }
 
 fn matrix_to_py<'py>(py: Python<'py>, m: &Mat<f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {

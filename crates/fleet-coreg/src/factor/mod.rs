@@ -57,15 +57,51 @@ mod predict;
 
 pub use member_matrices::{Arrowhead, BlockSums, CoregMatrix};
 
-/// Which factorisation to use.
+/// Which factorisation to use. Written lowercase (`"dense"`, `"block"`); files written before
+/// numerics version 4 spelled them `"Dense"` and `"Block"`, which still read.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(rename_all = "lowercase")]
 pub enum SolverKind {
     /// One Cholesky factorisation of the whole matrix (any G).
+    #[serde(alias = "Dense")]
     Dense,
     /// The arrowhead Schur-complement solver (G must not couple sources).
     #[default]
+    #[serde(alias = "Block")]
     Block,
+}
+
+impl SolverKind {
+    /// Both solvers.
+    pub const ALL: [SolverKind; 2] = [SolverKind::Dense, SolverKind::Block];
+
+    /// The lowercase name used in files, on the command line and in Python.
+    pub fn name(&self) -> &'static str {
+        match self {
+            SolverKind::Dense => "dense",
+            SolverKind::Block => "block",
+        }
+    }
+}
+
+impl std::fmt::Display for SolverKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for SolverKind {
+    type Err = FleetError;
+    fn from_str(s: &str) -> Result<Self> {
+        SolverKind::ALL
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| FleetError::UnknownName {
+                what: "solver",
+                name: s.to_string(),
+                expected: "dense, block",
+            })
+    }
 }
 
 /// The gradient pieces of a factorised coregionalized GP.
@@ -398,6 +434,22 @@ impl Spec {
 
 #[cfg(test)]
 mod tests {
+    use super::SolverKind;
+
+    #[test]
+    fn solver_names_are_lowercase_and_old_files_still_read() {
+        for kind in SolverKind::ALL {
+            let json = serde_json::to_string(&kind).unwrap();
+            assert_eq!(json, format!("\"{}\"", kind.name()));
+            assert_eq!(kind.name().parse::<SolverKind>().unwrap(), kind);
+            assert_eq!(kind.to_string(), kind.name());
+        }
+        let old: Vec<SolverKind> = serde_json::from_str(r#"["Block", "Dense"]"#).unwrap();
+        assert_eq!(old, [SolverKind::Block, SolverKind::Dense]);
+        let err = "Block".parse::<SolverKind>().unwrap_err().to_string();
+        assert_eq!(err, r#"unknown solver "Block" (dense, block)"#);
+    }
+
     #[test]
     fn ln_2pi_keeps_the_bits_of_the_logarithm_of_the_rounded_2pi() {
         let computed = (2.0 * std::f64::consts::PI).ln();

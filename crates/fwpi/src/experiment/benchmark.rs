@@ -277,8 +277,9 @@ impl Benchmark {
     }
 
     /// The same benchmark under fwpi's stable planner ([`StablePlanner`]: support design, held
-    /// value-GP hyperparameters, convergence by an unchanged policy, held actions, goal states);
-    /// the fleet, the sample counts, the model fits, the episode and the metric stay as they are.
+    /// value-GP hyperparameters, convergence by an unchanged policy, held actions, goal states,
+    /// the transition fits' iteration cap); the fleet, the sample counts, the other model
+    /// settings, the episode and the metric stay as they are.
     pub fn stable(mut self) -> Self {
         let plan = match self.fleet {
             FleetSpec::MountainCar | FleetSpec::MountainCarSensitivity { .. } => {
