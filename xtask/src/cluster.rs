@@ -71,17 +71,17 @@ fn shard_efficiency(run_seconds: f64, shard_walls: &[f64], cpus: usize) -> f64 {
     }
 }
 
-/// Run seconds (records shared by experiments counted once) and the longest run of a study.
-fn study_run_seconds(out: &Path) -> anyhow::Result<(f64, f64, usize)> {
-    let loaded = load_records(out)?;
-    let own = loaded.records.iter().filter(|r| r.computed_by.is_none());
+/// The run seconds of `records` (a record shared by experiments counted once, where it was
+/// computed), the longest run and the number of runs computed.
+fn computed_run_seconds(records: &[RunRecord]) -> (f64, f64, usize) {
+    let own = records.iter().filter(|r| r.computed_by.is_none());
     let (mut total, mut longest, mut runs) = (0.0, 0.0f64, 0);
     for r in own {
         total += r.seconds;
         longest = longest.max(r.seconds);
         runs += 1;
     }
-    Ok((total, longest, runs))
+    (total, longest, runs)
 }
 
 /// Times `xtask report` on a copy of `study`'s records (what the merge job does), in seconds.
@@ -519,12 +519,7 @@ pub fn check(options: &Options) -> anyhow::Result<()> {
     if want.is_empty() {
         problems.push("the study has no records".into());
     }
-    let computed: f64 = loaded
-        .records
-        .iter()
-        .filter(|r| r.computed_by.is_none())
-        .map(|r| r.seconds)
-        .sum();
+    let (computed, _, _) = computed_run_seconds(&loaded.records);
     let efficiency = shard_efficiency(computed, &shard_walls, options.cpus_per_task);
     crate::note!(
         "cluster-check: shard efficiency {efficiency:.2} (run seconds {computed:.0} over {} CPU(s) \
@@ -560,7 +555,7 @@ fn project(
     efficiency: f64,
     cores: usize,
 ) -> anyhow::Result<()> {
-    let (run_seconds, longest, runs) = study_run_seconds(study)?;
+    let (run_seconds, longest, runs) = computed_run_seconds(&load_records(study)?.records);
     if runs == 0 {
         return Err(anyhow::anyhow!(
             "--project {}: no records to project",

@@ -75,7 +75,7 @@ fn table(rows: &[Row]) -> String {
 }
 
 /// Times `seeds` runs of every run type whose benchmark name contains `filter`, for each of
-/// `targets` (every target type when empty: fleet, single, joint, icm, oracle), under
+/// `targets` (every target type when empty), under
 /// `planners`, one after the other on this thread.
 pub fn run_stages(
     out: &Path,
@@ -84,15 +84,8 @@ pub fn run_stages(
     targets: &[TargetType],
     planners: &[fwpi::Planner],
 ) -> anyhow::Result<()> {
-    let every = [
-        TargetType::Fleet,
-        TargetType::Single,
-        TargetType::Joint,
-        TargetType::Icm,
-        TargetType::Oracle,
-    ];
     let targets = if targets.is_empty() {
-        &every[..]
+        &TargetType::ALL[..]
     } else {
         targets
     };

@@ -562,7 +562,8 @@ impl Agent {
         self.0.diagnostics.diverged
     }
 
-    /// Whether the evaluation step's contraction bound ‖γP‖∞ < 1 failed in some iteration.
+    /// Whether ρ(γP) ≥ 1 in some iteration where the spectral radius was computed: the
+    /// closed-form evaluation was not a contraction there.
     #[getter]
     fn contraction_violated(&self) -> bool {
         self.0.diagnostics.contraction_violated
