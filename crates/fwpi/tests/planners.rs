@@ -2,7 +2,10 @@
 //! settings, the sample-efficiency study, and a stable run that controls.
 
 use fwpi::gprl::{Convergence, SupportDesign, ValueHyperparameters};
-use fwpi::{Benchmark, Case, Experiment, GoalInPlanning, Planner, StablePlanner, TargetType, run};
+use fwpi::{
+    Benchmark, Case, Experiment, FleetSpec, GoalInPlanning, Planner, StablePlanner, TargetType,
+    WAKE_FIT_ITERATIONS, run,
+};
 
 #[test]
 fn planners_have_names_suffixes_and_parse_back() {
@@ -53,7 +56,18 @@ fn the_stable_study_renames_every_experiment_and_keeps_the_paper_one() {
                 (&bs.name, &bs.fleet, &bs.samples)
             );
             assert_eq!((bp.max_steps, &bp.metric), (bs.max_steps, &bs.metric));
-            assert_eq!(bp.learn.model, bs.learn.model);
+            // The model settings are the paper experiment's but for the fits' iteration cap,
+            // which the stable planner sets: 200 on the wind farm, GPy's 1,000 elsewhere.
+            let mut model = bp.learn.model.clone();
+            model.optimiser.max_iters = bs.learn.model.optimiser.max_iters;
+            assert_eq!(model, bs.learn.model);
+            let cap = if bp.fleet == FleetSpec::WindFarm {
+                WAKE_FIT_ITERATIONS
+            } else {
+                bp.learn.model.optimiser.max_iters
+            };
+            assert_eq!(bs.learn.model.optimiser.max_iters, cap, "{}", bs.name);
+            assert_eq!(bp.learn.model.optimiser.max_iters, 1000, "GPy's cap");
             assert_eq!(bs.planner, Planner::Stable);
         }
     }
