@@ -268,23 +268,6 @@ pub struct ValueFunction {
 /// every variance of the standardised fit scaled by var(v), so P = W K_inv is scale-free.
 ///
 /// Expected kernel row under s' ~ N(μ, diag σ²):
-/// The distinct values of `column` (in order of first appearance) and each entry's index into
-/// them; values are distinct when their bits differ.
-fn distinct_coordinates(column: faer::ColRef<'_, f64>) -> (Vec<f64>, Vec<usize>) {
-    let mut seen = std::collections::HashMap::new();
-    let mut distinct = Vec::new();
-    let index = (0..column.nrows())
-        .map(|j| {
-            let x = column[j];
-            *seen.entry(x.to_bits()).or_insert_with(|| {
-                distinct.push(x);
-                distinct.len() - 1
-            })
-        })
-        .collect();
-    (distinct, index)
-}
-
 /// W_j(μ, σ²) = c² Π_d λ_d / √(Π_d (λ_d² + σ_d²)) · exp(−½ Σ_d (μ_d − s_jd)² / (λ_d² + σ_d²)).
 #[derive(Debug, Clone)]
 pub struct ValueGp {
@@ -643,6 +626,23 @@ impl ValueGp {
             out,
         );
     }
+}
+
+/// The distinct values of `column` (in order of first appearance) and each entry's index into
+/// them; values are distinct when their bits differ.
+fn distinct_coordinates(column: faer::ColRef<'_, f64>) -> (Vec<f64>, Vec<usize>) {
+    let mut seen = std::collections::HashMap::new();
+    let mut distinct = Vec::new();
+    let index = (0..column.nrows())
+        .map(|j| {
+            let x = column[j];
+            *seen.entry(x.to_bits()).or_insert_with(|| {
+                distinct.push(x);
+                distinct.len() - 1
+            })
+        })
+        .collect();
+    (distinct, index)
 }
 
 /// W_j(μ, σ²) = c² Π_d λ_d / √(Π_d (λ_d² + σ_d²)) · exp(−½ Σ_d (μ_d − s_jd)² / (λ_d² + σ_d²)),
