@@ -165,6 +165,13 @@ pub trait Env: Send + Sync + std::fmt::Debug {
     /// The rollout length cap.
     fn max_steps(&self) -> usize;
 
+    /// Actions that move a state dimension by a known amount ([`gprl::Increment`], in the
+    /// environment's own units): the learner's models then see the commanded value instead of
+    /// the state and the action apart. None by default.
+    fn increments(&self) -> Vec<gprl::Increment> {
+        Vec::new()
+    }
+
     /// A state drawn for a transition sample.
     ///
     /// The default draws one uniform number per state dimension, in dimension order:

@@ -328,6 +328,20 @@ impl Env for YawRow {
         self.turbines()
     }
 
+    /// Turn i moves yaw i by its degrees: yaw_i + turn_i / [`YawRow::MAX_YAW_DEG`] before the
+    /// ±45° clip. The row's power is a function of the yaws the turns command, so its model
+    /// takes the N − 1 commanded yaws instead of 2(N − 1) yaws and turns.
+    fn increments(&self) -> Vec<gprl::Increment> {
+        (0..self.controlled())
+            .map(|i| gprl::Increment {
+                state: i,
+                action: i,
+                factor: 1.0 / Self::MAX_YAW_DEG,
+                offset: 0.0,
+            })
+            .collect()
+    }
+
     fn action_dim(&self) -> usize {
         self.controlled()
     }

@@ -59,8 +59,8 @@ pub use agent::{
 pub use bounded::{MAX_DATA_BYTES, MAX_LINE_BYTES};
 pub use error::{FwpiError, Result, error_chain};
 pub use experiment::{
-    Benchmark, Case, Experiment, FleetSpec, RunOutput, StageSeconds, SupportSpec, ValidExperiment,
-    run, value_grid, yaw_row_optimum,
+    Benchmark, Case, Experiment, FleetSpec, ROW_TARGET_SAMPLES, RunOutput, StageSeconds,
+    SupportSpec, ValidExperiment, run, value_grid, yaw_row_optimum,
 };
 pub use fleet_wide::{Sources, learn_fleet, nearest_sources};
 pub use model::{
@@ -68,7 +68,7 @@ pub use model::{
     TargetType, TrueDynamics, fit_dimension, transition_model,
 };
 pub use names::{BenchmarkName, ExperimentName, RowLength};
-pub use planner::{Planner, StablePlanner, WAKE_FIT_ITERATIONS};
+pub use planner::{Planner, ROW_FIT_RESTARTS, StablePlanner, TransitionFits, WAKE_FIT_ITERATIONS};
 pub use problem::{
     ActionDimSpec, ActionSpec, DimBound, DimUnits, FleetTransitions, MemberColumns, MemberRows,
     ProblemSpec, Region, RewardTerm, SimulatedMember, StateDimSpec, TerminalRegion,

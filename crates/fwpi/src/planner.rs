@@ -86,8 +86,9 @@ impl std::str::FromStr for Planner {
 /// | value-GP noise | 0.15 | 0.1 | 0.1 |
 /// | action held for | 1 step | 3 steps | 5 steps |
 /// | goal states | absorbing at R_max/(1 − γ) | (failure absorbing at 0, as the paper planner) | — |
-/// | transition fits' L-BFGS iterations | at most 1,000 (GPy's, as the yaw rows) | at most 1,000 | at most 200 |
+/// | transition fits' L-BFGS iterations | at most 1,000 (GPy's) | at most 1,000 | at most 200 |
 ///
+/// (the yaw rows have settings of their own: [`StablePlanner::yaw_row`])
 /// and in every case convergence when the greedy policy is unchanged (relative value tolerance
 /// 1e−6), at most 20 iterations, γ = 0.99 per step. Held hyperparameters make the run factorise
 /// K_V once and iterate in β = C⁻¹v without forming W K_inv ([`gprl::ValueHyperparameters`]). The constants were
@@ -110,14 +111,40 @@ pub struct StablePlanner {
     pub policy_iteration: PolicyIterationConfig,
     /// How goal states enter planning.
     pub goal: GoalInPlanning,
-    /// The transition fits' L-BFGS iteration cap per start: [`WAKE_FIT_ITERATIONS`] on the wind
-    /// farm, GPy's 1,000 (as the paper's planner) everywhere else.
-    pub fit_iterations: u64,
+    /// How the transition fits run: GPy's settings but for the wind farm's iteration cap
+    /// ([`WAKE_FIT_ITERATIONS`]) and the yaw rows' standardised outputs and restarts.
+    pub fits: TransitionFits,
 }
 
-/// GPy's `optimize()` default iteration cap, which the reference code calls and the paper's
-/// planner keeps.
-const GPY_FIT_ITERATIONS: u64 = 1000;
+/// The settings of the transition fits that the stable planner chooses per benchmark (the rest
+/// of [`crate::ModelConfig`] is the benchmark's, as under the paper's planner).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TransitionFits {
+    /// L-BFGS iterations per start at most ([`crate::ModelConfig`]'s `optimiser.max_iters`).
+    pub max_iterations: u64,
+    /// Random restarts after the first start.
+    pub restarts: usize,
+    /// Fit every output divided by its standard deviation over the fitted data.
+    pub standardise_outputs: bool,
+}
+
+impl TransitionFits {
+    /// GPy's: one start of at most 1,000 iterations (the cap of `optimize()`, which the
+    /// reference code calls and the paper's planner keeps), outputs as they are.
+    pub const GPY: TransitionFits = TransitionFits {
+        max_iterations: 1000,
+        restarts: 0,
+        standardise_outputs: false,
+    };
+}
+
+/// Random restarts of the yaw rows' transition fits after the first start (three starts).
+///
+/// Chosen on seeds 100–111 with commanded-yaw inputs and standardised outputs: the fleet
+/// target's median fraction of the optimal gain at five and six turbines (50 target
+/// transitions) was 0.86 and 0.72 with one start, 0.90 and 0.79 with three and 0.86 (five
+/// turbines) with six.
+pub const ROW_FIT_RESTARTS: usize = 2;
 
 /// The stable planner's cap on the wind farm's transition fits' L-BFGS iterations per start.
 ///
@@ -173,7 +200,7 @@ impl StablePlanner {
             },
             policy_iteration: stable_policy_iteration(1.0, vec![0.6, 0.5], 0.15, 1),
             goal: GoalInPlanning::Absorbing,
-            fit_iterations: GPY_FIT_ITERATIONS,
+            fits: TransitionFits::GPY,
         }
     }
 
@@ -190,7 +217,7 @@ impl StablePlanner {
             },
             policy_iteration: stable_policy_iteration(0.3, vec![0.8, 0.7, 0.07, 0.7], 0.1, 3),
             goal: GoalInPlanning::Ignore,
-            fit_iterations: GPY_FIT_ITERATIONS,
+            fits: TransitionFits::GPY,
         }
     }
 
@@ -209,7 +236,10 @@ impl StablePlanner {
             },
             policy_iteration: stable_policy_iteration(1.0, vec![spacing, spacing, 1000.0], 0.1, 5),
             goal: GoalInPlanning::Ignore,
-            fit_iterations: WAKE_FIT_ITERATIONS,
+            fits: TransitionFits {
+                max_iterations: WAKE_FIT_ITERATIONS,
+                ..TransitionFits::GPY
+            },
         }
     }
 
@@ -231,6 +261,12 @@ impl StablePlanner {
     /// needed to find the optimum; the value GP's interpolation errors on a sparse design are
     /// larger than the differences between the yaws near it. The support states only pin that
     /// constant, so a small design keeps the transition table cheap (25 × 3^(N−1) pairs).
+    ///
+    /// The transition fits standardise their outputs and take three starts
+    /// ([`ROW_FIT_RESTARTS`]): the rows' models see the commanded yaws (the row's turns increment
+    /// its yaws, [`gprl::Increment`]), and with one start on outputs as they are the power's fit
+    /// often ended in its flat optimum (every variation taken for noise), where the agent does
+    /// not move (docs/results.md, "Rows of N turbines").
     ///
     /// The one place the yaw rows' planner is set: a planner built for 3–8 controlled dimensions
     /// replaces this function.
@@ -254,7 +290,11 @@ impl StablePlanner {
                 HELD_STEPS,
             ),
             goal: GoalInPlanning::Ignore,
-            fit_iterations: GPY_FIT_ITERATIONS,
+            fits: TransitionFits {
+                restarts: ROW_FIT_RESTARTS,
+                standardise_outputs: true,
+                ..TransitionFits::GPY
+            },
         }
     }
 }

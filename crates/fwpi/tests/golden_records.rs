@@ -1,7 +1,7 @@
 //! Golden records: records change only on purpose.
 //!
 //! A few short runs (each benchmark under both planners, fleet and single, and the other target
-//! types once; one seed; [`Benchmark::smoke_test`]'s sizes, which still go through every stage
+//! types once; a three-turbine yaw row's fleet target; one seed; [`Benchmark::smoke_test`]'s sizes, which still go through every stage
 //! of a run, with the benchmark's own optimiser settings so that the fits stop as they do in the
 //! study) are compared, timings aside, with the records kept in
 //! `tests/data/golden-records.jsonl`. A change that moves any of them fails here until the same
@@ -52,6 +52,9 @@ fn runs() -> Vec<(Benchmark, TargetType)> {
         out.push((short(Benchmark::mountain_car()), target));
     }
     out.push((short(Benchmark::cart_pole().stable()), TargetType::Oracle));
+    // A yaw row (commanded-yaw inputs, the rows' own fit settings): its fleet target.
+    let row = fwpi::RowLength::new(3).expect("3 turbines is a row length");
+    out.push((short(Benchmark::yaw_row(row).stable()), TargetType::Fleet));
     out
 }
 

@@ -145,6 +145,7 @@ fn a_discrete_action_maps_through_offset_and_scale() {
         high: 1.0,
         scale: 0.5,
         offset: 0.5,
+        increments: None,
     };
     spec.action.grid = vec![vec![0.0], vec![1.0]];
     let problem = spec.check().unwrap();
@@ -163,4 +164,60 @@ fn a_support_grid_too_large_to_allocate_is_refused() {
     };
     let err = spec.check().unwrap_err().to_string();
     assert!(err.contains("support") && err.contains("refused"), "{err}");
+}
+
+/// A yaw row's turns increment its yaws: its spec says so by name, the models see the commanded
+/// yaws (N − 1 power inputs, not 2(N − 1)), and a yaw's Δ output is what the row adds to the
+/// command (nothing inside the ±45° clip).
+#[test]
+fn a_yaw_rows_turns_increment_its_yaws() {
+    let name = BenchmarkName::YawRow(fwpi::RowLength::new(4).unwrap());
+    let spec = ProblemSpec::builtin(name, Planner::Stable).unwrap();
+    let moved: Vec<Option<&str>> = spec
+        .action
+        .dims
+        .iter()
+        .map(|d| d.increments.as_deref())
+        .collect();
+    assert_eq!(moved, [Some("yaw_1"), Some("yaw_2"), Some("yaw_3")]);
+    let problem = spec.check().unwrap();
+    let layout = problem.layout();
+    assert_eq!(layout.input_width(), 3);
+    let fleet = Benchmark::paper(name).fleet().unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let batches = fleet.sample(&mut rng).unwrap();
+    let batch = &batches[0];
+    for e in 0..3 {
+        let (x, y) = layout.training_set(batch, e).unwrap();
+        assert_eq!(x.ncols(), 3);
+        for (i, t) in batch.iter().enumerate() {
+            assert_eq!(x[(i, e)], t.state[e] + t.action[e] / 45.0);
+            assert!(y[i].abs() < 1e-15, "residual {} of yaw {e}", y[i]);
+        }
+    }
+    let (x, _) = layout.training_set(batch, 3).unwrap();
+    assert_eq!(
+        x.ncols(),
+        3,
+        "the power is a function of the commanded yaws"
+    );
+}
+
+/// An increment of a state that does not exist, is no model input, or is moved twice is refused
+/// when the spec is checked.
+#[test]
+fn impossible_increments_in_a_spec_are_refused() {
+    let name = BenchmarkName::YawRow(fwpi::RowLength::new(3).unwrap());
+    let spec = ProblemSpec::builtin(name, Planner::Stable).unwrap();
+    let mut missing = spec.clone();
+    missing.action.dims[0].increments = Some("yaw_9".into());
+    let e = missing.check().unwrap_err().to_string();
+    assert!(e.contains("yaw_9"), "{e}");
+    let mut twice = spec.clone();
+    twice.action.dims[1].increments = Some("yaw_1".into());
+    assert!(twice.check().is_err());
+    let mut not_input = spec;
+    not_input.action.dims[0].increments = Some("power".into());
+    let e = not_input.check().unwrap_err().to_string();
+    assert!(e.contains("not a model input"), "{e}");
 }

@@ -79,7 +79,8 @@ pub use iteration::{
     evaluation_system, greedy_actions, policy_iteration, solve_evaluation, spectral_radius,
 };
 pub use model::{
-    GaussianStates, IndependentDims, ModelInputs, OutputKind, ScalarModel, TransitionModel,
+    GaussianStates, Increment, IndependentDims, ModelInputs, OutputKind, ScalarModel,
+    TransitionModel,
 };
 pub use period::Period;
 pub use policy::Policy;

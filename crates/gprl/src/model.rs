@@ -68,8 +68,42 @@ pub enum OutputKind {
     Absolute,
 }
 
+/// An action dimension that moves a state dimension by a known amount: the *commanded* value
+/// c = s_d + factor · a_k + offset is where the action sends s_d (a yaw step, a set-point
+/// increment), before any limit of the system.
+///
+/// Declared, it changes what the models see ([`ModelInputs::with_increments`]): the input
+/// of s_d is c instead of s_d, action k is no input of its own, and a Δ output of s_d is
+/// s'_d − c, the part of the next value the command does not explain (zero until a limit clips
+/// it). A quantity that depends on where the actuators end up, such as a turbine row's power
+/// (a function of its next yaws), is then a function of half as many inputs: it is g(s + a),
+/// which a squared-exponential kernel over (s, a) separately can only learn point by point
+/// along every diagonal.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Increment {
+    /// The state dimension the action moves.
+    pub state: usize,
+    /// The action dimension that moves it.
+    pub action: usize,
+    /// Change of the state per unit of action (model units).
+    pub factor: f64,
+    /// Change of the state at action 0 (model units; 0 where the action's zero means no change).
+    #[serde(default)]
+    pub offset: f64,
+}
+
+impl Increment {
+    /// The commanded value of the state dimension: s + factor · a + offset.
+    pub fn commanded(&self, state: f64, action: f64) -> f64 {
+        state + self.factor * action + self.offset
+    }
+}
+
 /// How a transition model sees a state–action pair: the state dimensions listed as inputs,
-/// a periodic one as (cos θ, sin θ) with θ its angle ([`Period::angle`]), then the action.
+/// a periodic one as (cos θ, sin θ) with θ its angle ([`Period::angle`]), then the action;
+/// with [`Increment`]s, an incremented state dimension as its commanded value and its action
+/// left out.
 ///
 /// The one place that builds model inputs: fwpi's training sets and [`IndependentDims`]'s
 /// predictions both go through it, so a model is always asked what it was trained on.
@@ -78,6 +112,7 @@ pub struct ModelInputs {
     input_dims: Vec<usize>,
     periods: Vec<Option<Period>>,
     action_dim: usize,
+    increments: Vec<Increment>,
 }
 
 impl ModelInputs {
@@ -105,10 +140,73 @@ impl ModelInputs {
             input_dims,
             periods,
             action_dim,
+            increments: Vec::new(),
         })
     }
 
-    /// The number of model inputs (a periodic state dimension counts twice).
+    /// The same inputs with these actions taken as increments of state dimensions (see
+    /// [`Increment`]). Each action increments at most one state dimension and each state
+    /// dimension is incremented by at most one action; an incremented dimension must be a model
+    /// input and not periodic, and the factor and offset finite (the factor non-zero).
+    pub fn with_increments(mut self, increments: Vec<Increment>) -> Result<Self> {
+        for (i, inc) in increments.iter().enumerate() {
+            if inc.action >= self.action_dim {
+                return Err(GprlError::DimensionMismatch {
+                    what: "incrementing action against the action dimension".into(),
+                    expected: self.action_dim,
+                    found: inc.action,
+                });
+            }
+            if !self.input_dims.contains(&inc.state) {
+                return Err(GprlError::InvalidConfig(format!(
+                    "action {} increments state dimension {}, which is not a model input",
+                    inc.action, inc.state
+                )));
+            }
+            if period_of(&self.periods, inc.state).is_some() {
+                return Err(GprlError::InvalidConfig(format!(
+                    "action {} increments state dimension {}, which is periodic (not supported)",
+                    inc.action, inc.state
+                )));
+            }
+            if !(inc.factor.is_finite() && inc.factor != 0.0 && inc.offset.is_finite()) {
+                return Err(GprlError::InvalidConfig(format!(
+                    "the increment of state dimension {} by action {} needs a finite non-zero \
+                     factor and a finite offset, got {} and {}",
+                    inc.state, inc.action, inc.factor, inc.offset
+                )));
+            }
+            if increments[..i]
+                .iter()
+                .any(|o| o.state == inc.state || o.action == inc.action)
+            {
+                return Err(GprlError::InvalidConfig(format!(
+                    "state dimension {} or action {} appears in two increments",
+                    inc.state, inc.action
+                )));
+            }
+        }
+        self.increments = increments;
+        Ok(self)
+    }
+
+    /// The declared increments (empty: none).
+    pub fn increments(&self) -> &[Increment] {
+        &self.increments
+    }
+
+    /// The increment of state dimension `d`, if an action moves it.
+    pub fn increment_of(&self, d: usize) -> Option<&Increment> {
+        self.increments.iter().find(|i| i.state == d)
+    }
+
+    /// Whether action k is an input of its own (not an increment of a state dimension).
+    fn action_is_input(&self, k: usize) -> bool {
+        !self.increments.iter().any(|i| i.action == k)
+    }
+
+    /// The number of model inputs (a periodic state dimension counts twice, an incrementing
+    /// action not at all).
     pub fn width(&self) -> usize {
         self.input_dims
             .iter()
@@ -120,7 +218,9 @@ impl ModelInputs {
                 }
             })
             .sum::<usize>()
-            + self.action_dim
+            + (0..self.action_dim)
+                .filter(|&k| self.action_is_input(k))
+                .count()
     }
 
     /// The state dimensions used as inputs.
@@ -163,19 +263,38 @@ impl ModelInputs {
                     col += 2;
                 }
                 None => {
-                    for i in 0..n {
-                        x[(i, col)] = state(i, d);
+                    match self.increment_of(d) {
+                        Some(inc) => {
+                            for i in 0..n {
+                                x[(i, col)] = inc.commanded(state(i, d), action(i, inc.action));
+                            }
+                        }
+                        None => {
+                            for i in 0..n {
+                                x[(i, col)] = state(i, d);
+                            }
+                        }
                     }
                     col += 1;
                 }
             }
         }
-        for k in 0..self.action_dim {
+        for k in (0..self.action_dim).filter(|&k| self.action_is_input(k)) {
             for i in 0..n {
-                x[(i, col + k)] = action(i, k);
+                x[(i, col)] = action(i, k);
             }
+            col += 1;
         }
         x
+    }
+
+    /// What a Δ output of state dimension `d` is measured from: the commanded value where an
+    /// action increments `d`, the state itself otherwise.
+    pub fn delta_origin(&self, d: usize, state: f64, action: impl Fn(usize) -> f64) -> f64 {
+        match self.increment_of(d) {
+            Some(inc) => inc.commanded(state, action(inc.action)),
+            None => state,
+        }
     }
 }
 
@@ -244,7 +363,15 @@ impl IndependentDims {
             self.inputs.input_dims.clone(),
             periods,
             self.inputs.action_dim,
-        )?;
+        )?
+        .with_increments(self.inputs.increments.clone())?;
+        Ok(self)
+    }
+
+    /// The same models trained on inputs with these [`Increment`]s: an incremented dimension's
+    /// input is its commanded value, and its Δ output is measured from that value.
+    pub fn with_increments(mut self, increments: Vec<Increment>) -> Result<Self> {
+        self.inputs = self.inputs.clone().with_increments(increments)?;
         Ok(self)
     }
 
@@ -294,7 +421,11 @@ impl TransitionModel for IndependentDims {
             let period = period_of(&self.inputs.periods, d);
             for i in 0..n {
                 let m = match kind {
-                    OutputKind::Delta => states[(i, d)] + p.mean[i],
+                    OutputKind::Delta => {
+                        self.inputs
+                            .delta_origin(d, states[(i, d)], |k| actions[(i, k)])
+                            + p.mean[i]
+                    }
                     OutputKind::Absolute => p.mean[i],
                 };
                 mean[(i, d)] = period.map_or(m, |p| p.wrap(m));

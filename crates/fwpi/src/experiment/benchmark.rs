@@ -278,8 +278,9 @@ impl Benchmark {
 
     /// The same benchmark under fwpi's stable planner ([`StablePlanner`]: support design, held
     /// value-GP hyperparameters, convergence by an unchanged policy, held actions, goal states,
-    /// the transition fits' iteration cap); the fleet, the sample counts, the other model
-    /// settings, the episode and the metric stay as they are.
+    /// the transition fits' iteration cap, restarts and output scaling, [`crate::TransitionFits`]);
+    /// the fleet, the sample counts, the other model settings, the episode and the metric stay
+    /// as they are.
     pub fn stable(mut self) -> Self {
         let plan = match self.fleet {
             FleetSpec::MountainCar | FleetSpec::MountainCarSensitivity { .. } => {
@@ -297,7 +298,9 @@ impl Benchmark {
         self.support = plan.support;
         self.learn.policy_iteration = plan.policy_iteration;
         self.learn.goal = plan.goal;
-        self.learn.model.optimiser.max_iters = plan.fit_iterations;
+        self.learn.model.optimiser.max_iters = plan.fits.max_iterations;
+        self.learn.model.restarts = plan.fits.restarts;
+        self.learn.model.standardise_outputs = plan.fits.standardise_outputs;
         self
     }
 

@@ -54,6 +54,11 @@ pub struct Experiment {
 
 const BASELINES: [TargetType; 3] = [TargetType::Joint, TargetType::Single, TargetType::Fleet];
 
+/// The target row's transitions in the `wind-farm-rows` experiment: the most the project's goals
+/// allow (≤ 100). With 50, the fleet target reached 0.90 and 0.79 of the optimal gain at five and
+/// six turbines (seeds 100–111), with 100 0.93 and 0.88 (docs/results.md, "Rows of N turbines").
+pub const ROW_TARGET_SAMPLES: usize = 100;
+
 impl Experiment {
     fn single_case(name: ExperimentName, description: &str, benchmark: Benchmark) -> Self {
         Self {
@@ -205,8 +210,9 @@ impl Experiment {
     }
 
     /// Rows of 2 to 6 turbines with N − 1 controlled yaws (docs/experiments.md §17), one case
-    /// per row length, joint / single / fleet / oracle, 20 runs; its metric is the fraction of
-    /// the target row's optimal gain. Run under the stable planner only
+    /// per row length, the target with [`ROW_TARGET_SAMPLES`] transitions (the sources with 50
+    /// each), joint / single / fleet / oracle, 20 runs; its metric is the fraction of the target
+    /// row's optimal gain. Run under the stable planner only
     /// (`wind-farm-rows-stable`) and outside the default study ([`Experiment::optional`]): its
     /// runs of 4–6 turbines take seconds to tens of seconds each.
     pub fn wind_farm_rows() -> Self {
@@ -218,7 +224,7 @@ impl Experiment {
             cases: RowLength::ALL[..5]
                 .iter()
                 .map(|&n| Case {
-                    benchmark: Benchmark::yaw_row(n),
+                    benchmark: Benchmark::yaw_row(n).with_target_samples(ROW_TARGET_SAMPLES),
                     level: None,
                 })
                 .collect(),

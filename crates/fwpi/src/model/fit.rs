@@ -540,7 +540,8 @@ pub fn transition_model(models: &[Arc<DimModel>], layout: &StateLayout) -> Resul
         layout.input_dims.clone(),
         layout.action_dim,
     )?
-    .with_periods(layout.periods.clone())?)
+    .with_periods(layout.periods.clone())?
+    .with_increments(layout.increments.clone())?)
 }
 
 #[cfg(test)]

@@ -3,7 +3,7 @@
 
 use envs::{Env, Transition};
 use faer::Mat;
-use gprl::{ModelInputs, OutputKind, Period};
+use gprl::{Increment, ModelInputs, OutputKind, Period};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{FwpiError, Result};
@@ -23,6 +23,11 @@ pub struct StateLayout {
     /// (cos θ, sin θ), a periodic change is taken the short way round ([`Period::difference`]).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub periods: Vec<Option<Period>>,
+    /// Actions that move a state dimension by a known amount (model units; empty: none, and
+    /// in files written before increments): the models see the commanded value
+    /// ([`Increment`]).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub increments: Vec<Increment>,
 }
 
 impl StateLayout {
@@ -39,6 +44,7 @@ impl StateLayout {
             kinds: dims.iter().map(|d| d.output).collect(),
             action_dim: env.action_dim(),
             periods: Vec::new(),
+            increments: env.increments(),
         }
     }
 
@@ -58,16 +64,19 @@ impl StateLayout {
             self.input_dims.clone(),
             self.periods.clone(),
             self.action_dim,
-        )?)
+        )?
+        .with_increments(self.increments.clone())?)
     }
 
-    /// The number of model inputs (a periodic input counts twice: cos and sin).
+    /// The number of model inputs (a periodic input counts twice: cos and sin; an incrementing
+    /// action not at all).
     pub fn input_width(&self) -> usize {
         self.input_dims
             .iter()
             .map(|&d| if self.period(d).is_some() { 2 } else { 1 })
             .sum::<usize>()
             + self.action_dim
+            - self.increments.len()
     }
 
     /// `state` with its periodic dimensions taken into their period (model units).
@@ -80,7 +89,8 @@ impl StateLayout {
     }
 
     /// Model inputs [s_inputs, a] and the output of dimension `e` for a batch of transitions:
-    /// the change of `e` (the short way round if it is periodic) or its next value (wrapped).
+    /// the change of `e` (the short way round if it is periodic; from the commanded value if an
+    /// action increments it) or its next value (wrapped).
     pub fn training_set(&self, batch: &[Transition], e: usize) -> Result<(Mat<f64>, Vec<f64>)> {
         for (k, t) in batch.iter().enumerate() {
             if t.state.len() != self.kinds.len()
@@ -98,7 +108,8 @@ impl StateLayout {
                 )));
             }
         }
-        let x = self.model_inputs()?.build(
+        let inputs = self.model_inputs()?;
+        let x = inputs.build(
             batch.len(),
             |i, d| batch[i].state[d],
             |i, k| batch[i].action[k],
@@ -107,7 +118,9 @@ impl StateLayout {
         let y = batch
             .iter()
             .map(|t| match (self.kinds[e], period) {
-                (OutputKind::Delta, None) => t.next_state[e] - t.state[e],
+                (OutputKind::Delta, None) => {
+                    t.next_state[e] - inputs.delta_origin(e, t.state[e], |k| t.action[k])
+                }
                 (OutputKind::Delta, Some(p)) => p.difference(t.next_state[e] - t.state[e]),
                 (OutputKind::Absolute, None) => t.next_state[e],
                 (OutputKind::Absolute, Some(p)) => p.wrap(t.next_state[e]),

@@ -194,18 +194,35 @@ impl ProblemSpec {
                 periodic: false,
             })
             .collect();
+        let increments = env.increments();
         let action = ActionSpec {
             dims: table
                 .action
                 .iter()
-                .map(|d| ActionDimSpec {
-                    name: d.name.clone(),
-                    low: d.low,
-                    high: d.high,
-                    scale: d.scale,
-                    offset: 0.0,
+                .enumerate()
+                .map(|(k, d)| {
+                    let moved = increments.iter().find(|i| i.action == k);
+                    if let Some(i) = moved {
+                        // The spec's increment is s' = s + a in data units, which is the env's
+                        // only if its factor is the ratio of the units' scales.
+                        if i.factor != d.scale / state_units[i.state].scale || i.offset != 0.0 {
+                            return Err(FwpiError::Invalid(format!(
+                                "the {} fleet's increment of state {} is not its action in data \
+                                 units",
+                                benchmark.name, i.state
+                            )));
+                        }
+                    }
+                    Ok(ActionDimSpec {
+                        name: d.name.clone(),
+                        low: d.low,
+                        high: d.high,
+                        scale: d.scale,
+                        offset: 0.0,
+                        increments: moved.map(|i| state_units[i.state].name.clone()),
+                    })
                 })
-                .collect(),
+                .collect::<Result<_>>()?,
             grid: env
                 .actions()
                 .iter()

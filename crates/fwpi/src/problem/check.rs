@@ -234,6 +234,29 @@ impl ProblemSpec {
         } else {
             Vec::new()
         };
+        // An action that is its state dimension's change in data units, s' = s + a, is in
+        // model units s'_m = s_m + (scale_a · a_m + offset_a) / scale_s.
+        let mut increments = Vec::new();
+        for (k, d) in self.action.dims.iter().enumerate() {
+            if let Some(name) = &d.increments {
+                let s = self
+                    .state
+                    .iter()
+                    .position(|x| &x.name == name)
+                    .ok_or_else(|| {
+                        invalid(format!(
+                            "action {:?} increments {name:?}, which is not a state dimension",
+                            d.name
+                        ))
+                    })?;
+                increments.push(gprl::Increment {
+                    state: s,
+                    action: k,
+                    factor: d.scale / self.state[s].scale,
+                    offset: d.offset / self.state[s].scale,
+                });
+            }
+        }
         let layout = StateLayout {
             input_dims: self
                 .state
@@ -245,7 +268,11 @@ impl ProblemSpec {
             kinds: self.state.iter().map(|d| d.output).collect(),
             action_dim: self.action.dims.len(),
             periods,
+            increments,
         };
+        layout
+            .model_inputs()
+            .map_err(|e| invalid(format!("action increments: {e}")))?;
         if self.action.grid.is_empty() {
             return Err(invalid("the action grid is empty".into()));
         }

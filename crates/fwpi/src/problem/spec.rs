@@ -101,6 +101,15 @@ pub struct ActionDimSpec {
     /// See `scale`.
     #[serde(default)]
     pub offset: f64,
+    /// The state dimension this action moves, by name, if the action is that dimension's change
+    /// in its own data units (a yaw step of a yaw, a set-point increment): s' = s + a before
+    /// any limit of the system. The models then take the commanded value s + a as one input
+    /// instead of s and a apart, and predict what the system adds to it (nothing until a limit
+    /// clips it): a quantity that depends on where the actuators end up (a turbine row's power,
+    /// a function of the next yaws) is learned in half as many inputs. The dimension must be a
+    /// model input and not periodic, and no two actions may move the same dimension.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub increments: Option<String>,
 }
 
 /// One factor `N(s_dim; goal, width²)` of the reward (a normalised Gaussian density in model

@@ -270,7 +270,7 @@ impl RunRecord {
 /// It is part of every run's configuration hash ([`config_hash`]), so a results directory
 /// written by older code is not resumed by newer code that computes other numbers: the newer
 /// code sees records under another configuration and refuses to mix them.
-pub const NUMERICS_VERSION: u32 = 4;
+pub const NUMERICS_VERSION: u32 = 5;
 
 /// What a run of `benchmark` computes, as a hash under this code's [`NUMERICS_VERSION`]: the
 /// benchmark with its sample counts written out (None means the fleet's defaults) and a
