@@ -8,7 +8,7 @@ use std::time::Instant;
 use envs::{Env, Termination, Transition};
 use gp_core::JitterPolicy;
 use gprl::{
-    Absorbing, IterationRecord, Policy, PolicyIterationConfig, Problem, SupportSet,
+    Absorbing, Continuation, IterationRecord, Policy, PolicyIterationConfig, Problem, SupportSet,
     TransitionModel, policy_iteration,
 };
 use rand::Rng;
@@ -38,6 +38,10 @@ pub struct LearnConfig {
     /// (`gprl::Policy::with_lookahead`; a documented variant, not the paper's method).
     #[serde(default = "one_step")]
     pub lookahead: usize,
+    /// Which actions a look-ahead deeper than one step tries after the first: every action (the
+    /// default) or the first again or a rest action (`gprl::Continuation`; the yaw rows').
+    #[serde(default, skip_serializing_if = "is_every")]
+    pub continuation: Continuation,
     /// How an environment's goal states (mountain car's x ≥ 0.45, v ≥ 0) enter planning.
     #[serde(default)]
     pub goal: GoalInPlanning,
@@ -59,6 +63,10 @@ fn one_step() -> usize {
     1
 }
 
+fn is_every(c: &Continuation) -> bool {
+    *c == Continuation::Every
+}
+
 impl Default for LearnConfig {
     fn default() -> Self {
         Self {
@@ -66,6 +74,7 @@ impl Default for LearnConfig {
             policy_iteration: PolicyIterationConfig::default(),
             termination: true,
             lookahead: 1,
+            continuation: Continuation::Every,
             goal: GoalInPlanning::Ignore,
         }
     }
@@ -325,6 +334,7 @@ fn plan<R: Rng>(
         reward,
         config.policy_iteration.gamma,
     )?
+    .with_continuation(config.continuation)?
     .with_lookahead(config.lookahead)?
     .with_action_repeat(config.policy_iteration.action_repeat)?;
     let timings = Timings {

@@ -4,8 +4,8 @@
 
 use envs::TurbineRow;
 use gprl::{
-    Convergence, LengthScales, PolicyIterationConfig, SpectralRadius, SupportDesign, ValueGpConfig,
-    ValueHyperparameters,
+    Continuation, Convergence, LengthScales, PolicyIterationConfig, SpectralRadius, SupportDesign,
+    ValueGpConfig, ValueHyperparameters,
 };
 use serde::{Deserialize, Serialize};
 
@@ -111,6 +111,9 @@ pub struct StablePlanner {
     pub policy_iteration: PolicyIterationConfig,
     /// How goal states enter planning.
     pub goal: GoalInPlanning,
+    /// The learned policy's look-ahead when it acts: depth (1: GRPL's one step) and which
+    /// actions it tries after the first ([`gprl::Continuation`]).
+    pub lookahead: (usize, Continuation),
     /// How the transition fits run: GPy's settings but for the wind farm's iteration cap
     /// ([`WAKE_FIT_ITERATIONS`]) and the yaw rows' standardised outputs and restarts.
     pub fits: TransitionFits,
@@ -127,6 +130,9 @@ pub struct TransitionFits {
     /// Fit every output divided by its standard deviation over the fitted data.
     pub standardise_outputs: bool,
 }
+
+/// GPRL's look-ahead: one step, every action of the grid.
+const ONE_STEP: (usize, Continuation) = (1, Continuation::Every);
 
 impl TransitionFits {
     /// GPy's: one start of at most 1,000 iterations (the cap of `optimize()`, which the
@@ -200,6 +206,7 @@ impl StablePlanner {
             },
             policy_iteration: stable_policy_iteration(1.0, vec![0.6, 0.5], 0.15, 1),
             goal: GoalInPlanning::Absorbing,
+            lookahead: ONE_STEP,
             fits: TransitionFits::GPY,
         }
     }
@@ -217,6 +224,7 @@ impl StablePlanner {
             },
             policy_iteration: stable_policy_iteration(0.3, vec![0.8, 0.7, 0.07, 0.7], 0.1, 3),
             goal: GoalInPlanning::Ignore,
+            lookahead: ONE_STEP,
             fits: TransitionFits::GPY,
         }
     }
@@ -236,6 +244,7 @@ impl StablePlanner {
             },
             policy_iteration: stable_policy_iteration(1.0, vec![spacing, spacing, 1000.0], 0.1, 5),
             goal: GoalInPlanning::Ignore,
+            lookahead: ONE_STEP,
             fits: TransitionFits {
                 max_iterations: WAKE_FIT_ITERATIONS,
                 ..TransitionFits::GPY
@@ -245,11 +254,20 @@ impl StablePlanner {
 
     /// A yaw row of N turbines (N − 1 controlled yaws; docs/experiments.md §17): a *flat* value
     /// GP (every length scale 1000, far beyond the box; c² = 1, noise 0.1) on a maximin Latin
-    /// hypercube of 25 support states (the best of 20), actions held for 5 steps.
+    /// hypercube of 25 support states (the best of 20), actions held for 3 steps, and the agent
+    /// looking 5 decisions ahead through plans that keep their first turn or stop
+    /// ([`Continuation::KeepOrRest`], the rest action the zero turn).
     ///
     /// A flat value function makes the greedy action the one with the largest expected reward
-    /// over the 5 steps it is held: a hill climb on the model's predicted power, 5° at a time,
-    /// re-decided at every step. Chosen on seeds 100–111 against the wind farm's settings carried
+    /// over the steps ahead: a hill climb on the model's predicted power, re-decided at every
+    /// step. The look-ahead compares plans of 15 steps (a turn kept for 3, 6, …, 15 steps, then
+    /// none): at zero yaw the power's slope is zero by symmetry, and in FLORIS (where the surface
+    /// is flatter there than in our wake model) a one-decision look-ahead of 5 held steps often
+    /// saw no gain and never left zero yaw; the plans see where 15° lead, and the 3-step hold
+    /// stops within 3° of the peak (the one-decision hold of 5 stopped at 27° where the 2-turbine
+    /// optimum is 28.8°). Measured on seeds 100–111 and FLORIS sites, docs/results.md, "Rows of N
+    /// turbines". The flat value function was chosen on seeds 100–111 against the wind farm's
+    /// settings carried
     /// over (a grid of 21 cell centres per yaw with length scales of one spacing for up to two
     /// yaws; a maximin Latin hypercube of 600 states with length scales of 1–30 times its
     /// spacing for more): with the true dynamics those reach a median 0.65 (N = 2), 0.97
@@ -274,7 +292,11 @@ impl StablePlanner {
         const SUPPORT_POINTS: usize = 25;
         const CANDIDATES: usize = 20;
         const FLAT: f64 = 1000.0;
-        const HELD_STEPS: usize = 5;
+        const HELD_STEPS: usize = 3;
+        const DEPTH: usize = 5;
+        // The zero turn of every yaw: the middle of the 3^(N−1) tuples of {−1, 0, 1}, the first
+        // turbine's step varying slowest.
+        let rest = (3usize.pow(length.controlled() as u32) - 1) / 2;
         Self {
             support: SupportSpec {
                 design: SupportDesign::MaximinLatinHypercube {
@@ -290,6 +312,7 @@ impl StablePlanner {
                 HELD_STEPS,
             ),
             goal: GoalInPlanning::Ignore,
+            lookahead: (DEPTH, Continuation::KeepOrRest { rest }),
             fits: TransitionFits {
                 restarts: ROW_FIT_RESTARTS,
                 standardise_outputs: true,

@@ -148,7 +148,15 @@ fn the_stable_planner_holds_a_flat_value_function_on_every_row() {
             }
         );
         let pi = &plan.policy_iteration;
-        assert_eq!(pi.action_repeat, 5);
+        assert_eq!(pi.action_repeat, 3);
+        // The look-ahead's rest action is the zero turn of the row's grid.
+        let grid = envs::Env::actions(&YawRow::new(YawRowConfig::new(n.turbines())).unwrap());
+        let (depth, continuation) = plan.lookahead;
+        let fwpi::gprl::Continuation::KeepOrRest { rest } = continuation else {
+            panic!("{continuation:?}")
+        };
+        assert_eq!(depth, 5);
+        assert!(grid[rest].iter().all(|&t| t == 0.0), "{:?}", grid[rest]);
         let ValueHyperparameters::Fixed {
             signal_variance,
             lengthscales: LengthScales::Absolute(l),
@@ -162,6 +170,11 @@ fn the_stable_planner_holds_a_flat_value_function_on_every_row() {
         assert_eq!(b.planner, Planner::Stable);
         assert_eq!(b.support, plan.support);
         assert_eq!(b.learn.policy_iteration, plan.policy_iteration);
+        assert_eq!((b.learn.lookahead, b.learn.continuation), plan.lookahead);
+        assert_eq!(
+            (b.learn.model.restarts, b.learn.model.standardise_outputs),
+            (fwpi::ROW_FIT_RESTARTS, true)
+        );
         // The fleet, the samples, the episode and the metric stay the paper planner's.
         let paper = Benchmark::yaw_row(n);
         assert_eq!(

@@ -16,7 +16,7 @@ use held::{KERNEL_ROW_BUDGET, KernelRows, evaluate_held, explicit_operator};
 pub use improvement::greedy_actions;
 use improvement::greedy_by;
 pub use transition_table::TransitionTable;
-pub(crate) use transition_table::predict_held;
+pub(crate) use transition_table::{predict_held, predict_held_pairs};
 
 use faer::Mat;
 use rand::Rng;

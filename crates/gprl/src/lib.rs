@@ -83,7 +83,7 @@ pub use model::{
     TransitionModel,
 };
 pub use period::Period;
-pub use policy::Policy;
+pub use policy::{Continuation, MAX_PLAN_DEPTH, Policy};
 pub use reward::Reward;
 pub use support::{
     MAX_CANDIDATES, MAX_MAXIMIN_PAIRS, MAX_SUPPORT_POINTS, SupportDesign, SupportSet, check_maximin,

@@ -6,8 +6,8 @@ use gp_core::JitterPolicy;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{GprlError, Result, check_finite};
-use crate::iteration::{check_repeat, discount, one, predict_held};
-use crate::model::TransitionModel;
+use crate::iteration::{check_repeat, discount, one, predict_held, predict_held_pairs};
+use crate::model::{GaussianStates, TransitionModel};
 use crate::reward::Reward;
 use crate::value::{ValueFunction, ValueGp, expected_kernel_row};
 use gp_core::internal::dot;
@@ -40,6 +40,39 @@ pub struct Policy {
     /// chooses at every step.
     #[serde(default = "one")]
     pub action_repeat: usize,
+    /// Which actions a look-ahead deeper than one step tries after the first (every action:
+    /// the default, and files written before continuations).
+    #[serde(default, skip_serializing_if = "Continuation::is_every")]
+    pub continuation: Continuation,
+}
+
+/// Which actions a look-ahead of depth k > 1 ([`Policy::with_lookahead`]) tries after the first.
+///
+/// [`Continuation::Every`] searches the whole tree, (number of actions)^k held predictions per
+/// choice. [`Continuation::KeepOrRest`] follows each first action a with plans that go on with a
+/// or stop at the *rest* action (for actions that increment a state, the zero step): 2^(k−1)
+/// plans per first action, all of the same length k × the hold, so their values compare. It is a
+/// line search along every action of the grid: from a state where the predicted reward is flat
+/// for one held step (a turbine row at zero yaw, where the power's slope is zero by symmetry),
+/// it sees where k steps in one direction lead, and it stops short of a peak as the one-step
+/// choice does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum Continuation {
+    /// Every action of the grid at every depth.
+    #[default]
+    Every,
+    /// The first action again, or the grid's action `rest`, at every depth after the first.
+    KeepOrRest {
+        /// The rest action's index in the grid.
+        rest: usize,
+    },
+}
+
+impl Continuation {
+    fn is_every(&self) -> bool {
+        *self == Continuation::Every
+    }
 }
 
 /// Depths beyond 3 cost (number of actions)^depth model predictions per action choice.
@@ -47,12 +80,21 @@ pub struct Policy {
 /// broken file, and products of it in the look-ahead overflow.
 const MAX_VALUE: f64 = 1e100;
 
-fn check_depth(depth: usize) -> Result<()> {
-    if (1..=3).contains(&depth) {
+/// The deepest keep-or-rest look-ahead: its plans cost depth(depth + 1)/2 held predictions per
+/// action, and a plan longer than a few dozen steps of a learned model predicts little.
+pub const MAX_PLAN_DEPTH: usize = 8;
+
+fn check_depth(depth: usize, continuation: Continuation) -> Result<()> {
+    let max = match continuation {
+        Continuation::Every => 3,
+        Continuation::KeepOrRest { .. } => MAX_PLAN_DEPTH,
+    };
+    if (1..=max).contains(&depth) {
         Ok(())
     } else {
         Err(GprlError::InvalidConfig(format!(
-            "look-ahead depth must be 1, 2 or 3, got {depth}"
+            "look-ahead depth must be 1 to {max} (3 through every action, {MAX_PLAN_DEPTH} \
+             through keep-or-rest plans), got {depth}"
         )))
     }
 }
@@ -82,7 +124,7 @@ impl Policy {
         if !(0.0..1.0).contains(&self.gamma) {
             return Err(GprlError::InvalidDiscount(self.gamma));
         }
-        check_depth(self.lookahead)?;
+        check_depth(self.lookahead, self.continuation)?;
         check_repeat(self.action_repeat)?;
         self.reward.validate(Some(state_dim))?;
         let v = &self.value;
@@ -174,7 +216,29 @@ impl Policy {
             gamma,
             lookahead: 1,
             action_repeat: 1,
+            continuation: Continuation::Every,
         })
+    }
+
+    /// The same policy trying `continuation` after the first action of a deeper look-ahead (an
+    /// error if its rest action is not in the grid).
+    pub fn with_continuation(mut self, continuation: Continuation) -> Result<Self> {
+        self.check_continuation(continuation)?;
+        check_depth(self.lookahead, continuation)?;
+        self.continuation = continuation;
+        Ok(self)
+    }
+
+    fn check_continuation(&self, continuation: Continuation) -> Result<()> {
+        match continuation {
+            Continuation::KeepOrRest { rest } if rest >= self.actions.len() => {
+                Err(GprlError::InvalidConfig(format!(
+                    "the look-ahead's rest action {rest} is not in the grid of {} actions",
+                    self.actions.len()
+                )))
+            }
+            _ => Ok(()),
+        }
     }
 
     /// The same policy looking ahead through actions held for `repeat` steps (the
@@ -185,10 +249,11 @@ impl Policy {
         Ok(self)
     }
 
-    /// The same policy with look-ahead depth `depth` (1 to 3; the cost of acting grows as
-    /// (number of actions)^depth).
+    /// The same policy with look-ahead depth `depth` (1 to 3 through every action, whose cost
+    /// grows as (number of actions)^depth; up to [`MAX_PLAN_DEPTH`] through keep-or-rest plans,
+    /// set with [`Policy::with_continuation`] first).
     pub fn with_lookahead(mut self, depth: usize) -> Result<Self> {
-        check_depth(depth)?;
+        check_depth(depth, self.continuation)?;
         self.lookahead = depth;
         Ok(self)
     }
@@ -210,13 +275,101 @@ impl Policy {
         }
         check_finite("state", state)?;
         // A deserialised policy has not been through `with_lookahead` or `with_action_repeat`.
-        check_depth(self.lookahead)?;
+        check_depth(self.lookahead, self.continuation)?;
         check_repeat(self.action_repeat)?;
+        self.check_continuation(self.continuation)?;
         let s = Mat::from_fn(1, dims, |_, j| state[j]);
         let support = Mat::from_fn(self.value.support.len(), dims, |i, j| {
             self.value.support[i][j]
         });
-        self.look_ahead(model, s.as_ref(), support.as_ref(), self.lookahead)
+        match self.continuation {
+            Continuation::KeepOrRest { rest } if self.lookahead > 1 => {
+                self.keep_or_rest(model, s.as_ref(), rest, support.as_ref(), self.lookahead)
+            }
+            _ => self.look_ahead(model, s.as_ref(), support.as_ref(), self.lookahead),
+        }
+    }
+
+    /// W(μ, σ²)ᵀ β at the predicted state of row r (the value there, before discounting).
+    fn future_value(&self, pred: &GaussianStates, r: usize, support: MatRef<'_, f64>) -> f64 {
+        let dims = pred.mean.ncols();
+        let mean: Vec<f64> = (0..dims).map(|d| pred.mean[(r, d)]).collect();
+        let var: Vec<f64> = (0..dims).map(|d| pred.variance[(r, d)]).collect();
+        let mut row = vec![0.0; support.nrows()];
+        expected_kernel_row(
+            support,
+            self.value.signal_variance,
+            &self.value.lengthscales,
+            &self.value.periods,
+            &mean,
+            &var,
+            &mut row,
+        );
+        dot(&row, &self.value.beta)
+    }
+
+    /// Q_depth of each first action at `state` when every later decision keeps it or rests:
+    /// Q_k = r + γ max(Q_{k−1}(μ, a), Q_{k−1}(μ, rest)) with Q₁ as in [`Policy::look_ahead`].
+    /// Once rested a plan rests to the end, so the maximum is over the k plans "keep a for j
+    /// decisions, then rest" (j = 1 … k), which are predicted as such: k(k + 1)/2 held
+    /// predictions per action, not 2^k − 1.
+    fn keep_or_rest(
+        &self,
+        model: &dyn TransitionModel,
+        state: MatRef<'_, f64>,
+        rest: usize,
+        support: MatRef<'_, f64>,
+        depth: usize,
+    ) -> Result<Vec<f64>> {
+        let na = self.actions.len();
+        let hold = |states: MatRef<'_, f64>, action: &dyn Fn(usize) -> usize| {
+            let a = Mat::from_fn(na, model.action_dim(), |r, d| self.actions[action(r)][d]);
+            predict_held_pairs(
+                model,
+                states,
+                a.as_ref(),
+                &self.reward,
+                self.action_repeat,
+                self.gamma,
+            )
+        };
+        let gamma = discount(self.gamma, self.action_repeat);
+        let start = Mat::from_fn(na, state.ncols(), |_, d| state[(0, d)]);
+        // The kept chain: the state after j holds of each first action, and the discounted
+        // rewards collected on the way.
+        let mut kept = start;
+        let mut collected = vec![0.0; na];
+        let mut weight = 1.0;
+        let mut best = vec![f64::NEG_INFINITY; na];
+        for j in 1..=depth {
+            let (pred, rewards) = hold(kept.as_ref(), &|r| r)?;
+            for r in 0..na {
+                collected[r] += weight * rewards[r];
+            }
+            weight *= gamma;
+            // From here, rest for the remaining depth − j decisions, then the value.
+            let next_kept = pred.mean.clone();
+            let mut tail = vec![0.0; na];
+            let mut tail_weight = 1.0;
+            let mut resting = pred.mean.clone();
+            let mut last = pred;
+            for _ in j..depth {
+                let (p, rewards) = hold(resting.as_ref(), &|_| rest)?;
+                for r in 0..na {
+                    tail[r] += tail_weight * rewards[r];
+                }
+                tail_weight *= gamma;
+                resting = p.mean.clone();
+                last = p;
+            }
+            for r in 0..na {
+                let plan = collected[r]
+                    + weight * (tail[r] + tail_weight * self.future_value(&last, r, support));
+                best[r] = best[r].max(plan);
+            }
+            kept = next_kept;
+        }
+        Ok(best)
     }
 
     /// Q_depth for every (state, action) pair of `states` × the grid, row-major by state:
@@ -229,7 +382,6 @@ impl Policy {
         support: MatRef<'_, f64>,
         depth: usize,
     ) -> Result<Vec<f64>> {
-        let dims = states.ncols();
         let na = self.actions.len();
         let (pred, rewards) = predict_held(
             model,
@@ -246,7 +398,6 @@ impl Policy {
         } else {
             None
         };
-        let mut row = vec![0.0; support.nrows()];
         Ok((0..rows)
             .map(|r| {
                 let future = match &next {
@@ -254,20 +405,7 @@ impl Policy {
                         .iter()
                         .copied()
                         .fold(f64::NEG_INFINITY, f64::max),
-                    None => {
-                        let mean: Vec<f64> = (0..dims).map(|d| pred.mean[(r, d)]).collect();
-                        let var: Vec<f64> = (0..dims).map(|d| pred.variance[(r, d)]).collect();
-                        expected_kernel_row(
-                            support,
-                            self.value.signal_variance,
-                            &self.value.lengthscales,
-                            &self.value.periods,
-                            &mean,
-                            &var,
-                            &mut row,
-                        );
-                        dot(&row, &self.value.beta)
-                    }
+                    None => self.future_value(&pred, r, support),
                 };
                 rewards[r] + gamma * future
             })

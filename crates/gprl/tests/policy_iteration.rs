@@ -3,9 +3,9 @@ mod common;
 use common::*;
 use gp_core::faer::Mat;
 use gprl::{
-    Absorbing, GprlError, Operator, Policy, PolicyIterationConfig, Problem, Reward, SpectralRadius,
-    SupportSet, TransitionTable, ValueGp, ValueGpConfig, evaluation_system, greedy_actions,
-    policy_iteration, solve_evaluation,
+    Absorbing, Continuation, GprlError, Operator, Policy, PolicyIterationConfig, Problem, Reward,
+    SpectralRadius, SupportSet, TransitionTable, ValueGp, ValueGpConfig, evaluation_system,
+    greedy_actions, policy_iteration, solve_evaluation,
 };
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -634,4 +634,90 @@ fn deeper_look_ahead_is_the_recursion_of_one_step_values() {
     json.as_object_mut().unwrap().remove("lookahead");
     let old: Policy = serde_json::from_value(json).unwrap();
     assert_eq!(old.lookahead, 1);
+}
+
+#[test]
+fn a_keep_or_rest_look_ahead_is_the_recursion_over_keeping_or_resting() {
+    let (model, _, one) = solved_integrator(&[-1.0, 0.0, 1.0]);
+    let actions = one.actions.clone();
+    let rest = 1; // the zero step
+    let plans = |depth| {
+        one.clone()
+            .with_continuation(Continuation::KeepOrRest { rest })
+            .unwrap()
+            .with_lookahead(depth)
+            .unwrap()
+    };
+    let (two, three, five) = (plans(2), plans(3), plans(5));
+    // Deeper than 3 only through keep-or-rest plans, and not beyond MAX_PLAN_DEPTH.
+    assert!(one.clone().with_lookahead(5).is_err());
+    assert!(five.clone().with_continuation(Continuation::Every).is_err());
+    assert!(
+        one.clone()
+            .with_continuation(Continuation::KeepOrRest { rest })
+            .unwrap()
+            .with_lookahead(gprl::MAX_PLAN_DEPTH + 1)
+            .is_err()
+    );
+    let every = one.clone().with_lookahead(3).unwrap();
+    // Q of keeping action a for the remaining `left` decisions or resting from some point on.
+    fn plan_value(
+        one: &Policy,
+        model: &dyn gprl::TransitionModel,
+        s: f64,
+        a: usize,
+        rest: usize,
+        left: usize,
+    ) -> f64 {
+        if left == 1 {
+            return one.action_values(model, &[s]).unwrap()[a];
+        }
+        let next = s + 0.1 * one.actions[a][0];
+        let r = one.reward.expected(&[next], &[0.0]);
+        let keep = plan_value(one, model, next, a, rest, left - 1);
+        let stop = plan_value(one, model, next, rest, rest, left - 1);
+        r + 0.9 * keep.max(stop)
+    }
+    for s in [-0.7, -0.2, 0.05, 0.4, 0.9] {
+        let q2 = two.action_values(&model, &[s]).unwrap();
+        let q3 = three.action_values(&model, &[s]).unwrap();
+        let q5 = five.action_values(&model, &[s]).unwrap();
+        let full = every.action_values(&model, &[s]).unwrap();
+        for k in 0..actions.len() {
+            let want2 = plan_value(&one, &model, s, k, rest, 2);
+            let want3 = plan_value(&one, &model, s, k, rest, 3);
+            let want5 = plan_value(&one, &model, s, k, rest, 5);
+            assert!(
+                (q5[k] - want5).abs() <= 1e-12 * want5.abs().max(1.0),
+                "{s} {k}"
+            );
+            assert!(
+                (q2[k] - want2).abs() <= 1e-12 * want2.abs().max(1.0),
+                "{s} {k}"
+            );
+            assert!(
+                (q3[k] - want3).abs() <= 1e-12 * want3.abs().max(1.0),
+                "{s} {k}"
+            );
+            // The plans are a subset of the full tree's.
+            assert!(q3[k] <= full[k] + 1e-12 * full[k].abs().max(1.0), "{s} {k}");
+        }
+    }
+    // A rest action outside the grid is refused, and so is a hand-edited one when acting.
+    assert!(matches!(
+        one.clone()
+            .with_continuation(Continuation::KeepOrRest { rest: 3 }),
+        Err(GprlError::InvalidConfig(_))
+    ));
+    let mut edited = three.clone();
+    edited.continuation = Continuation::KeepOrRest { rest: 9 };
+    assert!(edited.action_values(&model, &[0.3]).is_err());
+    // Through JSON and back, and policies saved before the field load with every action.
+    let back: Policy = serde_json::from_str(&serde_json::to_string(&three).unwrap()).unwrap();
+    assert_eq!(back, three);
+    let mut json: serde_json::Value = serde_json::to_value(&every).unwrap();
+    assert!(json.get("continuation").is_none());
+    json.as_object_mut().unwrap().remove("continuation");
+    let old: Policy = serde_json::from_value(json).unwrap();
+    assert_eq!(old.continuation, Continuation::Every);
 }

@@ -298,6 +298,7 @@ impl Benchmark {
         self.support = plan.support;
         self.learn.policy_iteration = plan.policy_iteration;
         self.learn.goal = plan.goal;
+        (self.learn.lookahead, self.learn.continuation) = plan.lookahead;
         self.learn.model.optimiser.max_iters = plan.fits.max_iterations;
         self.learn.model.restarts = plan.fits.restarts;
         self.learn.model.standardise_outputs = plan.fits.standardise_outputs;

@@ -398,8 +398,23 @@ impl ProblemSpec {
             }
         };
         let learn = &self.learn;
-        if !(1..=3).contains(&learn.lookahead) {
-            return Err(invalid(format!("look-ahead {} (1 to 3)", learn.lookahead)));
+        let deepest = match learn.continuation {
+            gprl::Continuation::Every => 3,
+            gprl::Continuation::KeepOrRest { .. } => gprl::MAX_PLAN_DEPTH,
+        };
+        if !(1..=deepest).contains(&learn.lookahead) {
+            return Err(invalid(format!(
+                "look-ahead {} (1 to {deepest} with learn.continuation {:?})",
+                learn.lookahead, learn.continuation
+            )));
+        }
+        if let gprl::Continuation::KeepOrRest { rest } = learn.continuation
+            && rest >= actions.len()
+        {
+            return Err(invalid(format!(
+                "learn.continuation's rest action {rest} is not in the grid of {} actions",
+                actions.len()
+            )));
         }
         learn
             .model

@@ -146,8 +146,41 @@ pub(crate) fn predict_held(
     repeat: usize,
     gamma: f64,
 ) -> Result<(GaussianStates, Vec<f64>)> {
-    let (dims, na) = (states.ncols(), actions.len());
-    let mut pred = predict_all(model, states, actions)?;
+    let na = actions.len();
+    let pred = predict_all(model, states, actions)?;
+    let a = Mat::from_fn(pred.mean.nrows(), model.action_dim(), |r, d| {
+        actions[r % na][d]
+    });
+    held_from(model, pred, a.as_ref(), na, reward, repeat, gamma)
+}
+
+/// `repeat` steps from state row r of `states` under action row r of `actions` held: as
+/// [`predict_held`], one pair per row.
+pub(crate) fn predict_held_pairs(
+    model: &dyn TransitionModel,
+    states: MatRef<'_, f64>,
+    actions: MatRef<'_, f64>,
+    reward: &Reward,
+    repeat: usize,
+    gamma: f64,
+) -> Result<(GaussianStates, Vec<f64>)> {
+    let pred = model.predict(states, actions)?;
+    check_prediction(&pred, states.nrows(), states.ncols(), 1)?;
+    held_from(model, pred, actions, 1, reward, repeat, gamma)
+}
+
+/// The held steps after the first prediction `pred` of the pairs whose actions are the rows of
+/// `a` (`na` actions per state, for the error's indices).
+fn held_from(
+    model: &dyn TransitionModel,
+    mut pred: GaussianStates,
+    a: MatRef<'_, f64>,
+    na: usize,
+    reward: &Reward,
+    repeat: usize,
+    gamma: f64,
+) -> Result<(GaussianStates, Vec<f64>)> {
+    let dims = pred.mean.ncols();
     let rows = pred.mean.nrows();
     let mut m = vec![0.0; dims];
     let mut v = vec![0.0; dims];
@@ -160,12 +193,10 @@ pub(crate) fn predict_held(
     };
     let mut rewards: Vec<f64> = (0..rows).map(|r| expected(&pred, r)).collect();
     if repeat > 1 {
-        let a = Mat::from_fn(rows, model.action_dim(), |r, d| actions[r % na][d]);
         let mut weight = 1.0;
         for _ in 1..repeat {
             weight *= gamma;
-            pred =
-                model.predict_uncertain(pred.mean.as_ref(), pred.variance.as_ref(), a.as_ref())?;
+            pred = model.predict_uncertain(pred.mean.as_ref(), pred.variance.as_ref(), a)?;
             check_prediction(&pred, rows, dims, na)?;
             for (r, total) in rewards.iter_mut().enumerate() {
                 *total += weight * expected(&pred, r);
