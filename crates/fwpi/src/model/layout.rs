@@ -75,8 +75,9 @@ impl StateLayout {
             .iter()
             .map(|&d| if self.period(d).is_some() { 2 } else { 1 })
             .sum::<usize>()
-            + self.action_dim
-            - self.increments.len()
+            + (0..self.action_dim)
+                .filter(|&k| !self.increments.iter().any(|i| i.action == k))
+                .count()
     }
 
     /// `state` with its periodic dimensions taken into their period (model units).
