@@ -50,8 +50,9 @@ pub struct Policy {
 ///
 /// [`Continuation::Every`] searches the whole tree, (number of actions)^k held predictions per
 /// choice. [`Continuation::KeepOrRest`] follows each first action a with plans that go on with a
-/// or stop at the *rest* action (for actions that increment a state, the zero step): 2^(k−1)
-/// plans per first action, all of the same length k × the hold, so their values compare. It is a
+/// or stop at the *rest* action (for actions that increment a state, the zero step): k plans
+/// per first action (keep it for j = 1 … k decisions, then rest), k(k + 1)/2 held predictions,
+/// all of the same length k × the hold, so their values compare. It is a
 /// line search along every action of the grid: from a state where the predicted reward is flat
 /// for one held step (a turbine row at zero yaw, where the power's slope is zero by symmetry),
 /// it sees where k steps in one direction lead, and it stops short of a peak as the one-step
@@ -73,9 +74,18 @@ impl Continuation {
     fn is_every(&self) -> bool {
         *self == Continuation::Every
     }
+
+    /// The deepest look-ahead this continuation allows: 3 through every action (beyond it,
+    /// (number of actions)^depth predictions per choice), [`MAX_PLAN_DEPTH`] through
+    /// keep-or-rest plans.
+    pub fn max_depth(&self) -> usize {
+        match self {
+            Continuation::Every => 3,
+            Continuation::KeepOrRest { .. } => MAX_PLAN_DEPTH,
+        }
+    }
 }
 
-/// Depths beyond 3 cost (number of actions)^depth model predictions per action choice.
 /// Larger values are refused by [`Policy::check`]: a discounted sum of rewards of this size is a
 /// broken file, and products of it in the look-ahead overflow.
 const MAX_VALUE: f64 = 1e100;
@@ -85,10 +95,7 @@ const MAX_VALUE: f64 = 1e100;
 pub const MAX_PLAN_DEPTH: usize = 8;
 
 fn check_depth(depth: usize, continuation: Continuation) -> Result<()> {
-    let max = match continuation {
-        Continuation::Every => 3,
-        Continuation::KeepOrRest { .. } => MAX_PLAN_DEPTH,
-    };
+    let max = continuation.max_depth();
     if (1..=max).contains(&depth) {
         Ok(())
     } else {

@@ -398,10 +398,7 @@ impl ProblemSpec {
             }
         };
         let learn = &self.learn;
-        let deepest = match learn.continuation {
-            gprl::Continuation::Every => 3,
-            gprl::Continuation::KeepOrRest { .. } => gprl::MAX_PLAN_DEPTH,
-        };
+        let deepest = learn.continuation.max_depth();
         if !(1..=deepest).contains(&learn.lookahead) {
             return Err(invalid(format!(
                 "look-ahead {} (1 to {deepest} with learn.continuation {:?})",
