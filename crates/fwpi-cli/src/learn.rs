@@ -49,6 +49,9 @@ pub fn run(
     let clock = Instant::now();
     let agent = learn_from_data(&problem, &data, &input.target, target_type, seed)?;
     let d = &agent.diagnostics;
+    if let Some(derived) = &d.derived {
+        note!("{}", derived.summary());
+    }
     let text = serde_json::to_string(&agent.to_saved()?)?;
     write_file(out, &text)?;
     note!(

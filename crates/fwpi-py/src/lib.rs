@@ -569,6 +569,22 @@ impl Agent {
         self.0.diagnostics.contraction_violated
     }
 
+    /// The planner settings derived from the data where the spec gave no `support` (a dict:
+    /// the rule, the support design and box, spacing, reach per step, the value GP's length
+    /// scales and the action hold, in model units), else None.
+    #[getter]
+    fn derived_settings<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyAny>>> {
+        self.0
+            .diagnostics
+            .derived
+            .as_ref()
+            .map(|d| {
+                let text = serde_json::to_string(d).map_err(value_error)?;
+                py.import("json")?.call_method1("loads", (text,))
+            })
+            .transpose()
+    }
+
     /// corr(G) per state dimension (fleet and icm), as a list of M × M arrays.
     #[getter]
     fn correlations<'py>(

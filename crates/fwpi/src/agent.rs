@@ -19,7 +19,7 @@ use crate::model::{
     DimModel, ModelConfig, SavedModel, StateLayout, TargetType, TrueDynamics, fit_dimension,
     transition_model,
 };
-use crate::problem::{FleetTransitions, Units, ValidProblem};
+use crate::problem::{DerivedSettings, FleetTransitions, Units, ValidProblem};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -126,6 +126,10 @@ pub struct Diagnostics {
     pub model_log_likelihoods: Vec<f64>,
     /// Jitter each transition model needed.
     pub model_jitter: Vec<f64>,
+    /// The planner settings derived from the data, where the spec left them to be derived
+    /// ([`ValidProblem::ready_for`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub derived: Option<DerivedSettings>,
 }
 
 /// A learned agent: the transition model of the target, its value GP and greedy policy.
@@ -176,6 +180,13 @@ pub fn learn<R: Rng>(
 ) -> Result<Agent> {
     if batches.is_empty() {
         return Err(FwpiError::Invalid("no member batches".into()));
+    }
+    if problem.pending_derivation().is_some() {
+        return Err(FwpiError::Invalid(
+            "the spec leaves the planner's settings to be derived from the data: derive them \
+             first (ValidProblem::ready_for), or learn through learn_from_data"
+                .into(),
+        ));
     }
     if target >= batches.len() || batches[target].is_empty() {
         return Err(FwpiError::Invalid(format!(
@@ -254,8 +265,11 @@ pub(crate) fn learn_seeded(
         ));
     }
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let (problem, derived) = problem.ready_for(batches)?;
     let support = problem.support_set(&mut rng)?;
-    learn(problem, batches, target, target_type, &support, &mut rng)
+    let mut agent = learn(&problem, batches, target, target_type, &support, &mut rng)?;
+    agent.diagnostics.derived = derived;
+    Ok(agent)
 }
 
 /// Policy iteration with the target's *true* dynamics as a zero-variance model (the oracle
@@ -357,6 +371,7 @@ fn plan<R: Rng>(
         support_values: result.values,
         model_log_likelihoods: models.iter().map(|m| m.log_marginal_likelihood()).collect(),
         model_jitter: models.iter().map(|m| m.jitter()).collect(),
+        derived: None,
     };
     Ok(Agent {
         target_type,

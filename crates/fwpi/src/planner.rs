@@ -167,7 +167,7 @@ pub const ROW_FIT_RESTARTS: usize = 2;
 /// 0.984, 0.749 → 0.781) and lowered it at 6 (0.563 → 0.487).
 pub const WAKE_FIT_ITERATIONS: u64 = 200;
 
-fn stable_policy_iteration(
+pub(crate) fn stable_policy_iteration(
     signal_variance: f64,
     lengthscales: Vec<f64>,
     noise_variance: f64,

@@ -256,7 +256,7 @@ fn mountain_car_spec() -> &'static Value {
     SPEC.get_or_init(|| {
         let mut spec = ProblemSpec::builtin(BenchmarkName::MountainCar, Planner::Stable).unwrap();
         // Small enough to learn in milliseconds.
-        spec.support.design = fwpi::gprl::SupportDesign::Grid {
+        spec.support.as_mut().unwrap().design = fwpi::gprl::SupportDesign::Grid {
             points_per_dim: vec![4, 4],
         };
         spec.learn.model.optimiser.max_iters = 20;

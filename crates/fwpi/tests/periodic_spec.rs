@@ -34,12 +34,12 @@ fn pendulum_spec(periodic: bool) -> ProblemSpec {
         width: 0.5,
     }];
     spec.termination = TerminationSpec::Never;
-    spec.support = SupportSpec {
+    spec.support = Some(SupportSpec {
         design: SupportDesign::Grid {
             points_per_dim: vec![8, 6],
         },
         bounds: None,
-    };
+    });
     spec.learn.policy_iteration.max_iterations = 4;
     spec
 }
@@ -185,7 +185,7 @@ fn a_periodic_dimension_needs_the_stable_planner_and_a_support_box_within_its_pe
     let e = spec.check().unwrap_err().to_string();
     assert!(e.contains("periodic"), "{e}");
     let mut spec = pendulum_spec(true);
-    spec.support.bounds = Some(vec![(-4.0, 4.0), (-8.0, 8.0)]);
+    spec.support.as_mut().unwrap().bounds = Some(vec![(-4.0, 4.0), (-8.0, 8.0)]);
     let e = spec.check().unwrap_err().to_string();
     assert!(e.contains("\"theta\"") && e.contains("period"), "{e}");
 }

@@ -159,7 +159,7 @@ fn a_discrete_action_maps_through_offset_and_scale() {
 #[test]
 fn a_support_grid_too_large_to_allocate_is_refused() {
     let mut spec = ProblemSpec::builtin(BenchmarkName::MountainCar, Planner::Stable).unwrap();
-    spec.support.design = fwpi::gprl::SupportDesign::Grid {
+    spec.support.as_mut().unwrap().design = fwpi::gprl::SupportDesign::Grid {
         points_per_dim: vec![16, 11_111_111_116],
     };
     let err = spec.check().unwrap_err().to_string();

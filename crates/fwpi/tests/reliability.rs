@@ -11,21 +11,21 @@ fn mountain_car() -> ProblemSpec {
 fn the_spec_check_of_a_huge_maximin_design_is_refused_by_its_cost() {
     let mut spec = mountain_car();
     // A million points, one candidate: O(N²) distances and N × N matrices.
-    spec.support.design = fwpi::gprl::SupportDesign::MaximinLatinHypercube {
+    spec.support.as_mut().unwrap().design = fwpi::gprl::SupportDesign::MaximinLatinHypercube {
         points: 1_000_000,
         candidates: 1,
     };
     let err = spec.check().unwrap_err().to_string();
     assert!(err.contains("bytes"), "{err}");
     // Within the memory, but a search over 10⁴ pairs × 10⁵ candidates.
-    spec.support.design = fwpi::gprl::SupportDesign::MaximinLatinHypercube {
+    spec.support.as_mut().unwrap().design = fwpi::gprl::SupportDesign::MaximinLatinHypercube {
         points: 20_000,
         candidates: 1000,
     };
     let err = spec.check().unwrap_err().to_string();
     assert!(err.contains("pairs"), "{err}");
     // A large design with one candidate checks without the search.
-    spec.support.design = fwpi::gprl::SupportDesign::MaximinLatinHypercube {
+    spec.support.as_mut().unwrap().design = fwpi::gprl::SupportDesign::MaximinLatinHypercube {
         points: 20_000,
         candidates: 1,
     };

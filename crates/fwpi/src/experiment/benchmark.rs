@@ -10,6 +10,7 @@ use crate::agent::LearnConfig;
 use crate::error::{FwpiError, Result};
 use crate::names::{BenchmarkName, RowLength};
 use crate::planner::{Planner, StablePlanner};
+use crate::problem::DerivationRule;
 use crate::rollout::{Metric, Success};
 
 /// Which fleet a benchmark uses.
@@ -114,6 +115,11 @@ pub struct Benchmark {
     pub metric: Metric,
     /// The success criterion.
     pub success: Success,
+    /// Derive the stable planner's settings in every run from the run's own transitions by
+    /// this rule ([`crate::DerivationRule`]), replacing `support` and the planner settings of
+    /// `learn` (None: the settings as given).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub derived: Option<DerivationRule>,
 }
 
 fn pi_config(max_iterations: usize, tolerance: f64) -> PolicyIterationConfig {
@@ -158,6 +164,7 @@ impl Benchmark {
                 padding: 0.0,
             },
             success: Success::ReachedGoal,
+            derived: None,
         }
     }
 
@@ -192,6 +199,7 @@ impl Benchmark {
                 padding: 2.4 * 2.4 + theta * theta,
             },
             success: Success::Survived,
+            derived: None,
         }
     }
 
@@ -221,6 +229,7 @@ impl Benchmark {
                 scale: 0.01,
             },
             success: Success::None,
+            derived: None,
         }
     }
 
@@ -252,6 +261,7 @@ impl Benchmark {
                 optimum: target.power_entry(optimum.power_w),
             },
             success: Success::None,
+            derived: None,
         }
     }
 
@@ -303,6 +313,16 @@ impl Benchmark {
         self.learn.model.restarts = plan.fits.restarts;
         self.learn.model.standardise_outputs = plan.fits.standardise_outputs;
         self
+    }
+
+    /// The same benchmark under the stable planner with its planner settings derived in every
+    /// run from the run's transitions by `rule` ([`crate::ValidProblem::with_derived_settings`]):
+    /// the support design and box, the value GP's held length scales and noise, the action hold
+    /// and goal states. The transition fits and the look-ahead stay the stable planner's.
+    pub fn derived(self, rule: DerivationRule) -> Self {
+        let mut b = self.stable();
+        b.derived = Some(rule);
+        b
     }
 
     /// The same benchmark with `target` samples for the target (member 0), the sources' counts

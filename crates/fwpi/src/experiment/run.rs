@@ -84,8 +84,19 @@ pub fn run(experiment: &str, case: &Case, target: TargetType, seed: u64) -> Resu
     // The benchmark as a problem spec: learning knows the system only through it.
     let problem = ProblemSpec::of(b)?.check()?;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let support = problem.support_set(&mut rng)?;
-    let batches = fleet.sample(&mut rng)?;
+    let (problem, support, batches) = match b.derived {
+        None => {
+            let support = problem.support_set(&mut rng)?;
+            (problem, support, fleet.sample(&mut rng)?)
+        }
+        // Settings derived from the run's own transitions: the data first, then the design.
+        Some(rule) => {
+            let batches = fleet.sample(&mut rng)?;
+            let (problem, _) = problem.with_derived_settings(&batches, rule)?;
+            let support = problem.support_set(&mut rng)?;
+            (problem, support, batches)
+        }
+    };
     let sample_seconds = start.elapsed().as_secs_f64();
     let agent = if target == TargetType::Oracle {
         learn_with_true_dynamics(fleet.members[0].clone(), &problem, &support, &mut rng)?

@@ -284,7 +284,8 @@ impl ProblemSpec {
             action,
             reward,
             termination,
-            support,
+            support: Some(support),
+            derive: None,
             planner: benchmark.planner,
             learn: benchmark.learn.clone(),
         })

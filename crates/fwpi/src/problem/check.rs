@@ -12,6 +12,7 @@ use crate::model::StateLayout;
 use crate::planner::Planner;
 
 use super::data::next_column;
+use super::derive::DerivationRule;
 use super::spec::{DimBound, ProblemSpec, Region, TerminationSpec};
 use super::units::{DimUnits, Units};
 
@@ -28,6 +29,9 @@ pub struct ValidProblem {
     support_design: SupportDesign,
     /// The support box (model units): the spec's, or the state box.
     support_bounds: Vec<(f64, f64)>,
+    /// The rule by which the planner's settings are still to be derived from data (a spec
+    /// without `support`): the design and settings above are then the rule's stand-in.
+    pub(super) pending: Option<DerivationRule>,
 }
 
 /// Terminal states in model units: inside or outside a box given on some dimensions.
@@ -181,6 +185,15 @@ impl ProblemSpec {
     /// settings, and policy iteration (γ ∈ [0, 1), its value GP, …) against a support set drawn
     /// as a run draws it. Returns the problem in model units.
     pub fn check(&self) -> Result<ValidProblem> {
+        let support = match (&self.support, self.derive) {
+            (Some(_), Some(_)) => {
+                return Err(invalid(
+                    "give `support` or `derive`, not both (`derive` sets the support)".into(),
+                ));
+            }
+            (Some(support), None) => support,
+            (None, rule) => return self.check_pending(rule.unwrap_or_default()),
+        };
         if self.state.is_empty() || self.action.dims.is_empty() {
             return Err(invalid(
                 "it needs at least one state and one action dimension".into(),
@@ -374,7 +387,7 @@ impl ProblemSpec {
                 )
             }
         };
-        let support_bounds = match &self.support.bounds {
+        let support_bounds = match &support.bounds {
             None => state_box,
             Some(b) => {
                 if b.len() != self.state.len() {
@@ -425,13 +438,14 @@ impl ProblemSpec {
             reward,
             termination,
             region,
-            support_design: self.support.design.clone(),
+            support_design: support.design.clone(),
             support_bounds,
+            pending: None,
         };
         // The sizes before the draw: a support set or an action grid too large for memory is
         // refused by its bytes, not found out by an allocation.
         crate::size::check_planning(
-            self.support.design.points(),
+            support.design.points(),
             problem.actions.len(),
             0,
             problem.state_dim(),
@@ -439,7 +453,7 @@ impl ProblemSpec {
         // The support set as a run draws it (its first draws), so that the value GP's settings
         // are checked against the states they will see. A maximin design's first candidate
         // stands in for it: the same box and size, without the O(candidates × N²) search.
-        let check_design = match &self.support.design {
+        let check_design = match &support.design {
             SupportDesign::MaximinLatinHypercube { points, candidates } => {
                 gprl::check_maximin(*points, *candidates)
                     .map_err(|e| invalid(format!("the support: {e}")))?;
@@ -469,6 +483,23 @@ impl ProblemSpec {
             .policy_iteration
             .check(&planning)
             .map_err(|e| invalid(e.to_string()))?;
+        Ok(problem)
+    }
+
+    /// A spec without `support`: checked as the spec with `rule`'s settings written in (a hold
+    /// of one step standing in for the hold the data decide), kept as written, its settings
+    /// derived when the data are known ([`ValidProblem::ready_for`]).
+    fn check_pending(&self, rule: DerivationRule) -> Result<ValidProblem> {
+        if self.planner != Planner::Stable {
+            return Err(invalid(format!(
+                "a spec without `support` has the stable planner's settings derived from its \
+                 data: set `planner` to \"stable\", or give the support (planner {:?})",
+                self.planner.name()
+            )));
+        }
+        let mut problem = self.pending_stand_in(rule)?.check()?;
+        problem.spec = self.clone();
+        problem.pending = Some(rule);
         Ok(problem)
     }
 }

@@ -21,12 +21,14 @@
 mod builtin;
 mod check;
 mod data;
+mod derive;
 mod simulate;
 mod spec;
 mod units;
 
 pub use check::{TerminalRegion, ValidProblem};
 pub use data::{FleetTransitions, MemberColumns, MemberRows, needed_columns};
+pub use derive::{DerivationRule, DerivedSettings, MAX_DERIVED_HOLD, MIN_GRID_POINTS};
 pub use simulate::{SimulatedMember, member_name, simulate_fleet};
 pub use spec::{
     ActionDimSpec, ActionSpec, DimBound, ProblemSpec, Region, RewardTerm, StateDimSpec,

@@ -7,6 +7,8 @@ use crate::agent::LearnConfig;
 use crate::experiment::SupportSpec;
 use crate::planner::Planner;
 
+use super::derive::DerivationRule;
+
 /// What the learner needs to know about a system, and nothing about a simulator: its state and
 /// action dimensions, the reward, the terminal states, the support states and the settings of
 /// the learner (docs/own-fleet.md).
@@ -31,11 +33,24 @@ pub struct ProblemSpec {
     pub reward: Vec<RewardTerm>,
     /// Terminal states.
     pub termination: TerminationSpec,
-    /// The planner's support states: a design in a box (in data units; absent: the state box).
-    pub support: SupportSpec,
+    /// The planner's support states: a design in a box (in data units; an absent box: the
+    /// state box). Absent: the stable planner's settings are derived from the problem and the
+    /// data when the agent learns ([`ProblemSpec::derive`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub support: Option<SupportSpec>,
+    /// How the planner's settings are derived when `support` is absent (absent: the default
+    /// [`DerivationRule`]): the support design and box, the value GP's held length scales and
+    /// noise, the action hold and goal states come from the state box, the model's inputs, the
+    /// terminal region and how far one step of the data moves the state
+    /// ([`ValidProblem::with_derived_settings`](super::ValidProblem::with_derived_settings)).
+    /// Needs `planner` "stable"; refused beside a `support`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub derive: Option<DerivationRule>,
     /// Which planner [`ProblemSpec::learn`] configures (a label: the settings are the planner).
     pub planner: Planner,
-    /// Model fitting and policy iteration (γ is `learn.policy_iteration.gamma`), in model units.
+    /// Model fitting and policy iteration (γ is `learn.policy_iteration.gamma`), in model units
+    /// (absent: the defaults).
+    #[serde(default)]
     pub learn: LearnConfig,
 }
 
