@@ -66,17 +66,17 @@ def summary(a):
     for path in sorted(pathlib.Path(a.dir).glob("**/runs*.jsonl")):
         for line in path.read_text().splitlines():
             r = json.loads(line)
-            runs[(r["experiment"], r["target"])].append(r)
-    print("| experiment | target | n | success | median metric | converged | negative values | mean s |")
-    print("|---|---|---|---|---|---|---|---|")
-    for (exp, target), rs in sorted(runs.items()):
+            runs[(r["experiment"], r["case"], r["target"])].append(r)
+    print("| experiment | case | target | n | success | median metric | converged | negative values | mean s |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for (exp, case, target), rs in sorted(runs.items()):
         n = len(rs)
         success = sum(bool(r["success"]) for r in rs)
         metric = statistics.median(r["metric"] for r in rs)
         converged = sum(bool(r["converged"]) for r in rs)
         negative = sum(bool(r["negative_values"]) for r in rs)
         seconds = statistics.mean(r["seconds"] for r in rs)
-        print(f"| {exp} | {target} | {n} | {success}/{n} | {metric:.4f} | {converged}/{n} | "
+        print(f"| {exp} | {case} | {target} | {n} | {success}/{n} | {metric:.4f} | {converged}/{n} | "
               f"{negative}/{n} | {seconds:.2f} |")
 
 

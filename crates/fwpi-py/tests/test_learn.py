@@ -183,3 +183,28 @@ def test_a_learn_stopped_at_its_iteration_cap_warns_and_says_so():
         agent = fwpi.learn(data, spec, "target")
     assert not agent.converged and not agent.diverged
     assert isinstance(agent.contraction_violated, bool)
+
+
+def test_a_spec_without_support_derives_its_planner_settings(fwpi_bin, shipped_csv, tmp_path):
+    spec = fwpi.spec("mountain-car")
+    del spec["support"]
+    agent = fwpi.learn(shipped_csv, spec, "target", seed=2)
+    derived = agent.derived_settings
+    assert derived["design"] == {"kind": "grid", "points_per_dim": [20, 20]}
+    assert derived["hold"] >= 1 and derived["lengthscales"] == derived["spacing"]
+    assert [lo for lo, _ in derived["support_box"]] == [-1.1, -1.0]
+    # The command line derives the same settings and prints them.
+    spec_path = tmp_path / "spec.json"
+    spec_path.write_text(json.dumps(spec))
+    out = subprocess.run([str(fwpi_bin), "learn", "--data", str(shipped_csv), "--spec",
+                          str(spec_path), "--target", "target", "--seed", "2", "--out",
+                          str(tmp_path / "cli.json")], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert "derived planner settings" in out.stderr and "grid 20×20" in out.stderr
+    assert json.loads((tmp_path / "cli.json").read_text())["diagnostics"]["derived"] == derived
+    # A spec that gives its support has nothing derived.
+    assert fwpi.learn(shipped_csv, fwpi.spec("mountain-car"), "target").derived_settings is None
+    # Derived settings need the stable planner.
+    spec["planner"] = "paper"
+    with pytest.raises(ValueError, match="stable"):
+        fwpi.learn(shipped_csv, spec, "target")

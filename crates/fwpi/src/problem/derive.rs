@@ -142,13 +142,14 @@ impl DerivedSettings {
                 .join(", ")
         };
         format!(
-            "derived planner settings: support {} in the box {:?}; spacing ({}); reach per step \
-             ({}); value-GP length scales ({}); actions held {} step{}",
+            "derived planner settings (model units): support {} in {}; spacing ({}); reach per \
+             step ({}); value-GP length scales ({}); actions held {} step{}",
             self.design.label(),
             self.support_box
                 .iter()
                 .map(|(l, h)| format!("[{l:.4}, {h:.4}]"))
-                .collect::<Vec<_>>(),
+                .collect::<Vec<_>>()
+                .join(" × "),
             list(&self.spacing),
             list(&self.reach),
             list(&self.lengthscales),
