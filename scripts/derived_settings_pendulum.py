@@ -73,8 +73,17 @@ def mountain_car_copied():
     return spec
 
 
+def continuous_spec():
+    """Derived settings and continuous torques: no grid, so the grid is the box's low, middle
+    and high and the agent searches the box when it acts."""
+    spec = derived_spec()
+    del spec["action"]["grid"]
+    return spec
+
+
 def variants():
-    out = [("derived", derived_spec()), ("mountain-car settings", mountain_car_copied())]
+    out = [("derived", derived_spec()), ("derived, continuous torque", continuous_spec()),
+           ("mountain-car settings", mountain_car_copied())]
     for points, spacings, hold in itertools.product((12, 16, 20), (1, 2, 3), (1, 2, 3)):
         out.append((f"grid {points}², λ = {spacings} spacings, hold {hold}",
                     hand_spec(points, spacings, hold)))
@@ -154,10 +163,13 @@ def main():
     p.add_argument("--episodes", type=int, default=5)
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--out", default=None)
+    p.add_argument("--only", default=None,
+                   help="variant labels to run, separated by semicolons (default: all)")
     args = p.parse_args()
     lo, hi = (int(x) for x in args.seeds.split("-"))
     seeds = range(lo, hi + 1)
-    jobs = [(label, spec, seed, args) for label, spec in variants() for seed in seeds]
+    chosen = [v for v in variants() if args.only is None or v[0] in args.only.split(";")]
+    jobs = [(label, spec, seed, args) for label, spec in chosen for seed in seeds]
     with multiprocessing.Pool(args.jobs) as pool:
         rows = pool.map(one, jobs)
     zero = statistics.mean(statistics.mean(zero_torque_return(1000 * s + e)
@@ -170,7 +182,8 @@ def main():
     by = {}
     for label, seed, ret, secs, hold in rows:
         by.setdefault(label, []).append((ret, secs, hold))
-    best = max(statistics.mean(r for r, _, _ in v) for k, v in by.items() if k != "derived")
+    hand = [statistics.mean(r for r, _, _ in v) for k, v in by.items() if not k.startswith("derived")]
+    best = max(hand) if hand else max(statistics.mean(r for r, _, _ in v) for v in by.values())
     print(f"zero torque: mean return {zero:.1f}")
     print("| variant | mean return | sd | fraction of the best hand-made variant's gain over zero torque | learn s |")
     print("|---|---|---|---|---|")

@@ -351,6 +351,10 @@ fn plan<R: Rng>(
     .with_continuation(config.continuation)?
     .with_lookahead(config.lookahead)?
     .with_action_repeat(config.policy_iteration.action_repeat)?;
+    let policy = match problem.action_search() {
+        Some(search) => policy.with_search(search.clone())?,
+        None => policy,
+    };
     let timings = Timings {
         fit_seconds,
         policy_iteration_seconds,
@@ -420,7 +424,7 @@ impl Agent {
     /// The greedy action at `state`, both in model units (the units the agent plans in).
     pub fn act(&self, state: &[f64]) -> Result<Vec<f64>> {
         let state = self.wrapped(state);
-        Ok(self.policy.act(self.dynamics.as_ref(), &state)?.to_vec())
+        Ok(self.policy.act(self.dynamics.as_ref(), &state)?)
     }
 
     /// `state` with its periodic dimensions taken into their period.
@@ -446,7 +450,8 @@ impl Agent {
         }
         // The first of equal maxima, as `Policy::act_index` ranks them.
         let best = (1..q.len()).fold(0, |best, a| if q[a] > q[best] { a } else { best });
-        self.units.action_to_data(&self.policy.actions[best])
+        let action = (self.policy).search_from(self.dynamics.as_ref(), &state, best, q[best])?;
+        self.units.action_to_data(&action)
     }
 
     /// The transition model (Gaussian next state) the agent plans with.

@@ -69,6 +69,7 @@ mod model;
 mod period;
 mod policy;
 mod reward;
+mod search;
 mod support;
 mod value;
 
@@ -85,6 +86,7 @@ pub use model::{
 pub use period::Period;
 pub use policy::{Continuation, MAX_PLAN_DEPTH, Policy};
 pub use reward::Reward;
+pub use search::{ActionSearch, MAX_SEARCH_ROUNDS};
 pub use support::{
     MAX_CANDIDATES, MAX_MAXIMIN_PAIRS, MAX_SUPPORT_POINTS, SupportDesign, SupportSet, check_maximin,
 };

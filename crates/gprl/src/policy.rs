@@ -9,6 +9,7 @@ use crate::error::{GprlError, Result, check_finite};
 use crate::iteration::{check_repeat, discount, one, predict_held, predict_held_pairs};
 use crate::model::{GaussianStates, TransitionModel};
 use crate::reward::Reward;
+use crate::search::ActionSearch;
 use crate::value::{ValueFunction, ValueGp, expected_kernel_row};
 use gp_core::internal::dot;
 
@@ -44,6 +45,10 @@ pub struct Policy {
     /// the default, and files written before continuations).
     #[serde(default, skip_serializing_if = "Continuation::is_every")]
     pub continuation: Continuation,
+    /// A search of the action box from the greedy grid action when acting ([`ActionSearch`];
+    /// None: the grid's best, as the paper).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub search: Option<ActionSearch>,
 }
 
 /// Which actions a look-ahead of depth k > 1 ([`Policy::with_lookahead`]) tries after the first.
@@ -113,7 +118,8 @@ impl Policy {
     /// a look-ahead of 1 to 3, a valid hold, a valid reward on the state's dimensions, and a
     /// value function with one finite support state of `state_dim` per value and per β entry,
     /// positive finite length scales (one per state dimension), signal variance and value scale,
-    /// a finite non-negative noise and a finite mean.
+    /// a finite non-negative noise and a finite mean, and an action search of the action
+    /// dimension after a one-decision look-ahead.
     pub fn check(&self, state_dim: usize, action_dim: usize) -> Result<()> {
         if self.actions.is_empty() {
             return Err(GprlError::EmptyActionGrid);
@@ -128,6 +134,7 @@ impl Policy {
             }
             check_finite("policy action", a)?;
         }
+        self.check_search(self.search.as_ref(), self.lookahead)?;
         if !(0.0..1.0).contains(&self.gamma) {
             return Err(GprlError::InvalidDiscount(self.gamma));
         }
@@ -224,7 +231,31 @@ impl Policy {
             lookahead: 1,
             action_repeat: 1,
             continuation: Continuation::Every,
+            search: None,
         })
+    }
+
+    /// The same policy searching the action box from the greedy grid action when it acts
+    /// ([`ActionSearch`]); needs a look-ahead of one decision (the search ranks actions by
+    /// their one-decision value).
+    pub fn with_search(mut self, search: ActionSearch) -> Result<Self> {
+        self.check_search(Some(&search), self.lookahead)?;
+        self.search = Some(search);
+        Ok(self)
+    }
+
+    fn check_search(&self, search: Option<&ActionSearch>, depth: usize) -> Result<()> {
+        let Some(search) = search else {
+            return Ok(());
+        };
+        search.check(self.actions[0].len())?;
+        if depth > 1 {
+            return Err(GprlError::InvalidConfig(format!(
+                "an action search ranks actions one decision ahead: it cannot follow a \
+                 look-ahead of {depth} decisions"
+            )));
+        }
+        Ok(())
     }
 
     /// The same policy trying `continuation` after the first action of a deeper look-ahead (an
@@ -260,6 +291,7 @@ impl Policy {
     /// grows as (number of actions)^depth; up to [`MAX_PLAN_DEPTH`] through keep-or-rest plans,
     /// set with [`Policy::with_continuation`] first).
     pub fn with_lookahead(mut self, depth: usize) -> Result<Self> {
+        self.check_search(self.search.as_ref(), depth)?;
         check_depth(depth, self.continuation)?;
         self.lookahead = depth;
         Ok(self)
@@ -431,8 +463,53 @@ impl Policy {
         Ok(best)
     }
 
-    /// The greedy action.
-    pub fn act(&self, model: &dyn TransitionModel, state: &[f64]) -> Result<&[f64]> {
-        Ok(&self.actions[self.act_index(model, state)?])
+    /// The greedy action: the grid's best, refined by the policy's [`ActionSearch`] if it has
+    /// one.
+    pub fn act(&self, model: &dyn TransitionModel, state: &[f64]) -> Result<Vec<f64>> {
+        let q = self.action_values(model, state)?;
+        let best = (1..q.len()).fold(0, |best, a| if q[a] > q[best] { a } else { best });
+        self.search_from(model, state, best, q[best])
+    }
+
+    /// Grid action `best` (of value `value` at `state`, [`Policy::action_values`]) refined by
+    /// the policy's [`ActionSearch`], or as it is without one.
+    pub fn search_from(
+        &self,
+        model: &dyn TransitionModel,
+        state: &[f64],
+        best: usize,
+        value: f64,
+    ) -> Result<Vec<f64>> {
+        let start = self.actions.get(best).ok_or_else(|| {
+            GprlError::InvalidConfig(format!(
+                "grid action {best} of a grid of {}",
+                self.actions.len()
+            ))
+        })?;
+        let Some(search) = &self.search else {
+            return Ok(start.clone());
+        };
+        // A deserialised policy has not been through `with_search`.
+        self.check_search(Some(search), self.lookahead)?;
+        let dims = state.len();
+        let support = Mat::from_fn(self.value.support.len(), dims, |i, j| {
+            self.value.support[i][j]
+        });
+        let gamma = discount(self.gamma, self.action_repeat);
+        let (action, _) = search.run(start, value, |actions| {
+            let states = Mat::from_fn(actions.nrows(), dims, |_, j| state[j]);
+            let (pred, rewards) = predict_held_pairs(
+                model,
+                states.as_ref(),
+                actions.as_ref(),
+                &self.reward,
+                self.action_repeat,
+                self.gamma,
+            )?;
+            Ok((0..actions.nrows())
+                .map(|r| rewards[r] + gamma * self.future_value(&pred, r, support.as_ref()))
+                .collect())
+        })?;
+        Ok(action)
     }
 }

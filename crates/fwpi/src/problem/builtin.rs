@@ -196,6 +196,7 @@ impl ProblemSpec {
             .collect();
         let increments = env.increments();
         let action = ActionSpec {
+            search: None,
             dims: table
                 .action
                 .iter()

@@ -32,6 +32,8 @@ pub struct ValidProblem {
     /// The rule by which the planner's settings are still to be derived from data (a spec
     /// without `support`): the design and settings above are then the rule's stand-in.
     pub(super) pending: Option<DerivationRule>,
+    /// The search of the action box when acting (model units), if any.
+    search: Option<gprl::ActionSearch>,
 }
 
 /// Terminal states in model units: inside or outside a box given on some dimensions.
@@ -120,6 +122,12 @@ impl ValidProblem {
         self.layout.action_dim
     }
 
+    /// The search of the action box the agent acts with (model units), if any: the spec's
+    /// `action.search`, or continuous actions (no grid).
+    pub fn action_search(&self) -> Option<&gprl::ActionSearch> {
+        self.search.as_ref()
+    }
+
     /// The planner label.
     pub fn planner(&self) -> Planner {
         self.spec.planner
@@ -144,6 +152,55 @@ impl TransitionModel for Shape {
         Err(gprl::GprlError::InvalidConfig(
             "a shape-only model does not predict".into(),
         ))
+    }
+}
+
+/// The most actions a derived grid enumerates as all combinations of each dimension's low,
+/// middle and high value (3⁵); beyond, the middle and one dimension at a time at its low or high.
+pub const MAX_DERIVED_GRID: usize = 243;
+
+/// Rounds of the action search when the spec declares continuous actions (no grid) and no
+/// `search`.
+const DEFAULT_SEARCH_ROUNDS: usize = 12;
+
+/// The grid of continuous actions in their box (data units): every combination of each
+/// dimension's low, middle and high value while there are at most [`MAX_DERIVED_GRID`], else
+/// the middle and each dimension at its low and its high with the others at their middle (2d + 1
+/// actions), the middle first.
+fn box_grid(dims: &[super::spec::ActionDimSpec]) -> Vec<Vec<f64>> {
+    let levels: Vec<[f64; 3]> = dims
+        .iter()
+        .map(|d| [d.low, 0.5 * (d.low + d.high), d.high])
+        .collect();
+    let middle: Vec<f64> = levels.iter().map(|l| l[1]).collect();
+    let all = u32::try_from(dims.len())
+        .ok()
+        .and_then(|n| 3usize.checked_pow(n))
+        .filter(|&n| n <= MAX_DERIVED_GRID);
+    match all {
+        Some(n) => (0..n)
+            .map(|k| {
+                // The first dimension varies slowest; index 1 of each is its middle.
+                let mut rest = k;
+                let mut a = vec![0.0; dims.len()];
+                for d in (0..dims.len()).rev() {
+                    a[d] = levels[d][rest % 3];
+                    rest /= 3;
+                }
+                a
+            })
+            .collect(),
+        None => {
+            let mut grid = vec![middle.clone()];
+            for d in 0..dims.len() {
+                for end in [0, 2] {
+                    let mut a = middle.clone();
+                    a[d] = levels[d][end];
+                    grid.push(a);
+                }
+            }
+            grid
+        }
     }
 }
 
@@ -286,11 +343,16 @@ impl ProblemSpec {
         layout
             .model_inputs()
             .map_err(|e| invalid(format!("action increments: {e}")))?;
-        if self.action.grid.is_empty() {
-            return Err(invalid("the action grid is empty".into()));
-        }
-        let mut actions = Vec::with_capacity(self.action.grid.len());
-        for (k, a) in self.action.grid.iter().enumerate() {
+        // No grid: continuous actions, the grid derived from the box and the search on.
+        let derived_grid;
+        let grid = if self.action.grid.is_empty() {
+            derived_grid = box_grid(&self.action.dims);
+            &derived_grid
+        } else {
+            &self.action.grid
+        };
+        let mut actions = Vec::with_capacity(grid.len());
+        for (k, a) in grid.iter().enumerate() {
             if a.len() != self.action.dims.len() {
                 return Err(invalid(format!(
                     "action grid entry {k} has {} values, expected {}",
@@ -312,6 +374,28 @@ impl ProblemSpec {
                     .map(|(v, u)| u.to_model(*v))
                     .collect(),
             );
+        }
+        let rounds = match (self.action.search, self.action.grid.is_empty()) {
+            (Some(s), _) => Some(s.rounds),
+            (None, true) => Some(DEFAULT_SEARCH_ROUNDS),
+            (None, false) => None,
+        };
+        let search = rounds
+            .map(|rounds| {
+                let bounds = (self.action.dims.iter())
+                    .zip(&units.action)
+                    .map(|(d, u)| (u.to_model(d.low), u.to_model(d.high)))
+                    .collect();
+                gprl::ActionSearch::from_grid(&actions, bounds, rounds)
+                    .map_err(|e| invalid(e.to_string()))
+            })
+            .transpose()?;
+        if search.is_some() && self.learn.lookahead > 1 {
+            return Err(invalid(format!(
+                "the action search ranks actions one decision ahead: it cannot follow \
+                 learn.lookahead {} (set it to 1, or give a grid without `search`)",
+                self.learn.lookahead
+            )));
         }
         let dim_of = |what: &str, name: &str| -> Result<usize> {
             self.state
@@ -441,6 +525,7 @@ impl ProblemSpec {
             support_design: support.design.clone(),
             support_bounds,
             pending: None,
+            search,
         };
         // The sizes before the draw: a support set or an action grid too large for memory is
         // refused by its bytes, not found out by an allocation.

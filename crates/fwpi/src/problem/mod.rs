@@ -26,12 +26,12 @@ mod simulate;
 mod spec;
 mod units;
 
-pub use check::{TerminalRegion, ValidProblem};
+pub use check::{MAX_DERIVED_GRID, TerminalRegion, ValidProblem};
 pub use data::{FleetTransitions, MemberColumns, MemberRows, needed_columns};
 pub use derive::{DerivationRule, DerivedSettings, MAX_DERIVED_HOLD, MIN_GRID_POINTS};
 pub use simulate::{SimulatedMember, member_name, simulate_fleet};
 pub use spec::{
-    ActionDimSpec, ActionSpec, DimBound, ProblemSpec, Region, RewardTerm, StateDimSpec,
-    TerminationSpec,
+    ActionDimSpec, ActionSearchSpec, ActionSpec, DimBound, ProblemSpec, Region, RewardTerm,
+    StateDimSpec, TerminationSpec,
 };
 pub use units::{DimUnits, Units};

@@ -97,7 +97,27 @@ pub struct ActionSpec {
     pub dims: Vec<ActionDimSpec>,
     /// The planning grid: each entry one action (data units) with one value per dimension. Actions
     /// in the data may be anywhere in the box: the grid is only what the agent chooses from.
+    /// Absent or empty: the actions are continuous in their box, the grid is derived from it
+    /// (each dimension's low, middle and high value, all combinations up to
+    /// [`MAX_DERIVED_GRID`](super::MAX_DERIVED_GRID) actions, else the middle and each
+    /// dimension's low and high with the others at their middle) and `search` is on.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub grid: Vec<Vec<f64>>,
+    /// Acting searches the action box from the greedy grid action (a compass search of
+    /// `rounds` rounds on the one-decision action value, [`gprl::ActionSearch`]); absent: the
+    /// grid's best, or a search of 12 rounds when the grid is absent. Needs a look-ahead of one
+    /// decision.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub search: Option<ActionSearchSpec>,
+}
+
+/// A search of the action box when acting ([`ActionSpec::search`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ActionSearchSpec {
+    /// Rounds of the compass search (1 to [`gprl::MAX_SEARCH_ROUNDS`]); each predicts two held
+    /// transitions per action dimension.
+    pub rounds: usize,
 }
 
 /// One action dimension.
