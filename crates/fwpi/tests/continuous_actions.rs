@@ -96,7 +96,7 @@ fn many_action_dimensions_get_a_star_and_a_search_needs_a_one_decision_look_ahea
     spec.action.dims = (0..4).map(dim).collect();
     let four = spec.check().unwrap();
     assert_eq!(four.actions().len(), 81);
-    assert!(81 <= MAX_DERIVED_GRID);
+    const { assert!(81 <= MAX_DERIVED_GRID) };
     // The middle of 3⁴ combinations, the first dimension varying slowest.
     assert_eq!(four.actions()[40], vec![0.0; 4]);
     spec.action.dims = (0..6).map(dim).collect();
