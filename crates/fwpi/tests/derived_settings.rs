@@ -1,9 +1,11 @@
 //! Planner settings derived from the problem and its data (a spec without `support`): what the
 //! rule chooses, checked against the rule recomputed from the data, and the refusals.
 
+use fwpi::envs::Transition;
 use fwpi::{
-    BenchmarkName, DerivationRule, FleetTransitions, MemberRows, Planner, ProblemSpec, TargetType,
-    ValidProblem, learn, learn_from_data, simulate_fleet,
+    Benchmark, BenchmarkName, DerivationRule, FleetTransitions, MAX_DERIVED_GRID_SUPPORT,
+    MemberRows, Planner, ProblemSpec, RowLength, TargetType, ValidProblem, learn, learn_from_data,
+    simulate_fleet,
 };
 use gprl::{SupportDesign, SupportSet, ValueHyperparameters};
 use rand::SeedableRng;
@@ -128,11 +130,11 @@ fn cart_pole_widens_its_box_to_the_failure_bounds_and_the_row_power_gets_one_poi
             .unwrap()[0],
         (-2.4, 2.4)
     );
-    // 400^(1/4) = 4.47: four points per dimension.
+    // 400^(1/4) = 4.47, raised to the minimum of five points per dimension.
     assert_eq!(
         derived.design,
         SupportDesign::Grid {
-            points_per_dim: vec![4, 4, 4, 4]
+            points_per_dim: vec![5, 5, 5, 5]
         }
     );
     assert_eq!(
@@ -157,30 +159,58 @@ fn cart_pole_widens_its_box_to_the_failure_bounds_and_the_row_power_gets_one_poi
 }
 
 #[test]
-fn a_small_budget_in_many_dimensions_is_a_maximin_hypercube() {
-    let mut spec = underived(BenchmarkName::CartPole);
+fn five_value_dimensions_are_a_maximin_hypercube_of_the_budget() {
+    // A row of six turbines: five yaws (value dimensions) and the row's power.
+    let bench = Benchmark::yaw_row(RowLength::new(6).unwrap()).stable();
+    let mut spec = ProblemSpec::of(&bench).unwrap();
+    spec.support = None;
     spec.derive = Some(DerivationRule {
-        support_points: 200,
+        support_points: 300,
         ..DerivationRule::default()
     });
-    let data = fleet_data(&spec, BenchmarkName::CartPole, vec![10, 50, 50]);
     let pending = spec.check().unwrap();
-    let (problem, derived) = pending.ready_for(&data.batches).unwrap();
+    // Transitions that turn every yaw by one step of 1° (model units: 1/45), the power moving.
+    let step = 1.0 / 45.0;
+    let batches: Vec<Vec<Transition>> = vec![
+        (0..20)
+            .map(|k| {
+                let mut state = vec![0.01 * k as f64; 6];
+                state[5] = 80.0;
+                let mut next = state.iter().map(|x| x + step).collect::<Vec<_>>();
+                next[5] = 81.0;
+                Transition {
+                    state,
+                    action: vec![1.0; 5],
+                    next_state: next,
+                }
+            })
+            .collect(),
+    ];
+    let (problem, derived) = pending.ready_for(&batches).unwrap();
     let derived = derived.unwrap();
+    // 5⁵ = 3,125 grid states would exceed MAX_DERIVED_GRID_SUPPORT: a hypercube of 300.
+    assert!(5usize.pow(5) > MAX_DERIVED_GRID_SUPPORT);
     assert!(matches!(
         derived.design,
-        SupportDesign::MaximinLatinHypercube { points: 200, .. }
+        SupportDesign::MaximinLatinHypercube { points: 300, .. }
     ));
-    // The hypercube's spacing along a dimension: its range over 200^(1/4).
-    let side = 200f64.powf(0.25);
-    for d in 0..4 {
+    assert_eq!(
+        derived.value_dims,
+        vec![true, true, true, true, true, false]
+    );
+    // The hypercube's spacing along a yaw: its range over 300^(1/5).
+    let side = 300f64.powf(0.2);
+    for d in 0..5 {
         let (lo, hi) = derived.support_box[d];
         assert!((derived.spacing[d] - (hi - lo) / side).abs() < 1e-12);
     }
+    // One step moves each yaw by 1/45: the hold reaches a spacing, at most 8 steps.
+    let expected = ((derived.spacing[0] / step).ceil() as usize).min(8);
+    assert_eq!(derived.hold, expected);
     let support = problem
         .support_set(&mut ChaCha8Rng::seed_from_u64(0))
         .unwrap();
-    assert_eq!(support.len(), 200);
+    assert_eq!(support.len(), 300);
 }
 
 #[test]

@@ -10,9 +10,10 @@
 //!   the states up to failure (cart-pole's data are drawn near upright; it fails at |x| = 2.4);
 //! - **the design**: the value dimensions are the model's state inputs (a dimension computed
 //!   from the others, such as a row's power, is not one: it gets one support point and a flat
-//!   length scale). With d of them and a budget of B support states, a grid of ⌊B^(1/d)⌋ cell
-//!   centres per dimension while that is at least [`MIN_GRID_POINTS`], else a maximin Latin
-//!   hypercube of B states: its spacing along a dimension is the range over B^(1/d);
+//!   length scale). With d of them and a budget of B support states, a grid of
+//!   max(⌊B^(1/d)⌋, [`MIN_GRID_POINTS`]) cell centres per dimension while it has at most
+//!   [`MAX_DERIVED_GRID_SUPPORT`] states, else a maximin Latin hypercube of B states: its
+//!   spacing along a dimension is the range over B^(1/d);
 //! - **held length scales**: `lengthscale_spacings` spacings per value dimension (the spacing
 //!   of the design along it): a smoothing operator on every design, as the stable planner's
 //!   held hyperparameters are (docs/results.md, "The stable planner");
@@ -42,8 +43,15 @@ use crate::planner::{Planner, stable_policy_iteration};
 use super::check::ValidProblem;
 use super::spec::{ProblemSpec, Region, TerminationSpec};
 
-/// The fewest grid points per value dimension before the design becomes a Latin hypercube.
-pub const MIN_GRID_POINTS: usize = 4;
+/// The fewest grid points per value dimension of a derived grid (more than the budget gives
+/// where the dimension is high: cart-pole's four dimensions get 5⁴ = 625 states from a budget of
+/// 400, which on seeds 100–149 kept the pole up with a median sum of squared distances of 0.16
+/// against 21.0 on 4⁴).
+pub const MIN_GRID_POINTS: usize = 5;
+
+/// The most states of a derived grid; a design that would need more is a maximin Latin
+/// hypercube of the budget (five dimensions and more at the minimum of 5 per dimension).
+pub const MAX_DERIVED_GRID_SUPPORT: usize = 1024;
 
 /// The length scale of a dimension that is not a value dimension: far beyond any box, so that
 /// the value does not depend on it.
@@ -228,8 +236,12 @@ impl ProblemSpec {
             .collect();
         let budget = rule.support_points as f64;
         let side = budget.powf(1.0 / value_count as f64);
-        let per_dim = (side + 1e-9).floor() as usize;
-        let (design, points_along) = if per_dim >= MIN_GRID_POINTS {
+        let per_dim = ((side + 1e-9).floor() as usize).max(MIN_GRID_POINTS);
+        let grid_states = u32::try_from(value_count)
+            .ok()
+            .and_then(|d| per_dim.checked_pow(d))
+            .filter(|&n| n <= MAX_DERIVED_GRID_SUPPORT.max(rule.support_points));
+        let (design, points_along) = if grid_states.is_some() {
             let points_per_dim = value_dims
                 .iter()
                 .map(|&v| if v { per_dim } else { 1 })
