@@ -1,9 +1,11 @@
 //! Continuous actions: a spec without an action grid gets one derived from the action box and
 //! acts by a search of the box from the greedy grid action.
 
+mod common;
+
 use fwpi::{
-    ActionDimSpec, ActionSearchSpec, BenchmarkName, FleetTransitions, MAX_DERIVED_GRID, MemberRows,
-    Planner, ProblemSpec, TargetType, learn_from_data, simulate_fleet,
+    ActionDimSpec, ActionSearchSpec, BenchmarkName, FleetTransitions, MAX_DERIVED_GRID, Planner,
+    ProblemSpec, TargetType, learn_from_data,
 };
 
 fn continuous_mountain_car() -> ProblemSpec {
@@ -13,18 +15,7 @@ fn continuous_mountain_car() -> ProblemSpec {
 }
 
 fn fleet_data(spec: &ProblemSpec) -> FleetTransitions {
-    let problem = spec.check().unwrap();
-    let members = simulate_fleet(BenchmarkName::MountainCar, Some(vec![20, 100, 100]), 4).unwrap();
-    let rows: Vec<MemberRows> = members
-        .iter()
-        .map(|(n, s, a, x)| MemberRows {
-            name: n,
-            states: s,
-            actions: a,
-            next_states: x,
-        })
-        .collect();
-    FleetTransitions::from_rows("simulated", &rows, &problem).unwrap()
+    common::simulated(spec, BenchmarkName::MountainCar, vec![20, 100, 100], 4)
 }
 
 #[test]

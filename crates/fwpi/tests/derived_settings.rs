@@ -1,11 +1,12 @@
 //! Planner settings derived from the problem and its data (a spec without `support`): what the
 //! rule chooses, checked against the rule recomputed from the data, and the refusals.
 
+mod common;
+
 use fwpi::envs::Transition;
 use fwpi::{
-    Benchmark, BenchmarkName, DerivationRule, FleetTransitions, MAX_DERIVED_GRID_SUPPORT,
-    MemberRows, Planner, ProblemSpec, RowLength, TargetType, ValidProblem, learn, learn_from_data,
-    simulate_fleet,
+    Benchmark, BenchmarkName, DerivationRule, FleetTransitions, MAX_DERIVED_GRID_SUPPORT, Planner,
+    ProblemSpec, RowLength, TargetType, ValidProblem, learn, learn_from_data,
 };
 use gprl::{SupportDesign, SupportSet, ValueHyperparameters};
 use rand::SeedableRng;
@@ -18,20 +19,9 @@ fn underived(name: BenchmarkName) -> ProblemSpec {
     spec
 }
 
-/// The built-in fleet's simulated transitions read through `spec`.
+/// The built-in fleet's simulated transitions read through `spec` (seed 7).
 fn fleet_data(spec: &ProblemSpec, name: BenchmarkName, samples: Vec<usize>) -> FleetTransitions {
-    let problem = spec.check().unwrap();
-    let members = simulate_fleet(name, Some(samples), 7).unwrap();
-    let rows: Vec<MemberRows> = members
-        .iter()
-        .map(|(n, s, a, x)| MemberRows {
-            name: n,
-            states: s,
-            actions: a,
-            next_states: x,
-        })
-        .collect();
-    FleetTransitions::from_rows("simulated", &rows, &problem).unwrap()
+    common::simulated(spec, name, samples, 7)
 }
 
 /// The hold the rule gives, recomputed from the transitions: the smallest h with h · max_d
