@@ -389,6 +389,24 @@ def run_episode(actor: Actor, reset_seed: int) -> dict:
         env.close()
 
 
+def edit_track(spec_path: Path, track: str) -> None:
+    """``--track``: ``box`` keeps the spec's state box (the benchmark's sampling box);
+    ``whole`` widens the position box to gymnasium's whole track [-1.2, 0.6], walls included;
+    ``whole-limit`` does so and declares gymnasium's limits in the spec (the position clipped at
+    the left wall, -1.2, where a negative velocity is set to 0; the velocity clipped to +-0.07),
+    so that the models learn the free dynamics and apply the limits (the right end, 0.6, lies in
+    the goal region, where episodes end)."""
+    if track == "box":
+        return
+    spec = json.loads(spec_path.read_text())
+    position, velocity = spec["state"]
+    position["low"], position["high"] = -1.2, 0.6
+    if track == "whole-limit":
+        position["limit"] = {"low": -1.2, "stops": [velocity["name"]]}
+        velocity["limit"] = {"low": -0.07, "high": 0.07}
+    spec_path.write_text(json.dumps(spec))
+
+
 def evaluate(args) -> int:
     fwpi = str(Path(args.fwpi).resolve()) if os.sep in args.fwpi else args.fwpi
     if os.sep in args.fwpi and not os.access(fwpi, os.X_OK):
@@ -414,6 +432,7 @@ def evaluate(args) -> int:
             d.mkdir(parents=True, exist_ok=True)
             spec, data, agent = d / "spec.json", d / "fleet.csv", d / "agent.json"
             run_command([fwpi, "spec", "mountain-car"], args.command_timeout, stdout_path=spec)
+            edit_track(spec, args.track)
             collect(spec, data, seed, samples, powers, names)
             learn_cmd = [
                 fwpi, "learn", "--data", str(data), "--spec", str(spec),
@@ -499,6 +518,9 @@ def main(argv: list[str] | None = None) -> int:
     e.add_argument("--seeds", required=True, help="e.g. 0-19 or 0,3,5-7")
     e.add_argument("--episodes", type=int, default=1, help="episodes per seed")
     e.add_argument("--target-type", default="fleet")
+    e.add_argument("--track", choices=("box", "whole", "whole-limit"), default="box",
+                   help="the state box to collect in: the spec's, gymnasium's whole track, or the "
+                        "whole track with its limits declared in the spec")
     e.add_argument("--target", default=TARGET_NAME, help="member to learn for")
     e.add_argument("--workdir", help="where each seed's files go (default: a new temp dir)")
     e.add_argument("--json", help="write the per-seed results to this file")

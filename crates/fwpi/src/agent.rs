@@ -193,6 +193,16 @@ pub fn learn<R: Rng>(
             "the target {target} needs at least one transition"
         )));
     }
+    // The models learn the free dynamics: transitions that ended at a declared limit are left
+    // out (the limit is applied to every prediction instead).
+    let free = problem.layout().free_transitions(batches);
+    let batches: &[Vec<Transition>] = &free;
+    if batches[target].is_empty() {
+        return Err(FwpiError::Invalid(format!(
+            "every transition of the target {target} ends at a declared limit: the models need \
+             at least one that does not"
+        )));
+    }
     // The sizes before the fits: a transition table the planner could not hold is refused
     // now, with its bytes (single models hold the target's rows, the others every member's,
     // a sparse model its inducing inputs).

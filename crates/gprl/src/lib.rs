@@ -65,6 +65,7 @@
 
 mod error;
 mod iteration;
+mod limit;
 mod model;
 mod period;
 mod policy;
@@ -79,6 +80,7 @@ pub use iteration::{
     PolicyIterationResult, Problem, SpectralRadius, TransitionTable, ValidPolicyIteration,
     evaluation_system, greedy_actions, policy_iteration, solve_evaluation, spectral_radius,
 };
+pub use limit::Limit;
 pub use model::{
     GaussianStates, Increment, IndependentDims, ModelInputs, OutputKind, ScalarModel,
     TransitionModel,

@@ -5,6 +5,7 @@ use gp_core::{ExactGp, Prediction};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{GprlError, Result};
+use crate::limit::Limit;
 use crate::period::{Period, check_periods, period_of};
 
 /// Gaussian next states for a batch of state–action pairs: s' ~ N(mean, diag(variance)).
@@ -314,6 +315,7 @@ pub struct IndependentDims {
     models: Vec<Box<dyn ScalarModel>>,
     kinds: Vec<OutputKind>,
     inputs: ModelInputs,
+    limits: Vec<Limit>,
 }
 
 impl std::fmt::Debug for IndependentDims {
@@ -351,7 +353,18 @@ impl IndependentDims {
             models,
             kinds,
             inputs: ModelInputs::new(input_dims, Vec::new(), action_dim)?,
+            limits: Vec::new(),
         })
+    }
+
+    /// The same models with every prediction put through these [`Limit`]s, in order (the
+    /// models themselves should be fitted on transitions that did not end at one).
+    pub fn with_limits(mut self, limits: Vec<Limit>) -> Result<Self> {
+        for l in &limits {
+            l.check(self.models.len())?;
+        }
+        self.limits = limits;
+        Ok(self)
     }
 
     /// The same models on a state whose dimensions have these periods (one per state dimension;
@@ -430,6 +443,20 @@ impl TransitionModel for IndependentDims {
                 };
                 mean[(i, d)] = period.map_or(m, |p| p.wrap(m));
                 variance[(i, d)] = p.variance[i];
+            }
+        }
+        if !self.limits.is_empty() {
+            let mut row = vec![0.0; self.state_dim()];
+            for i in 0..n {
+                for (d, x) in row.iter_mut().enumerate() {
+                    *x = mean[(i, d)];
+                }
+                for l in &self.limits {
+                    l.apply(&mut row);
+                }
+                for (d, x) in row.iter().enumerate() {
+                    mean[(i, d)] = *x;
+                }
             }
         }
         Ok(GaussianStates { mean, variance })

@@ -541,7 +541,8 @@ pub fn transition_model(models: &[Arc<DimModel>], layout: &StateLayout) -> Resul
         layout.action_dim,
     )?
     .with_periods(layout.periods.clone())?
-    .with_increments(layout.increments.clone())?)
+    .with_increments(layout.increments.clone())?
+    .with_limits(layout.limits.clone())?)
 }
 
 #[cfg(test)]

@@ -3,7 +3,7 @@
 
 use envs::{Env, Transition};
 use faer::Mat;
-use gprl::{Increment, ModelInputs, OutputKind, Period};
+use gprl::{Increment, Limit, ModelInputs, OutputKind, Period};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{FwpiError, Result};
@@ -28,6 +28,11 @@ pub struct StateLayout {
     /// ([`Increment`]).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub increments: Vec<Increment>,
+    /// The system's declared limits (model units; empty: none, and in files written before
+    /// limits): the models are fitted on the transitions that did not end at one, and their
+    /// predictions are put through them ([`Limit`]).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub limits: Vec<Limit>,
 }
 
 impl StateLayout {
@@ -45,7 +50,30 @@ impl StateLayout {
             action_dim: env.action_dim(),
             periods: Vec::new(),
             increments: env.increments(),
+            limits: Vec::new(),
         }
+    }
+
+    /// The transitions of `batches` that did not end at a declared limit (all of them where
+    /// none is declared): what the models are fitted on.
+    pub fn free_transitions<'a>(
+        &self,
+        batches: &'a [Vec<Transition>],
+    ) -> std::borrow::Cow<'a, [Vec<Transition>]> {
+        if self.limits.is_empty() {
+            return std::borrow::Cow::Borrowed(batches);
+        }
+        std::borrow::Cow::Owned(
+            batches
+                .iter()
+                .map(|b| {
+                    b.iter()
+                        .filter(|t| !self.limits.iter().any(|l| l.reached(&t.next_state)))
+                        .cloned()
+                        .collect()
+                })
+                .collect(),
+        )
     }
 
     /// The period of state dimension `d`, if it is periodic.

@@ -192,6 +192,7 @@ impl ProblemSpec {
                 model_input: e.model_input,
                 output: e.output,
                 periodic: false,
+                limit: None,
             })
             .collect();
         let increments = env.increments();

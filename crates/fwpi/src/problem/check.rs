@@ -327,7 +327,40 @@ impl ProblemSpec {
                 });
             }
         }
+        let mut limits = Vec::new();
+        for (d, spec) in self.state.iter().enumerate() {
+            let Some(limit) = &spec.limit else { continue };
+            if spec.periodic {
+                return Err(invalid(format!(
+                    "state {:?}: a periodic dimension has no limit",
+                    spec.name
+                )));
+            }
+            let stops =
+                (limit.stops.iter())
+                    .map(|name| {
+                        self.state.iter().position(|x| &x.name == name).ok_or_else(|| {
+                        invalid(format!(
+                            "the limit of {:?} stops {name:?}, which is not a state dimension",
+                            spec.name
+                        ))
+                    })
+                    })
+                    .collect::<Result<Vec<_>>>()?;
+            let u = &units.state[d];
+            let limit = gprl::Limit {
+                dim: d,
+                low: limit.low.map(|v| u.to_model(v)),
+                high: limit.high.map(|v| u.to_model(v)),
+                stops,
+            };
+            limit
+                .check(self.state.len())
+                .map_err(|e| invalid(format!("state {:?}: {e}", spec.name)))?;
+            limits.push(limit);
+        }
         let layout = StateLayout {
+            limits,
             input_dims: self
                 .state
                 .iter()

@@ -33,7 +33,7 @@ pub use derive::{
 };
 pub use simulate::{SimulatedMember, member_name, simulate_fleet};
 pub use spec::{
-    ActionDimSpec, ActionSearchSpec, ActionSpec, DimBound, ProblemSpec, Region, RewardTerm,
-    StateDimSpec, TerminationSpec,
+    ActionDimSpec, ActionSearchSpec, ActionSpec, DimBound, LimitSpec, ProblemSpec, Region,
+    RewardTerm, StateDimSpec, TerminationSpec,
 };
 pub use units::{DimUnits, Units};

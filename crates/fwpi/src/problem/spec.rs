@@ -87,6 +87,27 @@ pub struct StateDimSpec {
     /// planner (held value-GP hyperparameters).
     #[serde(default, skip_serializing_if = "is_false")]
     pub periodic: bool,
+    /// A limit the system keeps this dimension within (an end stop, a saturation; data units),
+    /// declared so that the models need not learn its kink: they are fitted on the transitions
+    /// that did not end at it, and their predictions are put through it ([`gprl::Limit`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub limit: Option<LimitSpec>,
+}
+
+/// A declared limit of a state dimension ([`StateDimSpec::limit`], data units).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LimitSpec {
+    /// The lowest value the system lets the dimension take (absent: none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub low: Option<f64>,
+    /// The highest value (absent: none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub high: Option<f64>,
+    /// State dimensions, by name, that the stop sets to zero when they still move into it (at
+    /// `low` a negative value, at `high` a positive one): mountain car's velocity at its wall.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub stops: Vec<String>,
 }
 
 /// The action dimensions and the discrete grid the planner chooses from.
