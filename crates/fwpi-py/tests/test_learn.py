@@ -208,3 +208,17 @@ def test_a_spec_without_support_derives_its_planner_settings(fwpi_bin, shipped_c
     spec["planner"] = "paper"
     with pytest.raises(ValueError, match="stable"):
         fwpi.learn(shipped_csv, spec, "target")
+
+
+def test_a_declared_limit_reaches_the_agent_file(shipped_csv, tmp_path):
+    spec = fwpi.spec("mountain-car")
+    spec["state"][0]["limit"] = {"low": -1.2, "stops": ["velocity"]}
+    agent = fwpi.learn(shipped_csv, spec, "target", seed=1)
+    path = tmp_path / "agent.json"
+    agent.save(path)
+    limits = json.loads(path.read_text())["layout"]["limits"]
+    assert limits == [{"dim": 0, "low": -1.2, "stops": [1]}]
+    assert fwpi.Agent.load(path).act(np.array([-1.0, 0.0])).shape == (1,)
+    spec["state"][0]["limit"] = {"low": -1.2, "stops": ["speed"]}
+    with pytest.raises(ValueError, match="speed"):
+        fwpi.learn(shipped_csv, spec, "target")
