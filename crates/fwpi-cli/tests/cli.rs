@@ -257,9 +257,12 @@ fn bad_input_is_refused_with_its_place_and_nothing_is_written() {
             "discount",
         ),
         (
-            "empty grid",
-            |v| v["action"]["grid"] = serde_json::json!([]),
-            "grid is empty",
+            "continuous actions (no grid) after a deeper look-ahead",
+            |v| {
+                v["action"]["grid"] = serde_json::json!([]);
+                v["learn"]["lookahead"] = 2.into();
+            },
+            "action search",
         ),
         (
             "low ≥ high",
