@@ -15,15 +15,16 @@
 //!   [`MAX_DERIVED_GRID_SUPPORT`] states, else a maximin Latin hypercube of B states: its
 //!   spacing along a dimension is the range over B^(1/d);
 //! - **held length scales**: `lengthscale_spacings` spacings per value dimension (the spacing
-//!   of the design along it): a smoothing operator on every design, as the stable planner's
-//!   held hyperparameters are (docs/results.md, "The stable planner");
+//!   of the design along it; one, as the wind farm's tuned value GP has), held as the stable
+//!   planner holds them (docs/results.md, "The stable planner");
 //! - **the action hold**: the *reach* of a dimension is the median distance one step moves it
 //!   over the fleet's transitions (the short way round on a periodic one). An action is held
 //!   for h steps, the smallest h with h · max_d(reach_d / spacing_d) ≥ `hold_spacings`: a
 //!   decision then moves the state by about that many spacings along its fastest dimension, so
 //!   the look-ahead compares next states the value GP tells apart;
-//! - **the value GP**: signal variance 1 and noise 0.1 (only their ratio moves the value GP's
-//!   mean), convergence when the greedy policy is unchanged, at most 20 iterations;
+//! - **the value GP**: signal variance 1 and noise `value_noise` (0.1; only their ratio moves
+//!   the value GP's mean), convergence when the greedy policy is unchanged, at most 20
+//!   iterations;
 //! - **goals**: goal states absorbing at the reward's peak value, as the stable planner does on
 //!   mountain car.
 //!
