@@ -458,8 +458,7 @@ impl Agent {
                  here"
             )));
         }
-        // The first of equal maxima, as `Policy::act_index` ranks them.
-        let best = (1..q.len()).fold(0, |best, a| if q[a] > q[best] { a } else { best });
+        let best = Policy::greedy_index(&q);
         let action = (self.policy).search_from(self.dynamics.as_ref(), &state, best, q[best])?;
         self.units.action_to_data(&action)
     }

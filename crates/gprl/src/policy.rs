@@ -249,13 +249,7 @@ impl Policy {
             return Ok(());
         };
         search.check(self.actions[0].len())?;
-        if depth > 1 {
-            return Err(GprlError::InvalidConfig(format!(
-                "an action search ranks actions one decision ahead: it cannot follow a \
-                 look-ahead of {depth} decisions"
-            )));
-        }
-        Ok(())
+        ActionSearch::check_lookahead(depth)
     }
 
     /// The same policy trying `continuation` after the first action of a deeper look-ahead (an
@@ -453,21 +447,20 @@ impl Policy {
 
     /// The greedy action's index in the grid (the first of equal values).
     pub fn act_index(&self, model: &dyn TransitionModel, state: &[f64]) -> Result<usize> {
-        let q = self.action_values(model, state)?;
-        let mut best = 0;
-        for (a, &v) in q.iter().enumerate() {
-            if v > q[best] {
-                best = a;
-            }
-        }
-        Ok(best)
+        Ok(Self::greedy_index(&self.action_values(model, state)?))
+    }
+
+    /// The index of the first largest of the action values `q` (0 for none): how the policy
+    /// ranks its grid.
+    pub fn greedy_index(q: &[f64]) -> usize {
+        (1..q.len()).fold(0, |best, a| if q[a] > q[best] { a } else { best })
     }
 
     /// The greedy action: the grid's best, refined by the policy's [`ActionSearch`] if it has
     /// one.
     pub fn act(&self, model: &dyn TransitionModel, state: &[f64]) -> Result<Vec<f64>> {
         let q = self.action_values(model, state)?;
-        let best = (1..q.len()).fold(0, |best, a| if q[a] > q[best] { a } else { best });
+        let best = Self::greedy_index(&q);
         self.search_from(model, state, best, q[best])
     }
 

@@ -91,6 +91,18 @@ impl ActionSearch {
         Ok(())
     }
 
+    /// Refuses a look-ahead deeper than one decision: the search ranks actions by their
+    /// one-decision value, which a deeper look-ahead's first choice is not made by.
+    pub fn check_lookahead(depth: usize) -> Result<()> {
+        if depth > 1 {
+            return Err(GprlError::InvalidConfig(format!(
+                "an action search ranks actions one decision ahead: it cannot follow a \
+                 look-ahead of {depth} decisions"
+            )));
+        }
+        Ok(())
+    }
+
     /// The best action found from `start` by compass search on `value` (the values of a batch
     /// of candidate actions, one row each), with its value; `start_value` is `value`(start).
     pub(crate) fn run(

@@ -327,6 +327,16 @@ impl ProblemSpec {
                 });
             }
         }
+        let dim_of = |what: &str, name: &str| -> Result<usize> {
+            self.state
+                .iter()
+                .position(|d| d.name == name)
+                .ok_or_else(|| {
+                    invalid(format!(
+                        "{what} names the state dimension {name:?}, which does not exist"
+                    ))
+                })
+        };
         let mut limits = Vec::new();
         for (d, spec) in self.state.iter().enumerate() {
             let Some(limit) = &spec.limit else { continue };
@@ -336,17 +346,10 @@ impl ProblemSpec {
                     spec.name
                 )));
             }
-            let stops =
-                (limit.stops.iter())
-                    .map(|name| {
-                        self.state.iter().position(|x| &x.name == name).ok_or_else(|| {
-                        invalid(format!(
-                            "the limit of {:?} stops {name:?}, which is not a state dimension",
-                            spec.name
-                        ))
-                    })
-                    })
-                    .collect::<Result<Vec<_>>>()?;
+            let what = format!("the limit of {:?}", spec.name);
+            let stops = (limit.stops.iter())
+                .map(|name| dim_of(&what, name))
+                .collect::<Result<Vec<_>>>()?;
             let u = &units.state[d];
             let limit = gprl::Limit {
                 dim: d,
@@ -423,23 +426,13 @@ impl ProblemSpec {
                     .map_err(|e| invalid(e.to_string()))
             })
             .transpose()?;
-        if search.is_some() && self.learn.lookahead > 1 {
-            return Err(invalid(format!(
-                "the action search ranks actions one decision ahead: it cannot follow \
-                 learn.lookahead {} (set it to 1, or give a grid without `search`)",
-                self.learn.lookahead
-            )));
+        if search.is_some() {
+            gprl::ActionSearch::check_lookahead(self.learn.lookahead).map_err(|e| {
+                invalid(format!(
+                    "learn.lookahead: {e} (set it to 1, or give a grid without `search`)"
+                ))
+            })?;
         }
-        let dim_of = |what: &str, name: &str| -> Result<usize> {
-            self.state
-                .iter()
-                .position(|d| d.name == name)
-                .ok_or_else(|| {
-                    invalid(format!(
-                        "{what} names the state dimension {name:?}, which does not exist"
-                    ))
-                })
-        };
         if self.reward.is_empty() {
             return Err(invalid("the reward needs at least one term".into()));
         }
