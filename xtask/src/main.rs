@@ -196,8 +196,9 @@ enum BenchCommand {
         sources: Vec<fwpi::Sources>,
     },
     /// What a near-copy of a source does to the target's model: the paper's mountain-car fleet,
-    /// with a near-copy of a source, with an exact copy; fleet, ICM, fleet with the nearest
-    /// source only and single models, scored on held-out target transitions.
+    /// with a near-copy of a source, with an exact copy, with three near-copies; fleet, ICM, ICM
+    /// of rank 1, fleet with the nearest source only and single models, scored on held-out
+    /// target transitions.
     NearCopies {
         /// Output directory (the CSV goes to OUT/bench/near_copies.csv).
         #[arg(long, default_value = "results")]

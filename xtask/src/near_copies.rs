@@ -3,10 +3,11 @@
 //! The paper's mountain-car fleet (target power 1.5 × 10⁻³ with `target` transitions, sources
 //! 1.0 × 10⁻³ and 1.0 × 10⁻⁴ with `source` transitions each), then the same fleet with a third
 //! source of power 1.05 × 10⁻³ (a near-copy of the first source, its own transitions), then with
-//! an exact copy of the first source's transitions. For each fleet and seed, the target's
-//! transition GPs (the stable planner's model settings) under the fleet model with every source,
-//! the ICM, the fleet model with the nearest source only (`fwpi::nearest_sources`) and the single
-//! model, scored by the RMSE of the predictive mean on `held_out` fresh target transitions,
+//! an exact copy of the first source's transitions, then with three near-copies (1.05, 0.95 and
+//! 1.1 × 10⁻³). For each fleet and seed, the target's transition GPs (the stable planner's model
+//! settings) under the fleet model with every source, the full-rank ICM, the ICM of rank 1 (one
+//! latent shared by the fleet, `model.icm_rank`), the fleet model with the nearest source only
+//! (`fwpi::nearest_sources`) and the single model, scored by the RMSE of the predictive mean on `held_out` fresh target transitions,
 //! relative to the standard deviation of the held-out outputs, averaged over the output
 //! dimensions. Prints the mean over seeds and writes OUT/bench/near_copies.csv.
 
@@ -16,7 +17,7 @@ use std::path::Path;
 use anyhow::Result;
 use envs::{MountainCar, Transition, sample_batch};
 use fwpi::{
-    Benchmark, FleetTransitions, ProblemSpec, TargetType, ValidProblem, fit_dimension,
+    Benchmark, FleetTransitions, ModelConfig, ProblemSpec, TargetType, ValidProblem, fit_dimension,
     nearest_sources,
 };
 use rand::SeedableRng;
@@ -35,12 +36,13 @@ pub struct NearCopiesOptions {
     pub held_out: usize,
 }
 
-const FLEETS: [&str; 3] = ["paper", "near-copy", "exact-copy"];
-const MODELS: [&str; 4] = ["fleet", "icm", "fleet-nearest-1", "single"];
+const FLEETS: [&str; 4] = ["paper", "near-copy", "exact-copy", "near-copies-3"];
+const MODELS: [&str; 5] = ["fleet", "icm", "icm-rank-1", "fleet-nearest-1", "single"];
 
 /// The relative held-out RMSE of the target's models fitted on `batches` (target first).
 fn score(
     problem: &ValidProblem,
+    config: &ModelConfig,
     batches: &[Vec<Transition>],
     held_out: &[Transition],
     target_type: TargetType,
@@ -50,15 +52,7 @@ fn score(
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut total = 0.0;
     for e in 0..problem.state_dim() {
-        let model = fit_dimension(
-            batches,
-            layout,
-            e,
-            0,
-            target_type,
-            &problem.learn().model,
-            &mut rng,
-        )?;
+        let model = fit_dimension(batches, layout, e, 0, target_type, config, &mut rng)?;
         let (x, y) = layout.training_set(held_out, e)?;
         let p = model.predict(x.as_ref())?;
         let n = y.len() as f64;
@@ -82,6 +76,12 @@ pub fn near_copies(out: &Path, opts: &NearCopiesOptions) -> Result<()> {
     let problem = ProblemSpec::of(&Benchmark::mountain_car().stable())?.check()?;
     let car = |power: f64| MountainCar::new(power);
     let (target, a, b, copy) = (car(1.5e-3)?, car(1.0e-3)?, car(1.0e-4)?, car(1.05e-3)?);
+    let (copy2, copy3) = (car(0.95e-3)?, car(1.1e-3)?);
+    let config = problem.learn().model.clone();
+    let rank_one = ModelConfig {
+        icm_rank: Some(1),
+        ..config.clone()
+    };
     let mut csv = String::from("seed,fleet,model,relative_rmse\n");
     let mut sums = vec![[0.0; MODELS.len()]; FLEETS.len()];
     for seed in 0..opts.seeds {
@@ -91,10 +91,15 @@ pub fn near_copies(out: &Path, opts: &NearCopiesOptions) -> Result<()> {
         let sb = sample_batch(&b, opts.source, &mut rng)?;
         let sc = sample_batch(&copy, opts.source, &mut rng)?;
         let held_out = sample_batch(&target, opts.held_out, &mut rng)?;
+        // Drawn after the held-out set, so the first three fleets are those of the measurement
+        // without the fourth.
+        let sc2 = sample_batch(&copy2, opts.source, &mut rng)?;
+        let sc3 = sample_batch(&copy3, opts.source, &mut rng)?;
         let fleets = [
             vec![t.clone(), sa.clone(), sb.clone()],
-            vec![t.clone(), sa.clone(), sb.clone(), sc],
-            vec![t, sa.clone(), sb, sa],
+            vec![t.clone(), sa.clone(), sb.clone(), sc.clone()],
+            vec![t.clone(), sa.clone(), sb.clone(), sa.clone()],
+            vec![t, sa, sb, sc, sc2, sc3],
         ];
         for (f, batches) in fleets.iter().enumerate() {
             let data = FleetTransitions {
@@ -106,14 +111,18 @@ pub fn near_copies(out: &Path, opts: &NearCopiesOptions) -> Result<()> {
             };
             let nearest = nearest_sources(&problem, &data, 1, seed)?[0][0];
             for (m, model) in MODELS.iter().enumerate() {
+                let fit = |config: &ModelConfig, batches: &[Vec<Transition>], t: TargetType| {
+                    score(&problem, config, batches, &held_out, t, seed)
+                };
                 let value = match *model {
-                    "fleet" => score(&problem, batches, &held_out, TargetType::Fleet, seed)?,
-                    "icm" => score(&problem, batches, &held_out, TargetType::Icm, seed)?,
+                    "fleet" => fit(&config, batches, TargetType::Fleet)?,
+                    "icm" => fit(&config, batches, TargetType::Icm)?,
+                    "icm-rank-1" => fit(&rank_one, batches, TargetType::Icm)?,
                     "fleet-nearest-1" => {
                         let pair = [batches[0].clone(), batches[nearest].clone()];
-                        score(&problem, &pair, &held_out, TargetType::Fleet, seed)?
+                        fit(&config, &pair, TargetType::Fleet)?
                     }
-                    _ => score(&problem, batches, &held_out, TargetType::Single, seed)?,
+                    _ => fit(&config, batches, TargetType::Single)?,
                 };
                 sums[f][m] += value;
                 writeln!(csv, "{seed},{},{model},{value}", FLEETS[f])?;

@@ -386,14 +386,21 @@ impl FleetKernel {
     }
 }
 
-/// The full-rank intrinsic coregionalization model G = W Wᵀ + diag(κ), W of size M × M
-/// (supplement, Appendix D).
+/// The intrinsic coregionalization model G = W Wᵀ + diag(κ), W of size M × r (supplement,
+/// Appendix D, where r = M: the full rank).
 ///
-/// Read from a file it is checked as [`IcmKernel::new`] checks it (M from κ's length).
+/// Each column of W is a latent function shared by every member (member a sees
+/// Σ_k W[a,k] u_k plus a latent of its own with variance κ_a), so any two members may be
+/// correlated, sources among themselves too. A rank below M has fewer parameters (rM + M);
+/// rank 1 is one latent shared by the fleet, with which many near-copies of one member can all
+/// be correlated with the target at once (the fleet kernel's bound Σ_s ρ_s² ≤ 1 does not apply).
+///
+/// Read from a file it is checked as [`IcmKernel::new`] checks it (M from κ's length, r from
+/// W's).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(try_from = "IcmKernelFields")]
 pub struct IcmKernel {
-    /// W, row-major (W[i][j] at i·M + j).
+    /// W, row-major (W[a][k] at a·r + k).
     w: Vec<f64>,
     kappa: Vec<f64>,
     lengthscales: Vec<f64>,
@@ -417,7 +424,8 @@ impl TryFrom<IcmKernelFields> for IcmKernel {
 }
 
 impl IcmKernel {
-    /// An ICM kernel from W (row-major, M × M), κ (M) and length scales.
+    /// An ICM kernel from W (row-major, M × r: its length M·r with 1 ≤ r ≤ M gives the rank),
+    /// κ (M) and length scales.
     pub fn new(
         members: usize,
         w: Vec<f64>,
@@ -427,7 +435,14 @@ impl IcmKernel {
         if members == 0 {
             return Err(FleetError::NoMembers);
         }
-        check_len("ICM W (M × M entries)", members * members, w.len())?;
+        let rank = w.len() / members;
+        if w.len() % members != 0 || rank == 0 || rank > members {
+            return Err(FleetError::DimensionMismatch {
+                what: "ICM W (M × r entries, 1 ≤ r ≤ M)".into(),
+                expected: members * members,
+                found: w.len(),
+            });
+        }
         check_len("ICM kappa (one per member)", members, kappa.len())?;
         ensure_finite("ICM W", &w)?;
         check_kappa(&kappa)?;
@@ -444,7 +459,12 @@ impl IcmKernel {
         self.kappa.len()
     }
 
-    /// W row-major.
+    /// The rank r of W (the number of shared latents).
+    pub fn rank(&self) -> usize {
+        self.w.len() / self.members()
+    }
+
+    /// W row-major (M × r).
     pub fn w(&self) -> &[f64] {
         &self.w
     }
@@ -467,8 +487,9 @@ impl IcmKernel {
     /// G = W Wᵀ + diag(κ).
     pub fn g(&self) -> Mat<f64> {
         let m = self.members();
+        let r = self.rank();
         Mat::from_fn(m, m, |a, b| {
-            let ww: f64 = (0..m).map(|k| self.w[a * m + k] * self.w[b * m + k]).sum();
+            let ww: f64 = (0..r).map(|k| self.w[a * r + k] * self.w[b * r + k]).sum();
             ww + if a == b { self.kappa[a] } else { 0.0 }
         })
     }
@@ -478,10 +499,9 @@ impl IcmKernel {
         correlation(self.g().as_ref())
     }
 
-    /// Number of coregionalization parameters: M² + M.
+    /// Number of coregionalization parameters: rM + M.
     pub fn n_g_params(&self) -> usize {
-        let m = self.members();
-        m * m + m
+        self.w.len() + self.members()
     }
 
     /// Parameters in the order (W row-major, κ).
@@ -491,14 +511,15 @@ impl IcmKernel {
         p
     }
 
-    /// A kernel of the same size from (W, κ) and length scales.
+    /// A kernel of the same size and rank from (W, κ) and length scales.
     pub fn with_params(&self, g_params: &[f64], lengthscales: Vec<f64>) -> Result<Self> {
         let m = self.members();
-        check_len("ICM parameters (M² + M)", m * m + m, g_params.len())?;
+        let n_w = self.w.len();
+        check_len("ICM parameters (rM + M)", n_w + m, g_params.len())?;
         Self::new(
             m,
-            g_params[..m * m].to_vec(),
-            g_params[m * m..].to_vec(),
+            g_params[..n_w].to_vec(),
+            g_params[n_w..].to_vec(),
             lengthscales,
         )
     }
@@ -506,14 +527,15 @@ impl IcmKernel {
     /// ∂G/∂θ for θ in the order of [`IcmKernel::g_params`].
     pub fn g_derivatives(&self) -> Vec<Mat<f64>> {
         let m = self.members();
+        let r = self.rank();
         let mut out = Vec::with_capacity(self.n_g_params());
         for i in 0..m {
-            for j in 0..m {
+            for j in 0..r {
                 // G[a,b] = Σ_k W[a,k] W[b,k]: ∂/∂W[i,j] = δ_ai W[b,j] + δ_bi W[a,j].
                 let mut d = Mat::<f64>::zeros(m, m);
                 for b in 0..m {
-                    d[(i, b)] += self.w[b * m + j];
-                    d[(b, i)] += self.w[b * m + j];
+                    d[(i, b)] += self.w[b * r + j];
+                    d[(b, i)] += self.w[b * r + j];
                 }
                 out.push(d);
             }
@@ -525,10 +547,11 @@ impl IcmKernel {
     /// ½ Σ_ab T\[a,b\] ∂G\[a,b\]/∂θ: (T W)\[i,j\] for W and ½ T\[i,i\] for κ.
     pub fn g_gradient(&self, t_sums: &BlockSums) -> Vec<f64> {
         let m = self.members();
+        let r = self.rank();
         let mut g = Vec::with_capacity(self.n_g_params());
         for i in 0..m {
-            for j in 0..m {
-                g.push((0..m).map(|b| t_sums.get(i, b) * self.w[b * m + j]).sum());
+            for j in 0..r {
+                g.push((0..m).map(|b| t_sums.get(i, b) * self.w[b * r + j]).sum());
             }
         }
         for i in 0..m {

@@ -127,8 +127,9 @@ impl CoregKernel for IcmKernel {
     }
     fn g_param_transforms(&self) -> Vec<(String, Transform)> {
         let m = IcmKernel::members(self);
-        let mut v: Vec<(String, Transform)> = (0..m * m)
-            .map(|i| (format!("W[{}][{}]", i / m, i % m), Transform::Identity))
+        let r = self.rank();
+        let mut v: Vec<(String, Transform)> = (0..m * r)
+            .map(|i| (format!("W[{}][{}]", i / r, i % r), Transform::Identity))
             .collect();
         v.extend((0..m).map(|i| (format!("kappa[{i}]"), Transform::Softplus)));
         v
@@ -141,10 +142,11 @@ impl CoregKernel for IcmKernel {
     }
     fn random_g_params(&self, v: &[f64], rng: &mut dyn rand::Rng) -> Vec<f64> {
         let m = IcmKernel::members(self);
-        let mut p = Vec::with_capacity(m * m + m);
+        let r = self.rank();
+        let mut p = Vec::with_capacity(m * r + m);
         for a in 0..m {
-            for _ in 0..m {
-                p.push(standard_normal(rng) * (v[a] / m as f64).sqrt());
+            for _ in 0..r {
+                p.push(standard_normal(rng) * (v[a] / r as f64).sqrt());
             }
         }
         for vm in v {
@@ -657,8 +659,31 @@ impl IcmGp {
     ) -> Result<Self> {
         let data = data.into();
         let m = data.members();
-        let scale = 0.5 / (m as f64).sqrt();
-        let w = (0..m * m).map(|_| scale * standard_normal(rng)).collect();
+        Self::fit_rank(data, target, m, config, rng)
+    }
+
+    /// [`IcmGp::fit`] with W of rank `rank` (1 ≤ rank ≤ M; M × rank, started as GPy starts it,
+    /// 0.5·N(0,1)/√rank).
+    pub fn fit_rank<R: Rng>(
+        data: impl Into<Arc<FleetData>>,
+        target: usize,
+        rank: usize,
+        config: &ValidCoregFit,
+        rng: &mut R,
+    ) -> Result<Self> {
+        let data = data.into();
+        let m = data.members();
+        if rank == 0 || rank > m {
+            return Err(FleetError::InvalidParameter {
+                name: "ICM rank".into(),
+                value: rank as f64,
+                reason: format!("must be between 1 and the number of members ({m})"),
+            });
+        }
+        let scale = 0.5 / (rank as f64).sqrt();
+        let w = (0..m * rank)
+            .map(|_| scale * standard_normal(rng))
+            .collect();
         let initial = IcmKernel::new(m, w, vec![0.5; m], vec![1.0; data.dims()])?;
         let config = ValidCoregFit {
             config: CoregFitConfig {

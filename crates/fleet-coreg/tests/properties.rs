@@ -1,8 +1,8 @@
 use std::sync::Arc;
 
-use fleet_coreg::{FleetData, FleetGp, FleetKernel, IcmGp, IcmKernel, SolverKind};
-use gp_core::JitterPolicy;
+use fleet_coreg::{CoregFitConfig, FleetData, FleetGp, FleetKernel, IcmGp, IcmKernel, SolverKind};
 use gp_core::faer::{Mat, Side};
+use gp_core::{JitterPolicy, ParamSetting};
 use proptest::prelude::*;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -214,49 +214,102 @@ fn fleet_gradient_matches_finite_differences_for_every_parameter_kind() {
 fn icm_gradient_matches_finite_differences() {
     let mut rng = ChaCha8Rng::seed_from_u64(77);
     let data = Arc::new(random_fleet(&mut rng, &[5, 8, 7], 2));
-    let w: Vec<f64> = (0..9)
-        .map(|_| gp_core::standard_normal(&mut rng) * 0.7)
-        .collect();
-    let kernel = IcmKernel::new(3, w, vec![0.2, 0.5, 0.3], vec![0.9, 1.4]).unwrap();
-    let noise = 0.05;
-    let lml = |ls: &[f64], g: &[f64]| {
-        let k = kernel.with_params(g, ls.to_vec()).unwrap();
-        IcmGp::new(
+    // Every rank of W: one latent shared by the fleet (1), two, the full rank (3).
+    for rank in 1..=3 {
+        let w: Vec<f64> = (0..3 * rank)
+            .map(|_| gp_core::standard_normal(&mut rng) * 0.7)
+            .collect();
+        let kernel = IcmKernel::new(3, w, vec![0.2, 0.5, 0.3], vec![0.9, 1.4]).unwrap();
+        assert_eq!((kernel.rank(), kernel.n_g_params()), (rank, 3 * rank + 3));
+        let noise = 0.05;
+        let lml = |ls: &[f64], g: &[f64]| {
+            let k = kernel.with_params(g, ls.to_vec()).unwrap();
+            IcmGp::new(
+                data.clone(),
+                1,
+                k,
+                noise,
+                SolverKind::Dense,
+                &JitterPolicy::none(),
+            )
+            .unwrap()
+            .log_marginal_likelihood()
+        };
+        let gp = IcmGp::new(
             data.clone(),
             1,
-            k,
+            kernel.clone(),
             noise,
             SolverKind::Dense,
             &JitterPolicy::none(),
         )
-        .unwrap()
-        .log_marginal_likelihood()
-    };
-    let gp = IcmGp::new(
-        data.clone(),
-        1,
-        kernel.clone(),
-        noise,
-        SolverKind::Dense,
-        &JitterPolicy::none(),
-    )
+        .unwrap();
+        let grad = gp.gradient().unwrap();
+        let (ls, g0) = (kernel.lengthscales().to_vec(), kernel.g_params());
+        fd_check("icm lengthscales", &grad.lengthscales, &ls, |x| lml(x, &g0));
+        fd_check("icm W and kappa", &grad.g_params, &g0, |x| lml(&ls, x));
+        // ICM refuses the block solver (its G couples sources).
+        assert!(
+            IcmGp::new(
+                data.clone(),
+                1,
+                kernel,
+                noise,
+                SolverKind::Block,
+                &JitterPolicy::none()
+            )
+            .is_err()
+        );
+    }
+    // W's length must be M·r with 1 ≤ r ≤ M.
+    for len in [0, 4, 12] {
+        assert!(IcmKernel::new(3, vec![0.1; len], vec![0.2; 3], vec![1.0]).is_err());
+    }
+}
+
+#[test]
+fn a_rank_one_icm_correlates_many_copies_of_one_member_with_the_target() {
+    // Four members with the same function (a target and three copies of its source, each with
+    // its own noisy samples): a rank-1 ICM puts all three at a correlation near one with the
+    // target, which the fleet kernel's Σ_s ρ_s² ≤ 1 forbids.
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let f = |x: f64| (2.0 * x).sin() + 0.5 * x;
+    let members: Vec<(Vec<Vec<f64>>, Vec<f64>)> = (0..4)
+        .map(|m| {
+            let n = if m == 0 { 6 } else { 25 };
+            let x: Vec<f64> = (0..n).map(|_| 4.0 * rng.random::<f64>() - 2.0).collect();
+            let y = x
+                .iter()
+                .map(|&v| f(v) + 0.01 * gp_core::standard_normal(&mut rng))
+                .collect();
+            (x.into_iter().map(|v| vec![v]).collect(), y)
+        })
+        .collect();
+    let data = Arc::new(FleetData::from_rows(&members).unwrap());
+    let config = CoregFitConfig {
+        noise_variance: ParamSetting::Fixed(1e-4),
+        restarts: 2,
+        solver: SolverKind::Dense,
+        ..Default::default()
+    }
+    .check(1)
     .unwrap();
-    let grad = gp.gradient().unwrap();
-    let (ls, g0) = (kernel.lengthscales().to_vec(), kernel.g_params());
-    fd_check("icm lengthscales", &grad.lengthscales, &ls, |x| lml(x, &g0));
-    fd_check("icm W and kappa", &grad.g_params, &g0, |x| lml(&ls, x));
-    // ICM refuses the block solver (its G couples sources).
-    assert!(
-        IcmGp::new(
-            data,
-            1,
-            kernel,
-            noise,
-            SolverKind::Block,
-            &JitterPolicy::none()
-        )
-        .is_err()
-    );
+    let icm = IcmGp::fit_rank(data.clone(), 0, 1, &config, &mut rng).unwrap();
+    assert_eq!(icm.kernel().rank(), 1);
+    let corr = icm.kernel().correlation();
+    for s in 1..4 {
+        assert!(
+            corr[(0, s)].abs() > 0.95,
+            "rank 1: ρ_{s} = {}",
+            corr[(0, s)]
+        );
+    }
+    let fleet = FleetGp::fit(data.clone(), 0, &config, &mut rng).unwrap();
+    let rho: Vec<f64> = fleet.kernel().target_correlation();
+    let sum_sq: f64 = rho.iter().skip(1).map(|r| r * r).sum();
+    assert!(sum_sq <= 1.0 + 1e-9, "fleet: Σρ² = {sum_sq}");
+    assert!(IcmGp::fit_rank(data.clone(), 0, 0, &config, &mut rng).is_err());
+    assert!(IcmGp::fit_rank(data, 0, 5, &config, &mut rng).is_err());
 }
 
 #[test]
@@ -280,22 +333,24 @@ fn g_derivatives_match_finite_differences() {
             }
         }
     }
-    let w: Vec<f64> = (0..9).map(|i| 0.1 * i as f64 - 0.3).collect();
-    let icm = IcmKernel::new(3, w, vec![0.1, 0.2, 0.3], vec![1.0]).unwrap();
-    let p0 = icm.g_params();
-    for (k, d) in icm.g_derivatives().iter().enumerate() {
-        let h = 1e-6;
-        let mut up = p0.clone();
-        up[k] += h;
-        let mut dn = p0.clone();
-        dn[k] -= h;
-        let (gu, gd) = (
-            icm.with_params(&up, vec![1.0]).unwrap().g(),
-            icm.with_params(&dn, vec![1.0]).unwrap().g(),
-        );
-        for a in 0..3 {
-            for b in 0..3 {
-                assert!(((gu[(a, b)] - gd[(a, b)]) / (2.0 * h) - d[(a, b)]).abs() < 1e-6);
+    for rank in 1..=3 {
+        let w: Vec<f64> = (0..3 * rank).map(|i| 0.1 * i as f64 - 0.3).collect();
+        let icm = IcmKernel::new(3, w, vec![0.1, 0.2, 0.3], vec![1.0]).unwrap();
+        let p0 = icm.g_params();
+        for (k, d) in icm.g_derivatives().iter().enumerate() {
+            let h = 1e-6;
+            let mut up = p0.clone();
+            up[k] += h;
+            let mut dn = p0.clone();
+            dn[k] -= h;
+            let (gu, gd) = (
+                icm.with_params(&up, vec![1.0]).unwrap().g(),
+                icm.with_params(&dn, vec![1.0]).unwrap().g(),
+            );
+            for a in 0..3 {
+                for b in 0..3 {
+                    assert!(((gu[(a, b)] - gd[(a, b)]) / (2.0 * h) - d[(a, b)]).abs() < 1e-6);
+                }
             }
         }
     }

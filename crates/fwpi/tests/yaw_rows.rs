@@ -205,6 +205,7 @@ fn the_rows_experiment_is_outside_the_default_study() {
             TargetType::Joint,
             TargetType::Single,
             TargetType::Fleet,
+            TargetType::Icm,
             TargetType::Oracle
         ]
     );

@@ -211,8 +211,8 @@ impl Experiment {
 
     /// Rows of 2 to 6 turbines with N − 1 controlled yaws (docs/experiments.md §17), one case
     /// per row length, the target with [`ROW_TARGET_SAMPLES`] transitions (the sources with 50
-    /// each), joint / single / fleet / oracle, 20 runs; its metric is the fraction of the target
-    /// row's optimal gain. Run under the stable planner only
+    /// each), joint / single / fleet / icm / oracle, 20 runs; its metric is the fraction of the
+    /// target row's optimal gain. Run under the stable planner only
     /// (`wind-farm-rows-stable`) and outside the default study ([`Experiment::optional`]): its
     /// runs of 4–6 turbines take seconds to tens of seconds each.
     pub fn wind_farm_rows() -> Self {
@@ -232,6 +232,7 @@ impl Experiment {
                 TargetType::Joint,
                 TargetType::Single,
                 TargetType::Fleet,
+                TargetType::Icm,
                 TargetType::Oracle,
             ],
             runs: 20,

@@ -59,6 +59,12 @@ pub struct ModelConfig {
     /// exact GPs are cubic in the rows (docs/derivations.md §10–11).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub approximation: Option<Approximation>,
+    /// The rank r of the icm target's W (G = W Wᵀ + diag(κ), W of M × r; None: r = M, the
+    /// full-rank ICM of the paper's comparison). Rank 1 is one latent shared by the whole fleet:
+    /// rM + M parameters instead of M² + M, and many similar sources can all be correlated with
+    /// the target at once. Unused by the other target types.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub icm_rank: Option<usize>,
 }
 
 /// A sparse approximation of the transition fits: m inducing inputs shared by the members
@@ -127,6 +133,11 @@ impl ModelConfig {
         let dims = layout.input_width();
         self.plain_fit(self.noise_variance).check(dims)?;
         self.coreg_fit(self.noise_variance).check(dims)?;
+        if self.icm_rank == Some(0) {
+            return Err(FwpiError::Invalid(
+                "model.icm_rank: W needs at least one column (rank ≥ 1)".into(),
+            ));
+        }
         if let Some(a) = &self.approximation {
             if a.inducing == 0 {
                 return Err(FwpiError::Invalid(
@@ -168,6 +179,7 @@ impl Default for ModelConfig {
             solver: SolverKind::Block,
             standardise_outputs: false,
             approximation: None,
+            icm_rank: None,
         }
     }
 }
@@ -444,7 +456,8 @@ pub fn fit_dimension<R: Rng>(
             if target_type == TargetType::Fleet {
                 DimModel::Fleet(FleetGp::fit(scaled, target, &coreg_config, rng)?)
             } else {
-                DimModel::Icm(IcmGp::fit(scaled, target, &coreg_config, rng)?)
+                let rank = config.icm_rank.unwrap_or(scaled.members());
+                DimModel::Icm(IcmGp::fit_rank(scaled, target, rank, &coreg_config, rng)?)
             }
         }
         TargetType::Oracle => {
