@@ -436,7 +436,7 @@ impl IcmKernel {
             return Err(FleetError::NoMembers);
         }
         let rank = w.len() / members;
-        if w.len() % members != 0 || rank == 0 || rank > members {
+        if !w.len().is_multiple_of(members) || rank == 0 || rank > members {
             return Err(FleetError::DimensionMismatch {
                 what: "ICM W (M × r entries, 1 ≤ r ≤ M)".into(),
                 expected: members * members,

@@ -12,7 +12,11 @@
 //! corr(G)[t, s] says, with only 3M − 2 parameters. Because G never couples two sources, the
 //! covariance is an *arrowhead* of blocks and the [`SolverKind::Block`] factorisation (Schur
 //! complement over the target block) costs O(Σ N_m³) instead of O((Σ N_m)³): linear in the
-//! number of members. [`IcmGp`] is the full-rank intrinsic coregionalization baseline.
+//! number of members. The price is a bound: the target's correlations with the sources obey
+//! Σ_s ρ_s² ≤ 1, so among many similar sources no one can be trusted much. [`IcmGp`] is the
+//! intrinsic coregionalization baseline, G = W Wᵀ + diag(κ) with W of full rank
+//! ([`IcmGp::fit`]) or of a chosen rank ([`IcmGp::fit_rank`]): no such bound, and no arrowhead
+//! structure either (a dense factorisation).
 //!
 //! ## Example
 //!

@@ -222,3 +222,25 @@ def test_a_declared_limit_reaches_the_agent_file(shipped_csv, tmp_path):
     spec["state"][0]["limit"] = {"low": -1.2, "stops": ["speed"]}
     with pytest.raises(ValueError, match="speed"):
         fwpi.learn(shipped_csv, spec, "target")
+
+
+def test_an_icm_of_rank_one_from_python_trusts_every_near_copy():
+    # Three cars identical to the target as sources: a rank-1 ICM (one latent shared by the fleet) can put all
+    # of them near a correlation of one with the target; the fleet kernel's Σρ² ≤ 1 cannot.
+    one = fwpi.simulate("mountain-car", samples=[40, 40, 40], seed=5)
+    target = list(one)[0]
+    data = {"target": one[target]}
+    for k, seed in enumerate((6, 7, 8)):
+        data[f"copy{k}"] = fwpi.simulate("mountain-car", samples=[60, 60, 60], seed=seed)[target]
+    spec = fwpi.spec("mountain-car")
+    spec["learn"]["model"]["icm_rank"] = 1
+    icm = fwpi.learn(data, spec, "target", target_type="icm", seed=1)
+    fleet = fwpi.learn(data, spec, "target", target_type="fleet", seed=1)
+    for c_icm, c_fleet in zip(icm.correlations, fleet.correlations):
+        rho_icm = np.asarray(c_icm)[0, 1:]
+        rho_fleet = np.asarray(c_fleet)[0, 1:]
+        assert np.sum(rho_fleet**2) <= 1 + 1e-9
+        assert np.sum(rho_icm**2) > 1.5, rho_icm
+    spec["learn"]["model"]["icm_rank"] = 0
+    with pytest.raises(ValueError, match="icm_rank"):
+        fwpi.learn(data, spec, "target", target_type="icm")

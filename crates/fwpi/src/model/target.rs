@@ -20,7 +20,8 @@ pub enum TargetType {
     Joint,
     /// The sparse fleet kernel over all samples (the paper's method).
     Fleet,
-    /// The full-rank intrinsic coregionalization model over all samples.
+    /// The intrinsic coregionalization model over all samples (full rank unless
+    /// `ModelConfig::icm_rank` says otherwise).
     Icm,
     /// No learning: the target's true dynamics as a zero-variance model. A diagnostic that
     /// isolates the value stage (GPRL with a perfect model).
