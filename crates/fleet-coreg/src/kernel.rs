@@ -454,6 +454,29 @@ impl IcmKernel {
         })
     }
 
+    /// GPy's start of an ICM fit with W of rank `rank` for `members` members on `dims` inputs:
+    /// every entry of W drawn as 0.5·N(0, 1)/√rank from `rng` (row-major), κ = 0.5, unit length
+    /// scales. The exact and the sparse ICM fits both start here.
+    pub fn gpy_start<R: rand::Rng + ?Sized>(
+        members: usize,
+        rank: usize,
+        dims: usize,
+        rng: &mut R,
+    ) -> Result<Self> {
+        if rank == 0 || rank > members {
+            return Err(FleetError::InvalidParameter {
+                name: "ICM rank".into(),
+                value: rank as f64,
+                reason: format!("must be between 1 and the number of members ({members})"),
+            });
+        }
+        let scale = 0.5 / (rank as f64).sqrt();
+        let w = (0..members * rank)
+            .map(|_| scale * gp_core::standard_normal(rng))
+            .collect();
+        Self::new(members, w, vec![0.5; members], vec![1.0; dims])
+    }
+
     /// Number of members M.
     pub fn members(&self) -> usize {
         self.kappa.len()

@@ -672,19 +672,7 @@ impl IcmGp {
         rng: &mut R,
     ) -> Result<Self> {
         let data = data.into();
-        let m = data.members();
-        if rank == 0 || rank > m {
-            return Err(FleetError::InvalidParameter {
-                name: "ICM rank".into(),
-                value: rank as f64,
-                reason: format!("must be between 1 and the number of members ({m})"),
-            });
-        }
-        let scale = 0.5 / (rank as f64).sqrt();
-        let w = (0..m * rank)
-            .map(|_| scale * standard_normal(rng))
-            .collect();
-        let initial = IcmKernel::new(m, w, vec![0.5; m], vec![1.0; data.dims()])?;
+        let initial = IcmKernel::gpy_start(data.members(), rank, data.dims(), rng)?;
         let config = ValidCoregFit {
             config: CoregFitConfig {
                 solver: SolverKind::Dense,

@@ -486,6 +486,27 @@ fn output_variances(data: &FleetData) -> Vec<f64> {
         .collect()
 }
 
+impl SparseIcmGp {
+    /// Fits the sparse ICM of rank `rank` (1 ≤ rank ≤ M) for `target` from GPy's start
+    /// ([`IcmKernel::gpy_start`], drawn from `rng`) plus the configured restarts: the exact
+    /// ICM's model with the inducing inputs shared by the members.
+    pub fn fit_rank<R: Rng>(
+        data: impl Into<Arc<FleetData>>,
+        target: usize,
+        rank: usize,
+        config: &ValidSparseCoregFit,
+        rng: &mut R,
+    ) -> Result<Self> {
+        let data = data.into();
+        let m = data.members();
+        if target >= m {
+            return Err(FleetError::TargetOutOfRange { target, members: m });
+        }
+        let initial = IcmKernel::gpy_start(m, rank, data.dims(), rng)?;
+        Self::fit_from(data, target, initial, config, rng)
+    }
+}
+
 impl SparseFleetGp {
     /// Fits the sparse fleet GP for `target` from the exact fit's reference initialisation
     /// (l = 1, κ = 0.5, w = 0.5·N(0,1)/√(M−1) from `rng`) plus the configured restarts.

@@ -116,8 +116,8 @@ def test_sparse_fits_predict_like_the_exact_fit_and_say_so():
         assert sparse.correlation[0, 1] > 0.9, sparse.correlation
     single = fwpi.FleetGP.fit(xs, ys, model="single", inducing=5, seed=0)
     assert single.inducing == 5 and single.correlation is None
-    with pytest.raises(ValueError, match="icm"):
-        fwpi.FleetGP.fit(xs, ys, model="icm", inducing=10)
+    icm = fwpi.FleetGP.fit(xs, ys, model="icm", inducing=10, noise=1e-4, seed=0)
+    assert icm.inducing == 10 and icm.correlation.shape == (3, 3)
     with pytest.raises(ValueError, match="^inducing"):
         fwpi.FleetGP.fit(xs, ys, inducing=0)
     with pytest.raises(ValueError, match="^sparse_method"):

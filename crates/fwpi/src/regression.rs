@@ -226,12 +226,12 @@ pub fn fit_regression<R: Rng>(
     })
 }
 
-/// [`fit_regression`] under a sparse approximation (fleet, single and joint): `approximation`'s
+/// [`fit_regression`] under a sparse approximation (fleet, icm, single, joint): `approximation`'s
 /// inducing inputs shared by the members, the hyperparameters and the noise (held at
 /// `noise_variance`, or learned from [`initial_noise_variance`] when it is `None`) fitted to the
 /// bound, with the fit settings of a problem spec's `learn.model` ([`ModelConfig`]'s defaults).
-/// The model is what `fwpi learn` fits under `learn.model.approximation`; the icm model has no
-/// sparse fit.
+/// The model is what `fwpi learn` fits under `learn.model.approximation` (the icm model of full
+/// rank).
 pub fn fit_regression_sparse<R: Rng>(
     data: FleetData,
     target: usize,

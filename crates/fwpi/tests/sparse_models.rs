@@ -171,6 +171,18 @@ fn settings_a_sparse_fit_cannot_honour_are_refused() {
     spec.learn.model.standardise_outputs = false;
     let problem = spec.check().unwrap();
     let train = data(&problem, vec![10, 20, 20], 5);
-    let e = learn_from_data(&problem, &train, "target", TargetType::Icm, 0).unwrap_err();
-    assert!(e.to_string().contains("icm"), "{e}");
+    // The icm target has a sparse fit too, of the rank icm_rank says.
+    spec.learn.model.icm_rank = Some(1);
+    let problem = spec.check().unwrap();
+    let agent = learn_from_data(&problem, &train, "target", TargetType::Icm, 0).unwrap();
+    for m in &agent.models {
+        let fwpi::DimModel::Sparse(sparse) = m.as_ref() else {
+            panic!("a sparse icm fit is a sparse model, got {m:?}")
+        };
+        assert_eq!(sparse.posterior.inducing().nrows(), 10);
+        // G = w wᵀ + diag κ: G01 · G12 / G02 = w1² lies in [0, G11].
+        let g = m.g().unwrap();
+        let w1_sq = g[(0, 1)] * g[(1, 2)] / g[(0, 2)];
+        assert!((0.0..=g[(1, 1)] * (1.0 + 1e-9)).contains(&w1_sq), "{w1_sq}");
+    }
 }

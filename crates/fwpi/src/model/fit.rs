@@ -7,7 +7,7 @@ use envs::Transition;
 use faer::{Mat, MatRef};
 use fleet_coreg::{
     CoregFitConfig, FleetData, FleetGp, FleetKernel, IcmGp, IcmKernel, SolverKind,
-    SparseCoregFitConfig, SparseFleetGp, correlation,
+    SparseCoregFitConfig, SparseFleetGp, SparseIcmGp, correlation,
 };
 use gp_core::{
     ExactGp, GpFitConfig, JitterPolicy, OptimiserConfig, ParamSetting, Prediction, SparseFitConfig,
@@ -470,8 +470,8 @@ pub fn fit_dimension<R: Rng>(
 }
 
 /// [`fit_dimension`] under a sparse approximation: single and joint through
-/// `gp_core::fit_sparse`, fleet through `fleet_coreg::SparseFleetGp` (inducing inputs shared by
-/// the members).
+/// `gp_core::fit_sparse`, fleet and icm through `fleet_coreg::SparseFleetGp` and
+/// `SparseIcmGp` (inducing inputs shared by the members).
 pub(crate) fn fit_sparse_dimension<R: Rng>(
     data: Arc<FleetData>,
     target: usize,
@@ -504,7 +504,7 @@ pub(crate) fn fit_sparse_dimension<R: Rng>(
                 g: None,
             }
         }
-        TargetType::Fleet => {
+        TargetType::Fleet | TargetType::Icm => {
             let rows: usize = (0..data.members()).map(|m| data.y(m).len()).sum();
             let sparse = SparseCoregFitConfig {
                 coreg: config.coreg_fit(noise),
@@ -513,25 +513,36 @@ pub(crate) fn fit_sparse_dimension<R: Rng>(
                 optimise_inducing,
             }
             .check(data.dims())?;
-            let fitted = SparseFleetGp::fit(data, target, &sparse, rng)?;
-            let g = fitted.kernel().g();
+            let (posterior, bound, jitter, g) = if target_type == TargetType::Fleet {
+                let fitted = SparseFleetGp::fit(data, target, &sparse, rng)?;
+                let g = fitted.kernel().g();
+                (
+                    fitted.posterior().clone(),
+                    fitted.bound(),
+                    fitted.jitter(),
+                    g,
+                )
+            } else {
+                let rank = config.icm_rank.unwrap_or(data.members());
+                let fitted = SparseIcmGp::fit_rank(data, target, rank, &sparse, rng)?;
+                let g = fitted.kernel().g();
+                (
+                    fitted.posterior().clone(),
+                    fitted.bound(),
+                    fitted.jitter(),
+                    g,
+                )
+            };
             SparseModel {
-                posterior: fitted.posterior().clone(),
-                bound: fitted.bound(),
-                jitter: fitted.jitter(),
+                posterior,
+                bound,
+                jitter,
                 g: Some(
                     (0..g.nrows())
                         .map(|i| (0..g.ncols()).map(|j| g[(i, j)]).collect())
                         .collect(),
                 ),
             }
-        }
-        TargetType::Icm => {
-            return Err(FwpiError::Invalid(
-                "model.approximation: the icm target type has no sparse fit in fwpi yet (fleet, \
-                 single and joint do)"
-                    .into(),
-            ));
         }
         TargetType::Oracle => {
             return Err(FwpiError::Invalid(
