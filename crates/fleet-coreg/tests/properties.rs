@@ -312,47 +312,37 @@ fn a_rank_one_icm_correlates_many_copies_of_one_member_with_the_target() {
     assert!(IcmGp::fit_rank(data, 0, 5, &config, &mut rng).is_err());
 }
 
-#[test]
-fn g_derivatives_match_finite_differences() {
-    let mut rng = ChaCha8Rng::seed_from_u64(3);
-    let fleet = random_kernel(&mut rng, 4, 1, 1);
-    let p0 = fleet.g_params();
-    for (k, d) in fleet.g_derivatives().iter().enumerate() {
+/// Central differences of G (M × M) against `derivatives`, one per parameter of `p0`.
+fn assert_g_derivatives(p0: &[f64], derivatives: &[Mat<f64>], g_at: impl Fn(&[f64]) -> Mat<f64>) {
+    assert_eq!(derivatives.len(), p0.len());
+    for (k, d) in derivatives.iter().enumerate() {
         let h = 1e-6;
-        let mut up = p0.clone();
+        let mut up = p0.to_vec();
         up[k] += h;
-        let mut dn = p0.clone();
+        let mut dn = p0.to_vec();
         dn[k] -= h;
-        let (gu, gd) = (
-            fleet.with_params(&up, vec![1.0]).unwrap().g(),
-            fleet.with_params(&dn, vec![1.0]).unwrap().g(),
-        );
-        for a in 0..4 {
-            for b in 0..4 {
+        let (gu, gd) = (g_at(&up), g_at(&dn));
+        for a in 0..d.nrows() {
+            for b in 0..d.ncols() {
                 assert!(((gu[(a, b)] - gd[(a, b)]) / (2.0 * h) - d[(a, b)]).abs() < 1e-6);
             }
         }
     }
+}
+
+#[test]
+fn g_derivatives_match_finite_differences() {
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let fleet = random_kernel(&mut rng, 4, 1, 1);
+    assert_g_derivatives(&fleet.g_params(), &fleet.g_derivatives(), |p| {
+        fleet.with_params(p, vec![1.0]).unwrap().g()
+    });
     for rank in 1..=3 {
         let w: Vec<f64> = (0..3 * rank).map(|i| 0.1 * i as f64 - 0.3).collect();
         let icm = IcmKernel::new(3, w, vec![0.1, 0.2, 0.3], vec![1.0]).unwrap();
-        let p0 = icm.g_params();
-        for (k, d) in icm.g_derivatives().iter().enumerate() {
-            let h = 1e-6;
-            let mut up = p0.clone();
-            up[k] += h;
-            let mut dn = p0.clone();
-            dn[k] -= h;
-            let (gu, gd) = (
-                icm.with_params(&up, vec![1.0]).unwrap().g(),
-                icm.with_params(&dn, vec![1.0]).unwrap().g(),
-            );
-            for a in 0..3 {
-                for b in 0..3 {
-                    assert!(((gu[(a, b)] - gd[(a, b)]) / (2.0 * h) - d[(a, b)]).abs() < 1e-6);
-                }
-            }
-        }
+        assert_g_derivatives(&icm.g_params(), &icm.g_derivatives(), |p| {
+            icm.with_params(p, vec![1.0]).unwrap().g()
+        });
     }
 }
 
