@@ -498,11 +498,8 @@ impl SparseIcmGp {
         rng: &mut R,
     ) -> Result<Self> {
         let data = data.into();
-        let m = data.members();
-        if target >= m {
-            return Err(FleetError::TargetOutOfRange { target, members: m });
-        }
-        let initial = IcmKernel::gpy_start(m, rank, data.dims(), rng)?;
+        // fit_from checks the target against the members (after the start's draws).
+        let initial = IcmKernel::gpy_start(data.members(), rank, data.dims(), rng)?;
         Self::fit_from(data, target, initial, config, rng)
     }
 }
