@@ -6,8 +6,8 @@ use std::sync::Arc;
 use envs::Transition;
 use faer::{Mat, MatRef};
 use fleet_coreg::{
-    CoregFitConfig, FleetData, FleetGp, FleetKernel, IcmGp, IcmKernel, SolverKind,
-    SparseCoregFitConfig, SparseFleetGp, SparseIcmGp, correlation,
+    CoregFitConfig, CoregKernel, FleetData, FleetGp, FleetKernel, IcmGp, IcmKernel, SolverKind,
+    SparseCoregFitConfig, SparseCoregGp, SparseFleetGp, SparseIcmGp, correlation,
 };
 use gp_core::{
     ExactGp, GpFitConfig, JitterPolicy, OptimiserConfig, ParamSetting, Prediction, SparseFitConfig,
@@ -213,6 +213,21 @@ pub struct SparseModel {
 }
 
 impl SparseModel {
+    /// The saved form of a fitted sparse coregionalized GP (fleet or icm).
+    fn of_coreg<K: CoregKernel>(fitted: &SparseCoregGp<K>) -> Self {
+        let g = fitted.kernel().g();
+        SparseModel {
+            posterior: fitted.posterior().clone(),
+            bound: fitted.bound(),
+            jitter: fitted.jitter(),
+            g: Some(
+                (0..g.nrows())
+                    .map(|i| (0..g.ncols()).map(|j| g[(i, j)]).collect())
+                    .collect(),
+            ),
+        }
+    }
+
     fn g_mat(&self) -> Option<Mat<f64>> {
         self.g
             .as_ref()
@@ -513,35 +528,11 @@ pub(crate) fn fit_sparse_dimension<R: Rng>(
                 optimise_inducing,
             }
             .check(data.dims())?;
-            let (posterior, bound, jitter, g) = if target_type == TargetType::Fleet {
-                let fitted = SparseFleetGp::fit(data, target, &sparse, rng)?;
-                let g = fitted.kernel().g();
-                (
-                    fitted.posterior().clone(),
-                    fitted.bound(),
-                    fitted.jitter(),
-                    g,
-                )
+            if target_type == TargetType::Fleet {
+                SparseModel::of_coreg(&SparseFleetGp::fit(data, target, &sparse, rng)?)
             } else {
                 let rank = config.icm_rank.unwrap_or(data.members());
-                let fitted = SparseIcmGp::fit_rank(data, target, rank, &sparse, rng)?;
-                let g = fitted.kernel().g();
-                (
-                    fitted.posterior().clone(),
-                    fitted.bound(),
-                    fitted.jitter(),
-                    g,
-                )
-            };
-            SparseModel {
-                posterior,
-                bound,
-                jitter,
-                g: Some(
-                    (0..g.nrows())
-                        .map(|i| (0..g.ncols()).map(|j| g[(i, j)]).collect())
-                        .collect(),
-                ),
+                SparseModel::of_coreg(&SparseIcmGp::fit_rank(data, target, rank, &sparse, rng)?)
             }
         }
         TargetType::Oracle => {
