@@ -390,7 +390,7 @@ impl FleetKernel {
 /// Appendix D, where r = M: the full rank).
 ///
 /// Each column of W is a latent function shared by every member (member a sees
-/// Σ_k W[a,k] u_k plus a latent of its own with variance κ_a), so any two members may be
+/// Σ_k W\[a,k\] u_k plus a latent of its own with variance κ_a), so any two members may be
 /// correlated, sources among themselves too. A rank below M has fewer parameters (rM + M);
 /// rank 1 is one latent shared by the fleet, with which many near-copies of one member can all
 /// be correlated with the target at once (the fleet kernel's bound Σ_s ρ_s² ≤ 1 does not apply).
