@@ -37,15 +37,7 @@ fn an_icm_agent_of_rank_one_fits_one_shared_latent_and_survives_its_file() {
     let agent = learn_from_data(&problem, &data, "target", TargetType::Icm, 3).unwrap();
     assert_eq!(icm_ranks(&agent), [1, 1]);
     for m in &agent.models {
-        // G = w wᵀ + diag κ: its off-diagonal entries are w_a w_b, so G01 · G12 / G02 = w1²,
-        // which lies in [0, G11] (G11 = w1² + κ1); a full-rank G need not obey this.
-        let g = m.g().unwrap();
-        let w1_sq = g[(0, 1)] * g[(1, 2)] / g[(0, 2)];
-        assert!(
-            w1_sq >= 0.0 && w1_sq <= g[(1, 1)] * (1.0 + 1e-9),
-            "{w1_sq} vs {}",
-            g[(1, 1)]
-        );
+        common::assert_rank_one_plus_diagonal(m.g().unwrap().as_ref());
     }
     let full = learn_from_data(
         &spec_with_rank(None).check().unwrap(),

@@ -2,6 +2,8 @@
 //! agents that keep the posterior over the inducing inputs instead of the data, and settings
 //! refused where a sparse fit cannot honour them.
 
+mod common;
+
 use fwpi::{
     Agent, Approximation, BenchmarkName, FleetTransitions, MemberRows, ModelConfig, Planner,
     ProblemSpec, SavedAgent, TargetType, ValidProblem, fit_dimension, learn_from_data,
@@ -180,9 +182,6 @@ fn settings_a_sparse_fit_cannot_honour_are_refused() {
             panic!("a sparse icm fit is a sparse model, got {m:?}")
         };
         assert_eq!(sparse.posterior.inducing().nrows(), 10);
-        // G = w wᵀ + diag κ: G01 · G12 / G02 = w1² lies in [0, G11].
-        let g = m.g().unwrap();
-        let w1_sq = g[(0, 1)] * g[(1, 2)] / g[(0, 2)];
-        assert!((0.0..=g[(1, 1)] * (1.0 + 1e-9)).contains(&w1_sq), "{w1_sq}");
+        common::assert_rank_one_plus_diagonal(m.g().unwrap().as_ref());
     }
 }

@@ -98,6 +98,11 @@ impl ModelConfig {
         }
     }
 
+    /// The rank of the icm target's W for a fleet of `members`: `icm_rank`, or the full rank.
+    fn icm_rank_of(&self, members: usize) -> usize {
+        self.icm_rank.unwrap_or(members)
+    }
+
     /// The plain GP fit (single, joint) at noise variance `noise`.
     fn plain_fit(&self, noise: f64) -> GpFitConfig {
         GpFitConfig {
@@ -471,7 +476,7 @@ pub fn fit_dimension<R: Rng>(
             if target_type == TargetType::Fleet {
                 DimModel::Fleet(FleetGp::fit(scaled, target, &coreg_config, rng)?)
             } else {
-                let rank = config.icm_rank.unwrap_or(scaled.members());
+                let rank = config.icm_rank_of(scaled.members());
                 DimModel::Icm(IcmGp::fit_rank(scaled, target, rank, &coreg_config, rng)?)
             }
         }
@@ -531,7 +536,7 @@ pub(crate) fn fit_sparse_dimension<R: Rng>(
             if target_type == TargetType::Fleet {
                 SparseModel::of_coreg(&SparseFleetGp::fit(data, target, &sparse, rng)?)
             } else {
-                let rank = config.icm_rank.unwrap_or(data.members());
+                let rank = config.icm_rank_of(data.members());
                 SparseModel::of_coreg(&SparseIcmGp::fit_rank(data, target, rank, &sparse, rng)?)
             }
         }
