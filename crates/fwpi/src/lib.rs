@@ -47,8 +47,10 @@ mod planner;
 mod problem;
 mod regression;
 mod rollout;
+mod row_length;
 mod size;
 pub mod study;
+mod support;
 mod write;
 
 pub use act_lines::{MAX_REQUEST_BYTES, act_json_lines};
@@ -60,14 +62,14 @@ pub use bounded::{MAX_DATA_BYTES, MAX_LINE_BYTES};
 pub use error::{FwpiError, Result, error_chain};
 pub use experiment::{
     Benchmark, Case, Experiment, FleetSpec, ROW_TARGET_SAMPLES, RunOutput, StageSeconds,
-    SupportSpec, ValidExperiment, run, value_grid, yaw_row_optimum,
+    ValidExperiment, run, value_grid, yaw_row_optimum,
 };
 pub use fleet_wide::{Sources, learn_fleet, nearest_sources};
 pub use model::{
     Approximation, DimModel, ModelConfig, SavedModel, SharedModel, SparseModel, StateLayout,
     TargetType, TrueDynamics, fit_dimension, transition_model,
 };
-pub use names::{BenchmarkName, ExperimentName, RowLength};
+pub use names::{BenchmarkName, ExperimentName};
 pub use planner::{Planner, ROW_FIT_RESTARTS, StablePlanner, TransitionFits, WAKE_FIT_ITERATIONS};
 pub use problem::{
     ActionDimSpec, ActionSearchSpec, ActionSpec, DerivationRule, DerivedSettings, DimBound,
@@ -81,7 +83,9 @@ pub use regression::{
     initial_noise_variance, regression_at,
 };
 pub use rollout::{Metric, Rollout, Success, rollout};
+pub use row_length::RowLength;
 pub use size::MAX_RUN_BYTES;
+pub use support::SupportSpec;
 pub use write::{check_output, write_atomic};
 
 pub use envs;

@@ -11,8 +11,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::agent::GoalInPlanning;
 use crate::error::{FwpiError, Result};
-use crate::experiment::SupportSpec;
-use crate::names::RowLength;
+use crate::row_length::RowLength;
+use crate::support::SupportSpec;
 
 /// Which planner a benchmark's configuration is: a label carried into every run record.
 ///

@@ -52,25 +52,10 @@ pub fn try_zeros(rows: usize, cols: usize, what: &str) -> Result<Mat<f64>> {
     Ok(m)
 }
 
-/// Human-readable size in decimal units (kB = 1000 B), as the error messages print it.
-pub fn format_bytes(bytes: u128) -> String {
-    const UNITS: [&str; 7] = ["B", "kB", "MB", "GB", "TB", "PB", "EB"];
-    let mut value = bytes as f64;
-    let mut unit = 0;
-    while value >= 1000.0 && unit + 1 < UNITS.len() {
-        value /= 1000.0;
-        unit += 1;
-    }
-    if unit == 0 {
-        format!("{bytes} B")
-    } else {
-        format!("{value:.1} {}", UNITS[unit])
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::bytes::format_bytes;
 
     #[test]
     fn sizes_are_counted_and_printed() {

@@ -72,7 +72,7 @@ pub enum GpError {
     /// A matrix too large for the memory that can be had: refused before anything is written.
     #[error(
         "cannot allocate {what}: a {rows}×{cols} matrix of f64 needs {} ({bytes} bytes)",
-        crate::alloc::format_bytes(*.bytes)
+        crate::bytes::format_bytes(*.bytes)
     )]
     Allocation {
         /// What the matrix was for.

@@ -88,6 +88,7 @@
 #![warn(missing_docs)]
 
 mod alloc;
+mod bytes;
 mod cholesky;
 mod error;
 mod fastmath;

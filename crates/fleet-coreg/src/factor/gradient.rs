@@ -9,7 +9,7 @@ use faer::linalg::triangular_solve::solve_upper_triangular_in_place;
 use faer::{Accum, Mat, MatRef, Par};
 use gp_core::internal::{dispatch_wide, packed_column, q_times_k, weighted_sq_dev};
 
-use super::llt::{inverse_scratch, llt_inverse, llt_inverse_lower};
+use super::llt::{contiguous, inverse_scratch, llt_inverse, llt_inverse_lower};
 use super::{BlockParts, BlockSums, CoregFactor, CoregMatrix, GradientParts, Inner, SourceBlock};
 use crate::data::FleetData;
 use crate::error::Result;
@@ -209,13 +209,6 @@ struct QBlock<'a> {
     alpha_b: &'a [f64],
     c_inv: MatRef<'a, f64>,
     sign: f64,
-}
-
-/// A column of a column-major matrix (or column-major view) as a slice.
-pub(super) fn contiguous(c: faer::ColRef<'_, f64>) -> &[f64] {
-    c.try_as_col_major()
-        .expect("matrices of this crate are column-major")
-        .as_slice()
 }
 
 /// One block of the gradient: Q, K and the two members' inputs.

@@ -5,8 +5,6 @@ use faer::dyn_stack::{MemStack, StackReq};
 use faer::linalg::cholesky::llt;
 use faer::{Conj, Mat, MatRef, Par};
 
-use super::gradient::contiguous;
-
 /// Cholesky factorisation in place of the matrix whose lower triangle `a` holds: what
 /// `gp_core::CholeskyFactor::try_exact` does (the same faer routine, so the same L), without copying.
 /// On success `a`'s lower triangle holds L and true is returned; false when the matrix is not
@@ -79,4 +77,11 @@ pub(super) fn llt_inverse(l: &Mat<f64>, stack: &mut MemStack) -> Mat<f64> {
         }
     }
     out
+}
+
+/// A column of a column-major matrix (or column-major view) as a slice.
+pub(super) fn contiguous(c: faer::ColRef<'_, f64>) -> &[f64] {
+    c.try_as_col_major()
+        .expect("matrices of this crate are column-major")
+        .as_slice()
 }

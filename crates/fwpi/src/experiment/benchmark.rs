@@ -2,16 +2,18 @@
 
 use std::sync::OnceLock;
 
-use envs::{Bounds, Env, Fleet, YawOptimum, YawRow, YawRowConfig};
+use envs::{Fleet, YawOptimum, YawRow, YawRowConfig};
 use gprl::{Convergence, PolicyIterationConfig, SpectralRadius, SupportDesign};
 use serde::{Deserialize, Serialize};
 
 use crate::agent::LearnConfig;
 use crate::error::{FwpiError, Result};
-use crate::names::{BenchmarkName, RowLength};
+use crate::names::BenchmarkName;
 use crate::planner::{Planner, StablePlanner};
 use crate::problem::DerivationRule;
 use crate::rollout::{Metric, Success};
+use crate::row_length::RowLength;
+use crate::support::SupportSpec;
 
 /// Which fleet a benchmark uses.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -63,33 +65,6 @@ pub fn yaw_row_optimum(length: RowLength) -> &'static YawOptimum {
             .expect("the target rows of 2 to 8 turbines are valid")
             .optimum()
     })
-}
-
-/// Where a benchmark's support states lie: a design in a box (None: the environment's support
-/// bounds).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SupportSpec {
-    /// How the states are placed.
-    pub design: SupportDesign,
-    /// The box (None: [`Env::support_bounds`]).
-    #[serde(default)]
-    pub bounds: Option<Bounds>,
-}
-
-impl SupportSpec {
-    /// The paper's design: a centred Latin hypercube of `points` states in the env's box.
-    pub fn latin_hypercube(points: usize) -> Self {
-        Self {
-            design: SupportDesign::LatinHypercube { points },
-            bounds: None,
-        }
-    }
-
-    /// The box for `env`.
-    pub fn bounds_for(&self, env: &dyn Env) -> Bounds {
-        self.bounds.clone().unwrap_or_else(|| env.support_bounds())
-    }
 }
 
 /// One benchmark with every constant of a run.

@@ -10,7 +10,7 @@ mod benchmark;
 mod check;
 mod run;
 
-pub use benchmark::{Benchmark, FleetSpec, SupportSpec, yaw_row_optimum};
+pub use benchmark::{Benchmark, FleetSpec, yaw_row_optimum};
 pub use check::ValidExperiment;
 pub use run::{RunOutput, StageSeconds, run, value_grid};
 
@@ -18,8 +18,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{FwpiError, Result};
 use crate::model::TargetType;
-use crate::names::{ExperimentName, RowLength};
+use crate::names::ExperimentName;
 use crate::planner::Planner;
+use crate::row_length::RowLength;
 use crate::study::{RunSpec, config_hash};
 
 /// One cell of an experiment: a benchmark, and the level it was built for.

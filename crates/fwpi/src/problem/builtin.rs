@@ -3,9 +3,10 @@
 use envs::{CartPole, MountainCar, Termination, TurbineRow, YawRow, YawRowConfig};
 
 use crate::error::{FwpiError, Result};
-use crate::experiment::{Benchmark, SupportSpec};
+use crate::experiment::Benchmark;
 use crate::names::BenchmarkName;
 use crate::planner::Planner;
+use crate::support::SupportSpec;
 
 use super::spec::{
     ActionDimSpec, ActionSpec, DimBound, ProblemSpec, Region, RewardTerm, StateDimSpec,

@@ -11,9 +11,7 @@ use crate::error::{FwpiError, Result};
 use crate::model::StateLayout;
 use crate::planner::Planner;
 
-use super::data::next_column;
-use super::derive::DerivationRule;
-use super::spec::{DimBound, ProblemSpec, Region, TerminationSpec};
+use super::spec::{DerivationRule, DimBound, ProblemSpec, Region, TerminationSpec, next_column};
 use super::units::{DimUnits, Units};
 
 /// A [`ProblemSpec`] whose every setting was checked, in the learner's model units.

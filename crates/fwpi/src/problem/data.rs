@@ -8,6 +8,7 @@ use gprl::OutputKind;
 use crate::error::{FwpiError, Result};
 
 use super::check::ValidProblem;
+use super::spec::next_column;
 
 /// Every member's transitions, in model units, members in the order they first appear.
 #[derive(Debug, Clone, PartialEq)]
@@ -393,11 +394,6 @@ impl FleetTransitions {
 /// Larger data values are refused with their line and column: squared in a kernel or a
 /// likelihood they overflow, and the fit would fail without saying which row caused it.
 const MAX_DATA_VALUE: f64 = 1e100;
-
-/// The column of a state dimension's next value: `next_<name>`.
-pub(crate) fn next_column(name: &str) -> String {
-    format!("next_{name}")
-}
 
 /// The columns a problem's data need, after `member`.
 pub fn needed_columns(problem: &ValidProblem) -> Vec<String> {

@@ -38,11 +38,11 @@ use serde::{Deserialize, Serialize};
 
 use crate::agent::GoalInPlanning;
 use crate::error::{FwpiError, Result};
-use crate::experiment::SupportSpec;
 use crate::planner::{Planner, stable_policy_iteration};
+use crate::support::SupportSpec;
 
 use super::check::ValidProblem;
-use super::spec::{ProblemSpec, Region, TerminationSpec};
+use super::spec::{DerivationRule, ProblemSpec, Region, TerminationSpec};
 
 /// The fewest grid points per value dimension of a derived grid (more than the budget gives
 /// where the dimension is high: cart-pole's four dimensions get 5⁴ = 625 states from a budget of
@@ -63,61 +63,6 @@ pub const MAX_DERIVED_HOLD: usize = 8;
 
 /// Maximin candidates of a derived hypercube.
 const MAXIMIN_CANDIDATES: usize = 20;
-
-/// The value GP's noise variance (its signal variance is 1).
-const VALUE_NOISE: f64 = 0.1;
-
-/// How the stable planner's settings are derived from a problem and its data (module docs of
-/// `fwpi::problem::derive`; docs/own-fleet.md). [`DerivationRule::default`] is the rule chosen
-/// on seeds 100–149 of the built-in benchmarks (docs/results.md, "Settings derived from the
-/// problem").
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct DerivationRule {
-    /// The budget of support states.
-    pub support_points: usize,
-    /// The value GP's length scale along a value dimension, in spacings of the design.
-    pub lengthscale_spacings: f64,
-    /// How many spacings one decision should move the state along its fastest dimension.
-    pub hold_spacings: f64,
-    /// The value GP's noise variance against its signal variance of 1.
-    #[serde(default = "value_noise")]
-    pub value_noise: f64,
-}
-
-fn value_noise() -> f64 {
-    VALUE_NOISE
-}
-
-impl Default for DerivationRule {
-    fn default() -> Self {
-        Self {
-            support_points: 400,
-            lengthscale_spacings: 1.0,
-            hold_spacings: 1.0,
-            value_noise: VALUE_NOISE,
-        }
-    }
-}
-
-impl DerivationRule {
-    /// Refuses a budget below one state per value dimension's grid minimum or a non-positive
-    /// factor.
-    pub fn check(&self) -> Result<()> {
-        let positive = |x: f64| x.is_finite() && x > 0.0;
-        if self.support_points < 2
-            || !positive(self.lengthscale_spacings)
-            || !positive(self.hold_spacings)
-            || !positive(self.value_noise)
-        {
-            return Err(FwpiError::Invalid(format!(
-                "derivation rule: support_points ≥ 2 and positive finite lengthscale_spacings \
-                 and hold_spacings needed, got {self:?}"
-            )));
-        }
-        Ok(())
-    }
-}
 
 /// What [`ValidProblem::with_derived_settings`] measured and chose, per state dimension where a
 /// list (model units).

@@ -4,10 +4,9 @@ use gprl::OutputKind;
 use serde::{Deserialize, Serialize};
 
 use crate::agent::LearnConfig;
-use crate::experiment::SupportSpec;
+use crate::error::{FwpiError, Result};
 use crate::planner::Planner;
-
-use super::derive::DerivationRule;
+use crate::support::SupportSpec;
 
 /// What the learner needs to know about a system, and nothing about a simulator: its state and
 /// action dimensions, the reward, the terminal states, the support states and the settings of
@@ -243,4 +242,64 @@ fn is_false(b: &bool) -> bool {
 
 fn delta() -> OutputKind {
     OutputKind::Delta
+}
+
+/// The column of a state dimension's next value: `next_<name>`.
+pub(crate) fn next_column(name: &str) -> String {
+    format!("next_{name}")
+}
+
+/// The value GP's noise variance (its signal variance is 1).
+const VALUE_NOISE: f64 = 0.1;
+
+/// How the stable planner's settings are derived from a problem and its data (module docs of
+/// `fwpi::problem::derive`; docs/own-fleet.md). [`DerivationRule::default`] is the rule chosen
+/// on seeds 100–149 of the built-in benchmarks (docs/results.md, "Settings derived from the
+/// problem").
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DerivationRule {
+    /// The budget of support states.
+    pub support_points: usize,
+    /// The value GP's length scale along a value dimension, in spacings of the design.
+    pub lengthscale_spacings: f64,
+    /// How many spacings one decision should move the state along its fastest dimension.
+    pub hold_spacings: f64,
+    /// The value GP's noise variance against its signal variance of 1.
+    #[serde(default = "value_noise")]
+    pub value_noise: f64,
+}
+
+fn value_noise() -> f64 {
+    VALUE_NOISE
+}
+
+impl Default for DerivationRule {
+    fn default() -> Self {
+        Self {
+            support_points: 400,
+            lengthscale_spacings: 1.0,
+            hold_spacings: 1.0,
+            value_noise: VALUE_NOISE,
+        }
+    }
+}
+
+impl DerivationRule {
+    /// Refuses a budget below one state per value dimension's grid minimum or a non-positive
+    /// factor.
+    pub fn check(&self) -> Result<()> {
+        let positive = |x: f64| x.is_finite() && x > 0.0;
+        if self.support_points < 2
+            || !positive(self.lengthscale_spacings)
+            || !positive(self.hold_spacings)
+            || !positive(self.value_noise)
+        {
+            return Err(FwpiError::Invalid(format!(
+                "derivation rule: support_points ≥ 2 and positive finite lengthscale_spacings \
+                 and hold_spacings needed, got {self:?}"
+            )));
+        }
+        Ok(())
+    }
 }
