@@ -1,51 +1,34 @@
 #!/usr/bin/env python3
 """Check fwpi against gymnasium's own MountainCarContinuous-v0.
 
-The script has two subcommands.
+The collection and the episodes are the Python package's (``fwpi.gym``); what this script adds is
+the experiment around them, its command line and its report. It has two subcommands.
 
-``collect`` writes a fleet data set in the CSV layout ``fwpi learn --data`` reads: for each fleet
-member a ``gymnasium.make("MountainCarContinuous-v0")`` environment whose
-``env.unwrapped.power`` is that member's power, and for each transition a state drawn uniformly
-in the spec's state box, an action drawn uniformly in the spec's action box, and one
-``env.step``. The row holds the state exactly as gymnasium stepped from it, the action exactly
-as gymnasium received it, and the observation gymnasium returned as ``next_*``. Everything is
-seeded from ``--seed`` (numpy ``default_rng(seed)`` and the environments' reset seed), so the
-same arguments give a byte-identical file. Floats are written with ``repr`` (full precision).
+``collect`` writes a fleet data set in the CSV layout ``fwpi learn --data`` reads:
+``fwpi.gym.mountain_car_fleet`` (for each member a ``gymnasium.make("MountainCarContinuous-v0")``
+environment whose ``env.unwrapped.power`` is that member's power; for each transition a state and
+an action drawn uniformly in the spec's boxes, rounded to float32 as gymnasium keeps them and
+nudged one float32 step into the box where rounding left it, written into the environment, and
+one ``env.step``; the row is exactly what gymnasium computed). Everything is seeded from
+``--seed``, so the same arguments give a byte-identical file. Floats are written with ``repr``
+(full precision).
 
-``evaluate`` runs, for each seed: ``fwpi spec mountain-car`` (to ``spec.json``), ``collect``
-with that seed, ``fwpi learn ... --seed S``, and then episodes in gymnasium's own, unmodified
-``MountainCarContinuous-v0`` (power 0.0015), reset with seed ``S`` (and ``S + 1000 k`` for
-episode ``k``), driving one ``fwpi act`` process over stdin/stdout one JSON line at a time. An
-episode succeeds when gymnasium reports ``terminated`` within 200 steps. It prints one line per
-seed and the success rate, and exits non-zero when a command fails (with that command's
-stderr).
+``evaluate`` runs, for each seed ``S``: the ``mountain-car`` spec (edited by ``--track``), that
+fleet collected with seed ``S``, learning with seed ``S``, and then episodes of gymnasium's own,
+unmodified ``MountainCarContinuous-v0`` (power 0.0015) driven by the agent
+(``fwpi.gym.run_episode``), reset with seed ``S`` (and ``S + 1000 k`` for episode ``k``). An
+episode succeeds when gymnasium reports ``terminated`` within 200 steps. With ``--fwpi`` the spec
+comes from ``fwpi spec``, the data goes through a CSV file to ``fwpi learn`` and the agent file
+it writes is loaded (``fwpi.Agent.load``; its actions are ``fwpi act``'s, tests/test_learn.py);
+without it ``fwpi.learn`` learns in this process from the same arrays (the same agent). It prints
+one line per seed and the success rate, and exits non-zero when a step fails (2, with the
+failing command's stderr) or the rate is below ``--min-success-rate`` (1).
 
-How gymnasium's MountainCarContinuous keeps its state (gymnasium 1.x with numpy 2, read from
-the installed ``gymnasium/envs/classic_control/continuous_mountain_car.py``):
-
-* ``step`` reads ``self.state[0]`` and ``self.state[1]``, updates the velocity first (from the
-  old position: ``v += force * power - 0.0025 * cos(3 x)``, clipped to +-0.07), then the
-  position (``x += v``, clipped to [-1.2, 0.6]; at the left wall a negative velocity is set to
-  0), and stores ``self.state = np.array([x, v], dtype=np.float32)``; the observation it returns
-  is that very array. ``reset`` stores a *float64* state ``[uniform(-0.6, -0.4), 0]`` and returns
-  a float32 copy. So apart from the first step of an episode gymnasium steps from a float32
-  state, and under numpy 2's promotion rules (NEP 50) the arithmetic of such a step is float32.
-  ``collect`` therefore rounds each drawn state (and action) to float32, nudged inwards by one
-  float32 step where rounding would leave the spec's box, sets
-  ``env.unwrapped.state = np.array([x, v], dtype=np.float32)`` and records those float32 values
-  (exact as Python floats): the recorded row is exactly what gymnasium computed from exactly the
-  state written.
-* The observations are float32, so a next state at a bound lies just outside the spec's box in
-  float64 terms: float32(-1.2) = -1.2000000476837158, float32(0.6) = 0.6000000238418579 and
-  float32(+-0.07) = +-0.07000000029802322.
-* ``gymnasium.make`` wraps the environment in TimeLimit (999 steps), OrderEnforcing and
-  PassiveEnvChecker. ``collect`` resets before every transition, so no wrapper state carries
-  over from one transition to the next; ``evaluate`` stops at 200 steps, before TimeLimit.
-
-Setup (Python 3.11; gymnasium and numpy only)::
+Setup (Python 3.11 with gymnasium, numpy and the fwpi package, docs/python.md)::
 
     python3.11 -m venv .venv-gym
     .venv-gym/bin/pip install gymnasium numpy
+    # and the fwpi package: maturin develop in crates/fwpi-py, or PYTHONPATH=crates/fwpi-py/python
 
 Commands::
 
@@ -68,9 +51,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import math
 import os
-import selectors
 import subprocess
 import sys
 import tempfile
@@ -80,159 +61,68 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
+try:
+    import fwpi
+    from fwpi import gym as fgym
+except ImportError as e:  # pragma: no cover - a setup error, reported plainly
+    sys.exit(f"error: this script needs the fwpi Python package ({e}); see docs/python.md")
+
 ENV_ID = "MountainCarContinuous-v0"
 DEFAULT_SAMPLES = "20,100,100"
 DEFAULT_POWERS = "0.0015,0.001,0.0001"
 DEFAULT_NAMES = "target,source-a,source-b"
 TARGET_NAME = "target"
 MAX_STEPS = 200
-# gymnasium's own order of the state and the action of this environment.
-GYM_STATE = ("position", "velocity")
-GYM_ACTION = ("force",)
 
 
 class CheckError(Exception):
-    """A failure that ends the run with a message (and a non-zero exit code)."""
+    """A failure that ends the run with a message (and exit code 2)."""
 
 
-# --------------------------------------------------------------------------- spec
-
-
-def _box(entry: dict, what: str) -> tuple[str, float, float]:
-    try:
-        name = entry["name"]
-        low = float(entry["low"])
-        high = float(entry["high"])
-    except (KeyError, TypeError, ValueError) as e:
-        raise CheckError(f"spec: {what} needs a name and finite low/high: {entry!r} ({e})")
-    if not isinstance(name, str) or not name:
-        raise CheckError(f"spec: {what} has no name: {entry!r}")
-    if not (math.isfinite(low) and math.isfinite(high) and low < high):
-        raise CheckError(f"spec: {what} {name!r} has no finite box low < high: [{low}, {high}]")
-    return name, low, high
-
-
-def read_spec(path: Path) -> tuple[list[tuple[str, float, float]], list[tuple[str, float, float]]]:
-    """The state and action dimensions (name, low, high) of a problem spec, in the spec's order."""
-    try:
-        spec = json.loads(Path(path).read_text())
-    except (OSError, json.JSONDecodeError) as e:
-        raise CheckError(f"cannot read spec {path}: {e}")
-    try:
-        state = [_box(d, "state dimension") for d in spec["state"]]
-        action = [_box(d, "action dimension") for d in spec["action"]["dims"]]
-    except (KeyError, TypeError) as e:
-        raise CheckError(
-            f"spec {path}: needs \"state\": [...] and \"action\": {{\"dims\": [...]}} ({e})"
-        )
-    if len(state) != len(GYM_STATE) or len(action) != len(GYM_ACTION):
-        raise CheckError(
-            f"spec {path}: {len(state)} state and {len(action)} action dimensions; "
-            f"{ENV_ID} has {len(GYM_STATE)} and {len(GYM_ACTION)}"
-        )
-    names = tuple(d[0] for d in state), tuple(d[0] for d in action)
-    if names != (GYM_STATE, GYM_ACTION):
-        print(
-            f"warning: spec names {names} differ from gymnasium's {(GYM_STATE, GYM_ACTION)}; "
-            "taking the spec's order as gymnasium's",
-            file=sys.stderr,
-        )
-    return state, action
-
-
-# --------------------------------------------------------------------------- collect
-
-
-def _f32_in_box(x: float, low: float, high: float) -> np.float32:
-    """x rounded to float32, moved one float32 step inwards where rounding left [low, high]."""
-    f = np.float32(x)
-    if float(f) < low:
-        f = np.nextafter(f, np.float32(np.inf))
-    if float(f) > high:
-        f = np.nextafter(f, np.float32(-np.inf))
-    if not (low <= float(f) <= high):
-        raise CheckError(f"no float32 value in [{low}, {high}]")
-    return f
+# --------------------------------------------------------------------------- data
 
 
 def _parse_list(text: str, what: str, conv):
-    items = [s.strip() for s in text.split(",")]
     try:
-        return [conv(s) for s in items]
+        return [conv(s.strip()) for s in text.split(",")]
     except ValueError as e:
         raise CheckError(f"--{what}: {e}")
 
 
-def make_env(power: float | None = None):
-    env = gym.make(ENV_ID)
-    if power is not None:
-        env.unwrapped.power = power
-    return env
+def read_spec(path: Path) -> dict:
+    try:
+        return json.loads(Path(path).read_text())
+    except (OSError, json.JSONDecodeError) as e:
+        raise CheckError(f"cannot read spec {path}: {e}")
 
 
-def collect(
-    spec_path: Path,
-    out: Path,
-    seed: int,
-    samples: list[int],
-    powers: list[float],
-    names: list[str],
-) -> None:
-    if not (len(samples) == len(powers) == len(names)):
-        raise CheckError(
-            f"--samples, --powers and --names need one entry per member: "
-            f"{len(samples)}, {len(powers)} and {len(names)}"
-        )
-    if len(set(names)) != len(names) or any(not n for n in names):
-        raise CheckError(f"--names must be distinct and non-empty: {names}")
-    if any(n < 0 for n in samples):
-        raise CheckError(f"--samples must be non-negative: {samples}")
-    if any(not (math.isfinite(p) and p > 0) for p in powers):
-        raise CheckError(f"--powers must be finite and positive: {powers}")
-    state_dims, action_dims = read_spec(spec_path)
-    header = (
-        ["member"]
-        + [d[0] for d in state_dims]
-        + [d[0] for d in action_dims]
-        + [f"next_{d[0]}" for d in state_dims]
-    )
-    rng = np.random.default_rng(seed)
-    rows = []
-    for member, (name, n, power) in enumerate(zip(names, samples, powers)):
-        env = make_env(power)
-        # Seeded once per member (the step itself draws nothing; this keeps the reset's own
-        # draw reproducible too), then reset before every transition so that the wrappers
-        # (TimeLimit's step count, OrderEnforcing) start afresh each time.
-        env.reset(seed=seed + member)
-        for _ in range(n):
-            env.reset()
-            s = np.array(
-                [_f32_in_box(rng.uniform(lo, hi), lo, hi) for (_, lo, hi) in state_dims],
-                dtype=np.float32,
-            )
-            a = np.array(
-                [_f32_in_box(rng.uniform(lo, hi), lo, hi) for (_, lo, hi) in action_dims],
-                dtype=np.float32,
-            )
-            env.unwrapped.state = s.copy()
-            obs, _reward, _terminated, _truncated, _info = env.step(a)
-            obs = np.asarray(obs)
-            if obs.dtype != np.float32 or obs.shape != (len(state_dims),):
-                raise CheckError(f"unexpected observation {obs!r} ({obs.dtype}, {obs.shape})")
-            rows.append(
-                [name]
-                + [repr(float(v)) for v in s]
-                + [repr(float(v)) for v in a]
-                + [repr(float(v)) for v in obs]
-            )
-        env.close()
+def fleet_data(spec: dict, seed: int, samples, powers, names) -> dict:
+    """The fleet of fwpi.gym.mountain_car_fleet, its ValueErrors as CheckErrors."""
+    try:
+        return fgym.mountain_car_fleet(seed=seed, samples=samples, powers=powers, names=names,
+                                       spec=spec)
+    except ValueError as e:
+        raise CheckError(str(e))
+
+
+def write_csv(data: dict, spec: dict, out: Path) -> None:
+    """``data`` in the layout of ``fwpi learn --data``, written whole or not at all."""
+    state = [d["name"] for d in spec["state"]]
+    action = [d["name"] for d in spec["action"]["dims"]]
     out = Path(out)
     tmp = out.with_name(out.name + ".tmp")
     with open(tmp, "w", newline="") as f:
         w = csv.writer(f, lineterminator="\n")
-        w.writerow(header)
-        w.writerows(rows)
+        w.writerow(["member"] + state + action + [f"next_{n}" for n in state])
+        for name, (s, a, n) in data.items():
+            for row in np.hstack([s, a, n]):
+                w.writerow([name] + [repr(float(v)) for v in row])
     os.replace(tmp, out)
+
+
+def collect(spec_path: Path, out: Path, seed: int, samples, powers, names) -> None:
+    spec = read_spec(spec_path)
+    write_csv(fleet_data(spec, seed, samples, powers, names), spec, out)
 
 
 # --------------------------------------------------------------------------- evaluate
@@ -285,111 +175,7 @@ def run_command(cmd: list[str], timeout: float, stdout_path: Path | None = None)
     return elapsed
 
 
-class Actor:
-    """One `fwpi act` process, asked one JSON line at a time with a timeout on each answer."""
-
-    def __init__(self, cmd: list[str], stderr_path: Path, timeout: float):
-        self.cmd = cmd
-        self.timeout = timeout
-        self.stderr_path = stderr_path
-        self._stderr = open(stderr_path, "wb")
-        try:
-            self.proc = subprocess.Popen(
-                cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=self._stderr, bufsize=0
-            )
-        except OSError as e:
-            self._stderr.close()
-            raise CheckError(f"cannot run {cmd[0]}: {e}")
-        self._buf = b""
-        self._sel = selectors.DefaultSelector()
-        self._sel.register(self.proc.stdout, selectors.EVENT_READ)
-
-    def _stderr_text(self) -> str:
-        self._stderr.flush()
-        try:
-            return _tail(self.stderr_path.read_text(errors="replace"))
-        except OSError:
-            return ""
-
-    def _fail(self, what: str) -> CheckError:
-        self.proc.poll()
-        code = self.proc.returncode
-        status = "still running" if code is None else f"exit code {code}"
-        return CheckError(
-            f"fwpi act: {what} ({status}): {' '.join(self.cmd)}\nstderr:\n{self._stderr_text()}"
-        )
-
-    def _readline(self) -> bytes:
-        deadline = time.monotonic() + self.timeout
-        while b"\n" not in self._buf:
-            left = deadline - time.monotonic()
-            if left <= 0:
-                raise self._fail(f"no answer within {self.timeout} s")
-            if not self._sel.select(timeout=left):
-                continue
-            chunk = os.read(self.proc.stdout.fileno(), 65536)
-            if not chunk:
-                raise self._fail("closed its output before answering")
-            self._buf += chunk
-        line, self._buf = self._buf.split(b"\n", 1)
-        return line
-
-    def act(self, state: list[float]) -> float:
-        request = json.dumps({"state": state}) + "\n"
-        try:
-            self.proc.stdin.write(request.encode())
-            self.proc.stdin.flush()
-        except (BrokenPipeError, OSError) as e:
-            raise self._fail(f"cannot write the state ({e})")
-        raw = self._readline()
-        try:
-            answer = json.loads(raw)
-            action = answer["action"]
-            if not isinstance(action, list) or len(action) != len(GYM_ACTION):
-                raise ValueError(f"action must be a list of {len(GYM_ACTION)} number")
-            force = float(action[0])
-            if isinstance(action[0], bool) or not math.isfinite(force):
-                raise ValueError(f"action {action[0]!r} is not a finite number")
-        except (ValueError, KeyError, TypeError) as e:
-            raise self._fail(f"bad answer {raw[:500]!r} to {request.strip()} ({e})")
-        return force
-
-    def close(self) -> None:
-        try:
-            self._sel.close()
-            if self.proc.stdin and not self.proc.stdin.closed:
-                self.proc.stdin.close()
-            try:
-                self.proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
-        finally:
-            if self.proc.stdout:
-                self.proc.stdout.close()
-            self._stderr.close()
-
-
-def run_episode(actor: Actor, reset_seed: int) -> dict:
-    """One episode of gymnasium's default MountainCarContinuous-v0 driven by the actor."""
-    env = make_env()
-    try:
-        obs, _ = env.reset(seed=reset_seed)
-        total = 0.0
-        for t in range(1, MAX_STEPS + 1):
-            force = actor.act([float(v) for v in obs])
-            obs, reward, terminated, truncated, _ = env.step(np.array([force], dtype=np.float32))
-            total += float(reward)
-            if terminated:
-                return {"reset_seed": reset_seed, "steps": t, "success": True, "return": total}
-            if truncated:
-                break
-        return {"reset_seed": reset_seed, "steps": t, "success": False, "return": total}
-    finally:
-        env.close()
-
-
-def edit_track(spec_path: Path, track: str) -> None:
+def edit_track(spec: dict, track: str) -> dict:
     """``--track``: ``box`` keeps the spec's state box (the benchmark's sampling box);
     ``whole`` widens the position box to gymnasium's whole track [-1.2, 0.6], walls included;
     ``whole-limit`` does so and declares gymnasium's limits in the spec (the position clipped at
@@ -397,20 +183,50 @@ def edit_track(spec_path: Path, track: str) -> None:
     so that the models learn the free dynamics and apply the limits (the right end, 0.6, lies in
     the goal region, where episodes end)."""
     if track == "box":
-        return
-    spec = json.loads(spec_path.read_text())
+        return spec
+    spec = json.loads(json.dumps(spec))
     position, velocity = spec["state"]
     position["low"], position["high"] = -1.2, 0.6
     if track == "whole-limit":
         position["limit"] = {"low": -1.2, "stops": [velocity["name"]]}
         velocity["limit"] = {"low": -0.07, "high": 0.07}
+    return spec
+
+
+def learn_with_cli(fwpi_bin: str, spec: dict, data: dict, d: Path, seed: int, args):
+    """``fwpi learn`` on the data written as CSV; the agent file it wrote, loaded."""
+    spec_path, data_path, agent_path = d / "spec.json", d / "fleet.csv", d / "agent.json"
     spec_path.write_text(json.dumps(spec))
+    write_csv(data, spec, data_path)
+    learn_cmd = [
+        fwpi_bin, "learn", "--data", str(data_path), "--spec", str(spec_path),
+        "--target", args.target, "--target-type", args.target_type,
+        "--seed", str(seed), "--out", str(agent_path),
+    ]
+    seconds = run_command(learn_cmd, args.learn_timeout, stdout_path=d / "learn.out")
+    if not agent_path.is_file():
+        raise CheckError(f"fwpi learn exited 0 but wrote no {agent_path}")
+    try:
+        return fwpi.Agent.load(str(agent_path)), seconds
+    except (OSError, ValueError) as e:
+        raise CheckError(f"cannot load the agent {agent_path}: {e}")
+
+
+def learn_in_process(spec: dict, data: dict, seed: int, args):
+    started = time.monotonic()
+    try:
+        agent = fwpi.learn(data, spec, args.target, args.target_type, seed)
+    except ValueError as e:
+        raise CheckError(f"fwpi.learn: {e}")
+    return agent, time.monotonic() - started
 
 
 def evaluate(args) -> int:
-    fwpi = str(Path(args.fwpi).resolve()) if os.sep in args.fwpi else args.fwpi
-    if os.sep in args.fwpi and not os.access(fwpi, os.X_OK):
-        raise CheckError(f"--fwpi {args.fwpi}: not an executable file")
+    fwpi_bin = None
+    if args.fwpi:
+        fwpi_bin = str(Path(args.fwpi).resolve()) if os.sep in args.fwpi else args.fwpi
+        if os.sep in args.fwpi and not os.access(fwpi_bin, os.X_OK):
+            raise CheckError(f"--fwpi {args.fwpi}: not an executable file")
     seeds = parse_seeds(args.seeds)
     if args.episodes < 1:
         raise CheckError("--episodes must be at least 1")
@@ -426,27 +242,28 @@ def evaluate(args) -> int:
 
     results: list[dict] = []
     error: str | None = None
+    env = gym.make(ENV_ID)  # gymnasium's default car, power 0.0015
     try:
         for seed in seeds:
             d = workdir / f"seed-{seed}"
             d.mkdir(parents=True, exist_ok=True)
-            spec, data, agent = d / "spec.json", d / "fleet.csv", d / "agent.json"
-            run_command([fwpi, "spec", "mountain-car"], args.command_timeout, stdout_path=spec)
-            edit_track(spec, args.track)
-            collect(spec, data, seed, samples, powers, names)
-            learn_cmd = [
-                fwpi, "learn", "--data", str(data), "--spec", str(spec),
-                "--target", args.target, "--target-type", args.target_type,
-                "--seed", str(seed), "--out", str(agent),
-            ]
-            learn_seconds = run_command(learn_cmd, args.learn_timeout, stdout_path=d / "learn.out")
-            if not agent.is_file():
-                raise CheckError(f"fwpi learn exited 0 but wrote no {agent}")
-            actor = Actor([fwpi, "act", "--agent", str(agent)], d / "act.err", args.act_timeout)
-            try:
-                episodes = [run_episode(actor, seed + 1000 * k) for k in range(args.episodes)]
-            finally:
-                actor.close()
+            if fwpi_bin:
+                run_command([fwpi_bin, "spec", "mountain-car"], args.command_timeout,
+                            stdout_path=d / "spec.json")
+                spec = read_spec(d / "spec.json")
+            else:
+                spec = fwpi.spec("mountain-car")
+            spec = edit_track(spec, args.track)
+            data = fleet_data(spec, seed, samples, powers, names)
+            if fwpi_bin:
+                agent, learn_seconds = learn_with_cli(fwpi_bin, spec, data, d, seed, args)
+            else:
+                agent, learn_seconds = learn_in_process(spec, data, seed, args)
+            episodes = []
+            for k in range(args.episodes):
+                e = fgym.run_episode(agent, env, seed + 1000 * k, MAX_STEPS)
+                episodes.append({"reset_seed": seed + 1000 * k, "steps": e.steps,
+                                 "success": e.terminated, "return": e.episode_return})
             result = {
                 "seed": seed,
                 "learn_seconds": learn_seconds,
@@ -462,19 +279,26 @@ def evaluate(args) -> int:
             )
     except CheckError as e:
         error = str(e)
+    finally:
+        env.close()
 
     n_episodes = sum(len(r["episodes"]) for r in results)
     n_success = sum(r["successes"] for r in results)
     rate = n_success / n_episodes if n_episodes else 0.0
+    returns = [e["return"] for r in results for e in r["episodes"]]
     summary = {
         "env": ENV_ID,
         "max_steps": MAX_STEPS,
         "target_type": args.target_type,
+        "track": args.track,
+        "learner": "fwpi learn" if fwpi_bin else "fwpi.learn",
         "seeds": seeds,
         "episodes_per_seed": args.episodes,
         "episodes": n_episodes,
         "successes": n_success,
         "success_rate": rate,
+        "mean_return": float(np.mean(returns)) if returns else None,
+        "std_return": float(np.std(returns)) if returns else None,
         "gymnasium": gym.__version__,
         "numpy": np.__version__,
         "results": results,
@@ -486,7 +310,8 @@ def evaluate(args) -> int:
     if error is not None:
         print(f"error: {error}", file=sys.stderr)
         return 2
-    print(f"success rate {n_success}/{n_episodes} = {rate:.3f}", flush=True)
+    print(f"success rate {n_success}/{n_episodes} = {rate:.3f}  "
+          f"return {summary['mean_return']:.2f} +- {summary['std_return']:.2f}", flush=True)
     if args.min_success_rate is not None and rate < args.min_success_rate:
         print(f"success rate {rate:.3f} is below --min-success-rate {args.min_success_rate}",
               file=sys.stderr)
@@ -514,7 +339,7 @@ def main(argv: list[str] | None = None) -> int:
     _add_fleet_args(c)
 
     e = sub.add_parser("evaluate", help="learn with fwpi and run episodes in gymnasium")
-    e.add_argument("--fwpi", required=True, help="path to the fwpi binary")
+    e.add_argument("--fwpi", help="the fwpi binary to learn with (default: fwpi.learn in Python)")
     e.add_argument("--seeds", required=True, help="e.g. 0-19 or 0,3,5-7")
     e.add_argument("--episodes", type=int, default=1, help="episodes per seed")
     e.add_argument("--target-type", default="fleet")
@@ -526,7 +351,6 @@ def main(argv: list[str] | None = None) -> int:
     e.add_argument("--json", help="write the per-seed results to this file")
     e.add_argument("--learn-timeout", type=float, default=3600.0, help="seconds per fwpi learn")
     e.add_argument("--command-timeout", type=float, default=60.0, help="seconds for fwpi spec")
-    e.add_argument("--act-timeout", type=float, default=30.0, help="seconds per fwpi act answer")
     e.add_argument("--min-success-rate", type=float, help="exit 1 below this success rate")
     _add_fleet_args(e)
 

@@ -213,6 +213,11 @@ def test_rollout_fleet_gives_fleet_data_that_learns():
      "distinct"),
     (lambda env, spec: fgym.fleet(lambda m: env, spec, (1,), ("a",), -3), "^seed"),
     (lambda env, spec: fgym.mountain_car_fleet(powers=(0.0015, 0.0, 0.001)), "^powers"),
+    (lambda env, spec: fgym.collect(env, {**spec, "state": spec["state"] * 2}, 1,
+                                    np.random.default_rng(0)), "4 values"),
+    (lambda env, spec: fgym.collect_rollouts(
+        env, {**spec, "action": {"dims": spec["action"]["dims"] * 2, "grid": [[0.0, 0.0]]}},
+        1, 0), "2 action dimensions, the environment's action space 1"),
 ])
 def test_bad_arguments_are_value_errors_that_name_them(call, message):
     env = gymnasium.make("MountainCarContinuous-v0")

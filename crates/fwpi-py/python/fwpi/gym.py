@@ -122,12 +122,18 @@ def _count(n: Any, what: str) -> int:
     return int(n)
 
 
-def _discrete(env, grid: np.ndarray) -> bool:
+def _discrete(env, grid: np.ndarray, action_dims: int) -> bool:
+    """Whether ``env``'s actions are discrete (the spec's grid entries); refuses a spec whose
+    actions do not fit the action space."""
     discrete = isinstance(env.action_space, gymnasium.spaces.Discrete)
     if discrete and env.action_space.n != len(grid):
         raise ValueError(
             f"a discrete action space of {env.action_space.n} actions needs a grid of as many "
             f"entries, the spec has {len(grid)}")
+    shape = getattr(env.action_space, "shape", None)
+    if not discrete and shape is not None and int(np.prod(shape)) != action_dims:
+        raise ValueError(f"the spec has {action_dims} action dimensions, the environment's "
+                         f"action space {int(np.prod(shape))}")
     return discrete
 
 
@@ -168,7 +174,7 @@ def collect(env, spec: Spec, n: int, rng: np.random.Generator, state_dtype=np.fl
     n = _count(n, "n")
     rng = _generator(rng)
     s_lo, s_hi, a_lo, a_hi, grid = _boxes(spec)
-    discrete = _discrete(env, grid)
+    discrete = _discrete(env, grid, len(a_lo))
     states, actions, nexts = [], [], []
     for _ in range(n):
         env.reset()
@@ -246,7 +252,7 @@ def collect_rollouts(env, spec: Spec, n: int, rng: Union[np.random.Generator, in
     act = _policy_of(policy)
     s_lo, _s_hi, a_lo, a_hi, grid = _boxes(spec)
     d, a_dims = len(s_lo), len(a_lo)
-    discrete = _discrete(env, grid)
+    discrete = _discrete(env, grid, len(a_lo))
     dtype = _action_dtype(env)
     states: List[np.ndarray] = []
     actions: List[np.ndarray] = []
