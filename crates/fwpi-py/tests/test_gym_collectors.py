@@ -85,6 +85,8 @@ def test_a_policy_drives_the_rollouts_and_a_bad_one_is_named():
     assert np.all(a[:, 0] == np.where(s[:, 1] >= 0, 1.0, -1.0))
     with pytest.raises(ValueError, match="policy: an action of 2 values"):
         fgym.collect_rollouts(env, spec, 5, 0, policy=lambda state: [0.0, 0.0])
+    with pytest.raises(ValueError, match="policy: its action 'left' is not an array"):
+        fgym.collect_rollouts(env, spec, 5, 0, policy=lambda state: "left")
     with pytest.raises(ValueError, match="policy"):
         fgym.collect_rollouts(env, spec, 5, 0, policy="right")
 
@@ -108,6 +110,10 @@ def test_an_agent_learned_from_pendulum_rollouts_swings_up():
         def act(self, state):
             return np.zeros(1)
 
+    # The agent itself can drive rollouts: the actions recorded are its own.
+    s2, a2, _ = fgym.collect_rollouts(env, spec, 30, 1, policy=agent,
+                                      observation_to_state=pendulum_state)
+    np.testing.assert_array_equal(a2, agent.act(s2).astype(np.float32))
     learned, _ = fgym.evaluate_policy(agent, env, 5, seed=100,
                                       observation_to_state=pendulum_state)
     idle, _ = fgym.evaluate_policy(Idle(), env, 5, seed=100, observation_to_state=pendulum_state)

@@ -269,10 +269,12 @@ def collect_rollouts(env, spec: Spec, n: int, rng: Union[np.random.Generator, in
                 else:
                     a = _inside(rng.uniform(a_lo, a_hi), a_lo, a_hi, dtype)
             else:
+                answer = act(state.copy())
                 try:
-                    a = np.asarray(act(state.copy()), dtype=np.float64).reshape(-1)
+                    a = np.asarray(answer, dtype=np.float64).reshape(-1)
                 except (TypeError, ValueError) as e:
-                    raise ValueError(f"policy: its action is not an array of numbers ({e})") from None
+                    raise ValueError(f"policy: its action {answer!r} is not an array of numbers "
+                                     f"({e})") from None
                 if a.size != a_dims:
                     raise ValueError(f"policy: an action of {a.size} values for a spec of "
                                      f"{a_dims} action dimensions")
