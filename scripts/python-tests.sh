@@ -25,10 +25,11 @@ venv="$(cd "$venv" && pwd)"
 
 PYO3_PYTHON="$venv/bin/python" PYO3_BUILD_EXTENSION_MODULE=1 \
     cargo build --quiet --workspace --lib --bins --tests
-suffix="$("$venv/bin/python" -c 'import sysconfig; print(sysconfig.get_config_var("EXT_SUFFIX"))')"
+# The extension is built against the stable ABI (abi3): `.abi3.so` is the name a wheel gives it
+# and every CPython ≥ 3.9 imports.
 package="$PWD/crates/fwpi-py/python"
 rm -f "$package"/fwpi/_fwpi.*.so
-cp target/debug/lib_fwpi.so "$package/fwpi/_fwpi$suffix"
+cp target/debug/lib_fwpi.so "$package/fwpi/_fwpi.abi3.so"
 
 PYTHONPATH="$package${PYTHONPATH:+:$PYTHONPATH}" \
     FWPI_BIN="$PWD/target/debug/fwpi" XTASK_BIN="$PWD/target/debug/xtask" \

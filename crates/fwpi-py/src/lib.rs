@@ -3,10 +3,16 @@
 //!
 //! Every function converts its arguments once (float64 arrays of checked shapes, integers in
 //! range, each error naming its argument), releases the GIL for the numerical work, and turns
-//! every error of the Rust crates into a `ValueError` with the message. Sizes are checked by the
-//! library before anything is allocated; as a last resort a panic in the work is caught here
-//! and raised as a `RuntimeError` (never pyo3's `PanicException`, which `except Exception`
-//! does not catch).
+//! every error of the Rust crates into one of the exception classes of [`errors`] (all of them
+//! `ValueError`s, rooted at `fwpi.FwpiError`; I/O errors also `OSError`s, refused sizes also
+//! `MemoryError`s) with the message. Sizes are checked by the library before anything is
+//! allocated; as a last resort a panic in the work is caught here and raised as a
+//! `RuntimeError` (never pyo3's `PanicException`, which `except Exception` does not catch).
+//!
+//! Built against the stable ABI (pyo3's `abi3-py39`): one extension for every CPython ≥ 3.9.
+
+mod errors;
+mod models;
 
 use std::path::PathBuf;
 
@@ -17,13 +23,12 @@ use fwpi::{
     ProblemSpec, RegressionParams, TargetType, fit_regression, learn_from_data, regression_at,
 };
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
-use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
+use pyo3::exceptions::{PyRuntimeError, PyTypeError};
 use pyo3::prelude::*;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-/// A prediction's mean and variance as numpy arrays.
-type MeanVariance<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
+use errors::fwpi_error;
 
 /// A member's name and its states, actions and next states as numpy arrays.
 type MemberArrays<'py> = (
@@ -34,14 +39,19 @@ type MemberArrays<'py> = (
 );
 
 fn value_error(e: impl std::fmt::Display) -> PyErr {
-    PyValueError::new_err(e.to_string())
+    fwpi_error(e.to_string())
 }
 
 /// `work` with a panic caught and raised as a `RuntimeError`: the interpreter and the caller's
 /// `except Exception` survive a bug of the library.
 fn guarded<T>(work: impl FnOnce() -> fwpi::Result<T>) -> PyResult<T> {
+    caught(work)?.map_err(|e| errors::to_py_err(&e))
+}
+
+/// `work`'s result, or its panic as a `RuntimeError`.
+fn caught<T>(work: impl FnOnce() -> T) -> PyResult<T> {
     match std::panic::catch_unwind(std::panic::AssertUnwindSafe(work)) {
-        Ok(result) => result.map_err(|e| value_error(fwpi::error_chain(&e))),
+        Ok(result) => Ok(result),
         Err(panic) => {
             let what = panic
                 .downcast_ref::<&str>()
@@ -68,7 +78,7 @@ fn usize_arg(name: &str, obj: Option<&Bound<'_, PyAny>>, default: usize) -> PyRe
         return Ok(default);
     };
     obj.extract::<usize>().map_err(|_| {
-        PyValueError::new_err(format!(
+        fwpi_error(format!(
             "{name}: expected an integer ≥ 0, got {}",
             repr(obj)
         ))
@@ -81,7 +91,7 @@ fn seed_arg(name: &str, obj: Option<&Bound<'_, PyAny>>) -> PyResult<u64> {
         return Ok(0);
     };
     obj.extract::<u64>().map_err(|_| {
-        PyValueError::new_err(format!(
+        fwpi_error(format!(
             "{name}: expected an integer from 0 to 2**64 - 1, got {}",
             repr(obj)
         ))
@@ -116,7 +126,7 @@ where
     T::Err: std::fmt::Display,
 {
     s.parse::<T>()
-        .map_err(|e| PyValueError::new_err(format!("{what}: {e}")))
+        .map_err(|e| fwpi_error(format!("{what}: {e}")))
 }
 
 /// `obj` as a contiguous float64 numpy array of `ndim` dimensions (lists, integer arrays and
@@ -126,21 +136,26 @@ fn float_array<'py>(
     ndim: usize,
     what: &str,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let py = obj.py();
-    let numpy = py.import("numpy")?;
-    let kwargs = pyo3::types::PyDict::new(py);
-    kwargs.set_item("dtype", numpy.getattr("float64")?)?;
-    let array = numpy
-        .call_method("ascontiguousarray", (obj,), Some(&kwargs))
-        .map_err(|e| PyValueError::new_err(format!("{what}: not an array of numbers ({e})")))?;
+    let array = float_array_any(obj, what)?;
     let got: usize = array.getattr("ndim")?.extract()?;
     if got != ndim {
         let shape: Vec<usize> = array.getattr("shape")?.extract()?;
-        return Err(PyValueError::new_err(format!(
+        return Err(fwpi_error(format!(
             "{what}: expected a {ndim}-d array, got shape {shape:?}"
         )));
     }
     Ok(array)
+}
+
+/// `obj` as a contiguous float64 numpy array of any shape (an error naming `what` otherwise).
+fn float_array_any<'py>(obj: &Bound<'py, PyAny>, what: &str) -> PyResult<Bound<'py, PyAny>> {
+    let py = obj.py();
+    let numpy = py.import("numpy")?;
+    let kwargs = pyo3::types::PyDict::new(py);
+    kwargs.set_item("dtype", numpy.getattr("float64")?)?;
+    numpy
+        .call_method("ascontiguousarray", (obj,), Some(&kwargs))
+        .map_err(|e| fwpi_error(format!("{what}: not an array of numbers ({e})")))
 }
 
 fn array2<'py>(obj: &Bound<'py, PyAny>, what: &str) -> PyResult<PyReadonlyArray2<'py, f64>> {
@@ -154,9 +169,7 @@ fn array1<'py>(obj: &Bound<'py, PyAny>, what: &str) -> PyResult<PyReadonlyArray1
 /// An error naming `what` at the first non-finite entry of `values`.
 fn check_finite<'a>(what: &str, mut values: impl Iterator<Item = &'a f64>) -> PyResult<()> {
     match values.find(|x| !x.is_finite()) {
-        Some(x) => Err(PyValueError::new_err(format!(
-            "{what} has a non-finite entry ({x})"
-        ))),
+        Some(x) => Err(fwpi_error(format!("{what} has a non-finite entry ({x})"))),
         None => Ok(()),
     }
 }
@@ -188,7 +201,7 @@ fn fleet_data(xs: &Bound<'_, PyAny>, ys: &Bound<'_, PyAny>) -> PyResult<FleetDat
     let xs = items("xs", "(N, D) arrays, one per member", xs)?;
     let ys = items("ys", "(N,) arrays, one per member", ys)?;
     if xs.len() != ys.len() || xs.is_empty() {
-        return Err(PyValueError::new_err(format!(
+        return Err(fwpi_error(format!(
             "xs and ys must be lists of the same non-zero length (one array per member), got {} \
              and {}",
             xs.len(),
@@ -200,7 +213,7 @@ fn fleet_data(xs: &Bound<'_, PyAny>, ys: &Bound<'_, PyAny>) -> PyResult<FleetDat
         let x = matrix(&format!("xs[{m}]"), &array2(x, &format!("xs[{m}] (N, D)"))?)?;
         let y = vector(&format!("ys[{m}]"), &array1(y, &format!("ys[{m}] (N,)"))?)?;
         if x.nrows() != y.len() {
-            return Err(PyValueError::new_err(format!(
+            return Err(fwpi_error(format!(
                 "member {m}: xs[{m}] has {} rows but ys[{m}] has {} entries",
                 x.nrows(),
                 y.len()
@@ -213,7 +226,7 @@ fn fleet_data(xs: &Bound<'_, PyAny>, ys: &Bound<'_, PyAny>) -> PyResult<FleetDat
 
 fn regression_model(model: &str) -> PyResult<TargetType> {
     match parse::<TargetType>("model", model)? {
-        TargetType::Oracle => Err(PyValueError::new_err("model: fleet, icm, single or joint")),
+        TargetType::Oracle => Err(fwpi_error("model: fleet, icm, single or joint")),
         t => Ok(t),
     }
 }
@@ -236,16 +249,89 @@ struct FleetGp {
     model: DimModel,
     kind: TargetType,
     target: usize,
+    /// The members of the data.
+    members: usize,
+    /// The models of the other members, each built when it is first predicted.
+    others: Vec<std::sync::OnceLock<DimModel>>,
+}
+
+/// A prediction: the mean, and the variance, the standard deviation or the covariance.
+type Predicted<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyAny>);
+
+impl FleetGp {
+    fn new(model: DimModel, kind: TargetType, target: usize, members: usize) -> Self {
+        Self {
+            model,
+            kind,
+            target,
+            members,
+            others: (0..members).map(|_| std::sync::OnceLock::new()).collect(),
+        }
+    }
+
+    /// The model that predicts `member` (the target's by default).
+    fn model_of(&self, py: Python<'_>, member: Option<Bound<'_, PyAny>>) -> PyResult<&DimModel> {
+        let member = usize_arg("member", member.as_ref(), self.target)?;
+        if member >= self.members {
+            return Err(fwpi_error(format!(
+                "member: {member} out of range for {} members",
+                self.members
+            )));
+        }
+        if member == self.target {
+            return Ok(&self.model);
+        }
+        let cell = &self.others[member];
+        if let Some(model) = cell.get() {
+            return Ok(model);
+        }
+        let built =
+            py.detach(|| guarded(|| models::member_model(&self.model, self.kind, member)))?;
+        // Another thread may have built it meanwhile: the same model, either is right.
+        Ok(cell.get_or_init(|| built))
+    }
+
+    /// Test inputs (n, D) as a matrix; (n,) is n inputs when D = 1.
+    fn inputs(&self, x: &Bound<'_, PyAny>) -> PyResult<Mat<f64>> {
+        let dims = self.model.lengthscales().len();
+        let x = if dims == 1 {
+            let given = float_array_any(x, "x")?;
+            if given.getattr("ndim")?.extract::<usize>()? == 1 {
+                given.call_method1("reshape", ((-1i64, 1i64),))?
+            } else {
+                given
+            }
+        } else {
+            x.clone()
+        };
+        matrix("x", &array2(&x, "x (n, D)")?)
+    }
+
+    fn json(&self) -> PyResult<String> {
+        let saved = models::SavedFleetGp::of(&self.model, self.kind, self.target, self.members);
+        serde_json::to_string(&saved).map_err(value_error)
+    }
+
+    fn from_json(text: &str, path: Option<&std::path::Path>) -> fwpi::Result<Self> {
+        let saved: models::SavedFleetGp =
+            serde_json::from_str(text).map_err(|source| fwpi::FwpiError::Json {
+                path: path.map(PathBuf::from).unwrap_or_else(|| "FleetGP".into()),
+                source,
+            })?;
+        let (model, kind, target, members) = saved.rebuild()?;
+        Ok(Self::new(model, kind, target, members))
+    }
 }
 
 #[pymethods]
 impl FleetGp {
-    /// Evidence maximisation: the noise variance learned when `noise` is None, held otherwise.
-    /// With `inducing=m`, a sparse GP (fleet, single, joint) with m inducing inputs shared by
-    /// the members: `sparse_method` "vfe" (a lower bound on the evidence) or "fitc", the
-    /// inducing inputs chosen by seeded k-means++ and optimised when `optimise_inducing`.
+    /// Evidence maximisation: the noise variance learned when `noise_variance` is None, held
+    /// otherwise (`noise`, its former name, is a deprecated alias). With `inducing=m`, a sparse
+    /// GP (fleet, icm, single, joint) with m inducing inputs shared by the members:
+    /// `sparse_method` "vfe" (a lower bound on the evidence) or "fitc", the inducing inputs
+    /// chosen by seeded k-means++ and optimised when `optimise_inducing`.
     #[staticmethod]
-    #[pyo3(signature = (xs, ys, target=None, model="fleet", noise=None, restarts=None, seed=None, solver="block", inducing=None, sparse_method="vfe", optimise_inducing=false))]
+    #[pyo3(signature = (xs, ys, target=None, model="fleet", noise_variance=None, restarts=None, seed=None, solver="block", inducing=None, sparse_method="vfe", optimise_inducing=false, *, noise=None))]
     #[allow(clippy::too_many_arguments)]
     fn fit(
         py: Python<'_>,
@@ -253,14 +339,35 @@ impl FleetGp {
         ys: &Bound<'_, PyAny>,
         target: Option<Bound<'_, PyAny>>,
         model: &str,
-        noise: Option<f64>,
+        noise_variance: Option<f64>,
         restarts: Option<Bound<'_, PyAny>>,
         seed: Option<Bound<'_, PyAny>>,
         solver: &str,
         inducing: Option<Bound<'_, PyAny>>,
         sparse_method: &str,
         optimise_inducing: bool,
+        noise: Option<f64>,
     ) -> PyResult<Self> {
+        let noise = match (noise_variance, noise) {
+            (Some(_), Some(_)) => {
+                return Err(fwpi_error(
+                    "noise_variance and noise (its deprecated alias) are both given: give \
+                     noise_variance only",
+                ));
+            }
+            (None, Some(v)) => {
+                let category = py.get_type::<pyo3::exceptions::PyDeprecationWarning>();
+                PyErr::warn(
+                    py,
+                    &category,
+                    c"FleetGP.fit: `noise` is deprecated, use `noise_variance` (the name \
+                      FleetGP.evaluate and the noise_variance attribute use)",
+                    1,
+                )?;
+                Some(v)
+            }
+            (given, None) => given,
+        };
         let target = usize_arg("target", target.as_ref(), 0)?;
         let restarts = usize_arg("restarts", restarts.as_ref(), 0)?;
         let seed = seed_arg("seed", seed.as_ref())?;
@@ -269,7 +376,7 @@ impl FleetGp {
             Some(m) => Some(fwpi::Approximation {
                 inducing: match usize_arg("inducing", Some(&m), 0)? {
                     0 => {
-                        return Err(PyValueError::new_err(
+                        return Err(fwpi_error(
                             "inducing: at least 1 inducing input (or None for an exact GP)",
                         ));
                     }
@@ -279,7 +386,7 @@ impl FleetGp {
                     "vfe" => fwpi::gp_core::SparseMethod::Vfe,
                     "fitc" => fwpi::gp_core::SparseMethod::Fitc,
                     other => {
-                        return Err(PyValueError::new_err(format!(
+                        return Err(fwpi_error(format!(
                             "sparse_method: {other:?}: expected \"vfe\" or \"fitc\""
                         )));
                     }
@@ -290,13 +397,14 @@ impl FleetGp {
         if let Some(v) = noise
             && !(v.is_finite() && v >= 0.0)
         {
-            return Err(PyValueError::new_err(format!(
+            return Err(fwpi_error(format!(
                 "noise: {v}: a noise variance must be finite and ≥ 0 (or None to learn it)"
             )));
         }
         let kind = regression_model(model)?;
         let solver = self::solver(solver)?;
         let data = fleet_data(xs, ys)?;
+        let members = data.members();
         let fitted = py.detach(|| {
             guarded(|| {
                 let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -308,16 +416,13 @@ impl FleetGp {
                 }
             })
         })?;
-        Ok(Self {
-            model: fitted,
-            kind,
-            target,
-        })
+        Ok(Self::new(fitted, kind, target, members))
     }
 
-    /// The model at the given hyperparameters (a dict as in `gp eval`: fleet `lengthscales`,
-    /// `w_target`, `w_source`, `alpha`; icm `lengthscales`, `w`, `kappa`; single and joint
-    /// `lengthscales`, `variance`), the noise variance exactly on the diagonal.
+    /// The model at the given hyperparameters (a dict as in `gp eval`, and as the `params` of
+    /// a fit: fleet `lengthscales`, `w_target`, `w_source`, `alpha`; icm `lengthscales`, `w`,
+    /// `kappa`; single and joint `lengthscales`, `variance`), the noise variance exactly on the
+    /// diagonal.
     #[staticmethod]
     #[pyo3(signature = (xs, ys, params, noise_variance, target=None, model="fleet", solver="block"))]
     #[allow(clippy::too_many_arguments)]
@@ -342,15 +447,14 @@ impl FleetGp {
             .import("json")?
             .call_method("dumps", (params,), Some(&kwargs))
             .map_err(|e| {
-                PyValueError::new_err(format!(
+                fwpi_error(format!(
                     "params: every hyperparameter must be a finite number in a dict of lists \
                      ({e})"
                 ))
             })?
             .extract()?;
-        let invalid = |e: serde_json::Error| {
-            PyValueError::new_err(format!("params for the {kind} model: {e}"))
-        };
+        let invalid =
+            |e: serde_json::Error| fwpi_error(format!("params for the {kind} model: {e}"));
         let params = match kind {
             TargetType::Fleet => {
                 RegressionParams::Fleet(serde_json::from_str(&text).map_err(invalid)?)
@@ -359,39 +463,83 @@ impl FleetGp {
             _ => RegressionParams::Plain(serde_json::from_str(&text).map_err(invalid)?),
         };
         if !(noise_variance.is_finite() && noise_variance >= 0.0) {
-            return Err(PyValueError::new_err(format!(
+            return Err(fwpi_error(format!(
                 "noise_variance is {noise_variance}: a variance must be finite and ≥ 0"
             )));
         }
         let data = fleet_data(xs, ys)?;
+        let members = data.members();
         let model = py.detach(|| {
             guarded(|| regression_at(data, target, kind, params, noise_variance, solver))
         })?;
-        Ok(Self {
-            model,
-            kind,
-            target,
-        })
+        Ok(Self::new(model, kind, target, members))
     }
 
-    /// The target's latent predictive mean and variance at the rows of `x` (n, D); with
-    /// `noisy=True` the variance includes the noise.
-    #[pyo3(signature = (x, noisy=false))]
+    /// The latent predictive mean and variance of the target (or of `member`) at the rows of
+    /// `x` (n, D; a 1-d x of n entries when D = 1). With `noisy=True` the variance includes the
+    /// noise; `return_std=True` gives the standard deviation instead of the variance, and
+    /// `full_cov=True` the (n, n) covariance (exact models; its diagonal is the variance).
+    #[pyo3(signature = (x, noisy=false, *, return_std=false, full_cov=false, member=None))]
     fn predict<'py>(
         &self,
         py: Python<'py>,
         x: &Bound<'py, PyAny>,
         noisy: bool,
-    ) -> PyResult<MeanVariance<'py>> {
-        let x = matrix("x", &array2(x, "x (n, D)")?)?;
-        let p = py.detach(|| guarded(|| self.model.predict(x.as_ref())))?;
-        let noise = if noisy {
-            self.model.noise_variance()
-        } else {
-            0.0
-        };
-        let variance: Vec<f64> = p.variance.iter().map(|v| v + noise).collect();
-        Ok((p.mean.into_pyarray(py), variance.into_pyarray(py)))
+        return_std: bool,
+        full_cov: bool,
+        member: Option<Bound<'py, PyAny>>,
+    ) -> PyResult<Predicted<'py>> {
+        if return_std && full_cov {
+            return Err(fwpi_error(
+                "return_std and full_cov: ask for the standard deviations or the covariance, \
+                 not both",
+            ));
+        }
+        let x = self.inputs(x)?;
+        let model = self.model_of(py, member)?;
+        let noise = if noisy { model.noise_variance() } else { 0.0 };
+        if full_cov {
+            let (mean, mut cov) = py.detach(|| {
+                guarded(|| {
+                    Ok((
+                        model.predict(x.as_ref())?.mean,
+                        models::covariance(model, x.as_ref())?,
+                    ))
+                })
+            })?;
+            for i in 0..cov.nrows() {
+                cov[(i, i)] += noise;
+            }
+            return Ok((mean.into_pyarray(py), matrix_to_py(py, &cov)?.into_any()));
+        }
+        let p = py.detach(|| guarded(|| model.predict(x.as_ref())))?;
+        let spread: Vec<f64> = p
+            .variance
+            .iter()
+            .map(|v| {
+                if return_std {
+                    (v + noise).sqrt()
+                } else {
+                    v + noise
+                }
+            })
+            .collect();
+        Ok((p.mean.into_pyarray(py), spread.into_pyarray(py).into_any()))
+    }
+
+    /// The hyperparameters as the dict `FleetGP.evaluate` takes, so that
+    /// `FleetGP.evaluate(xs, ys, gp.params, gp.noise_variance, target=gp.target,
+    /// model=gp.model)` is the same model (up to the rounding of α = √κ for fleet, and when
+    /// the fit needed no jitter); None for a sparse fit.
+    #[getter]
+    fn params<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyAny>>> {
+        models::params(&self.model)
+            .map_err(|e| errors::to_py_err(&e))?
+            .map(|value| {
+                let text = serde_json::to_string(&value).map_err(value_error)?;
+                py.import("json")?.call_method1("loads", (text,))
+            })
+            .transpose()
     }
 
     /// corr(G) (M × M) for fleet and icm, None for single and joint.
@@ -457,6 +605,41 @@ impl FleetGp {
         self.target
     }
 
+    /// The number of members of the data.
+    #[getter]
+    fn members(&self) -> usize {
+        self.members
+    }
+
+    /// Writes the model as JSON (its data and kernel; a sparse fit its posterior), whole or
+    /// not at all: the previous file stays intact when the write fails.
+    fn save(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
+        let text = self.json()?;
+        py.detach(|| guarded(|| fwpi::write_atomic(&path, text.as_bytes())))
+    }
+
+    /// Reads a model written by `FleetGP.save` (one factorisation, no fitting: the same
+    /// predictions and log likelihood).
+    #[staticmethod]
+    fn load(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
+        py.detach(|| {
+            guarded(|| {
+                let text =
+                    std::fs::read_to_string(&path).map_err(|source| fwpi::FwpiError::Io {
+                        path: path.clone(),
+                        source,
+                    })?;
+                Self::from_json(&text, Some(&path))
+            })
+        })
+    }
+
+    /// Pickling through the saved form.
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+        let rebuild = py.import("fwpi._fwpi")?.getattr("_fleet_gp_from_json")?;
+        Ok((rebuild, (self.json()?,)))
+    }
+
     fn __repr__(&self) -> String {
         format!(
             "FleetGP(model={:?}, target={}, log_marginal_likelihood={:.6})",
@@ -465,6 +648,12 @@ impl FleetGp {
             self.model.log_marginal_likelihood()
         )
     }
+}
+
+/// A `FleetGP` from its pickled form.
+#[pyfunction]
+fn _fleet_gp_from_json(py: Python<'_>, text: &str) -> PyResult<FleetGp> {
+    py.detach(|| guarded(|| FleetGp::from_json(text, None)))
 }
 
 /// A learned agent: `act(state)` in the units of the data it learned from.
@@ -480,7 +669,7 @@ impl Agent {
         let numpy = py.import("numpy")?;
         let given = numpy
             .call_method1("asarray", (state,))
-            .map_err(|e| PyValueError::new_err(format!("state: not an array of numbers ({e})")))?;
+            .map_err(|e| fwpi_error(format!("state: not an array of numbers ({e})")))?;
         let float32 = given.getattr("dtype")?.eq(numpy.getattr("float32")?)?;
         let ndim: usize = given.getattr("ndim")?.extract()?;
         let actions = match ndim {
@@ -511,7 +700,7 @@ impl Agent {
                     .call_method1("reshape", ((rows.len(), width),))?
             }
             _ => {
-                return Err(PyValueError::new_err(format!(
+                return Err(fwpi_error(format!(
                     "state: expected a state (D,) or a batch of states (n, D), got {ndim} \
                      dimensions"
                 )));
@@ -535,6 +724,32 @@ impl Agent {
     #[staticmethod]
     fn load(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
         py.detach(|| guarded(|| RustAgent::load(&path))).map(Agent)
+    }
+
+    /// stable-baselines3's `predict`: `(action, None)` for an observation (D,), `(actions,
+    /// None)` for a batch (n, D), the actions as `act` gives them. The policy is deterministic
+    /// and has no recurrent state: `state` and `episode_start` are accepted and unused, and
+    /// `deterministic=False` gives the same greedy action (there is no exploration noise to
+    /// sample).
+    #[pyo3(signature = (observation, state=None, episode_start=None, deterministic=true))]
+    fn predict<'py>(
+        &self,
+        py: Python<'py>,
+        observation: &Bound<'py, PyAny>,
+        state: Option<&Bound<'py, PyAny>>,
+        episode_start: Option<&Bound<'py, PyAny>>,
+        deterministic: bool,
+    ) -> PyResult<(Bound<'py, PyAny>, Option<Py<PyAny>>)> {
+        let _ = (state, episode_start, deterministic);
+        Ok((self.act(py, observation)?, None))
+    }
+
+    /// Pickling through the agent file's JSON.
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+        let saved = guarded(|| self.0.to_saved())?;
+        let text = serde_json::to_string(&saved).map_err(value_error)?;
+        let rebuild = py.import("fwpi._fwpi")?.getattr("_agent_from_json")?;
+        Ok((rebuild, (text,)))
     }
 
     /// fleet, single, joint or icm.
@@ -623,15 +838,67 @@ fn spec_json(name: &str, planner: &str) -> PyResult<String> {
     serde_json::to_string(&spec).map_err(value_error)
 }
 
-fn problem(spec: &str) -> PyResult<fwpi::ValidProblem> {
-    let spec: ProblemSpec =
-        serde_json::from_str(spec).map_err(|e| PyValueError::new_err(format!("spec: {e}")))?;
-    guarded(|| spec.check())
+/// A spec from its JSON text, checked. `file` is the spec file the text was read from, None for
+/// a spec given as a dict: an error then names the field by its path
+/// (`learn.policy_iteration.gama`), not a line and column of JSON the user never wrote.
+fn problem(spec: &str, file: Option<&str>) -> PyResult<fwpi::ValidProblem> {
+    let spec = parse_spec(spec, file)?;
+    caught(|| spec.check())?.map_err(|e| errors::check_error(&e, file))
+}
+
+/// [`problem`]'s parse: serde with the path of every field it enters.
+fn parse_spec(text: &str, file: Option<&str>) -> PyResult<ProblemSpec> {
+    let mut de = serde_json::Deserializer::from_str(text);
+    let parsed = serde_path_to_error::deserialize::<_, ProblemSpec>(&mut de);
+    let (field, inner) = match parsed {
+        Ok(spec) => match de.end() {
+            Ok(()) => return Ok(spec),
+            Err(e) => (None, e),
+        },
+        Err(e) => {
+            let path = e.path().to_string();
+            ((path != ".").then_some(path), e.into_inner())
+        }
+    };
+    // serde_json's message ends with " at line L column C": kept for a file, dropped for a dict.
+    let text = inner.to_string();
+    let what = text
+        .strip_suffix(&format!(
+            " at line {} column {}",
+            inner.line(),
+            inner.column()
+        ))
+        .unwrap_or(&text);
+    let known = |n: usize| (n > 0).then_some(n as u64);
+    let (message, at) = match file {
+        Some(file) => (
+            format!(
+                "{file}, line {}, column {}: {}{what}",
+                inner.line(),
+                inner.column(),
+                field.as_ref().map(|f| format!("{f}: ")).unwrap_or_default()
+            ),
+            errors::Position {
+                file: Some(file.to_string()),
+                line: known(inner.line()),
+                column: known(inner.column()),
+            },
+        ),
+        None => (
+            format!(
+                "spec: {}{what}",
+                field.as_ref().map(|f| format!("{f}: ")).unwrap_or_default()
+            ),
+            errors::Position::default(),
+        ),
+    };
+    Err(errors::spec_error(message, field, at))
 }
 
 /// Algorithm 1 on a CSV file in the command line's format, for `target` or (None) every member.
 #[pyfunction]
-#[pyo3(signature = (path, spec, target, target_type="fleet", seed=None, sources="all"))]
+#[pyo3(signature = (path, spec, target, target_type="fleet", seed=None, sources="all", spec_file=None))]
+#[allow(clippy::too_many_arguments)]
 fn learn_csv(
     py: Python<'_>,
     path: PathBuf,
@@ -640,11 +907,12 @@ fn learn_csv(
     target_type: &str,
     seed: Option<Bound<'_, PyAny>>,
     sources: &str,
+    spec_file: Option<&str>,
 ) -> PyResult<Vec<(String, Agent)>> {
     let seed = seed_arg("seed", seed.as_ref())?;
     let target_type = parse::<TargetType>("target_type", target_type)?;
     let sources = parse::<fwpi::Sources>("sources", sources)?;
-    let problem = problem(spec)?;
+    let problem = problem(spec, spec_file)?;
     learn_on(
         py,
         &problem,
@@ -714,8 +982,8 @@ fn learn_on(
 fn warn_all(py: Python<'_>, warnings: &[String]) -> PyResult<()> {
     let category = py.get_type::<pyo3::exceptions::PyUserWarning>();
     for w in warnings {
-        let message = std::ffi::CString::new(w.replace('\0', " "))
-            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let message =
+            std::ffi::CString::new(w.replace('\0', " ")).map_err(|e| fwpi_error(e.to_string()))?;
         PyErr::warn(py, &category, &message, 1)?;
     }
     Ok(())
@@ -724,7 +992,7 @@ fn warn_all(py: Python<'_>, warnings: &[String]) -> PyResult<()> {
 /// Algorithm 1 on arrays, for `target` or (None) every member: per member a name and (states,
 /// actions, next states) in data units.
 #[pyfunction]
-#[pyo3(signature = (names, states, actions, next_states, spec, target, target_type="fleet", seed=None, sources="all"))]
+#[pyo3(signature = (names, states, actions, next_states, spec, target, target_type="fleet", seed=None, sources="all", spec_file=None))]
 #[allow(clippy::too_many_arguments)]
 fn learn_arrays(
     py: Python<'_>,
@@ -737,16 +1005,17 @@ fn learn_arrays(
     target_type: &str,
     seed: Option<Bound<'_, PyAny>>,
     sources: &str,
+    spec_file: Option<&str>,
 ) -> PyResult<Vec<(String, Agent)>> {
     let seed = seed_arg("seed", seed.as_ref())?;
     let target_type = parse::<TargetType>("target_type", target_type)?;
     let sources = parse::<fwpi::Sources>("sources", sources)?;
-    let problem = problem(spec)?;
+    let problem = problem(spec, spec_file)?;
     if states.len() != names.len()
         || actions.len() != names.len()
         || next_states.len() != names.len()
     {
-        return Err(PyValueError::new_err(
+        return Err(fwpi_error(
             "one (states, actions, next_states) triple per member",
         ));
     }
@@ -804,10 +1073,30 @@ fn simulate<'py>(
         .collect()
 }
 
+/// An `Agent` from its pickled form.
+#[pyfunction]
+fn _agent_from_json(py: Python<'_>, text: &str) -> PyResult<Agent> {
+    py.detach(|| {
+        guarded(|| {
+            let saved: fwpi::SavedAgent =
+                serde_json::from_str(text).map_err(|source| fwpi::FwpiError::Json {
+                    path: "Agent".into(),
+                    source,
+                })?;
+            RustAgent::from_saved(saved)
+        })
+    })
+    .map(Agent)
+}
+
 #[pymodule]
 fn _fwpi(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    errors::register(m)?;
     m.add_class::<FleetGp>()?;
     m.add_class::<Agent>()?;
+    m.add_function(wrap_pyfunction!(_fleet_gp_from_json, m)?)?;
+    m.add_function(wrap_pyfunction!(_agent_from_json, m)?)?;
     m.add_function(wrap_pyfunction!(spec_json, m)?)?;
     m.add_function(wrap_pyfunction!(learn_csv, m)?)?;
     m.add_function(wrap_pyfunction!(learn_arrays, m)?)?;

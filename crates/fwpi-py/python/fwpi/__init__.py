@@ -26,14 +26,40 @@ from __future__ import annotations
 
 import json
 import os
-from typing import Mapping, Sequence, Tuple, Union
+from typing import Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
-from ._fwpi import Agent, FleetGP
+from ._fwpi import (
+    Agent,
+    DataError,
+    FileError,
+    FilePermissionError,
+    FleetGP,
+    FwpiError,
+    MissingFileError,
+    SpecError,
+    TooLargeError,
+    __version__,
+)
 from . import _fwpi
 
-__all__ = ["Agent", "FleetGP", "learn", "learn_fleet", "simulate", "spec"]
+__all__ = [
+    "Agent",
+    "DataError",
+    "FileError",
+    "FilePermissionError",
+    "FleetGP",
+    "FwpiError",
+    "MissingFileError",
+    "SpecError",
+    "TooLargeError",
+    "__version__",
+    "learn",
+    "learn_fleet",
+    "simulate",
+    "spec",
+]
 
 
 def spec(name: str, planner: str = "stable") -> dict:
@@ -42,35 +68,38 @@ def spec(name: str, planner: str = "stable") -> dict:
     return json.loads(_fwpi.spec_json(name, planner))
 
 
-def _non_finite(value, path: str):
-    """The path (``spec['state'][0]['low']``) of the first NaN or infinity in ``value``."""
+def _non_finite(value, path: str, field: str):
+    """The path (``spec['state'][0]['low']``) and the field (``state[0].low``) of the first NaN
+    or infinity in ``value``."""
     if isinstance(value, float) and not np.isfinite(value):
-        return path
+        return path, field
     if isinstance(value, Mapping):
-        items = value.items()
+        items = [(key, item, f"{field}.{key}" if field else str(key)) for key, item in value.items()]
     elif isinstance(value, (list, tuple)):
-        items = enumerate(value)
+        items = [(key, item, f"{field}[{key}]") for key, item in enumerate(value)]
     else:
         return None
-    for key, item in items:
-        found = _non_finite(item, f"{path}[{key!r}]")
+    for key, item, name in items:
+        found = _non_finite(item, f"{path}[{key!r}]", name)
         if found is not None:
             return found
     return None
 
 
-def _spec_text(spec_: Union[Mapping, str, os.PathLike]) -> str:
+def _spec_text(spec_: Union[Mapping, str, os.PathLike]) -> Tuple[str, Optional[str]]:
+    """The spec's JSON text, and the file it was read from (None for a dict)."""
     if isinstance(spec_, Mapping):
-        where = _non_finite(spec_, "spec")
+        where = _non_finite(spec_, "spec", "")
         if where is not None:
-            raise ValueError(f"{where} is not a finite number: every number of a spec must be")
+            raise SpecError(f"{where[0]} is not a finite number: every number of a spec must be",
+                            field=where[1])
         try:
-            return json.dumps(spec_, allow_nan=False)
+            return json.dumps(spec_, allow_nan=False), None
         except (TypeError, ValueError) as e:
-            raise ValueError(f"spec: not a JSON spec ({e})") from None
+            raise SpecError(f"spec: not a JSON spec ({e})") from None
     if isinstance(spec_, (str, os.PathLike)):
         with open(spec_, encoding="utf-8") as f:
-            return f.read()
+            return f.read(), os.fspath(spec_)
     raise TypeError("spec must be a dict (as fwpi.spec returns) or the path of a spec file")
 
 
@@ -121,9 +150,10 @@ def learn_fleet(data: Data, spec: Union[Mapping, str, os.PathLike], target_type:
 
 
 def _learn(data: Data, spec, target, target_type: str, seed: int, sources: str = "all") -> list:
-    text = _spec_text(spec)
+    text, spec_file = _spec_text(spec)
     if isinstance(data, (str, os.PathLike)):
-        return _fwpi.learn_csv(os.fspath(data), text, target, target_type, seed, sources)
+        return _fwpi.learn_csv(os.fspath(data), text, target, target_type, seed, sources,
+                               spec_file)
     if not isinstance(data, Mapping):
         raise TypeError("data must map member names to (states, actions, next_states), or be a CSV path")
     names, states, actions, nexts = [], [], [], []
@@ -137,7 +167,7 @@ def _learn(data: Data, spec, target, target_type: str, seed: int, sources: str =
         actions.append(_float_matrix(f"{name}: actions", a))
         nexts.append(_float_matrix(f"{name}: next states", n))
     return _fwpi.learn_arrays(names, states, actions, nexts, text, target, target_type, seed,
-                              sources)
+                              sources, spec_file)
 
 
 def simulate(name: str, samples: Sequence[int] | None = None, seed: int = 0) -> dict:
