@@ -28,7 +28,9 @@ use fwpi::{BenchmarkName, Experiment, ExperimentName, Planner, TargetType, Valid
 use crate::progress::{self, Progress};
 use std::collections::{HashMap, HashSet};
 
-use fwpi::study::{Failure, Invocation, RunKey, RunRecord, RunSpec, StudyWriter, computation_hash};
+use fwpi::study::{
+    Failure, Invocation, RunKey, RunRecord, RunSpec, Shard, StudyWriter, computation_hash,
+};
 use rayon::prelude::*;
 
 /// What to run.
@@ -49,8 +51,8 @@ pub struct Options {
     pub out: PathBuf,
     /// Worker threads.
     pub jobs: usize,
-    /// Run only every N-th run starting at I (0 ≤ I < N, see [`in_shard`]).
-    pub shard: Option<(usize, usize)>,
+    /// Run only every N-th run starting at I (see [`in_shard`]).
+    pub shard: Option<Shard>,
     /// No progress bar or lines.
     pub quiet: bool,
     /// Time between plain progress lines when standard error is not a terminal.
@@ -118,8 +120,8 @@ pub fn select(options: &Options) -> anyhow::Result<Vec<Experiment>> {
     } else {
         let mut chosen: Vec<Experiment> = Vec::new();
         for name in &options.experiments {
-            let base = name.trim_end_matches(Planner::Stable.suffix());
-            let wanted: Vec<String> = if base != name {
+            let (base, planner) = Planner::split_name(name);
+            let wanted: Vec<String> = if planner == Planner::Stable {
                 vec![name.clone()]
             } else {
                 options
@@ -160,16 +162,13 @@ pub fn select(options: &Options) -> anyhow::Result<Vec<Experiment>> {
 /// belongs to `shard` (None: the whole study). Round robin rather than contiguous blocks:
 /// the experiments differ in cost by a factor of a hundred, and dealing the runs out like cards
 /// gives every shard about the same mix, so the shards of an array finish at about the same time.
-pub fn in_shard(index: usize, shard: Option<(usize, usize)>) -> bool {
-    shard.is_none_or(|(i, n)| n > 0 && index % n == i)
+pub fn in_shard(index: usize, shard: Option<Shard>) -> bool {
+    shard.is_none_or(|shard| shard.contains(index))
 }
 
 /// Runs the study; returns the number of runs performed.
 pub fn reproduce(options: &Options) -> anyhow::Result<Invocation> {
     let started = Instant::now();
-    if let Some((i, n)) = options.shard {
-        check_shard(i, n)?;
-    }
     // Every configuration is checked before the first run: a bad one stops the study here.
     let experiments: Vec<ValidExperiment> = select(options)?
         .iter()
@@ -345,7 +344,7 @@ pub fn reproduce(options: &Options) -> anyhow::Result<Invocation> {
         runs_done: to_write + copies.len(),
         runs_failed: failed.into_inner().expect("lock"),
         quick: options.quick,
-        shard: options.shard.map(|(i, n)| format!("{i}/{n}")),
+        shard: options.shard,
     };
     writer.record_invocation(&invocation)?;
     Ok(invocation)
@@ -376,8 +375,8 @@ fn start_message(
 ) -> String {
     let plural = |n: usize, what: &str| format!("{n} {what}{}", if n == 1 { "" } else { "s" });
     let scope = match options.shard {
-        Some((i, n)) => format!(
-            "shard {i}/{n} of a study of {}, {} of them in this shard",
+        Some(shard) => format!(
+            "shard {shard} of a study of {}, {} of them in this shard",
             plural(counts.study, "run"),
             counts.shard
         ),
@@ -412,39 +411,12 @@ fn start_message(
     )
 }
 
-/// 0 ≤ I < N: shards are numbered from 0, as Slurm numbers the tasks of `--array=0-(N−1)`.
-fn check_shard(i: usize, n: usize) -> anyhow::Result<()> {
-    if n == 0 {
-        return Err(anyhow::anyhow!(
-            "--shard {i}/{n}: N (the number of shards) must be at least 1"
-        ));
-    }
-    if i >= n {
-        return Err(anyhow::anyhow!(
-            "--shard {i}/{n}: I must be below N (shards are numbered 0 to {}; a Slurm array \
-             for N shards is --array=0-{})",
-            n - 1,
-            n - 1
-        ));
-    }
-    Ok(())
-}
-
-/// Parses "I/N" with 0 ≤ I < N.
-pub fn parse_shard(s: &str) -> anyhow::Result<(usize, usize)> {
-    let (i, n) = s
-        .split_once('/')
-        .ok_or_else(|| anyhow::anyhow!("--shard {s:?}: expected I/N, e.g. 0/4"))?;
-    let number = |part: &str, what: &str| {
-        part.trim().parse::<usize>().map_err(|_| {
-            anyhow::anyhow!(
-                "--shard {s:?}: {what} {part:?} is not a whole number ≥ 0 (expected I/N)"
-            )
-        })
-    };
-    let (i, n) = (number(i, "I")?, number(n, "N")?);
-    check_shard(i, n)?;
-    Ok((i, n))
+/// Parses `--shard I/N` (0 ≤ I < N, [`Shard`]).
+pub fn parse_shard(s: &str) -> anyhow::Result<Shard> {
+    s.parse::<Shard>().map_err(|e| match e {
+        fwpi::FwpiError::Setting { message, .. } => anyhow::anyhow!("--shard {message}"),
+        other => other.into(),
+    })
 }
 
 #[cfg(test)]
@@ -476,7 +448,7 @@ mod tests {
             let mut owner = vec![None; keys.len()];
             for i in 0..n {
                 for (index, o) in owner.iter_mut().enumerate() {
-                    if in_shard(index, Some((i, n))) {
+                    if in_shard(index, Some(Shard::new(i, n).unwrap())) {
                         assert_eq!(*o, None, "run {index} in shards {o:?} and {i} of {n}");
                         *o = Some(i);
                     }
@@ -495,8 +467,8 @@ mod tests {
 
     #[test]
     fn bad_shards_are_errors() {
-        assert_eq!(parse_shard("1/4").unwrap(), (1, 4));
-        assert_eq!(parse_shard(" 0 / 1 ").unwrap(), (0, 1));
+        assert_eq!(parse_shard("1/4").unwrap(), Shard::new(1, 4).unwrap());
+        assert_eq!(parse_shard(" 0 / 1 ").unwrap(), Shard::new(0, 1).unwrap());
         for (bad, says) in [
             ("3/2", "I must be below N"),
             ("2/2", "I must be below N"),

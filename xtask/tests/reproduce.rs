@@ -364,7 +364,7 @@ fn a_second_process_on_the_same_study_is_refused() {
     assert_eq!(runs_written(&out), 0);
     drop(held);
     // The shards of one study run side by side, and an unsharded invocation waits for them.
-    let shard = fwpi::study::StudyWriter::new(&out, Some((1, 2)))
+    let shard = fwpi::study::StudyWriter::new(&out, Some("1/2".parse().unwrap()))
         .lock()
         .unwrap();
     let (ok, err) = try_reproduce(&out, &["--config", cfg.to_str().unwrap(), "--shard", "0/2"]);

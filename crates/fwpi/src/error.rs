@@ -23,6 +23,15 @@ pub enum FwpiError {
     /// with no underlying error.
     #[error("invalid input: {0}")]
     Invalid(String),
+    /// A setting refused: where it is (the field's path in a spec or configuration, such as
+    /// `learn.policy_iteration.gamma` or `state[1].limit`, or an option's name) and why.
+    #[error("{path}: {message}")]
+    Setting {
+        /// The field.
+        path: String,
+        /// What is wrong with it.
+        message: String,
+    },
     /// Reading or writing a file.
     #[error("{}: {source}", path.display())]
     Io {
@@ -83,6 +92,14 @@ impl FwpiError {
         FwpiError::Io {
             path: path.to_path_buf(),
             source,
+        }
+    }
+
+    /// The setting at `path` is refused for `message`.
+    pub(crate) fn setting(path: impl Into<String>, message: impl Into<String>) -> Self {
+        FwpiError::Setting {
+            path: path.into(),
+            message: message.into(),
         }
     }
 

@@ -179,10 +179,7 @@ impl ExperimentName {
     /// The experiment and planner an experiment's name stands for (`icm-stable` → Icm under the
     /// stable planner); None for a name that is not a built-in experiment's.
     pub fn of(name: &str) -> Option<(ExperimentName, Planner)> {
-        let (base, planner) = match name.strip_suffix(Planner::Stable.suffix()) {
-            Some(base) => (base, Planner::Stable),
-            None => (name, Planner::Paper),
-        };
+        let (base, planner) = Planner::split_name(name);
         base.parse().ok().map(|e| (e, planner))
     }
 }

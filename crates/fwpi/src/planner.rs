@@ -55,6 +55,23 @@ impl Planner {
             Planner::Stable => "-stable",
         }
     }
+
+    /// An experiment's name split into its base and its planner, the suffix stripped once:
+    /// `mountain-car-stable` → (`mountain-car`, stable), `mountain-car` → (`mountain-car`,
+    /// paper). The one place a name's planner is read from it.
+    ///
+    /// ```
+    /// use fwpi::Planner;
+    /// assert_eq!(Planner::split_name("cart-pole-stable"), ("cart-pole", Planner::Stable));
+    /// assert_eq!(Planner::split_name("a-stable-stable"), ("a-stable", Planner::Stable));
+    /// assert_eq!(Planner::split_name("wind-farm"), ("wind-farm", Planner::Paper));
+    /// ```
+    pub fn split_name(name: &str) -> (&str, Planner) {
+        match name.strip_suffix(Planner::Stable.suffix()) {
+            Some(base) => (base, Planner::Stable),
+            None => (name, Planner::Paper),
+        }
+    }
 }
 
 impl std::fmt::Display for Planner {

@@ -776,7 +776,7 @@ pub(super) fn render(
                 i.runs_done,
                 i.runs_failed,
                 if i.quick { "yes" } else { "no" },
-                i.shard.clone().unwrap_or("—".into()),
+                i.shard.map_or("—".into(), |s| s.to_string()),
                 i.experiments.join(", ")
             );
         }

@@ -618,7 +618,7 @@ pub fn evaluate_all_claims(summary: &Summary) -> Vec<Claim> {
                 || summary
                     .experiments
                     .iter()
-                    .any(|e| e.name.ends_with(p.suffix()))
+                    .any(|e| Planner::split_name(&e.name).1 == p)
         })
         .flat_map(|p| evaluate_claims(summary, p))
         .collect()

@@ -71,5 +71,5 @@ pub fn experiment_metric_label(name: &str) -> String {
 
 /// An experiment's name without the planner suffix (`mountain-car-stable` → `mountain-car`).
 pub fn base_name(name: &str) -> &str {
-    name.strip_suffix(Planner::Stable.suffix()).unwrap_or(name)
+    Planner::split_name(name).0
 }

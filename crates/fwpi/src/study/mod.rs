@@ -25,6 +25,7 @@ mod format;
 mod labels;
 pub mod paper;
 mod record;
+mod shard;
 pub mod stats;
 mod store;
 mod summary;
@@ -38,6 +39,7 @@ pub use labels::{
     base_name, dim_name, experiment_metric_label, level_label, member_labels, output_dim_names,
 };
 pub use record::{NUMERICS_VERSION, RunKey, RunRecord, RunSpec, computation_hash, config_hash};
+pub use shard::Shard;
 pub use store::{
     Failure, Invocation, Loaded, Study, StudyLock, StudyWriter, load_records, load_study,
     recorded_runs, run_files, shard_file_name,

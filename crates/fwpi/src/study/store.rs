@@ -14,6 +14,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use super::record::{RunKey, RunRecord, RunSpec};
+use super::shard::Shard;
 use crate::Experiment;
 use crate::error::{FwpiError, Result};
 
@@ -34,8 +35,8 @@ pub struct Invocation {
     pub runs_failed: usize,
     /// Whether it was the quick study.
     pub quick: bool,
-    /// The shard, "I/N".
-    pub shard: Option<String>,
+    /// The shard (written "I/N").
+    pub shard: Option<Shard>,
 }
 
 /// `OUT/study.json`.
@@ -256,9 +257,9 @@ fn read_runs(
 }
 
 /// `STEM.EXT`, or `STEM.shard-I-of-N.EXT` for shard I of N: the files a shard writes are its own.
-pub fn shard_file_name(stem: &str, ext: &str, shard: Option<(usize, usize)>) -> String {
+pub fn shard_file_name(stem: &str, ext: &str, shard: Option<Shard>) -> String {
     match shard {
-        Some((i, n)) => format!("{stem}.shard-{i}-of-{n}.{ext}"),
+        Some(shard) => shard.file_name(stem, ext),
         None => format!("{stem}.{ext}"),
     }
 }
@@ -267,12 +268,12 @@ pub fn shard_file_name(stem: &str, ext: &str, shard: Option<(usize, usize)>) -> 
 #[derive(Debug, Clone)]
 pub struct StudyWriter {
     out: PathBuf,
-    shard: Option<(usize, usize)>,
+    shard: Option<Shard>,
 }
 
 impl StudyWriter {
-    /// Writes into `out`, as shard `shard` (I, N) of the study or as the whole study (None).
-    pub fn new(out: impl Into<PathBuf>, shard: Option<(usize, usize)>) -> Self {
+    /// Writes into `out`, as shard `shard` of the study or as the whole study (None).
+    pub fn new(out: impl Into<PathBuf>, shard: Option<Shard>) -> Self {
         Self {
             out: out.into(),
             shard,
@@ -430,11 +431,11 @@ mod tests {
     fn shard_files_are_the_shards_own() {
         assert_eq!(shard_file_name("runs", "jsonl", None), "runs.jsonl");
         assert_eq!(
-            shard_file_name("runs", "jsonl", Some((2, 5))),
+            shard_file_name("runs", "jsonl", Some(Shard::new(2, 5).unwrap())),
             "runs.shard-2-of-5.jsonl"
         );
         assert_eq!(
-            shard_file_name("study", "json", Some((0, 1))),
+            shard_file_name("study", "json", Some(Shard::new(0, 1).unwrap())),
             "study.shard-0-of-1.json"
         );
     }
