@@ -56,14 +56,14 @@ pub enum FleetError {
         reason: String,
     },
     /// A name (of a solver) that is none of the known ones.
-    #[error("unknown {what} {name:?} ({expected})")]
+    #[error("unknown {what} {name:?} (one of {expected})")]
     UnknownName {
         /// What was named.
         what: &'static str,
         /// The name given.
         name: String,
-        /// The names that exist.
-        expected: &'static str,
+        /// The names that exist, comma-separated.
+        expected: String,
     },
     /// The block solver was asked to handle a coregionalization matrix that couples sources.
     #[error("the arrowhead block solver needs G[s, s'] = 0 between sources; G[{a}, {b}] = {value}")]

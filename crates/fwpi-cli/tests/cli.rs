@@ -151,7 +151,7 @@ fn spec_fit_learn_act_on_the_shipped_csv_reaches_the_goal() {
 #[test]
 fn printed_specs_read_back_and_check() {
     for name in BenchmarkName::ALL {
-        for planner in Planner::ALL {
+        for &planner in Planner::ALL {
             let text = run_ok(fwpi().args(["spec", name.name(), "--planner", planner.name()]));
             let spec: ProblemSpec = serde_json::from_str(&text).unwrap();
             assert_eq!(spec, ProblemSpec::builtin(name, planner).unwrap());

@@ -23,6 +23,17 @@ pub enum FwpiError {
     /// with no underlying error.
     #[error("invalid input: {0}")]
     Invalid(String),
+    /// A name (of a benchmark, experiment, planner, target type or model) that is none of the
+    /// known ones.
+    #[error("unknown {what} {name:?} (one of {expected})")]
+    UnknownName {
+        /// What was named.
+        what: &'static str,
+        /// The name given.
+        name: String,
+        /// The names that exist, comma-separated.
+        expected: String,
+    },
     /// A setting refused: where it is (the field's path in a spec or configuration, such as
     /// `learn.policy_iteration.gamma` or `state[1].limit`, or an option's name) and why.
     #[error("{path}: {message}")]
@@ -92,6 +103,15 @@ impl FwpiError {
         FwpiError::Io {
             path: path.to_path_buf(),
             source,
+        }
+    }
+
+    /// `name` is not one of `expected`, the names of a `what`.
+    pub(crate) fn unknown_name(what: &'static str, name: &str, expected: &[&str]) -> Self {
+        FwpiError::UnknownName {
+            what,
+            name: name.to_string(),
+            expected: expected.join(", "),
         }
     }
 

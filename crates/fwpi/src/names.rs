@@ -90,7 +90,7 @@ impl FromStr for BenchmarkName {
             .into_iter()
             .find(|b| b.name() == s)
             .ok_or_else(|| {
-                unknown(
+                FwpiError::unknown_name(
                     "benchmark",
                     s,
                     &[
@@ -117,8 +117,29 @@ impl<'de> Deserialize<'de> for BenchmarkName {
     }
 }
 
-/// One of the paper's experiments (and fwpi's diagnostics), whatever the planner.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+/// One of the paper's experiments (and fwpi's diagnostics), whatever the planner. Its
+/// kebab-case name (`cart-pole-no-termination`) is what [`Display`](fmt::Display) writes and
+/// `FromStr` reads.
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Hash,
+    PartialOrd,
+    Ord,
+    strum::Display,
+    strum::EnumString,
+    strum::IntoStaticStr,
+    strum::VariantArray,
+    strum::VariantNames,
+)]
+#[strum(
+    serialize_all = "kebab-case",
+    parse_err_ty = FwpiError,
+    parse_err_fn = unknown_experiment
+)]
 pub enum ExperimentName {
     /// Mountain car, joint / single / fleet.
     MountainCar,
@@ -143,31 +164,11 @@ pub enum ExperimentName {
 impl ExperimentName {
     /// Every experiment, in the study's order (the optional ones, outside the default study,
     /// last).
-    pub const ALL: [ExperimentName; 9] = [
-        ExperimentName::MountainCar,
-        ExperimentName::CartPole,
-        ExperimentName::CartPoleNoTermination,
-        ExperimentName::WindFarm,
-        ExperimentName::Sensitivity,
-        ExperimentName::Icm,
-        ExperimentName::Oracle,
-        ExperimentName::SampleEfficiency,
-        ExperimentName::WindFarmRows,
-    ];
+    pub const ALL: &'static [ExperimentName] = <ExperimentName as strum::VariantArray>::VARIANTS;
 
     /// The kebab-case name under the paper's planner (`mountain-car`).
     pub fn name(self) -> &'static str {
-        match self {
-            ExperimentName::MountainCar => "mountain-car",
-            ExperimentName::CartPole => "cart-pole",
-            ExperimentName::CartPoleNoTermination => "cart-pole-no-termination",
-            ExperimentName::WindFarm => "wind-farm",
-            ExperimentName::Sensitivity => "sensitivity",
-            ExperimentName::Icm => "icm",
-            ExperimentName::Oracle => "oracle",
-            ExperimentName::SampleEfficiency => "sample-efficiency",
-            ExperimentName::WindFarmRows => "wind-farm-rows",
-        }
+        self.into()
     }
 
     /// The name of the experiment under `planner`: the stable planner's variant carries the
@@ -184,28 +185,12 @@ impl ExperimentName {
     }
 }
 
-impl fmt::Display for ExperimentName {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl FromStr for ExperimentName {
-    type Err = FwpiError;
-
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        Self::ALL
-            .into_iter()
-            .find(|e| e.name() == s)
-            .ok_or_else(|| unknown("experiment", s, Self::ALL.map(Self::name).as_slice()))
-    }
-}
-
-fn unknown(what: &str, name: &str, names: &[&str]) -> FwpiError {
-    FwpiError::Invalid(format!(
-        "unknown {what} {name:?} (one of {})",
-        names.join(", ")
-    ))
+fn unknown_experiment(name: &str) -> FwpiError {
+    FwpiError::unknown_name(
+        "experiment",
+        name,
+        <ExperimentName as strum::VariantNames>::VARIANTS,
+    )
 }
 
 #[cfg(test)]
@@ -218,9 +203,9 @@ mod tests {
             assert_eq!(b.name().parse::<BenchmarkName>().unwrap(), b);
             assert_eq!(serde_json::to_string(&b).unwrap(), format!("\"{b}\""));
         }
-        for e in ExperimentName::ALL {
+        for &e in ExperimentName::ALL {
             assert_eq!(e.name().parse::<ExperimentName>().unwrap(), e);
-            for p in Planner::ALL {
+            for &p in Planner::ALL {
                 assert_eq!(ExperimentName::of(&e.under(p)), Some((e, p)));
             }
         }

@@ -10,7 +10,7 @@ use gprl::{
 use serde::{Deserialize, Serialize};
 
 use crate::agent::GoalInPlanning;
-use crate::error::{FwpiError, Result};
+use crate::error::FwpiError;
 use crate::row_length::RowLength;
 use crate::support::SupportSpec;
 
@@ -23,9 +23,29 @@ use crate::support::SupportSpec;
 /// sharp fits it often prefers have large negative lobes in P = W K_inv, γP stops being a
 /// contraction, and the closed-form evaluation returns negative or exploding values.
 #[derive(
-    Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Default, Serialize, Deserialize,
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Hash,
+    PartialOrd,
+    Ord,
+    Default,
+    Serialize,
+    Deserialize,
+    strum::Display,
+    strum::EnumString,
+    strum::IntoStaticStr,
+    strum::VariantArray,
+    strum::VariantNames,
 )]
 #[serde(rename_all = "lowercase")]
+#[strum(
+    serialize_all = "lowercase",
+    parse_err_ty = FwpiError,
+    parse_err_fn = unknown_planner
+)]
 pub enum Planner {
     /// GP policy iteration as the paper has it (centred LHS support, evidence refits of the
     /// value GP at every iteration, the absolute convergence test).
@@ -38,14 +58,12 @@ pub enum Planner {
 
 impl Planner {
     /// Both planners, paper first.
-    pub const ALL: [Planner; 2] = [Planner::Paper, Planner::Stable];
+    pub const ALL: &'static [Planner] = <Planner as strum::VariantArray>::VARIANTS;
 
-    /// The lowercase name used in files and reports.
+    /// The lowercase name used in files and reports (what [`Display`](std::fmt::Display)
+    /// writes and `FromStr` reads).
     pub fn name(&self) -> &'static str {
-        match self {
-            Planner::Paper => "paper",
-            Planner::Stable => "stable",
-        }
+        self.into()
     }
 
     /// The suffix of an experiment's name under this planner ("" or "-stable").
@@ -74,20 +92,8 @@ impl Planner {
     }
 }
 
-impl std::fmt::Display for Planner {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl std::str::FromStr for Planner {
-    type Err = FwpiError;
-    fn from_str(s: &str) -> Result<Self> {
-        Planner::ALL
-            .into_iter()
-            .find(|p| p.name() == s)
-            .ok_or_else(|| FwpiError::Invalid(format!("unknown planner {s:?} (paper, stable)")))
-    }
+fn unknown_planner(name: &str) -> FwpiError {
+    FwpiError::unknown_name("planner", name, <Planner as strum::VariantNames>::VARIANTS)
 }
 
 /// What the stable planner sets for one benchmark.

@@ -9,7 +9,7 @@ use fwpi::{
 
 #[test]
 fn planners_have_names_suffixes_and_parse_back() {
-    for p in Planner::ALL {
+    for &p in Planner::ALL {
         assert_eq!(p.name().parse::<Planner>().unwrap(), p);
         assert_eq!(p.to_string(), p.name());
     }

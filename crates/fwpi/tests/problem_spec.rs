@@ -23,7 +23,7 @@ fn a_spec_through_json_learns_the_benchmarks_agent() {
     // actions) would make this test slow.
     let short = |b: &BenchmarkName| !matches!(b, BenchmarkName::YawRow(n) if n.turbines() > 4);
     for name in BenchmarkName::ALL.into_iter().filter(short) {
-        for planner in Planner::ALL {
+        for &planner in Planner::ALL {
             let paper = Benchmark::paper(name);
             let benchmark = match planner {
                 Planner::Paper => paper,

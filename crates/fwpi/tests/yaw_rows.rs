@@ -88,7 +88,7 @@ fn the_metric_is_the_fraction_of_the_target_rows_optimal_gain() {
 #[test]
 fn specs_round_trip_and_speak_watts_and_degrees() {
     for n in [2, 3, 5] {
-        for planner in Planner::ALL {
+        for &planner in Planner::ALL {
             let spec = ProblemSpec::builtin(BenchmarkName::YawRow(length(n)), planner).unwrap();
             let text = serde_json::to_string_pretty(&spec).unwrap();
             let back: ProblemSpec = serde_json::from_str(&text).unwrap();

@@ -92,7 +92,8 @@ pub fn write_figures(
     // The planners with runs of experiment `base`, and their experiments.
     let under_planners = |base: ExperimentName| -> Vec<(Planner, &ExperimentSummary)> {
         Planner::ALL
-            .into_iter()
+            .iter()
+            .copied()
             .filter_map(|p| summary.experiment(&base.under(p)).map(|e| (p, e)))
             .collect()
     };

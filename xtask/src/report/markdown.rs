@@ -528,7 +528,8 @@ pub(super) fn render(
     );
     for (t, paper) in PAPER_VALUE_VARIANCE {
         let cells: Vec<String> = Planner::ALL
-            .into_iter()
+            .iter()
+            .copied()
             .flat_map(|p| {
                 let s = summary.flat_target(&ExperimentName::MountainCar.under(p), t);
                 [
@@ -570,7 +571,7 @@ pub(super) fn render(
         100.0 * CLEAR_SUCCESS,
         100.0 * CLEAR_MEDIAN
     );
-    for planner in Planner::ALL {
+    for &planner in Planner::ALL {
         let of: Vec<&Claim> = claims.iter().filter(|c| c.planner == planner).collect();
         if of.is_empty() {
             continue;

@@ -57,10 +57,30 @@ mod predict;
 
 pub use member_matrices::{Arrowhead, BlockSums, CoregMatrix};
 
-/// Which factorisation to use. Written lowercase (`"dense"`, `"block"`); files written before
-/// numerics version 4 spelled them `"Dense"` and `"Block"`, which still read.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+/// Which factorisation to use. Written lowercase (`"dense"`, `"block"`) in files, on the
+/// command line and in Python; files written before numerics version 4 spelled them `"Dense"`
+/// and `"Block"`, which still read.
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Default,
+    Serialize,
+    Deserialize,
+    strum::Display,
+    strum::EnumString,
+    strum::IntoStaticStr,
+    strum::VariantArray,
+    strum::VariantNames,
+)]
 #[serde(rename_all = "lowercase")]
+#[strum(
+    serialize_all = "lowercase",
+    parse_err_ty = FleetError,
+    parse_err_fn = unknown_solver
+)]
 pub enum SolverKind {
     /// One Cholesky factorisation of the whole matrix (any G).
     #[serde(alias = "Dense")]
@@ -73,34 +93,19 @@ pub enum SolverKind {
 
 impl SolverKind {
     /// Both solvers.
-    pub const ALL: [SolverKind; 2] = [SolverKind::Dense, SolverKind::Block];
+    pub const ALL: &'static [SolverKind] = <SolverKind as strum::VariantArray>::VARIANTS;
 
-    /// The lowercase name used in files, on the command line and in Python.
+    /// The lowercase name (what [`Display`](std::fmt::Display) writes and `FromStr` reads).
     pub fn name(&self) -> &'static str {
-        match self {
-            SolverKind::Dense => "dense",
-            SolverKind::Block => "block",
-        }
+        self.into()
     }
 }
 
-impl std::fmt::Display for SolverKind {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl std::str::FromStr for SolverKind {
-    type Err = FleetError;
-    fn from_str(s: &str) -> Result<Self> {
-        SolverKind::ALL
-            .into_iter()
-            .find(|k| k.name() == s)
-            .ok_or_else(|| FleetError::UnknownName {
-                what: "solver",
-                name: s.to_string(),
-                expected: "dense, block",
-            })
+fn unknown_solver(name: &str) -> FleetError {
+    FleetError::UnknownName {
+        what: "solver",
+        name: name.to_string(),
+        expected: <SolverKind as strum::VariantNames>::VARIANTS.join(", "),
     }
 }
 
@@ -438,7 +443,7 @@ mod tests {
 
     #[test]
     fn solver_names_are_lowercase_and_old_files_still_read() {
-        for kind in SolverKind::ALL {
+        for &kind in SolverKind::ALL {
             let json = serde_json::to_string(&kind).unwrap();
             assert_eq!(json, format!("\"{}\"", kind.name()));
             assert_eq!(kind.name().parse::<SolverKind>().unwrap(), kind);
@@ -447,7 +452,7 @@ mod tests {
         let old: Vec<SolverKind> = serde_json::from_str(r#"["Block", "Dense"]"#).unwrap();
         assert_eq!(old, [SolverKind::Block, SolverKind::Dense]);
         let err = "Block".parse::<SolverKind>().unwrap_err().to_string();
-        assert_eq!(err, r#"unknown solver "Block" (dense, block)"#);
+        assert_eq!(err, r#"unknown solver "Block" (one of dense, block)"#);
     }
 
     #[test]

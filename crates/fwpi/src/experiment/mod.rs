@@ -314,10 +314,8 @@ impl Experiment {
             .find(|e| e.name == name)
             .ok_or_else(|| {
                 let names: Vec<String> = Self::catalogue().into_iter().map(|e| e.name).collect();
-                FwpiError::Invalid(format!(
-                    "unknown experiment {name:?} (one of {})",
-                    names.join(", ")
-                ))
+                let names: Vec<&str> = names.iter().map(String::as_str).collect();
+                FwpiError::unknown_name("experiment", name, &names)
             })
     }
 

@@ -306,7 +306,7 @@ mod tests {
     #[test]
     fn builtin_specs_give_the_benchmarks_numbers_back_exactly() {
         for name in BenchmarkName::ALL {
-            for planner in Planner::ALL {
+            for &planner in Planner::ALL {
                 let benchmark = match planner {
                     Planner::Paper => Benchmark::paper(name),
                     Planner::Stable => Benchmark::paper(name).stable(),

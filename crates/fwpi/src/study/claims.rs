@@ -612,7 +612,8 @@ pub fn evaluate_claims(summary: &Summary, planner: Planner) -> Vec<Claim> {
 /// planner's always).
 pub fn evaluate_all_claims(summary: &Summary) -> Vec<Claim> {
     Planner::ALL
-        .into_iter()
+        .iter()
+        .copied()
         .filter(|&p| {
             p == Planner::Paper
                 || summary
