@@ -21,7 +21,7 @@ if [ ! -x "$venv/bin/python" ]; then
 fi
 venv="$(cd "$venv" && pwd)"
 "$venv/bin/python" -m pip install --quiet --upgrade pip
-"$venv/bin/python" -m pip install --quiet numpy gymnasium "floris>=4.7,<5" pytest hypothesis
+"$venv/bin/python" -m pip install --quiet numpy gymnasium "floris>=4.7,<5" pytest hypothesis mypy
 
 PYO3_PYTHON="$venv/bin/python" PYO3_BUILD_EXTENSION_MODULE=1 \
     cargo build --quiet --workspace --lib --bins --tests
@@ -30,6 +30,13 @@ PYO3_PYTHON="$venv/bin/python" PYO3_BUILD_EXTENSION_MODULE=1 \
 package="$PWD/crates/fwpi-py/python"
 rm -f "$package"/fwpi/_fwpi.*.so
 cp target/debug/lib_fwpi.so "$package/fwpi/_fwpi.abi3.so"
+
+# The stub of the extension (python/fwpi/_fwpi.pyi): stubtest compares every class, function,
+# signature and default with the built extension, and mypy --strict checks a typed use of the
+# package against it (tests/typed_example.py; pytest runs it too). About 10 s.
+(cd "$package" && "$venv/bin/python" -m mypy.stubtest fwpi._fwpi)
+MYPYPATH="$package" "$venv/bin/python" -m mypy --strict --follow-imports=silent \
+    --cache-dir "$PWD/target/mypy-cache" crates/fwpi-py/tests/typed_example.py
 
 PYTHONPATH="$package${PYTHONPATH:+:$PYTHONPATH}" \
     FWPI_BIN="$PWD/target/debug/fwpi" XTASK_BIN="$PWD/target/debug/xtask" \

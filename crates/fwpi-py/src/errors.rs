@@ -220,7 +220,7 @@ fn strerror(source: &std::io::Error) -> String {
     }
 }
 
-/// The one mapping of fwpi's errors to Python exceptions: I/O errors to [`FileError`]s (a
+/// The one mapping of fwpi's errors to Python exceptions: I/O errors to `FileError`s (a
 /// missing file a `MissingFileError`, a `FileNotFoundError`), a bad entry of a data file to
 /// `DataError` with its file, line and column, a file of JSON that is not what was written to a
 /// `DataError` with its line and column, a refused size or a failed allocation to
@@ -299,7 +299,11 @@ pub fn check_error(error: &FwpiError, file: Option<&str>) -> PyErr {
         ..Position::default()
     };
     match error {
-        FwpiError::Invalid(_) => spec_error(fwpi::error_chain(error), None, at),
-        other => to_py_err(other),
+        FwpiError::Io { .. }
+        | FwpiError::Json { .. }
+        | FwpiError::Data { .. }
+        | FwpiError::TooLarge { .. } => to_py_err(error),
+        other if allocation_failure(other).is_some() => to_py_err(other),
+        other => spec_error(fwpi::error_chain(other), None, at),
     }
 }

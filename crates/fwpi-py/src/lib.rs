@@ -3,7 +3,7 @@
 //!
 //! Every function converts its arguments once (float64 arrays of checked shapes, integers in
 //! range, each error naming its argument), releases the GIL for the numerical work, and turns
-//! every error of the Rust crates into one of the exception classes of [`errors`] (all of them
+//! every error of the Rust crates into one of the exception classes of `errors` (all of them
 //! `ValueError`s, rooted at `fwpi.FwpiError`; I/O errors also `OSError`s, refused sizes also
 //! `MemoryError`s) with the message. Sizes are checked by the library before anything is
 //! allocated; as a last resort a panic in the work is caught here and raised as a
@@ -398,7 +398,8 @@ impl FleetGp {
             && !(v.is_finite() && v >= 0.0)
         {
             return Err(fwpi_error(format!(
-                "noise: {v}: a noise variance must be finite and ≥ 0 (or None to learn it)"
+                "noise_variance: {v}: a noise variance must be finite and ≥ 0 (or None to \
+                 learn it)"
             )));
         }
         let kind = regression_model(model)?;

@@ -43,7 +43,7 @@ def test_fit_gives_the_rust_fit(xtask_bin, gpy_fixture, tmp_path, model):
     doc = dict(gpy_fixture["fit"]["input"], model=model, restarts=2, seed=3)
     xs, ys = members(doc)
     gp = fwpi.FleetGP.fit(xs, ys, target=doc["target"], model=model,
-                          noise=doc["noise_variance"], restarts=2, seed=3)
+                          noise_variance=doc["noise_variance"], restarts=2, seed=3)
     want = rust(xtask_bin, "fit", doc, tmp_path)
     assert close(gp.log_marginal_likelihood, want["log_marginal_likelihood"], 1e-10)
     assert close(gp.lengthscales, want["params"]["lengthscales"], 1e-10)
@@ -55,7 +55,7 @@ def test_fit_gives_the_rust_fit(xtask_bin, gpy_fixture, tmp_path, model):
 def test_fit_reaches_gpys_best_likelihood(gpy_fixture):
     doc = gpy_fixture["fit"]["input"]
     xs, ys = members(doc)
-    gp = fwpi.FleetGP.fit(xs, ys, target=doc["target"], noise=doc["noise_variance"], restarts=5)
+    gp = fwpi.FleetGP.fit(xs, ys, target=doc["target"], noise_variance=doc["noise_variance"], restarts=5)
     best = gpy_fixture["fit"]["gpy_best_log_marginal_likelihood"]
     assert gp.log_marginal_likelihood >= best - 1e-6 * abs(best)
     g = gp.coregionalization
@@ -70,7 +70,7 @@ def test_fit_learns_the_noise_when_none_is_given():
     ys = [np.sin(x[:, 0]) + 0.1 * rng.standard_normal(len(x)) for x in xs]
     gp = fwpi.FleetGP.fit(xs, ys, restarts=2)
     assert 0.01 / 3 < gp.noise_variance < 0.01 * 3
-    held = fwpi.FleetGP.fit(xs, ys, noise=1e-6, restarts=2)
+    held = fwpi.FleetGP.fit(xs, ys, noise_variance=1e-6, restarts=2)
     assert held.noise_variance == 1e-6
     assert gp.log_marginal_likelihood >= held.log_marginal_likelihood
 
@@ -102,10 +102,10 @@ def test_sparse_fits_predict_like_the_exact_fit_and_say_so():
     rng = np.random.default_rng(4)
     xs = [rng.uniform(0, 5, (n, 1)) for n in (8, 150, 150)]
     ys = [np.sin(xs[0][:, 0]), 1.1 * np.sin(xs[1][:, 0]), np.cos(xs[2][:, 0])]
-    exact = fwpi.FleetGP.fit(xs, ys, model="fleet", noise=1e-4, seed=0)
+    exact = fwpi.FleetGP.fit(xs, ys, model="fleet", noise_variance=1e-4, seed=0)
     x = np.linspace(0.2, 4.8, 25)[:, None]
     for method in ("vfe", "fitc"):
-        sparse = fwpi.FleetGP.fit(xs, ys, model="fleet", noise=1e-4, seed=0, inducing=30,
+        sparse = fwpi.FleetGP.fit(xs, ys, model="fleet", noise_variance=1e-4, seed=0, inducing=30,
                                   sparse_method=method)
         assert sparse.inducing == 30 and exact.inducing is None
         mean, variance = sparse.predict(x)
@@ -116,7 +116,7 @@ def test_sparse_fits_predict_like_the_exact_fit_and_say_so():
         assert sparse.correlation[0, 1] > 0.9, sparse.correlation
     single = fwpi.FleetGP.fit(xs, ys, model="single", inducing=5, seed=0)
     assert single.inducing == 5 and single.correlation is None
-    icm = fwpi.FleetGP.fit(xs, ys, model="icm", inducing=10, noise=1e-4, seed=0)
+    icm = fwpi.FleetGP.fit(xs, ys, model="icm", inducing=10, noise_variance=1e-4, seed=0)
     assert icm.inducing == 10 and icm.correlation.shape == (3, 3)
     with pytest.raises(ValueError, match="^inducing"):
         fwpi.FleetGP.fit(xs, ys, inducing=0)
