@@ -223,7 +223,8 @@ fn strerror(source: &std::io::Error) -> String {
 /// The one mapping of fwpi's errors to Python exceptions: I/O errors to `FileError`s (a
 /// missing file a `MissingFileError`, a `FileNotFoundError`), a bad entry of a data file to
 /// `DataError` with its file, line and column, a file of JSON that is not what was written to a
-/// `DataError` with its line and column, a refused size or a failed allocation to
+/// `DataError` with its line and column, a refused setting to a `SpecError` with the setting's
+/// path, a refused size or a failed allocation to
 /// `TooLargeError` (a `MemoryError`), everything else to `FwpiError`. The message is always
 /// [`fwpi::error_chain`]'s.
 pub fn to_py_err(error: &FwpiError) -> PyErr {
@@ -255,6 +256,9 @@ pub fn to_py_err(error: &FwpiError) -> PyErr {
                 ("column", column.clone().and_then(|c| some(py, c))),
             ];
             raise(py, "DataError", message, &kwargs)
+        }
+        FwpiError::Setting { path, .. } => {
+            spec_error(message, Some(path.clone()), Position::default())
         }
         FwpiError::TooLarge { bytes, .. } => {
             raise(py, "TooLargeError", message, &[("bytes", some(py, *bytes))])
@@ -304,6 +308,9 @@ pub fn check_error(error: &FwpiError, file: Option<&str>) -> PyErr {
         | FwpiError::Data { .. }
         | FwpiError::TooLarge { .. } => to_py_err(error),
         other if allocation_failure(other).is_some() => to_py_err(other),
+        FwpiError::Setting { path, .. } => {
+            spec_error(fwpi::error_chain(error), Some(path.clone()), at)
+        }
         other => spec_error(fwpi::error_chain(other), None, at),
     }
 }
