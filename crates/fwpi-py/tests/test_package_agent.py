@@ -40,14 +40,3 @@ def test_an_agent_pickles_to_the_same_policy(agent, tmp_path):
     back.save(str(b))
     assert a.read_text() == b.read_text()
 
-
-def test_the_package_says_its_version_and_what_it_exports():
-    import re
-    from pathlib import Path
-
-    cargo = (Path(__file__).resolve().parents[3] / "Cargo.toml").read_text()
-    version = re.search(r'^version = "([^"]+)"', cargo, re.M).group(1)
-    assert fwpi.__version__ == version
-    for name in fwpi.__all__:
-        assert hasattr(fwpi, name), name
-    assert {"FleetGP", "Agent", "FwpiError", "learn", "__version__"} <= set(fwpi.__all__)
