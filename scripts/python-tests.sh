@@ -34,7 +34,8 @@ cp target/debug/lib_fwpi.so "$package/fwpi/_fwpi.abi3.so"
 # The stub of the extension (python/fwpi/_fwpi.pyi): stubtest compares every class, function,
 # signature and default with the built extension, and mypy --strict checks a typed use of the
 # package against it (tests/typed_example.py; pytest runs it too). About 10 s.
-(cd "$package" && "$venv/bin/python" -m mypy.stubtest fwpi._fwpi)
+# mypy's caches go under target/ (stubtest writes .mypy_cache in its working directory).
+(cd target && MYPYPATH="$package" PYTHONPATH="$package" "$venv/bin/python" -m mypy.stubtest fwpi._fwpi)
 MYPYPATH="$package" "$venv/bin/python" -m mypy --strict --follow-imports=silent \
     --cache-dir "$PWD/target/mypy-cache" crates/fwpi-py/tests/typed_example.py
 

@@ -1,6 +1,7 @@
 """FleetGP as a model object: its params round-trip through evaluate, it predicts any member,
 standard deviations and full covariances, takes a 1-d x when D = 1, saves, loads and pickles."""
 
+import copy
 import pickle
 
 import numpy as np
@@ -172,6 +173,7 @@ def test_a_model_saves_loads_and_pickles_to_the_same_numbers(model, inducing, tm
     gp = fwpi.FleetGP.fit(xs, ys, target=1, model=model, inducing=inducing, seed=0)
     x = np.linspace(0, 5, 11)[:, None]
     same_model(gp, pickle.loads(pickle.dumps(gp)), x)
+    same_model(gp, copy.deepcopy(gp), x)
     path = tmp_path / "gp.json"
     gp.save(str(path))
     same_model(gp, fwpi.FleetGP.load(str(path)), x)
