@@ -1,11 +1,10 @@
 //! `fwpi simulate`: a built-in fleet's transitions in the CSV format of `fit` and `learn`.
 
-use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::Path;
 
 use anyhow::Result;
-use fwpi::{BenchmarkName, Planner, ProblemSpec, needed_columns, simulate_fleet};
+use fwpi::{BenchmarkName, FleetTransitions, Planner, ProblemSpec, simulate_fleet};
 
 use crate::common::write_file;
 
@@ -21,23 +20,13 @@ pub fn run(
     }
     let members = simulate_fleet(name, samples, seed)?;
     let problem = ProblemSpec::builtin(name, Planner::Stable)?.check()?;
-    let mut text = format!("member,{}", needed_columns(&problem).join(","));
-    text.push('\n');
-    for (member, states, actions, next_states) in &members {
-        for ((s, a), n) in states.iter().zip(actions).zip(next_states) {
-            text.push_str(member);
-            for v in s.iter().chain(a).chain(n) {
-                // Rust prints the shortest decimal that reads back as the same number.
-                write!(text, ",{v}")?;
-            }
-            text.push('\n');
-        }
-    }
+    let mut csv = Vec::new();
+    FleetTransitions::write_csv(&members, &problem, &mut csv)?;
     match out {
-        Some(path) => write_file(path, &text),
+        Some(path) => write_file(path, std::str::from_utf8(&csv)?),
         None => {
             // A closed pipe (`fwpi simulate … | head`) is an error `main` ends on quietly.
-            std::io::stdout().lock().write_all(text.as_bytes())?;
+            std::io::stdout().lock().write_all(&csv)?;
             Ok(())
         }
     }

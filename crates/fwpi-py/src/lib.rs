@@ -19,7 +19,7 @@ use std::path::PathBuf;
 use fwpi::fleet_coreg::{FleetData, SolverKind};
 use fwpi::gp_core::faer::Mat;
 use fwpi::{
-    Agent as RustAgent, BenchmarkName, DimModel, FleetTransitions, MemberRows, Planner,
+    Agent as RustAgent, BenchmarkName, DimModel, FleetTransitions, MemberData, Planner,
     ProblemSpec, RegressionParams, TargetType, fit_regression, learn_from_data, regression_at,
 };
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
@@ -1020,13 +1020,14 @@ fn learn_arrays(
             "one (states, actions, next_states) triple per member",
         ));
     }
-    let mut columns = Vec::with_capacity(names.len());
+    let mut members = Vec::with_capacity(names.len());
     for (k, name) in names.iter().enumerate() {
-        columns.push((
-            rows(&format!("{name}: states"), &states[k])?,
-            rows(&format!("{name}: actions"), &actions[k])?,
-            rows(&format!("{name}: next states"), &next_states[k])?,
-        ));
+        members.push(MemberData {
+            name: name.clone(),
+            states: rows(&format!("{name}: states"), &states[k])?,
+            actions: rows(&format!("{name}: actions"), &actions[k])?,
+            next_states: rows(&format!("{name}: next states"), &next_states[k])?,
+        });
     }
     learn_on(
         py,
@@ -1035,7 +1036,7 @@ fn learn_arrays(
         target_type,
         sources,
         seed,
-        |problem| FleetTransitions::from_rows("data", &MemberRows::zip(&names, &columns), problem),
+        |problem| FleetTransitions::from_rows("data", &members, problem),
     )
 }
 
@@ -1063,12 +1064,12 @@ fn simulate<'py>(
     let fleet = py.detach(|| guarded(|| fwpi::simulate_fleet(name, samples, seed)))?;
     fleet
         .into_iter()
-        .map(|(member, s, a, n)| {
+        .map(|m| {
             Ok((
-                member,
-                PyArray2::from_vec2(py, &s).map_err(value_error)?,
-                PyArray2::from_vec2(py, &a).map_err(value_error)?,
-                PyArray2::from_vec2(py, &n).map_err(value_error)?,
+                m.name,
+                PyArray2::from_vec2(py, &m.states).map_err(value_error)?,
+                PyArray2::from_vec2(py, &m.actions).map_err(value_error)?,
+                PyArray2::from_vec2(py, &m.next_states).map_err(value_error)?,
             ))
         })
         .collect()

@@ -74,9 +74,9 @@ pub use planner::{Planner, ROW_FIT_RESTARTS, StablePlanner, TransitionFits, WAKE
 pub use problem::{
     ActionDimSpec, ActionSearchSpec, ActionSpec, DerivationRule, DerivedSettings, DimBound,
     DimUnits, FleetTransitions, LimitSpec, MAX_DERIVED_GRID, MAX_DERIVED_GRID_SUPPORT,
-    MAX_DERIVED_HOLD, MIN_GRID_POINTS, MemberColumns, MemberRows, ProblemSpec, Region, RewardTerm,
-    SimulatedMember, StateDimSpec, TerminalRegion, TerminationSpec, Units, ValidProblem,
-    member_name, needed_columns, simulate_fleet,
+    MAX_DERIVED_HOLD, MIN_GRID_POINTS, MemberData, ProblemSpec, Region, RewardTerm, StateDimSpec,
+    TerminalRegion, TerminationSpec, Units, ValidProblem, member_name, needed_columns,
+    simulate_fleet,
 };
 pub use regression::{
     FleetParams, IcmParams, PlainParams, RegressionParams, fit_regression, fit_regression_sparse,

@@ -4,7 +4,7 @@
 
 use fwpi::envs::{Env, MountainCar};
 use fwpi::{
-    BenchmarkName, FleetTransitions, LimitSpec, MemberRows, Planner, ProblemSpec, TargetType,
+    BenchmarkName, FleetTransitions, LimitSpec, MemberData, Planner, ProblemSpec, TargetType,
     learn_from_data,
 };
 use gp_core::faer::Mat;
@@ -46,11 +46,11 @@ fn track_data(spec: &ProblemSpec, n: usize, seed: u64) -> FleetTransitions {
         nexts.push(vec![next[0], 0.07 * next[1]]);
     }
     let problem = spec.check().unwrap();
-    let rows = [MemberRows {
-        name: "target",
-        states: &states,
-        actions: &actions,
-        next_states: &nexts,
+    let rows = [MemberData {
+        name: "target".into(),
+        states,
+        actions,
+        next_states: nexts,
     }];
     FleetTransitions::from_rows("track", &rows, &problem).unwrap()
 }

@@ -5,7 +5,7 @@
 use std::f64::consts::PI;
 
 use fwpi::{
-    BenchmarkName, FleetTransitions, MemberRows, Planner, ProblemSpec, RewardTerm, SupportSpec,
+    BenchmarkName, FleetTransitions, MemberData, Planner, ProblemSpec, RewardTerm, SupportSpec,
     TargetType, TerminationSpec, learn_from_data,
 };
 use gprl::SupportDesign;
@@ -74,11 +74,11 @@ fn pendulum_data(n: usize, seed: u64, wrapped: bool) -> Rows {
 
 fn transitions(spec: &ProblemSpec, rows: &Rows) -> FleetTransitions {
     let problem = spec.check().unwrap();
-    let members = [MemberRows {
-        name: "target",
-        states: &rows.0,
-        actions: &rows.1,
-        next_states: &rows.2,
+    let members = [MemberData {
+        name: "target".into(),
+        states: rows.0.clone(),
+        actions: rows.1.clone(),
+        next_states: rows.2.clone(),
     }];
     FleetTransitions::from_rows("pendulum", &members, &problem).unwrap()
 }
@@ -196,16 +196,7 @@ fn the_built_in_benchmarks_data_draw_no_warning() {
         let spec = ProblemSpec::builtin(name, Planner::Stable).unwrap();
         let problem = spec.check().unwrap();
         let fleet = fwpi::simulate_fleet(name, None, 1).unwrap();
-        let rows: Vec<MemberRows> = fleet
-            .iter()
-            .map(|(name, s, a, n)| MemberRows {
-                name,
-                states: s,
-                actions: a,
-                next_states: n,
-            })
-            .collect();
-        let data = FleetTransitions::from_rows("built-in", &rows, &problem).unwrap();
+        let data = FleetTransitions::from_rows("built-in", &fleet, &problem).unwrap();
         assert!(data.wrap_jumps.is_empty(), "{name}: {:?}", data.wrap_jumps);
     }
 }

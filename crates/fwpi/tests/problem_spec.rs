@@ -2,7 +2,7 @@
 //! benchmark's own run from the same data and seed.
 
 use fwpi::{
-    Benchmark, BenchmarkName, Case, FleetTransitions, MemberRows, Planner, ProblemSpec, TargetType,
+    Benchmark, BenchmarkName, Case, FleetTransitions, MemberData, Planner, ProblemSpec, TargetType,
     learn, run,
 };
 use rand::SeedableRng;
@@ -86,14 +86,14 @@ fn data_units_convert_to_model_units_and_back() {
         })
         .collect();
     let names = ["target", "source-a", "source-b"];
-    let members: Vec<MemberRows<'_>> = rows
+    let members: Vec<MemberData> = rows
         .iter()
         .zip(names)
-        .map(|((s, a, n), name)| MemberRows {
-            name,
-            states: s,
-            actions: a,
-            next_states: n,
+        .map(|((s, a, n), name)| MemberData {
+            name: name.to_string(),
+            states: s.clone(),
+            actions: a.clone(),
+            next_states: n.clone(),
         })
         .collect();
     let data = FleetTransitions::from_rows("test", &members, &problem).unwrap();
@@ -220,4 +220,51 @@ fn impossible_increments_in_a_spec_are_refused() {
     not_input.action.dims[0].increments = Some("power".into());
     let e = not_input.check().unwrap_err().to_string();
     assert!(e.contains("not a model input"), "{e}");
+}
+
+/// `FleetTransitions::write_csv` writes what `fwpi simulate` always wrote (a header, then the
+/// member's name and the shortest round-trip decimals, comma-separated), quotes only a name
+/// that needs it, and reads back as the very numbers written.
+#[test]
+fn written_csv_reads_back_as_the_same_transitions() {
+    for name in [
+        BenchmarkName::MountainCar,
+        BenchmarkName::CartPole,
+        BenchmarkName::WindFarm,
+    ] {
+        let problem = ProblemSpec::builtin(name, Planner::Stable)
+            .unwrap()
+            .check()
+            .unwrap();
+        let mut members = fwpi::simulate_fleet(name, None, 7).unwrap();
+        let mut csv = Vec::new();
+        FleetTransitions::write_csv(&members, &problem, &mut csv).unwrap();
+        let text = String::from_utf8(csv).unwrap();
+        // The format as hand-written before: one line per transition.
+        let mut expected = format!("member,{}\n", fwpi::needed_columns(&problem).join(","));
+        for m in &members {
+            for ((s, a), n) in m.states.iter().zip(&m.actions).zip(&m.next_states) {
+                expected.push_str(&m.name);
+                for v in s.iter().chain(a).chain(n) {
+                    expected.push_str(&format!(",{v}"));
+                }
+                expected.push('\n');
+            }
+        }
+        assert_eq!(text, expected, "{name}");
+        let read = FleetTransitions::from_reader(text.as_bytes(), "written", &problem).unwrap();
+        let direct = FleetTransitions::from_rows("given", &members, &problem).unwrap();
+        assert_eq!(read.members, direct.members);
+        assert_eq!(read.batches, direct.batches, "{name}");
+
+        // A name with a comma and a quote is quoted, and still reads back.
+        members[1].name = "source \"a\", worn".into();
+        let mut csv = Vec::new();
+        FleetTransitions::write_csv(&members, &problem, &mut csv).unwrap();
+        let text = String::from_utf8(csv).unwrap();
+        assert!(text.contains("\"source \"\"a\"\", worn\","), "{text}");
+        let read = FleetTransitions::from_reader(text.as_bytes(), "written", &problem).unwrap();
+        assert_eq!(read.members[1], members[1].name);
+        assert_eq!(read.batches[1], direct.batches[1]);
+    }
 }

@@ -5,9 +5,8 @@
 mod common;
 
 use fwpi::{
-    Agent, Approximation, BenchmarkName, FleetTransitions, MemberRows, ModelConfig, Planner,
-    ProblemSpec, SavedAgent, TargetType, ValidProblem, fit_dimension, learn_from_data,
-    simulate_fleet,
+    Agent, Approximation, BenchmarkName, FleetTransitions, ModelConfig, Planner, ProblemSpec,
+    SavedAgent, TargetType, ValidProblem, fit_dimension, learn_from_data, simulate_fleet,
 };
 use gp_core::SparseMethod;
 use rand::SeedableRng;
@@ -22,16 +21,7 @@ fn problem(approximation: Option<Approximation>) -> ValidProblem {
 
 fn data(problem: &ValidProblem, samples: Vec<usize>, seed: u64) -> FleetTransitions {
     let fleet = simulate_fleet(BenchmarkName::MountainCar, Some(samples), seed).unwrap();
-    let rows: Vec<MemberRows> = fleet
-        .iter()
-        .map(|(name, s, a, n)| MemberRows {
-            name,
-            states: s,
-            actions: a,
-            next_states: n,
-        })
-        .collect();
-    FleetTransitions::from_rows("mountain-car", &rows, problem).unwrap()
+    FleetTransitions::from_rows("mountain-car", &fleet, problem).unwrap()
 }
 
 /// The root mean square error of each output dimension's predicted mean on the target's

@@ -122,9 +122,13 @@ fn simulated_rows_are_in_watts_and_degrees() {
     let name = BenchmarkName::YawRow(length(3));
     let members = simulate_fleet(name, Some(vec![5; 8]), 4).unwrap();
     assert_eq!(members.len(), 8);
-    assert_eq!(members[0].0, "target");
+    assert_eq!(members[0].name, "target");
     let target = YawRow::new(YawRowConfig::new(3)).unwrap();
-    let (_, states, actions, next) = &members[0];
+    let (states, actions, next) = (
+        &members[0].states,
+        &members[0].actions,
+        &members[0].next_states,
+    );
     assert_eq!((states.len(), actions.len(), next.len()), (5, 5, 5));
     for (s, (a, n)) in states.iter().zip(actions.iter().zip(next)) {
         assert!(s[..2].iter().all(|y| y.abs() <= 45.0 * 0.975));

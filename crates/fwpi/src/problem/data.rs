@@ -29,35 +29,29 @@ pub struct FleetTransitions {
     pub wrap_jumps: Vec<(String, usize)>,
 }
 
-/// One member's states, actions and next states, row by row.
-pub type MemberColumns = (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>);
-
-/// One member's transitions in data units, row by row: states, actions and next states.
-#[derive(Debug, Clone, Copy)]
-pub struct MemberRows<'a> {
+/// One member's transitions in data units, row by row: what `fwpi simulate` writes, the CSV
+/// reader reads and the Python package's arrays hold, before conversion to model units.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct MemberData {
     /// The member's name.
-    pub name: &'a str,
+    pub name: String,
     /// One state per row.
-    pub states: &'a [Vec<f64>],
+    pub states: Vec<Vec<f64>>,
     /// One action per row.
-    pub actions: &'a [Vec<f64>],
+    pub actions: Vec<Vec<f64>>,
     /// One next state per row.
-    pub next_states: &'a [Vec<f64>],
+    pub next_states: Vec<Vec<f64>>,
 }
 
-impl<'a> MemberRows<'a> {
-    /// One entry per member from the names and the (states, actions, next states) of each.
-    pub fn zip(names: &'a [String], columns: &'a [MemberColumns]) -> Vec<Self> {
-        names
-            .iter()
-            .zip(columns)
-            .map(|(name, (s, a, n))| MemberRows {
-                name,
-                states: s,
-                actions: a,
-                next_states: n,
-            })
-            .collect()
+impl MemberData {
+    /// The member's transitions (the number of states).
+    pub fn len(&self) -> usize {
+        self.states.len()
+    }
+
+    /// Whether it has no transitions.
+    pub fn is_empty(&self) -> bool {
+        self.states.is_empty()
     }
 }
 
@@ -124,6 +118,46 @@ impl FleetTransitions {
             ));
         }
         Ok(index)
+    }
+
+    /// Writes `members`' transitions (data units) in the CSV format [`read_csv`](Self::read_csv)
+    /// reads: the header `member` and [`needed_columns`], then one row per transition, each
+    /// number as the shortest decimal that reads back as the same `f64` (so a file read back
+    /// holds the very numbers written). A name with a comma or a quote is quoted. An error is
+    /// the writer's, or a row whose length does not match the header's.
+    ///
+    /// ```
+    /// use fwpi::{BenchmarkName, FleetTransitions, Planner, ProblemSpec, simulate_fleet};
+    /// let problem = ProblemSpec::builtin(BenchmarkName::MountainCar, Planner::Stable)?.check()?;
+    /// let members = simulate_fleet(BenchmarkName::MountainCar, Some(vec![2, 3, 3]), 0)?;
+    /// let mut csv = Vec::new();
+    /// FleetTransitions::write_csv(&members, &problem, &mut csv)?;
+    /// let text = String::from_utf8(csv)?;
+    /// assert!(text.starts_with("member,position,velocity,force,next_position,next_velocity\n"));
+    /// assert_eq!(text.lines().count(), 1 + 2 + 3 + 3);
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    pub fn write_csv<W: std::io::Write>(
+        members: &[MemberData],
+        problem: &ValidProblem,
+        out: W,
+    ) -> std::io::Result<()> {
+        let mut csv = csv::Writer::from_writer(out);
+        let mut header = vec!["member".to_string()];
+        header.extend(needed_columns(problem));
+        csv.write_record(&header)?;
+        let mut record = Vec::with_capacity(header.len());
+        for m in members {
+            let rows = m.states.iter().zip(&m.actions).zip(&m.next_states);
+            for ((s, a), n) in rows {
+                record.clear();
+                record.push(m.name.clone());
+                // Rust prints the shortest decimal that reads back as the same number.
+                record.extend(s.iter().chain(a).chain(n).map(f64::to_string));
+                csv.write_record(&record)?;
+            }
+        }
+        csv.flush()
     }
 
     /// Reads the CSV format of the `fwpi` command line (docs/own-fleet.md): a header row with
@@ -208,7 +242,7 @@ impl FleetTransitions {
         let mut members: Vec<String> = Vec::new();
         // Member name → index: one lookup per row, whatever the number of members.
         let mut index: std::collections::HashMap<String, usize> = Default::default();
-        let mut rows: Vec<MemberColumns> = Vec::new();
+        let mut rows: Vec<MemberData> = Vec::new();
         for record in csv.records() {
             let record = record.map_err(csv_error)?;
             let line = record.position().map(|p| p.line());
@@ -259,28 +293,27 @@ impl FleetTransitions {
                 Some(&m) => m,
                 None => {
                     members.push(member.to_string());
-                    rows.push(Default::default());
+                    rows.push(MemberData {
+                        name: member.to_string(),
+                        ..MemberData::default()
+                    });
                     index.insert(member.to_string(), members.len() - 1);
                     members.len() - 1
                 }
             };
-            rows[m].0.push(state);
-            rows[m].1.push(action);
-            rows[m].2.push(next);
+            rows[m].states.push(state);
+            rows[m].actions.push(action);
+            rows[m].next_states.push(next);
         }
         if members.is_empty() {
             return Err(data_error(source, None, None, "there are no transitions"));
         }
-        Self::from_rows(source, &MemberRows::zip(&members, &rows), problem)
+        Self::from_rows(source, &rows, problem)
     }
 
     /// Transitions given member by member in data units (the Python package's arrays): each row
     /// of the right lengths and finite, converted to model units.
-    pub fn from_rows(
-        source: &str,
-        members: &[MemberRows<'_>],
-        problem: &ValidProblem,
-    ) -> Result<Self> {
+    pub fn from_rows(source: &str, members: &[MemberData], problem: &ValidProblem) -> Result<Self> {
         let units = problem.units();
         let spec = problem.spec();
         let mut outside_box = 0;
@@ -292,7 +325,7 @@ impl FleetTransitions {
         // A set: one lookup per member, whatever their number.
         let mut seen = std::collections::HashSet::with_capacity(members.len());
         for m in members {
-            if !seen.insert(m.name) {
+            if !seen.insert(m.name.as_str()) {
                 return Err(data_error(
                     source,
                     None,
@@ -319,8 +352,8 @@ impl FleetTransitions {
             for (k, ((s, a), n)) in m
                 .states
                 .iter()
-                .zip(m.actions)
-                .zip(m.next_states)
+                .zip(&m.actions)
+                .zip(&m.next_states)
                 .enumerate()
             {
                 let at = |e: FwpiError| {

@@ -27,9 +27,9 @@ mod spec;
 mod units;
 
 pub use check::{MAX_DERIVED_GRID, TerminalRegion, ValidProblem};
-pub use data::{FleetTransitions, MemberColumns, MemberRows, needed_columns};
+pub use data::{FleetTransitions, MemberData, needed_columns};
 pub use derive::{DerivedSettings, MAX_DERIVED_GRID_SUPPORT, MAX_DERIVED_HOLD, MIN_GRID_POINTS};
-pub use simulate::{SimulatedMember, member_name, simulate_fleet};
+pub use simulate::{member_name, simulate_fleet};
 pub use spec::{
     ActionDimSpec, ActionSearchSpec, ActionSpec, DerivationRule, DimBound, LimitSpec, ProblemSpec,
     Region, RewardTerm, StateDimSpec, TerminationSpec,

@@ -8,10 +8,8 @@ use crate::experiment::Benchmark;
 use crate::names::BenchmarkName;
 use crate::planner::Planner;
 
+use super::data::MemberData;
 use super::spec::ProblemSpec;
-
-/// One member's simulated transitions in data units: name, states, actions, next states.
-pub type SimulatedMember = (String, Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>);
 
 /// The member names of a simulated fleet: `target`, then `source-a`, `source-b`, …
 pub fn member_name(m: usize) -> String {
@@ -29,7 +27,7 @@ pub fn simulate_fleet(
     name: BenchmarkName,
     samples: Option<Vec<usize>>,
     seed: u64,
-) -> Result<Vec<SimulatedMember>> {
+) -> Result<Vec<MemberData>> {
     let mut benchmark = Benchmark::paper(name);
     if let Some(s) = samples {
         let members = benchmark.fleet()?.len();
@@ -59,22 +57,20 @@ pub fn simulate_fleet(
     Ok(batches
         .iter()
         .enumerate()
-        .map(|(m, batch)| {
-            (
-                member_name(m),
-                batch
-                    .iter()
-                    .map(|t| to_data(&t.state, &units.state))
-                    .collect(),
-                batch
-                    .iter()
-                    .map(|t| to_data(&t.action, &units.action))
-                    .collect(),
-                batch
-                    .iter()
-                    .map(|t| to_data(&t.next_state, &units.state))
-                    .collect(),
-            )
+        .map(|(m, batch)| MemberData {
+            name: member_name(m),
+            states: batch
+                .iter()
+                .map(|t| to_data(&t.state, &units.state))
+                .collect(),
+            actions: batch
+                .iter()
+                .map(|t| to_data(&t.action, &units.action))
+                .collect(),
+            next_states: batch
+                .iter()
+                .map(|t| to_data(&t.next_state, &units.state))
+                .collect(),
         })
         .collect())
 }

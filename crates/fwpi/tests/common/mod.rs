@@ -3,7 +3,7 @@
 // Each test binary that includes this module uses some of its helpers, not all.
 #![allow(dead_code)]
 
-use fwpi::{BenchmarkName, FleetTransitions, MemberRows, ProblemSpec, simulate_fleet};
+use fwpi::{BenchmarkName, FleetTransitions, ProblemSpec, simulate_fleet};
 
 /// The built-in fleet `name`'s simulated transitions (`samples` per member, drawn with `seed`)
 /// read through `spec`, as `fwpi learn` reads a data file.
@@ -15,16 +15,7 @@ pub fn simulated(
 ) -> FleetTransitions {
     let problem = spec.check().unwrap();
     let members = simulate_fleet(name, Some(samples), seed).unwrap();
-    let rows: Vec<MemberRows> = members
-        .iter()
-        .map(|(n, s, a, x)| MemberRows {
-            name: n,
-            states: s,
-            actions: a,
-            next_states: x,
-        })
-        .collect();
-    FleetTransitions::from_rows("simulated", &rows, &problem).unwrap()
+    FleetTransitions::from_rows("simulated", &members, &problem).unwrap()
 }
 
 /// Asserts that a three-member G has the form w wᵀ + diag κ (κ ≥ 0), as a rank-1 ICM's has: its
