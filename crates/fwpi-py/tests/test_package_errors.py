@@ -127,3 +127,22 @@ def test_bad_arguments_are_fwpi_errors():
         fwpi.FleetGP.fit([], [])
     with pytest.raises(fwpi.FwpiError, match="^seed"):
         fwpi.FleetGP.fit([x], [np.zeros(3)], seed=-1)
+
+
+def test_a_spec_file_that_is_not_json_is_a_spec_error_at_its_position(tmp_path):
+    path = tmp_path / "spec.json"
+    path.write_text('{\n  "state": [,\n}')
+    with pytest.raises(fwpi.SpecError) as caught:
+        fwpi.learn(ONE_TRANSITION, str(path), "target")
+    e = caught.value
+    assert (e.file, e.line, e.column) == (str(path), 2, 13)
+    assert str(e).startswith(f"{path}, line 2, column 13: ")
+
+
+def test_a_bad_entry_of_an_array_names_its_column():
+    states = np.zeros((5, 2))
+    states[3, 1] = 1e308
+    data = {"target": (states, np.zeros((5, 1)), np.zeros((5, 2)))}
+    with pytest.raises(fwpi.DataError) as caught:
+        fwpi.learn(data, fwpi.spec("mountain-car"), "target")
+    assert caught.value.column == "velocity" and "transition 3" in str(caught.value)
