@@ -49,6 +49,11 @@ pub fn params(model: &DimModel) -> Result<Option<serde_json::Value>> {
 /// keep only what the target needs.
 pub fn member_model(model: &DimModel, kind: TargetType, member: usize) -> Result<DimModel> {
     match model {
+        DimModel::Fleet(gp) => check_dense(gp.data(), member)?,
+        DimModel::Icm(gp) => check_dense(gp.data(), member)?,
+        _ => {}
+    }
+    match model {
         DimModel::Fleet(gp) => Ok(DimModel::Fleet(FleetGp::new(
             gp.data().clone(),
             member,
@@ -145,13 +150,37 @@ fn subtract_gram(mut kss: Mat<f64>, v: MatRef<'_, f64>) -> Mat<f64> {
 fn check_size(samples: usize, tests: usize, with_c: bool) -> Result<()> {
     let (n, t) = (samples as f64, tests as f64);
     let bytes = 8.0 * (if with_c { n * n } else { 0.0 } + n * t + t * t);
+    refuse_past_limit(
+        || format!("a full covariance at {tests} inputs over {samples} samples"),
+        bytes,
+    )
+}
+
+/// [`FwpiError::TooLarge`] when `bytes` exceed [`fwpi::MAX_RUN_BYTES`]: refused before any
+/// allocation (where memory is overcommitted, a request too large for the machine might
+/// otherwise be granted and the process killed when the matrix is written).
+fn refuse_past_limit(what: impl FnOnce() -> String, bytes: f64) -> Result<()> {
     if bytes > fwpi::MAX_RUN_BYTES as f64 {
         return Err(FwpiError::TooLarge {
-            what: format!("a full covariance at {tests} inputs over {samples} samples"),
+            what: what(),
             bytes,
         });
     }
     Ok(())
+}
+
+/// Refuses the dense factorisation of another member's model past [`fwpi::MAX_RUN_BYTES`].
+fn check_dense(data: &FleetData, member: usize) -> Result<()> {
+    let n = data.total_samples() as f64;
+    refuse_past_limit(
+        || {
+            format!(
+                "the model of member {member} (a dense factorisation of {} samples)",
+                data.total_samples()
+            )
+        },
+        8.0 * n * n,
+    )
 }
 
 /// The covariance of member `member` of a coregionalized GP, with C = G ⊗ K + `diagonal`·I

@@ -187,3 +187,19 @@ def test_loading_a_missing_or_foreign_file_raises(tmp_path):
     path.write_text('{"format": "something else"}')
     with pytest.raises(fwpi.DataError):
         fwpi.FleetGP.load(str(path))
+
+
+def test_a_dense_covariance_or_member_model_too_large_is_refused_before_any_work():
+    rng = np.random.default_rng(0)
+    m = 1001  # 1001 members of 48 samples: C would take 8 · 48048² bytes > fwpi::MAX_RUN_BYTES
+    xs = [rng.uniform(0, 5, (48, 1)) for _ in range(m)]
+    ys = [np.sin(x[:, 0]) for x in xs]
+    params = {"lengthscales": [1.0], "w_target": [0.01] * (m - 1), "w_source": [1.0] * (m - 1),
+              "alpha": [1.0] * m}
+    gp = fwpi.FleetGP.evaluate(xs, ys, params, 0.01)
+    assert gp.predict([[1.0]])[1][0] > 0
+    with pytest.raises(MemoryError) as caught:
+        gp.predict([[1.0]], full_cov=True)
+    assert isinstance(caught.value, fwpi.TooLargeError) and caught.value.bytes > 1.8e10
+    with pytest.raises(fwpi.TooLargeError, match="member 1"):
+        gp.predict([[1.0]], member=1)
