@@ -45,23 +45,9 @@ fn inputs(dir: &Path) -> (String, String) {
     (path(&data), path(&spec))
 }
 
-/// An agent file without its timings (`timings`, and each policy-iteration record's
-/// `seconds`: the only parts that depend on the clock).
-fn agent_without_timings(path: &Path) -> serde_json::Value {
-    fn strip(v: &mut serde_json::Value) {
-        match v {
-            serde_json::Value::Object(map) => {
-                map.remove("timings");
-                map.remove("seconds");
-                map.values_mut().for_each(strip);
-            }
-            serde_json::Value::Array(items) => items.iter_mut().for_each(strip),
-            _ => {}
-        }
-    }
-    let mut agent = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
-    strip(&mut agent);
-    agent
+/// An agent file's JSON.
+fn agent_json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
 #[test]
@@ -83,9 +69,10 @@ fn every_member_gets_the_agent_of_its_own_run() {
         let one = dir.join(format!("{member}-alone.json"));
         let out = learn(&data, &spec, member, &[], one.to_str().unwrap());
         assert!(out.status.success());
+        // Byte for byte: an agent file holds no timings.
         assert_eq!(
-            agent_without_timings(&agents.join(format!("{member}.json"))),
-            agent_without_timings(&one),
+            std::fs::read(agents.join(format!("{member}.json"))).unwrap(),
+            std::fs::read(&one).unwrap(),
             "{member}"
         );
     }
@@ -142,7 +129,7 @@ fn nearest_sources_give_each_member_a_two_member_model() {
     assert!(out.status.success(), "{stderr}");
     assert!(stderr.contains("sources: nearest-1"), "{stderr}");
     for member in ["target", "source-a", "source-b"] {
-        let agent = agent_without_timings(&agents.join(format!("{member}.json")));
+        let agent = agent_json(&agents.join(format!("{member}.json")));
         for model in agent["models"].as_array().unwrap() {
             assert_eq!(model["members"].as_array().unwrap().len(), 2, "{member}");
         }

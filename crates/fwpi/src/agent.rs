@@ -146,7 +146,7 @@ pub struct Agent {
     pub models: Vec<Arc<DimModel>>,
     /// The greedy policy (value function, actions, reward, γ).
     pub policy: Policy,
-    /// Stage timings.
+    /// Stage timings of the run that learned it (zero for an agent read from a file).
     pub timings: Timings,
     /// Policy-iteration diagnostics.
     pub diagnostics: Diagnostics,
@@ -418,11 +418,14 @@ pub struct SavedAgent {
     pub models: Vec<SavedModel>,
     /// The policy.
     pub policy: Policy,
-    /// Stage timings of the original run.
-    pub timings: Timings,
-    /// Diagnostics of the original run.
+    /// Diagnostics of the original run (its timings are not kept: the same data, spec and
+    /// seed give the same file, byte for byte; version 1 files kept them, and still read).
     pub diagnostics: Diagnostics,
 }
+
+/// The version [`Agent::to_saved`] writes: 2 since the timings left the file (version 1 files,
+/// which have them, still read).
+pub const AGENT_FORMAT_VERSION: u32 = 2;
 
 impl Agent {
     /// The greedy action's index in the grid at `state`.
@@ -490,21 +493,20 @@ impl Agent {
             ));
         }
         Ok(SavedAgent {
-            version: 1,
+            version: AGENT_FORMAT_VERSION,
             target_type: self.target_type,
             target: self.target,
             layout: self.layout.clone(),
             units: Some(self.units.clone()),
             models: self.models.iter().map(|m| SavedModel::of(m)).collect(),
             policy: self.policy.clone(),
-            timings: self.timings,
             diagnostics: self.diagnostics.clone(),
         })
     }
 
     /// Rebuilds an agent from its saved form (no refitting: one factorisation per model).
     pub fn from_saved(saved: SavedAgent) -> Result<Self> {
-        if saved.version != 1 {
+        if !(1..=AGENT_FORMAT_VERSION).contains(&saved.version) {
             return Err(FwpiError::Invalid(format!(
                 "unknown agent format version {}",
                 saved.version
@@ -560,7 +562,8 @@ impl Agent {
             units,
             models,
             policy: saved.policy,
-            timings: saved.timings,
+            // A file keeps the agent, not how long it took to learn.
+            timings: Timings::default(),
             diagnostics: saved.diagnostics,
             dynamics,
         })

@@ -55,8 +55,8 @@ mod write;
 
 pub use act_lines::{MAX_REQUEST_BYTES, act_json_lines};
 pub use agent::{
-    Agent, Diagnostics, GoalInPlanning, LearnConfig, SavedAgent, Timings, learn, learn_from_data,
-    learn_with_true_dynamics,
+    AGENT_FORMAT_VERSION, Agent, Diagnostics, GoalInPlanning, LearnConfig, SavedAgent, Timings,
+    learn, learn_from_data, learn_with_true_dynamics,
 };
 pub use bounded::{MAX_DATA_BYTES, MAX_LINE_BYTES};
 pub use error::{FwpiError, Result, error_chain};

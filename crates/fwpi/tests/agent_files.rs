@@ -76,3 +76,58 @@ fn edited_agent_files_are_refused_or_act() {
         }
     }
 }
+
+/// The same data, spec and seed give the same agent file, byte for byte: the file keeps the
+/// agent, not how long it took (its timings stay in memory). A version 1 file, which kept the
+/// timings, still reads and acts alike.
+#[test]
+fn agent_files_are_byte_identical_across_runs_and_old_files_read() {
+    let case = Case {
+        benchmark: Benchmark::mountain_car().stable().smoke_test(),
+        level: None,
+    };
+    let learn = || {
+        run("agent-files", &case, TargetType::Fleet, 3)
+            .unwrap()
+            .agent
+    };
+    let (first, second) = (learn(), learn());
+    assert!(
+        first.timings.fit_seconds > 0.0,
+        "the run's timings are kept in memory"
+    );
+    let text = |a: &Agent| serde_json::to_string(&a.to_saved().unwrap()).unwrap();
+    assert_eq!(text(&first), text(&second));
+    let saved: Value = serde_json::from_str(&text(&first)).unwrap();
+    assert_eq!(saved["version"], fwpi::AGENT_FORMAT_VERSION);
+    assert!(saved.get("timings").is_none());
+    assert!(
+        saved["diagnostics"]["records"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|r| r.get("seconds").is_none())
+    );
+
+    // Version 1: the same agent with its timings and per-iteration seconds.
+    let mut old = saved.clone();
+    old["version"] = 1.into();
+    old["timings"] = serde_json::to_value(first.timings).unwrap();
+    for r in old["diagnostics"]["records"].as_array_mut().unwrap() {
+        r["seconds"] = serde_json::json!([0.01, 0.02, 0.03]);
+    }
+    let read = load(&old).unwrap();
+    assert_eq!(read.timings, fwpi::Timings::default());
+    for state in [[-0.5, 0.0], [0.2, 0.03], [-1.0, -0.05]] {
+        assert_eq!(read.act(&state).unwrap(), first.act(&state).unwrap());
+    }
+    assert_eq!(
+        text(&read),
+        text(&first),
+        "read back, it is written as version 2"
+    );
+    let mut future = saved;
+    future["version"] = 3.into();
+    let err = load(&future).err().expect("version 3 refused").to_string();
+    assert!(err.contains("unknown agent format version 3"), "{err}");
+}

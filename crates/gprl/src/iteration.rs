@@ -48,7 +48,9 @@ pub struct IterationRecord {
     /// Support states whose greedy action changed (all of them at the first iteration).
     pub actions_changed: usize,
     /// Wall time of the improvement step, of the evaluation (building P, the solve and the
-    /// diagnostics), and of the value-GP refit, in seconds.
+    /// diagnostics), and of the value-GP refit, in seconds. Not serialised (zero when read
+    /// back): a serialised record is the computation's, the same in every run of it.
+    #[serde(default, skip_serializing)]
     pub seconds: [f64; 3],
 }
 
