@@ -146,3 +146,10 @@ def test_a_bad_entry_of_an_array_names_its_column():
     with pytest.raises(fwpi.DataError) as caught:
         fwpi.learn(data, fwpi.spec("mountain-car"), "target")
     assert caught.value.column == "velocity" and "transition 3" in str(caught.value)
+
+
+def test_a_missing_data_file_is_a_file_not_found_error(tmp_path):
+    missing = tmp_path / "no-such-data.csv"
+    with pytest.raises(FileNotFoundError) as caught:
+        fwpi.learn(str(missing), fwpi.spec("mountain-car"), "target")
+    assert isinstance(caught.value, fwpi.FwpiError) and caught.value.filename == str(missing)
