@@ -268,3 +268,20 @@ fn written_csv_reads_back_as_the_same_transitions() {
         assert_eq!(read.batches[1], direct.batches[1]);
     }
 }
+
+/// A setting that cannot take effect is refused: goal states made absorbing in a spec without a
+/// goal region (the cart-pole's termination is a failure region, the wind farm's none).
+#[test]
+fn an_absorbing_goal_without_a_goal_region_is_refused() {
+    for name in [BenchmarkName::CartPole, BenchmarkName::WindFarm] {
+        let mut spec = ProblemSpec::builtin(name, Planner::Stable).unwrap();
+        assert!(spec.check().is_ok());
+        spec.learn.goal = fwpi::GoalInPlanning::Absorbing;
+        let err = spec.check().unwrap_err().to_string();
+        assert!(err.contains("learn.goal") && err.contains("no goal region"), "{name}: {err}");
+    }
+    // Where there is a goal region it is what the stable mountain car does.
+    let spec = ProblemSpec::builtin(BenchmarkName::MountainCar, Planner::Stable).unwrap();
+    assert_eq!(spec.learn.goal, fwpi::GoalInPlanning::Absorbing);
+    assert!(spec.check().is_ok());
+}

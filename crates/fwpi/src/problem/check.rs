@@ -1,11 +1,11 @@
 //! A problem spec checked once into model units: [`ProblemSpec::check`] → [`ValidProblem`].
 
 use envs::Termination;
-use faer::MatRef;
-use gprl::{GaussianStates, Period, Problem, Reward, SupportDesign, SupportSet, TransitionModel};
+use gprl::{Period, Reward, SupportDesign, SupportSet};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
+use crate::agent::GoalInPlanning;
 use crate::agent::LearnConfig;
 use crate::error::{FwpiError, Result};
 use crate::model::StateLayout;
@@ -129,27 +129,6 @@ impl ValidProblem {
     /// The planner label.
     pub fn planner(&self) -> Planner {
         self.spec.planner
-    }
-}
-
-/// A stand-in model with the problem's dimensions, so that policy iteration's settings can be
-/// checked before any model is fitted (the check never predicts).
-struct Shape {
-    state: usize,
-    action: usize,
-}
-
-impl TransitionModel for Shape {
-    fn state_dim(&self) -> usize {
-        self.state
-    }
-    fn action_dim(&self) -> usize {
-        self.action
-    }
-    fn predict(&self, _: MatRef<'_, f64>, _: MatRef<'_, f64>) -> gprl::Result<GaussianStates> {
-        Err(gprl::GprlError::InvalidConfig(
-            "a shape-only model does not predict".into(),
-        ))
     }
 }
 
@@ -495,6 +474,17 @@ impl ProblemSpec {
                 )
             }
         };
+        // A setting that cannot take effect is refused, not ignored.
+        if self.learn.goal == GoalInPlanning::Absorbing
+            && !matches!(self.termination, TerminationSpec::Goal { .. })
+        {
+            return Err(invalid(
+                "learn.goal \"absorbing\" makes the goal region's states absorbing, and the \
+                 spec has no goal region (termination is not \"goal\"): declare the goal \
+                 region, or leave learn.goal out"
+                    .into(),
+            ));
+        }
         let support_bounds = match &support.bounds {
             None => state_box,
             Some(b) => {
@@ -577,20 +567,15 @@ impl ProblemSpec {
         )
         .and_then(|s| s.with_periods(problem.layout.periods.clone()))
         .map_err(|e| invalid(format!("the support: {e}")))?;
-        let shape = Shape {
-            state: problem.state_dim(),
-            action: problem.action_dim(),
-        };
-        let planning = Problem {
-            model: &shape,
-            support: &support_set,
-            actions: &problem.actions,
-            reward: &problem.reward,
-            absorbing: None,
-        };
         learn
             .policy_iteration
-            .check(&planning)
+            .check_against(
+                problem.state_dim(),
+                problem.action_dim(),
+                &support_set,
+                &problem.actions,
+                &problem.reward,
+            )
             .map_err(|e| invalid(e.to_string()))?;
         Ok(problem)
     }

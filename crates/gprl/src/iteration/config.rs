@@ -181,6 +181,42 @@ impl PolicyIterationConfig {
     /// non-empty action grid of finite actions of the model's action dimension, support states
     /// of the model's state dimension, a valid reward on those dimensions).
     pub fn check<'p>(&self, problem: &'p Problem<'p>) -> Result<ValidPolicyIteration<'p>> {
+        let value_gp = self.checked_value_gp(
+            problem.model.state_dim(),
+            problem.model.action_dim(),
+            problem.support,
+            problem.actions,
+            problem.reward,
+        )?;
+        Ok(ValidPolicyIteration {
+            problem,
+            config: self.clone(),
+            value_gp,
+        })
+    }
+
+    /// The checks of [`check`](Self::check) against a problem's dimensions instead of its
+    /// model: what a problem spec can check before any model is fitted.
+    pub fn check_against(
+        &self,
+        state_dim: usize,
+        action_dim: usize,
+        support: &SupportSet,
+        actions: &[Vec<f64>],
+        reward: &Reward,
+    ) -> Result<()> {
+        self.checked_value_gp(state_dim, action_dim, support, actions, reward)
+            .map(|_| ())
+    }
+
+    fn checked_value_gp<'s>(
+        &self,
+        state_dim: usize,
+        action_dim: usize,
+        support: &'s SupportSet,
+        actions: &[Vec<f64>],
+        reward: &Reward,
+    ) -> Result<ValidValueGp<'s>> {
         if !(0.0..1.0).contains(&self.gamma) {
             return Err(GprlError::InvalidDiscount(self.gamma));
         }
@@ -191,39 +227,40 @@ impl PolicyIterationConfig {
             ));
         }
         check_repeat(self.action_repeat)?;
-        let value_gp = self.value_gp.check(problem.support)?;
-        check_problem(problem)?;
-        Ok(ValidPolicyIteration {
-            problem,
-            config: self.clone(),
-            value_gp,
-        })
+        let value_gp = self.value_gp.check(support)?;
+        check_shape(state_dim, action_dim, support, actions, reward)?;
+        Ok(value_gp)
     }
 }
 
-fn check_problem(problem: &Problem<'_>) -> Result<()> {
-    if problem.actions.is_empty() {
+fn check_shape(
+    state_dim: usize,
+    action_dim: usize,
+    support: &SupportSet,
+    actions: &[Vec<f64>],
+    reward: &Reward,
+) -> Result<()> {
+    if actions.is_empty() {
         return Err(GprlError::EmptyActionGrid);
     }
-    let sd = problem.model.state_dim();
-    if problem.support.dims() != sd {
+    if support.dims() != state_dim {
         return Err(GprlError::DimensionMismatch {
             what: "support state dimension against the model".into(),
-            expected: sd,
-            found: problem.support.dims(),
+            expected: state_dim,
+            found: support.dims(),
         });
     }
-    for a in problem.actions {
-        if a.len() != problem.model.action_dim() {
+    for a in actions {
+        if a.len() != action_dim {
             return Err(GprlError::DimensionMismatch {
                 what: "action dimension against the model".into(),
-                expected: problem.model.action_dim(),
+                expected: action_dim,
                 found: a.len(),
             });
         }
         check_finite("action grid", a)?;
     }
-    problem.reward.validate(Some(sd))
+    reward.validate(Some(state_dim))
 }
 
 /// Held actions of more than this many steps are refused (a typo, not a plan).
