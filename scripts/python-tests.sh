@@ -32,12 +32,14 @@ rm -f "$package"/fwpi/_fwpi.*.so
 cp target/debug/lib_fwpi.so "$package/fwpi/_fwpi.abi3.so"
 
 # The stub of the extension (python/fwpi/_fwpi.pyi): stubtest compares every class, function,
-# signature and default with the built extension, and mypy --strict checks a typed use of the
-# package against it (tests/typed_example.py; pytest runs it too). About 10 s.
+# signature and default with the built extension, and mypy --strict checks the package's
+# __init__.py and a typed use of the package (tests/typed_example.py; pytest runs it too)
+# against it. About 10 s.
 # mypy's caches go under target/ (stubtest writes .mypy_cache in its working directory).
 (cd target && MYPYPATH="$package" PYTHONPATH="$package" "$venv/bin/python" -m mypy.stubtest fwpi._fwpi)
 MYPYPATH="$package" "$venv/bin/python" -m mypy --strict --follow-imports=silent \
-    --cache-dir "$PWD/target/mypy-cache" crates/fwpi-py/tests/typed_example.py
+    --cache-dir "$PWD/target/mypy-cache" "$package/fwpi/__init__.py" \
+    crates/fwpi-py/tests/typed_example.py
 
 PYTHONPATH="$package${PYTHONPATH:+:$PYTHONPATH}" \
     FWPI_BIN="$PWD/target/debug/fwpi" XTASK_BIN="$PWD/target/debug/xtask" \

@@ -26,9 +26,10 @@ from __future__ import annotations
 
 import json
 import os
-from typing import Mapping, Optional, Sequence, Tuple, Union
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from ._fwpi import (
     Agent,
@@ -62,17 +63,27 @@ __all__ = [
 ]
 
 
-def spec(name: str, planner: str = "stable") -> dict:
+#: A problem spec: a dict (as :func:`spec` returns it) or a spec file's path.
+Spec = Union[Mapping[str, Any], str, "os.PathLike[str]"]
+#: One member's transitions: (states, actions, next_states), one row per transition.
+Transitions = Tuple[ArrayLike, ArrayLike, ArrayLike]
+#: A fleet's data: each member's transitions by name, or a CSV file's path.
+Data = Union[str, "os.PathLike[str]", Mapping[str, Transitions]]
+
+
+def spec(name: str, planner: str = "stable") -> Dict[str, Any]:
     """The built-in problem spec ``name`` (``mountain-car``, ``cart-pole``, ``wind-farm``) as a
     dict: the template to edit for your own system (docs/own-fleet.md)."""
-    return json.loads(_fwpi.spec_json(name, planner))
+    result: Dict[str, Any] = json.loads(_fwpi.spec_json(name, planner))
+    return result
 
 
-def _non_finite(value, path: str, field: str):
+def _non_finite(value: Any, path: str, field: str) -> Optional[Tuple[str, str]]:
     """The path (``spec['state'][0]['low']``) and the field (``state[0].low``) of the first NaN
     or infinity in ``value``."""
     if isinstance(value, float) and not np.isfinite(value):
         return path, field
+    items: List[Tuple[Any, Any, str]]
     if isinstance(value, Mapping):
         items = [(key, item, f"{field}.{key}" if field else str(key)) for key, item in value.items()]
     elif isinstance(value, (list, tuple)):
@@ -86,7 +97,7 @@ def _non_finite(value, path: str, field: str):
     return None
 
 
-def _spec_text(spec_: Union[Mapping, str, os.PathLike]) -> Tuple[str, Optional[str]]:
+def _spec_text(spec_: Spec) -> Tuple[str, Optional[str]]:
     """The spec's JSON text, and the file it was read from (None for a dict)."""
     if isinstance(spec_, Mapping):
         where = _non_finite(spec_, "spec", "")
@@ -103,23 +114,20 @@ def _spec_text(spec_: Union[Mapping, str, os.PathLike]) -> Tuple[str, Optional[s
     raise TypeError("spec must be a dict (as fwpi.spec returns) or the path of a spec file")
 
 
-def _float_matrix(what: str, a) -> np.ndarray:
+def _float_matrix(what: str, a: ArrayLike) -> NDArray[np.float64]:
     try:
         m = np.ascontiguousarray(a, dtype=np.float64)
     except (TypeError, ValueError) as e:
-        raise ValueError(f"{what}: not an array of numbers ({e})") from None
+        raise FwpiError(f"{what}: not an array of numbers ({e})") from None
     if m.ndim == 1:
         m = m.reshape(-1, 1)
     if m.ndim != 2:
-        raise ValueError(f"{what}: expected a 2-d array (one row per transition), got shape {m.shape}")
+        raise FwpiError(f"{what}: expected a 2-d array (one row per transition), got shape {m.shape}")
     return m
 
 
-Data = Union[str, os.PathLike, Mapping[str, Tuple[Sequence, Sequence, Sequence]]]
-
-
-def learn(data: Data, spec: Union[Mapping, str, os.PathLike], target: str,
-          target_type: str = "fleet", seed: int = 0) -> Agent:
+def learn(data: Data, spec: Spec, target: str, target_type: str = "fleet",
+          seed: int = 0) -> Agent:
     """Algorithm 1: fit the target's transition GPs from the fleet's data and find a policy.
 
     ``data`` maps each member's name to ``(states, actions, next_states)`` arrays (one row per
@@ -132,8 +140,8 @@ def learn(data: Data, spec: Union[Mapping, str, os.PathLike], target: str,
     return _learn(data, spec, target, target_type, seed)[0][1]
 
 
-def learn_fleet(data: Data, spec: Union[Mapping, str, os.PathLike], target_type: str = "fleet",
-                seed: int = 0, sources: str = "all") -> dict:
+def learn_fleet(data: Data, spec: Spec, target_type: str = "fleet", seed: int = 0,
+                sources: str = "all") -> Dict[str, Agent]:
     """Every member its own target: ``{member: Agent}``, one agent per member of ``data``, in
     parallel over the members (as ``fwpi learn --target all``). With ``sources="all"`` each agent
     is the one ``learn(data, spec, member, target_type, seed)`` learns; with
@@ -149,14 +157,18 @@ def learn_fleet(data: Data, spec: Union[Mapping, str, os.PathLike], target_type:
     return dict(_learn(data, spec, None, target_type, seed, sources))
 
 
-def _learn(data: Data, spec, target, target_type: str, seed: int, sources: str = "all") -> list:
+def _learn(data: Data, spec: Spec, target: Optional[str], target_type: str, seed: int,
+           sources: str = "all") -> List[Tuple[str, Agent]]:
     text, spec_file = _spec_text(spec)
     if isinstance(data, (str, os.PathLike)):
         return _fwpi.learn_csv(os.fspath(data), text, target, target_type, seed, sources,
                                spec_file)
     if not isinstance(data, Mapping):
         raise TypeError("data must map member names to (states, actions, next_states), or be a CSV path")
-    names, states, actions, nexts = [], [], [], []
+    names: List[str] = []
+    states: List[NDArray[np.float64]] = []
+    actions: List[NDArray[np.float64]] = []
+    nexts: List[NDArray[np.float64]] = []
     for name, triple in data.items():
         try:
             s, a, n = triple
@@ -170,7 +182,9 @@ def _learn(data: Data, spec, target, target_type: str, seed: int, sources: str =
                               sources, spec_file)
 
 
-def simulate(name: str, samples: Sequence[int] | None = None, seed: int = 0) -> dict:
+def simulate(name: str, samples: Optional[Sequence[int]] = None,
+             seed: int = 0) -> Dict[str, Tuple[NDArray[np.float64], NDArray[np.float64],
+                                               NDArray[np.float64]]]:
     """Transitions of a built-in fleet's simulators (fwpi's own, as ``fwpi simulate``), in
     data units: ``{member: (states, actions, next_states)}``, target first."""
     members = _fwpi.simulate(name, samples, seed)
