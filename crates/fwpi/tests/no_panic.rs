@@ -106,6 +106,53 @@ fn finite(xs: &[f64]) -> bool {
     xs.iter().all(|x| x.is_finite())
 }
 
+/// What a spec that passed its check promises: dimensions, a non-empty grid of finite actions
+/// of the action dimension (in the action box where actions are bounded), finite units, a
+/// finite support box with low < high per state dimension, a finite reward peak, and a check
+/// that passes again on the spec it kept. Returns a message for the first broken promise.
+fn checked_spec_invariants(problem: &fwpi::ValidProblem) -> Result<(), String> {
+    let (sd, ad) = (problem.state_dim(), problem.action_dim());
+    let spec = problem.spec();
+    if sd == 0 || ad == 0 || sd != spec.state.len() || ad != spec.action.dims.len() {
+        return Err(format!(
+            "dimensions {sd}/{ad} of a spec of {}/{}",
+            spec.state.len(),
+            spec.action.dims.len()
+        ));
+    }
+    if problem.actions().is_empty() {
+        return Err("no action".into());
+    }
+    for a in problem.actions() {
+        if a.len() != ad || !finite(a) {
+            return Err(format!("action {a:?}"));
+        }
+    }
+    let units = problem.units();
+    for u in units.state.iter().chain(&units.action) {
+        if !(u.scale.is_finite() && u.scale > 0.0 && u.offset.is_finite()) {
+            return Err(format!("units {u:?}"));
+        }
+    }
+    let bounds = problem.support_bounds();
+    if bounds.len() != sd
+        || !bounds
+            .iter()
+            .all(|&(lo, hi)| lo.is_finite() && hi.is_finite() && lo < hi)
+    {
+        return Err(format!("support box {bounds:?}"));
+    }
+    if !problem.reward().peak().is_finite() {
+        return Err("reward peak".into());
+    }
+    if problem.learn().policy_iteration.gamma.partial_cmp(&1.0) != Some(std::cmp::Ordering::Less) {
+        return Err(format!("γ = {}", problem.learn().policy_iteration.gamma));
+    }
+    spec.check()
+        .map(|_| ())
+        .map_err(|e| format!("the kept spec fails its check again: {e}"))
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: 96, ..ProptestConfig::default() })]
 
@@ -139,8 +186,14 @@ proptest! {
             first_seed: 0,
         };
         let v = apply(serde_json::to_value(exp).unwrap(), &e);
-        if let Ok(exp) = serde_json::from_value::<Experiment>(v) {
-            let _ = exp.check();
+        if let Ok(exp) = serde_json::from_value::<Experiment>(v)
+            && let Ok(valid) = exp.check()
+        {
+            // A checked experiment has runs to do, each with a problem that passes its check.
+            let checked = valid.experiment();
+            prop_assert!(checked.runs >= 1 && !checked.targets.is_empty() && !checked.cases.is_empty());
+            let specs = valid.run_specs();
+            prop_assert_eq!(specs.len(), checked.runs * checked.targets.len() * checked.cases.len());
         }
     }
 
@@ -273,8 +326,11 @@ proptest! {
         for name in BenchmarkName::ALL {
             let spec = ProblemSpec::builtin(name, Planner::Stable).unwrap();
             let v = apply(serde_json::to_value(spec).unwrap(), &e);
-            if let Ok(spec) = serde_json::from_value::<ProblemSpec>(v) {
-                let _ = spec.check();
+            if let Ok(spec) = serde_json::from_value::<ProblemSpec>(v)
+                && let Ok(problem) = spec.check()
+            {
+                let kept = checked_spec_invariants(&problem);
+                prop_assert!(kept.is_ok(), "{name} with {e:?}: {}", kept.unwrap_err());
             }
         }
     }

@@ -83,6 +83,16 @@ impl Reward {
                 "reward width σ_R = {s} must be positive"
             )));
         }
+        // Widths so small (or so large) that the reward's peak is not a finite positive number
+        // would make every value infinite (or zero).
+        let peak = self.peak();
+        if !(peak.is_finite() && peak > 0.0) {
+            return Err(GprlError::InvalidConfig(format!(
+                "reward widths σ_R = {:?} give a peak reward of {peak}: it must be finite and \
+                 positive",
+                self.sigma
+            )));
+        }
         if let Some(n) = state_dim
             && let Some(&d) = self.dims.iter().find(|&&d| d >= n)
         {
