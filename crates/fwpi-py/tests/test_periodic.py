@@ -22,6 +22,8 @@ def pendulum_spec(periodic):
     spec["action"]["grid"] = [[-2.0], [0.0], [2.0]]
     spec["reward"] = [{"dim": "theta", "goal": 0.0, "width": 0.5}]
     spec["termination"] = {"kind": "never"}
+    # No goal region, so no absorbing goal (the mountain car's setting is refused here).
+    spec["learn"]["goal"] = "ignore"
     spec["support"] = {"design": {"kind": "grid", "points_per_dim": [8, 6]}, "bounds": None}
     spec["learn"]["policy_iteration"]["max_iterations"] = 4
     return spec

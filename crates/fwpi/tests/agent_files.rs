@@ -128,6 +128,6 @@ fn agent_files_are_byte_identical_across_runs_and_old_files_read() {
     );
     let mut future = saved;
     future["version"] = 3.into();
-    let err = load(&future).err().expect("version 3 refused").to_string();
+    let err = load(&future).expect_err("version 3 refused").to_string();
     assert!(err.contains("unknown agent format version 3"), "{err}");
 }

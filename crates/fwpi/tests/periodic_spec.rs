@@ -34,6 +34,8 @@ fn pendulum_spec(periodic: bool) -> ProblemSpec {
         width: 0.5,
     }];
     spec.termination = TerminationSpec::Never;
+    // No goal region, so no absorbing goal (the mountain car's setting is refused here).
+    spec.learn.goal = fwpi::GoalInPlanning::Ignore;
     spec.support = Some(SupportSpec {
         design: SupportDesign::Grid {
             points_per_dim: vec![8, 6],

@@ -10,6 +10,7 @@ use crate::agent::LearnConfig;
 use crate::error::{FwpiError, Result};
 use crate::model::StateLayout;
 use crate::planner::Planner;
+use crate::support::SupportSpec;
 
 use super::spec::{DerivationRule, DimBound, ProblemSpec, Region, TerminationSpec, next_column};
 use super::units::{DimUnits, Units};
@@ -181,38 +182,50 @@ fn box_grid(dims: &[super::spec::ActionDimSpec]) -> Vec<Vec<f64>> {
     }
 }
 
-fn invalid(what: String) -> FwpiError {
-    FwpiError::Invalid(format!("problem spec: {what}"))
+/// A refused field of the spec: its path (`state[1].low`, `learn.lookahead`) and why.
+fn refused(path: impl Into<String>, message: impl Into<String>) -> FwpiError {
+    FwpiError::setting(path, message)
 }
 
-fn check_box(kind: &str, name: &str, low: f64, high: f64) -> Result<()> {
+fn check_box(path: &str, kind: &str, name: &str, low: f64, high: f64) -> Result<()> {
     if !(low.is_finite() && high.is_finite() && low < high) {
-        return Err(invalid(format!(
-            "{kind} {name:?}: low {low} and high {high} must be finite with low < high"
-        )));
+        return Err(refused(
+            path,
+            format!("{kind} {name:?}: low {low} and high {high} must be finite with low < high"),
+        ));
     }
     Ok(())
 }
 
-fn check_name(kind: &str, name: &str, taken: &mut Vec<String>) -> Result<()> {
+fn check_name(path: &str, kind: &str, name: &str, taken: &mut Vec<String>) -> Result<()> {
     // Names are CSV column names: no separators, quotes or surrounding spaces.
     let plain = |c: char| c.is_alphanumeric() || matches!(c, '_' | '-' | '.');
     if name.is_empty() || !name.chars().all(plain) || name == "member" {
-        return Err(invalid(format!(
-            "{kind} name {name:?} must be a plain column name (letters, digits, '_', '-', '.'), \
-             not \"member\""
-        )));
+        return Err(refused(
+            path,
+            format!(
+                "{kind} name {name:?} must be a plain column name (letters, digits, '_', '-', \
+                 '.'), not \"member\""
+            ),
+        ));
     }
     if taken.iter().any(|t| t == name) {
-        return Err(invalid(format!("the name {name:?} is used twice")));
+        return Err(refused(path, format!("the name {name:?} is used twice")));
     }
     taken.push(name.to_string());
     taken.push(next_column(name));
     Ok(())
 }
 
+/// The model's view of a spec's action grid: its actions in model units and the action search.
+struct CheckedActions {
+    actions: Vec<Vec<f64>>,
+    search: Option<gprl::ActionSearch>,
+}
+
 impl ProblemSpec {
-    /// Checks every setting once, before any data are read: names (plain and unique, so that
+    /// Checks every setting once, before any data are read, section by section (each refusal
+    /// names the field at fault, [`FwpiError::Setting`]): names (plain and unique, so that
     /// every column of the data has one meaning), finite bounds with low < high, positive
     /// scales, a non-empty action grid inside the action box, reward and terminal dimensions
     /// that exist, positive reward widths, a support design and box, the transition fits'
@@ -221,26 +234,75 @@ impl ProblemSpec {
     pub fn check(&self) -> Result<ValidProblem> {
         let support = match (&self.support, self.derive) {
             (Some(_), Some(_)) => {
-                return Err(invalid(
-                    "give `support` or `derive`, not both (`derive` sets the support)".into(),
+                return Err(refused(
+                    "derive",
+                    "give `support` or `derive`, not both (`derive` sets the support)",
                 ));
             }
             (Some(support), None) => support,
             (None, rule) => return self.check_pending(rule.unwrap_or_default()),
         };
-        if self.state.is_empty() || self.action.dims.is_empty() {
-            return Err(invalid(
-                "it needs at least one state and one action dimension".into(),
+        let units = self.check_dimensions()?;
+        let layout = self.state_layout(&units)?;
+        let CheckedActions { actions, search } = self.check_actions(&units)?;
+        let reward = self.check_reward(&units, &layout)?;
+        let (termination, region) = self.check_termination(&units)?;
+        let support_bounds = self.check_support_box(support, &units)?;
+        self.check_learning(&layout, actions.len())?;
+        let problem = ValidProblem {
+            spec: self.clone(),
+            units,
+            layout,
+            actions,
+            reward,
+            termination,
+            region,
+            support_design: support.design.clone(),
+            support_bounds,
+            pending: None,
+            search,
+        };
+        problem.check_planning(support)?;
+        Ok(problem)
+    }
+
+    /// `state[…]` and `action.dims[…]`: at least one of each, plain unique names, finite boxes,
+    /// positive finite scales. Returns the units.
+    fn check_dimensions(&self) -> Result<Units> {
+        if self.state.is_empty() {
+            return Err(refused("state", "it needs at least one state dimension"));
+        }
+        if self.action.dims.is_empty() {
+            return Err(refused(
+                "action.dims",
+                "it needs at least one action dimension",
             ));
         }
         let mut names = Vec::new();
-        for d in &self.state {
-            check_name("state", &d.name, &mut names)?;
-            check_box("state", &d.name, d.low, d.high)?;
-        }
-        for d in &self.action.dims {
-            check_name("action", &d.name, &mut names)?;
-            check_box("action", &d.name, d.low, d.high)?;
+        let dims = (self
+            .state
+            .iter()
+            .map(|d| ("state", &d.name, d.low, d.high, d.scale, d.offset)))
+        .chain(
+            (self.action.dims.iter())
+                .map(|d| ("action", &d.name, d.low, d.high, d.scale, d.offset)),
+        );
+        for (k, (kind, name, low, high, scale, offset)) in dims.enumerate() {
+            let path = match kind {
+                "state" => format!("state[{k}]"),
+                _ => format!("action.dims[{}]", k - self.state.len()),
+            };
+            check_name(&format!("{path}.name"), kind, name, &mut names)?;
+            check_box(&path, kind, name, low, high)?;
+            if !(scale.is_finite() && scale > 0.0 && offset.is_finite()) {
+                return Err(refused(
+                    format!("{path}.scale"),
+                    format!(
+                        "dimension {name:?}: the scale must be positive and finite and the \
+                         offset finite (scale {scale}, offset {offset})"
+                    ),
+                ));
+            }
         }
         let dim_units = |name: &str, scale: f64, offset: f64| DimUnits {
             name: name.to_string(),
@@ -255,34 +317,66 @@ impl ProblemSpec {
                 .map(|d| dim_units(&d.name, d.scale, d.offset))
                 .collect(),
         };
-        units.check().map_err(|e| invalid(e.to_string()))?;
-        let to_box = |u: &[DimUnits], b: Vec<(f64, f64)>| -> Vec<(f64, f64)> {
-            u.iter()
-                .zip(b)
-                .map(|(u, (lo, hi))| (u.to_model(lo), u.to_model(hi)))
-                .collect()
+        units.check()?;
+        Ok(units)
+    }
+
+    /// The index of the state dimension `name`, named by the field at `path`.
+    fn state_index(&self, path: &str, what: &str, name: &str) -> Result<usize> {
+        self.state
+            .iter()
+            .position(|d| d.name == name)
+            .ok_or_else(|| {
+                refused(
+                    path,
+                    format!("{what} names the state dimension {name:?}, which does not exist"),
+                )
+            })
+    }
+
+    /// The model's view of the state (`state[…].model_input`, `output`, `periodic`, `limit`
+    /// and `action.dims[…].increments`), in model units.
+    fn state_layout(&self, units: &Units) -> Result<StateLayout> {
+        let layout = StateLayout {
+            limits: self.limits(units)?,
+            input_dims: (self.state.iter().enumerate())
+                .filter(|(_, d)| d.model_input)
+                .map(|(i, _)| i)
+                .collect(),
+            kinds: self.state.iter().map(|d| d.output).collect(),
+            action_dim: self.action.dims.len(),
+            periods: self.periods(units)?,
+            increments: self.increments()?,
         };
-        let state_box = to_box(
-            &units.state,
-            self.state.iter().map(|d| (d.low, d.high)).collect(),
-        );
-        // A periodic dimension's box is one period: [low, high) in data units.
-        let periods: Vec<Option<Period>> = if self.state.iter().any(|d| d.periodic) {
-            self.state
-                .iter()
-                .zip(&units.state)
-                .map(|(d, u)| {
-                    d.periodic
-                        .then(|| Period::new(u.to_model(d.low), (d.high - d.low) / u.scale))
-                        .transpose()
-                        .map_err(|e| invalid(format!("state {:?}: {e}", d.name)))
-                })
-                .collect::<Result<_>>()?
-        } else {
-            Vec::new()
-        };
-        // An action that is its state dimension's change in data units, s' = s + a, is in
-        // model units s'_m = s_m + (scale_a · a_m + offset_a) / scale_s.
+        layout
+            .model_inputs()
+            .map_err(|e| refused("action.dims", format!("action increments: {e}")))?;
+        Ok(layout)
+    }
+
+    /// `state[…].periodic`: a periodic dimension's box is one period, [low, high) in data units.
+    fn periods(&self, units: &Units) -> Result<Vec<Option<Period>>> {
+        if !self.state.iter().any(|d| d.periodic) {
+            return Ok(Vec::new());
+        }
+        (self.state.iter().zip(&units.state).enumerate())
+            .map(|(k, (d, u))| {
+                d.periodic
+                    .then(|| Period::new(u.to_model(d.low), (d.high - d.low) / u.scale))
+                    .transpose()
+                    .map_err(|e| {
+                        refused(
+                            format!("state[{k}].periodic"),
+                            format!("state {:?}: {e}", d.name),
+                        )
+                    })
+            })
+            .collect()
+    }
+
+    /// `action.dims[…].increments`: an action that is its state dimension's change in data
+    /// units, s' = s + a, is in model units s'_m = s_m + (scale_a · a_m + offset_a) / scale_s.
+    fn increments(&self) -> Result<Vec<gprl::Increment>> {
         let mut increments = Vec::new();
         for (k, d) in self.action.dims.iter().enumerate() {
             if let Some(name) = &d.increments {
@@ -291,10 +385,13 @@ impl ProblemSpec {
                     .iter()
                     .position(|x| &x.name == name)
                     .ok_or_else(|| {
-                        invalid(format!(
-                            "action {:?} increments {name:?}, which is not a state dimension",
-                            d.name
-                        ))
+                        refused(
+                            format!("action.dims[{k}].increments"),
+                            format!(
+                                "action {:?} increments {name:?}, which is not a state dimension",
+                                d.name
+                            ),
+                        )
                     })?;
                 increments.push(gprl::Increment {
                     state: s,
@@ -304,28 +401,24 @@ impl ProblemSpec {
                 });
             }
         }
-        let dim_of = |what: &str, name: &str| -> Result<usize> {
-            self.state
-                .iter()
-                .position(|d| d.name == name)
-                .ok_or_else(|| {
-                    invalid(format!(
-                        "{what} names the state dimension {name:?}, which does not exist"
-                    ))
-                })
-        };
+        Ok(increments)
+    }
+
+    /// `state[…].limit`: the system's declared limits in model units.
+    fn limits(&self, units: &Units) -> Result<Vec<gprl::Limit>> {
         let mut limits = Vec::new();
         for (d, spec) in self.state.iter().enumerate() {
             let Some(limit) = &spec.limit else { continue };
+            let path = format!("state[{d}].limit");
             if spec.periodic {
-                return Err(invalid(format!(
-                    "state {:?}: a periodic dimension has no limit",
-                    spec.name
-                )));
+                return Err(refused(
+                    path,
+                    format!("state {:?}: a periodic dimension has no limit", spec.name),
+                ));
             }
             let what = format!("the limit of {:?}", spec.name);
-            let stops = (limit.stops.iter())
-                .map(|name| dim_of(&what, name))
+            let stops = (limit.stops.iter().enumerate())
+                .map(|(i, name)| self.state_index(&format!("{path}.stops[{i}]"), &what, name))
                 .collect::<Result<Vec<_>>>()?;
             let u = &units.state[d];
             let limit = gprl::Limit {
@@ -336,27 +429,15 @@ impl ProblemSpec {
             };
             limit
                 .check(self.state.len())
-                .map_err(|e| invalid(format!("state {:?}: {e}", spec.name)))?;
+                .map_err(|e| refused(&path, format!("state {:?}: {e}", spec.name)))?;
             limits.push(limit);
         }
-        let layout = StateLayout {
-            limits,
-            input_dims: self
-                .state
-                .iter()
-                .enumerate()
-                .filter(|(_, d)| d.model_input)
-                .map(|(i, _)| i)
-                .collect(),
-            kinds: self.state.iter().map(|d| d.output).collect(),
-            action_dim: self.action.dims.len(),
-            periods,
-            increments,
-        };
-        layout
-            .model_inputs()
-            .map_err(|e| invalid(format!("action increments: {e}")))?;
-        // No grid: continuous actions, the grid derived from the box and the search on.
+        Ok(limits)
+    }
+
+    /// `action.grid` (absent: continuous actions, the grid derived from the box and the search
+    /// on), `action.search`, and the look-ahead a search allows.
+    fn check_actions(&self, units: &Units) -> Result<CheckedActions> {
         let derived_grid;
         let grid = if self.action.grid.is_empty() {
             derived_grid = box_grid(&self.action.dims);
@@ -366,24 +447,30 @@ impl ProblemSpec {
         };
         let mut actions = Vec::with_capacity(grid.len());
         for (k, a) in grid.iter().enumerate() {
+            let path = format!("action.grid[{k}]");
             if a.len() != self.action.dims.len() {
-                return Err(invalid(format!(
-                    "action grid entry {k} has {} values, expected {}",
-                    a.len(),
-                    self.action.dims.len()
-                )));
+                return Err(refused(
+                    path,
+                    format!(
+                        "action grid entry {k} has {} values, expected {}",
+                        a.len(),
+                        self.action.dims.len()
+                    ),
+                ));
             }
             for (v, d) in a.iter().zip(&self.action.dims) {
                 if !(v.is_finite() && d.low <= *v && *v <= d.high) {
-                    return Err(invalid(format!(
-                        "action grid entry {k}: {:?} = {v} is outside [{}, {}]",
-                        d.name, d.low, d.high
-                    )));
+                    return Err(refused(
+                        path,
+                        format!(
+                            "action grid entry {k}: {:?} = {v} is outside [{}, {}]",
+                            d.name, d.low, d.high
+                        ),
+                    ));
                 }
             }
             actions.push(
-                a.iter()
-                    .zip(&units.action)
+                (a.iter().zip(&units.action))
                     .map(|(v, u)| u.to_model(*v))
                     .collect(),
             );
@@ -395,53 +482,69 @@ impl ProblemSpec {
         };
         let search = rounds
             .map(|rounds| {
-                let bounds = (self.action.dims.iter())
-                    .zip(&units.action)
+                let bounds = (self.action.dims.iter().zip(&units.action))
                     .map(|(d, u)| (u.to_model(d.low), u.to_model(d.high)))
                     .collect();
                 gprl::ActionSearch::from_grid(&actions, bounds, rounds)
-                    .map_err(|e| invalid(e.to_string()))
+                    .map_err(|e| refused("action.search", e.to_string()))
             })
             .transpose()?;
         if search.is_some() {
             gprl::ActionSearch::check_lookahead(self.learn.lookahead).map_err(|e| {
-                invalid(format!(
-                    "learn.lookahead: {e} (set it to 1, or give a grid without `search`)"
-                ))
+                refused(
+                    "learn.lookahead",
+                    format!("{e} (set it to 1, or give a grid without `search`)"),
+                )
             })?;
         }
+        Ok(CheckedActions { actions, search })
+    }
+
+    /// `reward[…]`: at least one term, each on a state dimension, a finite goal and a positive
+    /// finite width.
+    fn check_reward(&self, units: &Units, layout: &StateLayout) -> Result<Reward> {
         if self.reward.is_empty() {
-            return Err(invalid("the reward needs at least one term".into()));
+            return Err(refused("reward", "the reward needs at least one term"));
         }
         let (mut dims, mut goal, mut sigma) = (Vec::new(), Vec::new(), Vec::new());
-        for t in &self.reward {
-            let d = dim_of("the reward", &t.dim)?;
+        for (k, t) in self.reward.iter().enumerate() {
+            let d = self.state_index(&format!("reward[{k}].dim"), "the reward", &t.dim)?;
             if !(t.goal.is_finite() && t.width.is_finite() && t.width > 0.0) {
-                return Err(invalid(format!(
-                    "reward term {:?}: the goal must be finite and the width positive and finite \
-                     (goal {}, width {})",
-                    t.dim, t.goal, t.width
-                )));
+                return Err(refused(
+                    format!("reward[{k}]"),
+                    format!(
+                        "reward term {:?}: the goal must be finite and the width positive and \
+                         finite (goal {}, width {})",
+                        t.dim, t.goal, t.width
+                    ),
+                ));
             }
             dims.push(d);
             goal.push(units.state[d].to_model(t.goal));
             sigma.push(units.state[d].width_to_model(t.width));
         }
-        let reward = Reward::new(dims, goal, sigma)
+        Reward::new(dims, goal, sigma)
             .and_then(|r| r.with_periods(&layout.periods))
-            .map_err(|e| invalid(e.to_string()))?;
+            .map_err(|e| refused("reward", e.to_string()))
+    }
+
+    /// `termination`, and `learn.goal`, which only a goal region lets take effect.
+    fn check_termination(&self, units: &Units) -> Result<(Termination, Option<TerminalRegion>)> {
         let region_of = |region: &Region| -> Result<TerminalRegion> {
             let (inside, list) = match region {
                 Region::Inside(l) => (true, l),
                 Region::Outside(l) => (false, l),
             };
             if list.is_empty() {
-                return Err(invalid("a terminal region needs at least one bound".into()));
+                return Err(refused(
+                    "termination.region",
+                    "a terminal region needs at least one bound",
+                ));
             }
-            let bounds = list
-                .iter()
-                .map(|DimBound { dim, low, high }| {
-                    let d = dim_of("the terminal region", dim)?;
+            let bounds = (list.iter().enumerate())
+                .map(|(k, DimBound { dim, low, high })| {
+                    let path = format!("termination.region[{k}]");
+                    let d = self.state_index(&path, "the terminal region", dim)?;
                     let u = &units.state[d];
                     let lo = low.map_or(f64::NEG_INFINITY, |v| u.to_model(v));
                     let hi = high.map_or(f64::INFINITY, |v| u.to_model(v));
@@ -450,23 +553,28 @@ impl ProblemSpec {
                         || (low.is_none() && high.is_none())
                         || lo > hi
                     {
-                        return Err(invalid(format!(
-                            "terminal bound on {dim:?}: give a finite low, high or both, low ≤ high"
-                        )));
+                        return Err(refused(
+                            path,
+                            format!(
+                                "terminal bound on {dim:?}: give a finite low, high or both, \
+                                 low ≤ high"
+                            ),
+                        ));
                     }
                     Ok((d, lo, hi))
                 })
                 .collect::<Result<Vec<_>>>()?;
             Ok(TerminalRegion { inside, bounds })
         };
-        let (termination, region) = match &self.termination {
+        let checked = match &self.termination {
             TerminationSpec::Never => (Termination::Never, None),
             TerminationSpec::Goal { region } => (Termination::Goal, Some(region_of(region)?)),
             TerminationSpec::Absorbing { value, region } => {
                 if !value.is_finite() {
-                    return Err(invalid(format!(
-                        "the absorbing value {value} must be finite"
-                    )));
+                    return Err(refused(
+                        "termination.value",
+                        format!("the absorbing value {value} must be finite"),
+                    ));
                 }
                 (
                     Termination::Absorbing { value: *value },
@@ -478,106 +586,82 @@ impl ProblemSpec {
         if self.learn.goal == GoalInPlanning::Absorbing
             && !matches!(self.termination, TerminationSpec::Goal { .. })
         {
-            return Err(invalid(
+            return Err(refused(
+                "learn.goal",
                 "learn.goal \"absorbing\" makes the goal region's states absorbing, and the \
                  spec has no goal region (termination is not \"goal\"): declare the goal \
-                 region, or leave learn.goal out"
-                    .into(),
+                 region, or leave learn.goal out",
             ));
         }
-        let support_bounds = match &support.bounds {
-            None => state_box,
-            Some(b) => {
-                if b.len() != self.state.len() {
-                    return Err(invalid(format!(
-                        "the support box has {} dimensions, the state {}",
-                        b.len(),
-                        self.state.len()
-                    )));
-                }
-                for (&(lo, hi), d) in b.iter().zip(&self.state) {
-                    check_box("support box of", &d.name, lo, hi)?;
-                    if d.periodic && (lo < d.low || hi > d.high) {
-                        return Err(invalid(format!(
-                            "the support box of the periodic dimension {:?}, [{lo}, {hi}], \
-                             leaves its period [{}, {})",
-                            d.name, d.low, d.high
-                        )));
-                    }
-                }
-                to_box(&units.state, b.clone())
-            }
+        Ok(checked)
+    }
+
+    /// `support.bounds` (absent: the state box), in model units.
+    fn check_support_box(&self, support: &SupportSpec, units: &Units) -> Result<Vec<(f64, f64)>> {
+        let to_box = |b: Vec<(f64, f64)>| -> Vec<(f64, f64)> {
+            (units.state.iter().zip(b))
+                .map(|(u, (lo, hi))| (u.to_model(lo), u.to_model(hi)))
+                .collect()
         };
+        let Some(b) = &support.bounds else {
+            return Ok(to_box(self.state.iter().map(|d| (d.low, d.high)).collect()));
+        };
+        if b.len() != self.state.len() {
+            return Err(refused(
+                "support.bounds",
+                format!(
+                    "the support box has {} dimensions, the state {}",
+                    b.len(),
+                    self.state.len()
+                ),
+            ));
+        }
+        for (k, (&(lo, hi), d)) in b.iter().zip(&self.state).enumerate() {
+            let path = format!("support.bounds[{k}]");
+            check_box(&path, "support box of", &d.name, lo, hi)?;
+            if d.periodic && (lo < d.low || hi > d.high) {
+                return Err(refused(
+                    path,
+                    format!(
+                        "the support box of the periodic dimension {:?}, [{lo}, {hi}], leaves \
+                         its period [{}, {})",
+                        d.name, d.low, d.high
+                    ),
+                ));
+            }
+        }
+        Ok(to_box(b.clone()))
+    }
+
+    /// `learn.lookahead`, `learn.continuation` and `learn.model` against the layout and the
+    /// number of actions.
+    fn check_learning(&self, layout: &StateLayout, actions: usize) -> Result<()> {
         let learn = &self.learn;
         let deepest = learn.continuation.max_depth();
         if !(1..=deepest).contains(&learn.lookahead) {
-            return Err(invalid(format!(
-                "look-ahead {} (1 to {deepest} with learn.continuation {:?})",
-                learn.lookahead, learn.continuation
-            )));
+            return Err(refused(
+                "learn.lookahead",
+                format!(
+                    "look-ahead {} (1 to {deepest} with learn.continuation {:?})",
+                    learn.lookahead, learn.continuation
+                ),
+            ));
         }
         if let gprl::Continuation::KeepOrRest { rest } = learn.continuation
-            && rest >= actions.len()
+            && rest >= actions
         {
-            return Err(invalid(format!(
-                "learn.continuation's rest action {rest} is not in the grid of {} actions",
-                actions.len()
-            )));
+            return Err(refused(
+                "learn.continuation",
+                format!(
+                    "learn.continuation's rest action {rest} is not in the grid of {actions} \
+                     actions"
+                ),
+            ));
         }
         learn
             .model
-            .check(&layout)
-            .map_err(|e| invalid(e.to_string()))?;
-        let problem = ValidProblem {
-            spec: self.clone(),
-            units,
-            layout,
-            actions,
-            reward,
-            termination,
-            region,
-            support_design: support.design.clone(),
-            support_bounds,
-            pending: None,
-            search,
-        };
-        // The sizes before the draw: a support set or an action grid too large for memory is
-        // refused by its bytes, not found out by an allocation.
-        crate::size::check_planning(
-            support.design.points(),
-            problem.actions.len(),
-            0,
-            problem.state_dim(),
-        )?;
-        // The support set as a run draws it (its first draws), so that the value GP's settings
-        // are checked against the states they will see. A maximin design's first candidate
-        // stands in for it: the same box and size, without the O(candidates × N²) search.
-        let check_design = match &support.design {
-            SupportDesign::MaximinLatinHypercube { points, candidates } => {
-                gprl::check_maximin(*points, *candidates)
-                    .map_err(|e| invalid(format!("the support: {e}")))?;
-                SupportDesign::LatinHypercube { points: *points }
-            }
-            other => other.clone(),
-        };
-        let support_set = SupportSet::from_design(
-            &check_design,
-            &problem.support_bounds,
-            &mut ChaCha8Rng::seed_from_u64(0),
-        )
-        .and_then(|s| s.with_periods(problem.layout.periods.clone()))
-        .map_err(|e| invalid(format!("the support: {e}")))?;
-        learn
-            .policy_iteration
-            .check_against(
-                problem.state_dim(),
-                problem.action_dim(),
-                &support_set,
-                &problem.actions,
-                &problem.reward,
-            )
-            .map_err(|e| invalid(e.to_string()))?;
-        Ok(problem)
+            .check(layout)
+            .map_err(|e| refused("learn.model", e.to_string()))
     }
 
     /// A spec without `support`: checked as the spec with `rule`'s settings written in (a hold
@@ -585,15 +669,61 @@ impl ProblemSpec {
     /// derived when the data are known ([`ValidProblem::ready_for`]).
     fn check_pending(&self, rule: DerivationRule) -> Result<ValidProblem> {
         if self.planner != Planner::Stable {
-            return Err(invalid(format!(
-                "a spec without `support` has the stable planner's settings derived from its \
-                 data: set `planner` to \"stable\", or give the support (planner {:?})",
-                self.planner.name()
-            )));
+            return Err(refused(
+                "planner",
+                format!(
+                    "a spec without `support` has the stable planner's settings derived from \
+                     its data: set `planner` to \"stable\", or give the support (planner {:?})",
+                    self.planner.name()
+                ),
+            ));
         }
         let mut problem = self.pending_stand_in(rule)?.check()?;
         problem.spec = self.clone();
         problem.pending = Some(rule);
         Ok(problem)
+    }
+}
+
+impl ValidProblem {
+    /// `support.design` and `learn.policy_iteration`: the sizes before the draw (a support set
+    /// or an action grid too large for memory is refused by its bytes, not found out by an
+    /// allocation), then policy iteration's settings against the support set as a run draws it
+    /// (its first draws), so that the value GP's settings are checked against the states they
+    /// will see. A maximin design's first candidate stands in for it: the same box and size,
+    /// without the O(candidates × N²) search.
+    fn check_planning(&self, support: &SupportSpec) -> Result<()> {
+        crate::size::check_planning(
+            support.design.points(),
+            self.actions.len(),
+            0,
+            self.state_dim(),
+        )?;
+        let check_design = match &support.design {
+            SupportDesign::MaximinLatinHypercube { points, candidates } => {
+                gprl::check_maximin(*points, *candidates)
+                    .map_err(|e| refused("support.design", format!("the support: {e}")))?;
+                SupportDesign::LatinHypercube { points: *points }
+            }
+            other => other.clone(),
+        };
+        let support_set = SupportSet::from_design(
+            &check_design,
+            &self.support_bounds,
+            &mut ChaCha8Rng::seed_from_u64(0),
+        )
+        .and_then(|s| s.with_periods(self.layout.periods.clone()))
+        .map_err(|e| refused("support.design", format!("the support: {e}")))?;
+        self.spec
+            .learn
+            .policy_iteration
+            .check_against(
+                self.state_dim(),
+                self.action_dim(),
+                &support_set,
+                &self.actions,
+                &self.reward,
+            )
+            .map_err(|e| refused("learn.policy_iteration", e.to_string()))
     }
 }
