@@ -278,10 +278,49 @@ fn an_absorbing_goal_without_a_goal_region_is_refused() {
         assert!(spec.check().is_ok());
         spec.learn.goal = fwpi::GoalInPlanning::Absorbing;
         let err = spec.check().unwrap_err().to_string();
-        assert!(err.contains("learn.goal") && err.contains("no goal region"), "{name}: {err}");
+        assert!(
+            err.contains("learn.goal") && err.contains("no goal region"),
+            "{name}: {err}"
+        );
     }
     // Where there is a goal region it is what the stable mountain car does.
     let spec = ProblemSpec::builtin(BenchmarkName::MountainCar, Planner::Stable).unwrap();
     assert_eq!(spec.learn.goal, fwpi::GoalInPlanning::Absorbing);
     assert!(spec.check().is_ok());
+}
+
+/// A refused spec names the field at fault ([`fwpi::FwpiError::Setting`]), as a user would find
+/// it in the JSON they wrote.
+#[test]
+fn a_refused_spec_names_the_field_at_fault() {
+    let base = || ProblemSpec::builtin(BenchmarkName::MountainCar, Planner::Stable).unwrap();
+    type Edit = fn(&mut ProblemSpec);
+    let cases: [(Edit, &str); 9] = [
+        (|s| s.state[1].low = f64::NAN, "state[1]"),
+        (|s| s.state[0].name = "a b".into(), "state[0].name"),
+        (|s| s.action.dims[0].scale = 0.0, "action.dims[0].scale"),
+        (|s| s.action.grid[2] = vec![99.0], "action.grid[2]"),
+        (|s| s.reward[0].dim = "speed".into(), "reward[0].dim"),
+        (|s| s.reward[1].width = -1.0, "reward[1]"),
+        (|s| s.learn.lookahead = 9, "learn.lookahead"),
+        (
+            |s| s.learn.policy_iteration.gamma = 1.5,
+            "learn.policy_iteration",
+        ),
+        (
+            |s| s.support.as_mut().unwrap().bounds = Some(vec![(0.0, 1.0)]),
+            "support.bounds",
+        ),
+    ];
+    for (edit, field) in cases {
+        let mut spec = base();
+        edit(&mut spec);
+        match spec.check() {
+            Err(fwpi::FwpiError::Setting { path, message }) => {
+                assert_eq!(path, field, "{message}");
+                assert!(!message.is_empty());
+            }
+            other => panic!("{field}: {other:?}"),
+        }
+    }
 }
