@@ -142,7 +142,7 @@ pub fn load_problem(path: &Path, edit: impl FnOnce(&mut ProblemSpec)) -> Result<
     spec.check().with_context(|| format!("{}", path.display()))
 }
 
-/// The noise setting of `learn`.
+/// The noise setting of `fit` and `learn` (`--noise spec|learn|V`, `spec` by default).
 #[derive(Clone, Copy, Debug)]
 pub enum NoiseArg {
     /// The spec's model settings.

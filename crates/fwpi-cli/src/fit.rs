@@ -44,12 +44,12 @@ struct FitFile<'a> {
     dims: Vec<DimFit>,
 }
 
-/// Fits output dimension by dimension with the spec's model settings, the noise learned unless
-/// `noise` holds it.
+/// Fits output dimension by dimension with the spec's model settings, the noise as `noise`
+/// says (the spec's by default, as `learn` does).
 pub fn run(
     input: &DataArgs,
     model: TargetType,
-    noise: Option<f64>,
+    noise: NoiseArg,
     seed: u64,
     out: Option<&Path>,
 ) -> Result<()> {
@@ -60,8 +60,6 @@ pub fn run(
     if let Some(path) = out {
         fwpi::check_output(path)?;
     }
-    // Learned unless held: the default of `fit`, which shows what the data say.
-    let noise = noise.map_or(NoiseArg::Learn, NoiseArg::Fixed);
     let inputs = input.load(|spec| noise.apply(&mut spec.learn.model))?;
     let counts = inputs.member_counts();
     let Inputs {

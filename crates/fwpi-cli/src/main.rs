@@ -67,9 +67,10 @@ enum Command {
         /// named it).
         #[arg(long, visible_alias = "target-type", default_value = "fleet")]
         model: TargetType,
-        /// Hold the noise variance at V (model units) instead of learning it.
-        #[arg(long, value_name = "V", value_parser = common::parse_noise)]
-        noise: Option<f64>,
+        /// The noise variance: `spec` (the spec's model settings, the default, as for
+        /// `learn`), `learn`, or a number (model units) to hold.
+        #[arg(long, default_value = "spec")]
+        noise: common::NoiseArg,
         /// Seed of the fits' random initialisation.
         #[arg(long, default_value_t = 0)]
         seed: u64,

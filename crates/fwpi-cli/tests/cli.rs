@@ -84,7 +84,7 @@ fn spec_fit_learn_act_on_the_shipped_csv_reaches_the_goal() {
     let model = dir.join("model.json");
     let printed = run_ok(
         fwpi()
-            .args(["fit", "--target", "target", "--out"])
+            .args(["fit", "--noise", "learn", "--target", "target", "--out"])
             .arg(&model)
             .arg("--data")
             .arg(&data)
