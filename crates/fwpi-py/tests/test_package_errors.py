@@ -153,3 +153,18 @@ def test_a_missing_data_file_is_a_file_not_found_error(tmp_path):
     with pytest.raises(FileNotFoundError) as caught:
         fwpi.learn(str(missing), fwpi.spec("mountain-car"), "target")
     assert isinstance(caught.value, fwpi.FwpiError) and caught.value.filename == str(missing)
+
+
+@pytest.mark.parametrize("field, value", [("learn.lookahead", 9), ("state[0].name", "a b"),
+                                          ("action.grid[2]", [99.0])])
+def test_a_spec_refused_by_its_check_names_the_field(shipped_csv, field, value):
+    spec = fwpi.spec("mountain-car")
+    parent, key = spec, None
+    for part in field.replace("[", ".").replace("]", "").split("."):
+        if key is not None:
+            parent = parent[key]
+        key = int(part) if part.isdigit() else part
+    parent[key] = value
+    with pytest.raises(fwpi.SpecError) as caught:
+        fwpi.learn(shipped_csv, spec, "target")
+    assert caught.value.field == field and field in str(caught.value)
