@@ -7,7 +7,7 @@
 //! without one, `fit` learns it with the other hyperparameters and `eval` refuses the input.
 
 use fleet_coreg::{FleetData, FleetGp, IcmGp, SolverKind};
-use fwpi::{DimModel, RegressionParams, TargetType, fit_regression, regression_at};
+use fwpi::{DimModel, ModelConfig, RegressionParams, TargetType, fit_regression, regression_at};
 use gp_core::ExactGp;
 use gp_core::faer::Mat;
 use rand::SeedableRng;
@@ -292,12 +292,22 @@ pub fn fit(text: &str, restarts: usize, seed: u64) -> anyhow::Result<Output> {
         data,
         input.target,
         model,
-        input.noise_variance,
-        restarts,
-        solver,
+        &fit_config(&input, restarts, solver),
         &mut rng,
     )?;
     output(&input.model, &gp, &x_star, true)
+}
+
+/// The fit's settings: a spec's `learn.model` defaults ([`ModelConfig::default`], as Python's
+/// `FleetGP.fit` has them) with the input's noise (learned when it gives none), `restarts` and
+/// `solver`.
+fn fit_config(input: &Input, restarts: usize, solver: SolverKind) -> ModelConfig {
+    ModelConfig {
+        restarts,
+        solver,
+        ..ModelConfig::default()
+    }
+    .with_noise(input.noise_variance)
 }
 
 /// Wall seconds of `reps` fits of the input, each from its JSON rows to the fitted model (as the
@@ -312,15 +322,8 @@ pub fn time_fits(text: &str, reps: usize) -> anyhow::Result<Vec<f64>> {
             let clock = std::time::Instant::now();
             let data = data_of(&input)?;
             let mut rng = ChaCha8Rng::seed_from_u64(input.seed.unwrap_or(0));
-            fit_regression(
-                data,
-                input.target,
-                model,
-                input.noise_variance,
-                input.restarts.unwrap_or(0),
-                solver,
-                &mut rng,
-            )?;
+            let config = fit_config(&input, input.restarts.unwrap_or(0), solver);
+            fit_regression(data, input.target, model, &config, &mut rng)?;
             Ok(clock.elapsed().as_secs_f64())
         })
         .collect()

@@ -254,8 +254,9 @@ enum GpCommand {
     Fit {
         /// Input JSON file (`-` for stdin).
         file: PathBuf,
-        /// Random restarts after the first start (the JSON field `restarts` overrides).
-        #[arg(long, default_value_t = 9)]
+        /// Random restarts after the first start (the JSON field `restarts` overrides; none by
+        /// default, as in a spec's `learn.model` and Python's `FleetGP.fit`).
+        #[arg(long, default_value_t = 0)]
         restarts: usize,
         /// Seed of the restarts (the JSON field `seed` overrides).
         #[arg(long, default_value_t = 0)]

@@ -409,12 +409,14 @@ impl FleetGp {
         let fitted = py.detach(|| {
             guarded(|| {
                 let mut rng = ChaCha8Rng::seed_from_u64(seed);
-                match approximation {
-                    None => fit_regression(data, target, kind, noise, restarts, solver, &mut rng),
-                    Some(a) => fwpi::fit_regression_sparse(
-                        data, target, kind, noise, restarts, a, &mut rng,
-                    ),
+                let config = fwpi::ModelConfig {
+                    restarts,
+                    solver,
+                    approximation,
+                    ..fwpi::ModelConfig::default()
                 }
+                .with_noise(noise);
+                fit_regression(data, target, kind, &config, &mut rng)
             })
         })?;
         Ok(Self::new(fitted, kind, target, members))

@@ -66,8 +66,8 @@ pub use experiment::{
 };
 pub use fleet_wide::{Sources, learn_fleet, nearest_sources};
 pub use model::{
-    Approximation, DimModel, ModelConfig, SavedModel, SharedModel, SparseModel, StateLayout,
-    TargetType, TrueDynamics, fit_dimension, transition_model,
+    Approximation, DimModel, ModelConfig, ModelKernel, SavedModel, SharedModel, SparseModel,
+    StateLayout, TargetType, TrueDynamics, fit_dimension, initial_noise_variance, transition_model,
 };
 pub use names::{BenchmarkName, ExperimentName};
 pub use planner::{Planner, ROW_FIT_RESTARTS, StablePlanner, TransitionFits, WAKE_FIT_ITERATIONS};
@@ -79,8 +79,7 @@ pub use problem::{
     simulate_fleet,
 };
 pub use regression::{
-    FleetParams, IcmParams, PlainParams, RegressionParams, fit_regression, fit_regression_sparse,
-    initial_noise_variance, regression_at,
+    FleetParams, IcmParams, PlainParams, RegressionParams, fit_regression, regression_at,
 };
 pub use rollout::{Metric, Rollout, Success, rollout};
 pub use row_length::RowLength;

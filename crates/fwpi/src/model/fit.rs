@@ -20,7 +20,6 @@ use serde::{Deserialize, Serialize};
 use super::layout::StateLayout;
 use super::target::TargetType;
 use crate::error::{FwpiError, Result};
-use crate::regression::{initial_noise_variance, output_variance, plain_training_set};
 
 /// How the transition GPs are fitted.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -135,7 +134,27 @@ impl ModelConfig {
     /// any data: the noise, the length-scale bounds, the optimiser and the jitter policy. (A fit
     /// on standardised outputs checks its rescaled noise again when it has the data.)
     pub fn check(&self, layout: &StateLayout) -> Result<()> {
-        let dims = layout.input_width();
+        self.check_inputs(layout.input_width())
+    }
+
+    /// The same settings with the noise variance held at `v`, or learned (from
+    /// [`initial_noise_variance`] of the fitted outputs) when `noise` is None.
+    pub fn with_noise(self, noise: Option<f64>) -> Self {
+        match noise {
+            Some(v) => Self {
+                noise_variance: v,
+                learn_noise: false,
+                ..self
+            },
+            None => Self {
+                learn_noise: true,
+                ..self
+            },
+        }
+    }
+
+    /// [`check`](Self::check) for models of `dims` inputs.
+    pub fn check_inputs(&self, dims: usize) -> Result<()> {
         self.plain_fit(self.noise_variance).check(dims)?;
         self.coreg_fit(self.noise_variance).check(dims)?;
         if self.icm_rank == Some(0) {
@@ -313,8 +332,8 @@ impl DimModel {
 
     /// The same model with its output amplitudes multiplied by `scale` (the weights by `scale`,
     /// the signal variances and κ by `scale²`), conditioned on `data` with the configured noise
-    /// and factorisation. A plain GP is conditioned on the samples its target type trains on.
-    /// The record of the fit that found the parameters is kept.
+    /// and factorisation ([`DimModel::at`]). A plain GP is conditioned on the samples its target
+    /// type trains on. The record of the fit that found the parameters is kept.
     ///
     /// This is how a model fitted on outputs y/c becomes the model of y (docs/derivations.md §5).
     fn rescaled(
@@ -332,59 +351,162 @@ impl DimModel {
         } else {
             config.noise_variance
         };
-        Ok(match self {
-            DimModel::Plain(gp) => {
-                let kernel = SquaredExponential::new(
-                    gp.kernel().variance() * s2,
-                    gp.kernel().lengthscales().to_vec(),
-                )?;
-                let (x, y) = plain_training_set(&data, target, target_type)?;
-                DimModel::Plain(ExactGp::fit(x.as_ref(), &y, kernel, noise, &config.jitter)?)
-            }
+        let kernel = match self {
+            DimModel::Plain(gp) => ModelKernel::Plain(SquaredExponential::new(
+                gp.kernel().variance() * s2,
+                gp.kernel().lengthscales().to_vec(),
+            )?),
             DimModel::Fleet(gp) => {
                 let k = gp.kernel();
-                let kernel = FleetKernel::from_kappa(
+                ModelKernel::Fleet(FleetKernel::from_kappa(
                     k.members(),
                     k.target(),
                     k.w_target().iter().map(|w| w * scale).collect(),
                     k.w_source().iter().map(|w| w * scale).collect(),
                     k.kappa().iter().map(|v| v * s2).collect(),
                     k.lengthscales().to_vec(),
-                )?;
-                let mut rescaled = FleetGp::new(
-                    data,
-                    gp.target(),
-                    kernel,
-                    noise,
-                    config.solver,
-                    &config.jitter,
-                )?;
-                rescaled.set_optimisation(gp.optimisation().cloned());
-                DimModel::Fleet(rescaled)
+                )?)
             }
             DimModel::Icm(gp) => {
                 let k = gp.kernel();
-                let kernel = IcmKernel::new(
+                ModelKernel::Icm(IcmKernel::new(
                     k.members(),
                     k.w().iter().map(|w| w * scale).collect(),
                     k.kappa().iter().map(|v| v * s2).collect(),
                     k.lengthscales().to_vec(),
-                )?;
-                let mut rescaled = IcmGp::new(
-                    data,
-                    gp.target(),
-                    kernel,
-                    noise,
-                    SolverKind::Dense,
-                    &config.jitter,
-                )?;
-                rescaled.set_optimisation(gp.optimisation().cloned());
-                DimModel::Icm(rescaled)
+                )?)
             }
             // Never rescaled: the check refuses standardised outputs with an approximation.
-            DimModel::Sparse(m) => DimModel::Sparse(m.clone()),
+            DimModel::Sparse(m) => return Ok(DimModel::Sparse(m.clone())),
+        };
+        let mut rescaled = DimModel::at(
+            target_type,
+            kernel,
+            data,
+            target,
+            noise,
+            config.solver,
+            &config.jitter,
+        )?;
+        match (&mut rescaled, self) {
+            (DimModel::Fleet(new), DimModel::Fleet(old)) => {
+                new.set_optimisation(old.optimisation().cloned());
+            }
+            (DimModel::Icm(new), DimModel::Icm(old)) => {
+                new.set_optimisation(old.optimisation().cloned());
+            }
+            _ => {}
+        }
+        Ok(rescaled)
+    }
+
+    /// The model of `target_type` with `kernel`, conditioned on `data` (a plain GP on the
+    /// samples its target type trains on, the target's or all pooled) with `noise_variance` on
+    /// the diagonal and `jitter`'s policy (`JitterPolicy::none()`: the noise exactly, a matrix
+    /// that does not factorise is an error); the fleet kernel factorised by `solver`, the ICM's
+    /// densely. The one place a model is built at given hyperparameters: a rescaled fit, and
+    /// `gp eval` / Python's `FleetGP.evaluate` ([`crate::regression_at`]).
+    pub fn at(
+        target_type: TargetType,
+        kernel: ModelKernel,
+        data: Arc<FleetData>,
+        target: usize,
+        noise_variance: f64,
+        solver: SolverKind,
+        jitter: &JitterPolicy,
+    ) -> Result<DimModel> {
+        Ok(match (target_type, kernel) {
+            (TargetType::Single | TargetType::Joint, ModelKernel::Plain(kernel)) => {
+                let (x, y) = plain_training_set(&data, target, target_type)?;
+                DimModel::Plain(ExactGp::fit(
+                    x.as_ref(),
+                    &y,
+                    kernel,
+                    noise_variance,
+                    jitter,
+                )?)
+            }
+            (TargetType::Fleet, ModelKernel::Fleet(kernel)) => DimModel::Fleet(FleetGp::new(
+                data,
+                target,
+                kernel,
+                noise_variance,
+                solver,
+                jitter,
+            )?),
+            (TargetType::Icm, ModelKernel::Icm(kernel)) => DimModel::Icm(IcmGp::new(
+                data,
+                target,
+                kernel,
+                noise_variance,
+                SolverKind::Dense,
+                jitter,
+            )?),
+            (TargetType::Oracle, _) => return Err(not_a_regression_model()),
+            (target_type, _) => {
+                return Err(FwpiError::Invalid(format!(
+                    "the parameters given are not those of the {target_type} model"
+                )));
+            }
         })
     }
+}
+
+/// The kernel of one output dimension's model at given hyperparameters ([`DimModel::at`]).
+#[derive(Debug, Clone, PartialEq)]
+pub enum ModelKernel {
+    /// single or joint.
+    Plain(SquaredExponential),
+    /// fleet.
+    Fleet(FleetKernel),
+    /// icm.
+    Icm(IcmKernel),
+}
+
+pub(crate) fn not_a_regression_model() -> FwpiError {
+    FwpiError::Invalid("the oracle is not a regression model (fleet, icm, single or joint)".into())
+}
+
+/// Where a learned noise variance starts: 10% of the output variance, which says "most of the
+/// spread is signal" without starting near σ² = 0, where a plain GP's first start can stay in the
+/// optimum that interpolates the noise (measured on 40 samples of sin x + 0.1·N(0, 1) without
+/// restarts: from 1e-6 or 1e-3 of the output variance, 4 and 3 of 4 data sets ended there, log
+/// likelihoods −11 to −45 against +18 to +32; from 0.1 or 1, none). Outputs without spread (one
+/// sample, or all equal) start at 0.1, as if their variance were 1 (gp-core's restarts make the
+/// same substitution).
+pub fn initial_noise_variance(y: &[f64]) -> f64 {
+    let var = output_variance(y);
+    0.1 * if var.is_finite() && var > 0.0 {
+        var
+    } else {
+        1.0
+    }
+}
+
+/// The population variance of `y` (NaN when it is empty).
+pub(crate) fn output_variance(y: &[f64]) -> f64 {
+    let n = y.len() as f64;
+    let mean = y.iter().sum::<f64>() / n;
+    y.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n
+}
+
+/// The training set of `single` (the target's samples) or `joint` (all pooled).
+pub(crate) fn plain_training_set(
+    data: &FleetData,
+    target: usize,
+    target_type: TargetType,
+) -> Result<(Mat<f64>, Vec<f64>)> {
+    if target >= data.members() {
+        return Err(FwpiError::Invalid(format!(
+            "target {target} out of range for {} members",
+            data.members()
+        )));
+    }
+    Ok(if target_type == TargetType::Single {
+        (data.x(target).to_owned(), data.y(target).to_vec())
+    } else {
+        data.pooled()
+    })
 }
 
 /// The outputs a target type fits: the target's own for single, all members' pooled otherwise.
@@ -457,27 +579,43 @@ pub fn fit_dimension<R: Rng>(
     } else {
         config.noise_variance / (scale * scale)
     };
-    if let Some(approximation) = &config.approximation {
-        let data = Arc::new(FleetData::new(sets)?);
-        return fit_sparse_dimension(data, target, target_type, config, approximation, noise, rng);
-    }
     let original = Arc::new(FleetData::new(sets)?);
     let scaled = Arc::new(FleetData::new(scaled)?);
     // Fit on the scaled outputs, then condition the same model, amplitudes scaled back, on the
     // original outputs.
-    let fitted = match target_type {
+    let fitted = fit_model(scaled, target, target_type, config, noise, rng)?;
+    fitted.rescaled(scale, original, target_type, target, config)
+}
+
+/// The one fit of fwpi: `target_type`'s model of one output fitted to `data` by evidence
+/// maximisation with `config`'s settings, the noise variance starting at (or held at) `noise`
+/// as `config.learn_noise` says; exact, or under `config.approximation`. [`fit_dimension`]
+/// (learning from transitions) and [`crate::fit_regression`] (`gp fit`, Python's
+/// `FleetGP.fit`) both fit through it.
+pub(crate) fn fit_model<R: Rng>(
+    data: Arc<FleetData>,
+    target: usize,
+    target_type: TargetType,
+    config: &ModelConfig,
+    noise: f64,
+    rng: &mut R,
+) -> Result<DimModel> {
+    if let Some(approximation) = &config.approximation {
+        return fit_sparse(data, target, target_type, config, approximation, noise, rng);
+    }
+    Ok(match target_type {
         TargetType::Single | TargetType::Joint => {
-            let (x, y) = plain_training_set(&scaled, target, target_type)?;
+            let (x, y) = plain_training_set(&data, target, target_type)?;
             let plain_config = config.plain_fit(noise).check(x.ncols())?;
             DimModel::Plain(gp_core::fit_hyperparameters(x.as_ref(), &y, &plain_config, rng)?.gp)
         }
         TargetType::Fleet | TargetType::Icm => {
-            let coreg_config = config.coreg_fit(noise).check(original.dims())?;
+            let coreg_config = config.coreg_fit(noise).check(data.dims())?;
             if target_type == TargetType::Fleet {
-                DimModel::Fleet(FleetGp::fit(scaled, target, &coreg_config, rng)?)
+                DimModel::Fleet(FleetGp::fit(data, target, &coreg_config, rng)?)
             } else {
-                let rank = config.icm_rank_of(scaled.members());
-                DimModel::Icm(IcmGp::fit_rank(scaled, target, rank, &coreg_config, rng)?)
+                let rank = config.icm_rank_of(data.members());
+                DimModel::Icm(IcmGp::fit_rank(data, target, rank, &coreg_config, rng)?)
             }
         }
         TargetType::Oracle => {
@@ -485,14 +623,13 @@ pub fn fit_dimension<R: Rng>(
                 "the oracle target type fits no model: use TrueDynamics".into(),
             ));
         }
-    };
-    fitted.rescaled(scale, original, target_type, target, config)
+    })
 }
 
-/// [`fit_dimension`] under a sparse approximation: single and joint through
+/// [`fit_model`] under a sparse approximation: single and joint through
 /// `gp_core::fit_sparse`, fleet and icm through `fleet_coreg::SparseFleetGp` and
 /// `SparseIcmGp` (inducing inputs shared by the members).
-pub(crate) fn fit_sparse_dimension<R: Rng>(
+fn fit_sparse<R: Rng>(
     data: Arc<FleetData>,
     target: usize,
     target_type: TargetType,
