@@ -16,7 +16,7 @@ use std::time::Instant;
 
 use anyhow::Result;
 use envs::{Env, MountainCar, sample_batch};
-use fwpi::{Benchmark, FleetTransitions, ProblemSpec, Sources, TargetType, learn_fleet, rollout};
+use fwpi::{Benchmark, FleetTransitions, ModelKind, ProblemSpec, Sources, learn_fleet, rollout};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -83,11 +83,11 @@ pub fn fleet_wide(out: &Path, opts: &FleetWideOptions) -> Result<()> {
         opts.samples,
         rayon::current_num_threads()
     );
-    let runs = (opts.sources.iter().map(|&s| (TargetType::Fleet, s)))
-        .chain([(TargetType::Single, Sources::All)]);
-    for (target_type, sources) in runs {
+    let runs = (opts.sources.iter().map(|&s| (ModelKind::Fleet, s)))
+        .chain([(ModelKind::Single, Sources::All)]);
+    for (kind, sources) in runs {
         let clock = Instant::now();
-        let agents = learn_fleet(&problem, &data, target_type, sources, opts.seed, |_, _| {});
+        let agents = learn_fleet(&problem, &data, kind, sources, opts.seed, |_, _| {});
         let wall = clock.elapsed().as_secs_f64();
         let mut outcomes = Vec::with_capacity(agents.len());
         for (k, agent) in agents.into_iter().enumerate() {
@@ -108,9 +108,9 @@ pub fn fleet_wide(out: &Path, opts: &FleetWideOptions) -> Result<()> {
         }
         let successes = outcomes.iter().filter(|o| o.success).count();
         let mean_seconds = outcomes.iter().map(|o| o.seconds).sum::<f64>() / outcomes.len() as f64;
-        let label = match target_type {
-            TargetType::Single => target_type.to_string(),
-            _ => format!("{target_type} ({sources})"),
+        let label = match kind {
+            ModelKind::Single => kind.to_string(),
+            _ => format!("{kind} ({sources})"),
         };
         println!(
             "{label:<19}: all {} agents in {wall:.1} s wall ({mean_seconds:.2} s per agent \
@@ -121,7 +121,7 @@ pub fn fleet_wide(out: &Path, opts: &FleetWideOptions) -> Result<()> {
         for (k, o) in outcomes.iter().enumerate() {
             writeln!(
                 csv,
-                "{target_type},{sources},car-{k},{},{},{},{}",
+                "{kind},{sources},car-{k},{},{},{},{}",
                 cars[k].power, o.seconds, o.success, o.steps
             )?;
         }

@@ -7,7 +7,7 @@
 //! without one, `fit` learns it with the other hyperparameters and `eval` refuses the input.
 
 use fleet_coreg::{FleetData, FleetGp, IcmGp, SolverKind};
-use fwpi::{DimModel, ModelConfig, RegressionParams, TargetType, fit_regression, regression_at};
+use fwpi::{DimModel, ModelConfig, ModelKind, RegressionParams, fit_regression, regression_at};
 use gp_core::ExactGp;
 use gp_core::faer::Mat;
 use rand::SeedableRng;
@@ -220,16 +220,8 @@ fn plain_output(
 }
 
 /// The model named in the input (fleet, icm, single, joint).
-fn model_of(input: &Input) -> anyhow::Result<TargetType> {
-    match input.model.as_str() {
-        "fleet" => Ok(TargetType::Fleet),
-        "icm" => Ok(TargetType::Icm),
-        "single" => Ok(TargetType::Single),
-        "joint" => Ok(TargetType::Joint),
-        other => Err(anyhow::anyhow!(
-            "unknown model {other:?} (fleet, icm, single or joint)"
-        )),
-    }
+fn model_of(input: &Input) -> anyhow::Result<ModelKind> {
+    Ok(input.model.parse::<ModelKind>()?)
 }
 
 /// The JSON output of a model of `fwpi::regression`.
@@ -264,12 +256,12 @@ pub fn eval(text: &str) -> anyhow::Result<Output> {
     let data = data_of(&input)?;
     let x_star = test_inputs(&input, data.dims())?;
     let params = match model {
-        TargetType::Fleet => RegressionParams::Fleet(params(&input)?),
-        TargetType::Icm => RegressionParams::Icm(params(&input)?),
+        ModelKind::Fleet => RegressionParams::Fleet(params(&input)?),
+        ModelKind::Icm => RegressionParams::Icm(params(&input)?),
         _ => RegressionParams::Plain(params(&input)?),
     };
     // Only the fleet model has a choice of solver (icm is dense, the plain GPs one Cholesky).
-    let solver = if model == TargetType::Fleet {
+    let solver = if model == ModelKind::Fleet {
         solver_of(&input)?
     } else {
         SolverKind::Dense

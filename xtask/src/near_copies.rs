@@ -17,7 +17,7 @@ use std::path::Path;
 use anyhow::Result;
 use envs::{MountainCar, Transition, sample_batch};
 use fwpi::{
-    Benchmark, FleetTransitions, ModelConfig, ProblemSpec, TargetType, ValidProblem, fit_dimension,
+    Benchmark, FleetTransitions, ModelConfig, ModelKind, ProblemSpec, ValidProblem, fit_dimension,
     nearest_sources,
 };
 use rand::SeedableRng;
@@ -45,14 +45,14 @@ fn score(
     config: &ModelConfig,
     batches: &[Vec<Transition>],
     held_out: &[Transition],
-    target_type: TargetType,
+    kind: ModelKind,
     seed: u64,
 ) -> Result<f64> {
     let layout = problem.layout();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut total = 0.0;
     for e in 0..problem.state_dim() {
-        let model = fit_dimension(batches, layout, e, 0, target_type, config, &mut rng)?;
+        let model = fit_dimension(batches, layout, e, 0, kind, config, &mut rng)?;
         let (x, y) = layout.training_set(held_out, e)?;
         let p = model.predict(x.as_ref())?;
         let n = y.len() as f64;
@@ -111,18 +111,18 @@ pub fn near_copies(out: &Path, opts: &NearCopiesOptions) -> Result<()> {
             };
             let nearest = nearest_sources(&problem, &data, 1, seed)?[0][0];
             for (m, model) in MODELS.iter().enumerate() {
-                let fit = |config: &ModelConfig, batches: &[Vec<Transition>], t: TargetType| {
+                let fit = |config: &ModelConfig, batches: &[Vec<Transition>], t: ModelKind| {
                     score(&problem, config, batches, &held_out, t, seed)
                 };
                 let value = match *model {
-                    "fleet" => fit(&config, batches, TargetType::Fleet)?,
-                    "icm" => fit(&config, batches, TargetType::Icm)?,
-                    "icm-rank-1" => fit(&rank_one, batches, TargetType::Icm)?,
+                    "fleet" => fit(&config, batches, ModelKind::Fleet)?,
+                    "icm" => fit(&config, batches, ModelKind::Icm)?,
+                    "icm-rank-1" => fit(&rank_one, batches, ModelKind::Icm)?,
                     "fleet-nearest-1" => {
                         let pair = [batches[0].clone(), batches[nearest].clone()];
-                        fit(&config, &pair, TargetType::Fleet)?
+                        fit(&config, &pair, ModelKind::Fleet)?
                     }
-                    _ => fit(&config, batches, TargetType::Single)?,
+                    _ => fit(&config, batches, ModelKind::Single)?,
                 };
                 sums[f][m] += value;
                 writeln!(csv, "{seed},{},{model},{value}", FLEETS[f])?;

@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use fwpi::study::{self, RunRecord, Verdict, paper, stats};
-use fwpi::{Planner, TargetType};
+use fwpi::{ModelKind, Planner, TargetType};
 use serde_json::Value;
 
 use xtask::plot;
@@ -30,7 +30,10 @@ fn record(
     metric: f64,
     success: Option<bool>,
 ) -> RunRecord {
-    let coregionalized = matches!(target, TargetType::Fleet | TargetType::Icm);
+    let coregionalized = matches!(
+        target,
+        TargetType::Learned(ModelKind::Fleet) | TargetType::Learned(ModelKind::Icm)
+    );
     RunRecord {
         experiment: experiment.into(),
         case: 0,
@@ -56,7 +59,11 @@ fn record(
         min_support_value: 0.0,
         max_support_value: 10.0,
         seconds: 2.0 + seed as f64,
-        fit_seconds: if target == TargetType::Icm { 1.0 } else { 0.25 },
+        fit_seconds: if target == TargetType::Learned(ModelKind::Icm) {
+            1.0
+        } else {
+            0.25
+        },
         policy_iteration_seconds: 1.5,
         correlation: coregionalized.then(|| {
             vec![
@@ -86,15 +93,15 @@ fn baselines(
 ) {
     let wind = benchmark == "wind-farm";
     for (t, base, succ) in [
-        (TargetType::Joint, 200.0, 3),
-        (TargetType::Single, 100.0, 6),
-        (TargetType::Fleet, 50.0, 9),
+        (TargetType::Learned(ModelKind::Joint), 200.0, 3),
+        (TargetType::Learned(ModelKind::Single), 100.0, 6),
+        (TargetType::Learned(ModelKind::Fleet), 50.0, 9),
     ] {
         for seed in 0..n {
             let (metric, success) = if wind {
                 let power = match t {
-                    TargetType::Joint => 1.028,
-                    TargetType::Single => 1.035,
+                    TargetType::Learned(ModelKind::Joint) => 1.028,
+                    TargetType::Learned(ModelKind::Single) => 1.035,
                     _ => 1.046,
                 };
                 (power + 0.0001 * seed as f64, None)
@@ -146,7 +153,7 @@ fn study() -> Vec<RunRecord> {
         if i == 0 {
             // Fleet ≈ single at low power: give single fleet's numbers.
             for rec in &mut level_runs {
-                if rec.target == TargetType::Single {
+                if rec.target == TargetType::Learned(ModelKind::Single) {
                     rec.metric -= 50.0;
                     rec.success = Some(rec.seed % 10 < 9);
                 }
@@ -156,7 +163,10 @@ fn study() -> Vec<RunRecord> {
     }
     for bench in ["mountain-car", "cart-pole"] {
         for seed in 0..10 {
-            for t in [TargetType::Fleet, TargetType::Icm] {
+            for t in [
+                TargetType::Learned(ModelKind::Fleet),
+                TargetType::Learned(ModelKind::Icm),
+            ] {
                 r.push(record(
                     "icm",
                     bench,
@@ -265,7 +275,7 @@ fn the_summary_does_not_depend_on_the_order_of_the_records() {
             record(
                 "mountain-car",
                 "mountain-car",
-                TargetType::Fleet,
+                TargetType::Learned(ModelKind::Fleet),
                 seed,
                 None,
                 metric,
@@ -277,7 +287,7 @@ fn the_summary_does_not_depend_on_the_order_of_the_records() {
         records.push(record(
             "mountain-car",
             "mountain-car",
-            TargetType::Single,
+            TargetType::Learned(ModelKind::Single),
             seed,
             None,
             5.0,
@@ -309,7 +319,7 @@ fn shard_files_merge_and_the_first_record_of_a_key_wins() {
         record(
             "mountain-car",
             "mountain-car",
-            TargetType::Fleet,
+            TargetType::Learned(ModelKind::Fleet),
             seed,
             None,
             metric,
@@ -338,7 +348,7 @@ fn shard_files_merge_and_the_first_record_of_a_key_wins() {
         record(
             "sensitivity",
             "mountain-car",
-            TargetType::Fleet,
+            TargetType::Learned(ModelKind::Fleet),
             0,
             Some(l),
             1.0,
@@ -393,15 +403,15 @@ fn claims_that_fail_say_so() {
     let mut records = study();
     for r in &mut records {
         // Fleet becomes the worst on mountain car; icm fits get cheap; correlations flip.
-        if r.experiment == "mountain-car" && r.target == TargetType::Fleet {
+        if r.experiment == "mountain-car" && r.target == TargetType::Learned(ModelKind::Fleet) {
             r.metric += 500.0;
             r.success = Some(false);
             r.correlation = Some(vec![corr(0.1, 0.9), corr(0.1, 0.9)]);
         }
-        if r.experiment == "icm" && r.target == TargetType::Icm {
+        if r.experiment == "icm" && r.target == TargetType::Learned(ModelKind::Icm) {
             r.fit_seconds = 0.01;
         }
-        if r.experiment == "wind-farm" && r.target == TargetType::Joint {
+        if r.experiment == "wind-farm" && r.target == TargetType::Learned(ModelKind::Joint) {
             r.metric = 1.047;
         }
     }
@@ -455,7 +465,7 @@ fn the_report_and_every_figure_come_from_a_synthetic_study() {
     let mut extra = stable_study();
     // Joint's values dip below zero on cart-pole, by 5% of their largest value.
     for r in &mut extra {
-        if r.experiment == "cart-pole-stable" && r.target == TargetType::Joint {
+        if r.experiment == "cart-pole-stable" && r.target == TargetType::Learned(ModelKind::Joint) {
             (r.negative_values, r.min_support_value, r.max_support_value) = (true, -0.5, 10.0);
         }
     }
@@ -633,7 +643,7 @@ fn missing_experiments_and_tiny_studies_are_skipped_without_error() {
         &[record(
             "wind-farm",
             "wind-farm",
-            TargetType::Fleet,
+            TargetType::Learned(ModelKind::Fleet),
             0,
             None,
             1.04,
@@ -645,7 +655,7 @@ fn missing_experiments_and_tiny_studies_are_skipped_without_error() {
         &[record(
             "icm",
             "cart-pole",
-            TargetType::Icm,
+            TargetType::Learned(ModelKind::Icm),
             0,
             None,
             1000.0,
@@ -687,9 +697,9 @@ fn efficiency_study(experiment: &str) -> Vec<RunRecord> {
     for (bench, counts) in [("mountain-car", [3, 5, 10]), ("cart-pole", [2, 5, 10])] {
         for (k, n) in counts.into_iter().enumerate() {
             for (t, start) in [
-                (TargetType::Joint, 2),
-                (TargetType::Single, 0),
-                (TargetType::Fleet, 7),
+                (TargetType::Learned(ModelKind::Joint), 2),
+                (TargetType::Learned(ModelKind::Single), 0),
+                (TargetType::Learned(ModelKind::Fleet), 7),
             ] {
                 for seed in 0..10 {
                     let succeeded = seed < (start + 2 * k as u64).min(10);

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use fwpi::study::RunRecord;
-use fwpi::{Benchmark, Case, Experiment, TargetType};
+use fwpi::{Benchmark, Case, Experiment, ModelKind, TargetType};
 
 fn tiny_study() -> Vec<Experiment> {
     let cases = |b: Benchmark| {
@@ -20,7 +20,10 @@ fn tiny_study() -> Vec<Experiment> {
             name: "mountain-car".into(),
             description: "tiny".into(),
             cases: cases(Benchmark::mountain_car()),
-            targets: vec![TargetType::Single, TargetType::Fleet],
+            targets: vec![
+                TargetType::Learned(ModelKind::Single),
+                TargetType::Learned(ModelKind::Fleet),
+            ],
             runs: 3,
             first_seed: 0,
         },
@@ -28,7 +31,10 @@ fn tiny_study() -> Vec<Experiment> {
             name: "cart-pole".into(),
             description: "tiny".into(),
             cases: cases(Benchmark::cart_pole()),
-            targets: vec![TargetType::Joint, TargetType::Icm],
+            targets: vec![
+                TargetType::Learned(ModelKind::Joint),
+                TargetType::Learned(ModelKind::Icm),
+            ],
             runs: 2,
             first_seed: 0,
         },
@@ -471,7 +477,7 @@ fn runs_with_one_computation_are_computed_once_and_shared() {
     twin.cases[0].level = Some(4.0);
     let samples = twin.cases[0].benchmark.fleet().unwrap().samples;
     twin.cases[0].benchmark.samples = Some(samples);
-    twin.targets = vec![TargetType::Fleet];
+    twin.targets = vec![TargetType::Learned(ModelKind::Fleet)];
     study.push(twin);
     let cfg = dir.0.join("shared.json");
     std::fs::write(&cfg, serde_json::to_string(&study).unwrap()).unwrap();
@@ -489,7 +495,11 @@ fn runs_with_one_computation_are_computed_once_and_shared() {
         loaded
             .records
             .iter()
-            .find(|r| r.experiment == e && r.target == TargetType::Fleet && r.seed == seed)
+            .find(|r| {
+                r.experiment == e
+                    && r.target == TargetType::Learned(ModelKind::Fleet)
+                    && r.seed == seed
+            })
             .unwrap()
             .clone()
     };

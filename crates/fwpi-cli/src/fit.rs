@@ -2,9 +2,9 @@
 
 use std::path::Path;
 
-use anyhow::{Result, bail};
+use anyhow::Result;
 use fwpi::gprl::OutputKind;
-use fwpi::{SavedModel, TargetType, fit_dimension};
+use fwpi::{ModelKind, SavedModel, fit_dimension};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
@@ -39,7 +39,7 @@ struct FitFile<'a> {
     spec: &'a str,
     target: &'a str,
     members: &'a [String],
-    model: TargetType,
+    model: ModelKind,
     seed: u64,
     dims: Vec<DimFit>,
 }
@@ -48,14 +48,11 @@ struct FitFile<'a> {
 /// says (the spec's by default, as `learn` does).
 pub fn run(
     input: &DataArgs,
-    model: TargetType,
+    model: ModelKind,
     noise: NoiseArg,
     seed: u64,
     out: Option<&Path>,
 ) -> Result<()> {
-    if model == TargetType::Oracle {
-        bail!("the oracle is a simulator's true dynamics: there is nothing to fit");
-    }
     // Before the work: an --out that cannot be written fails now, not after the fits.
     if let Some(path) = out {
         fwpi::check_output(path)?;

@@ -6,14 +6,14 @@ use std::time::Instant;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use anyhow::{Result, bail};
-use fwpi::{Sources, TargetType, learn_fleet, learn_from_data};
+use fwpi::{ModelKind, Sources, learn_fleet, learn_from_data};
 
 use crate::common::{ALL_MEMBERS, DataArgs, Inputs, NoiseArg, write_file};
 
 /// Random draws as [`fwpi::learn_from_data`] makes them.
 pub fn run(
     input: &DataArgs,
-    target_type: TargetType,
+    target_type: ModelKind,
     sources: Option<Sources>,
     seed: u64,
     noise: NoiseArg,
@@ -93,7 +93,7 @@ fn file_name_of(member: &str) -> Option<String> {
 /// parallel over the members), written to `OUT/<member>.json`.
 fn run_all(
     input: &DataArgs,
-    target_type: TargetType,
+    target_type: ModelKind,
     sources: Sources,
     seed: u64,
     noise: NoiseArg,

@@ -30,7 +30,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use fwpi::{BenchmarkName, Planner, TargetType};
+use fwpi::{BenchmarkName, ModelKind, Planner};
 
 // GP fits allocate and free large matrices in loops; mimalloc is faster than the system
 // allocator on them.
@@ -66,7 +66,7 @@ enum Command {
         /// fleet, single, joint or icm (`--target-type` is the same flag, as `learn` once
         /// named it).
         #[arg(long, visible_alias = "target-type", default_value = "fleet")]
-        model: TargetType,
+        model: ModelKind,
         /// The noise variance: `spec` (the spec's model settings, the default, as for
         /// `learn`), `learn`, or a number (model units) to hold.
         #[arg(long, default_value = "spec")]
@@ -85,7 +85,7 @@ enum Command {
         /// The target's model: fleet, single, joint or icm (as `fit --model`; `--target-type`
         /// is the same flag, by its former name).
         #[arg(long = "model", visible_alias = "target-type", default_value = "fleet")]
-        target_type: TargetType,
+        target_type: ModelKind,
         /// Seed of the support design and the fits' random initialisation.
         #[arg(long, default_value_t = 0)]
         seed: u64,

@@ -19,8 +19,8 @@ use std::path::PathBuf;
 use fwpi::fleet_coreg::{FleetData, SolverKind};
 use fwpi::gp_core::faer::Mat;
 use fwpi::{
-    Agent as RustAgent, BenchmarkName, DimModel, FleetTransitions, MemberData, Planner,
-    ProblemSpec, RegressionParams, TargetType, fit_regression, learn_from_data, regression_at,
+    Agent as RustAgent, BenchmarkName, DimModel, FleetTransitions, MemberData, ModelKind, Planner,
+    ProblemSpec, RegressionParams, fit_regression, learn_from_data, regression_at,
 };
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::{PyRuntimeError, PyTypeError};
@@ -224,11 +224,8 @@ fn fleet_data(xs: &Bound<'_, PyAny>, ys: &Bound<'_, PyAny>) -> PyResult<FleetDat
     FleetData::new(sets).map_err(value_error)
 }
 
-fn regression_model(model: &str) -> PyResult<TargetType> {
-    match parse::<TargetType>("model", model)? {
-        TargetType::Oracle => Err(fwpi_error("model: fleet, icm, single or joint")),
-        t => Ok(t),
-    }
+fn regression_model(model: &str) -> PyResult<ModelKind> {
+    parse::<ModelKind>("model", model)
 }
 
 fn solver(name: &str) -> PyResult<SolverKind> {
@@ -247,7 +244,7 @@ fn matrix_to_py<'py>(py: Python<'py>, m: &Mat<f64>) -> PyResult<Bound<'py, PyArr
 #[pyclass(name = "FleetGP", module = "fwpi", frozen)]
 struct FleetGp {
     model: DimModel,
-    kind: TargetType,
+    kind: ModelKind,
     target: usize,
     /// The members of the data.
     members: usize,
@@ -259,7 +256,7 @@ struct FleetGp {
 type Predicted<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyAny>);
 
 impl FleetGp {
-    fn new(model: DimModel, kind: TargetType, target: usize, members: usize) -> Self {
+    fn new(model: DimModel, kind: ModelKind, target: usize, members: usize) -> Self {
         Self {
             model,
             kind,
@@ -459,10 +456,10 @@ impl FleetGp {
         let invalid =
             |e: serde_json::Error| fwpi_error(format!("params for the {kind} model: {e}"));
         let params = match kind {
-            TargetType::Fleet => {
+            ModelKind::Fleet => {
                 RegressionParams::Fleet(serde_json::from_str(&text).map_err(invalid)?)
             }
-            TargetType::Icm => RegressionParams::Icm(serde_json::from_str(&text).map_err(invalid)?),
+            ModelKind::Icm => RegressionParams::Icm(serde_json::from_str(&text).map_err(invalid)?),
             _ => RegressionParams::Plain(serde_json::from_str(&text).map_err(invalid)?),
         };
         if !(noise_variance.is_finite() && noise_variance >= 0.0) {
@@ -913,7 +910,7 @@ fn learn_csv(
     spec_file: Option<&str>,
 ) -> PyResult<Vec<(String, Agent)>> {
     let seed = seed_arg("seed", seed.as_ref())?;
-    let target_type = parse::<TargetType>("target_type", target_type)?;
+    let target_type = parse::<ModelKind>("target_type", target_type)?;
     let sources = parse::<fwpi::Sources>("sources", sources)?;
     let problem = problem(spec, spec_file)?;
     learn_on(
@@ -934,7 +931,7 @@ fn learn_on(
     py: Python<'_>,
     problem: &fwpi::ValidProblem,
     target: Option<&str>,
-    target_type: TargetType,
+    target_type: ModelKind,
     sources: fwpi::Sources,
     seed: u64,
     read: impl FnOnce(&fwpi::ValidProblem) -> fwpi::Result<FleetTransitions> + Send,
@@ -1011,7 +1008,7 @@ fn learn_arrays(
     spec_file: Option<&str>,
 ) -> PyResult<Vec<(String, Agent)>> {
     let seed = seed_arg("seed", seed.as_ref())?;
-    let target_type = parse::<TargetType>("target_type", target_type)?;
+    let target_type = parse::<ModelKind>("target_type", target_type)?;
     let sources = parse::<fwpi::Sources>("sources", sources)?;
     let problem = problem(spec, spec_file)?;
     if states.len() != names.len()

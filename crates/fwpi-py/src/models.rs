@@ -6,7 +6,7 @@ use fwpi::fleet_coreg::{CoregKernel, FleetData, FleetGp, IcmGp, SolverKind};
 use fwpi::gp_core::faer::{Mat, MatRef};
 use fwpi::gp_core::{CholeskyFactor, JitterPolicy, SquaredExponential};
 use fwpi::{
-    DimModel, FleetParams, FwpiError, IcmParams, PlainParams, Result, SavedModel, TargetType,
+    DimModel, FleetParams, FwpiError, IcmParams, ModelKind, PlainParams, Result, SavedModel,
 };
 use serde::{Deserialize, Serialize};
 
@@ -47,7 +47,7 @@ pub fn params(model: &DimModel) -> Result<Option<serde_json::Value>> {
 /// factorisation, since the block one is built around the kernel's own target), the model
 /// itself for joint (one function for all members), an error for single and sparse fits, which
 /// keep only what the target needs.
-pub fn member_model(model: &DimModel, kind: TargetType, member: usize) -> Result<DimModel> {
+pub fn member_model(model: &DimModel, kind: ModelKind, member: usize) -> Result<DimModel> {
     match model {
         DimModel::Fleet(gp) => check_dense(gp.data(), member)?,
         DimModel::Icm(gp) => check_dense(gp.data(), member)?,
@@ -70,7 +70,7 @@ pub fn member_model(model: &DimModel, kind: TargetType, member: usize) -> Result
             SolverKind::Dense,
             gp.jitter_policy(),
         )?)),
-        DimModel::Plain(_) if kind == TargetType::Joint => Ok(model.clone()),
+        DimModel::Plain(_) if kind == ModelKind::Joint => Ok(model.clone()),
         DimModel::Plain(_) => Err(FwpiError::Invalid(format!(
             "member {member}: a {kind} model is fitted to its target's samples alone and \
              predicts only its target"
@@ -251,7 +251,7 @@ pub const FORMAT: &str = "fwpi.FleetGP";
 
 impl SavedFleetGp {
     /// The saved form.
-    pub fn of(model: &DimModel, kind: TargetType, target: usize, members: usize) -> Self {
+    pub fn of(model: &DimModel, kind: ModelKind, target: usize, members: usize) -> Self {
         Self {
             format: FORMAT.into(),
             version: 1,
@@ -265,24 +265,23 @@ impl SavedFleetGp {
     /// The model again (one factorisation under the default jitter policy, which is how it was
     /// fitted, or no jitter if it needed none: the same numbers), with its kind, target and
     /// member count, each checked against the others.
-    pub fn rebuild(&self) -> Result<(DimModel, TargetType, usize, usize)> {
+    pub fn rebuild(&self) -> Result<(DimModel, ModelKind, usize, usize)> {
         if self.format != FORMAT || self.version != 1 {
             return Err(FwpiError::Invalid(format!(
                 "not a saved FleetGP of version 1 (format {:?}, version {})",
                 self.format, self.version
             )));
         }
-        let kind: TargetType = self.model.parse()?;
+        let kind: ModelKind = self.model.parse()?;
         let model = self.saved.rebuild(&JitterPolicy::default())?;
         let consistent = match (&model, kind) {
-            (DimModel::Fleet(gp), TargetType::Fleet) => {
+            (DimModel::Fleet(gp), ModelKind::Fleet) => {
                 gp.target() == self.target && gp.data().members() == self.members
             }
-            (DimModel::Icm(gp), TargetType::Icm) => {
+            (DimModel::Icm(gp), ModelKind::Icm) => {
                 gp.target() == self.target && gp.data().members() == self.members
             }
-            (DimModel::Plain(_), TargetType::Single | TargetType::Joint) => true,
-            (DimModel::Sparse(_), TargetType::Oracle) => false,
+            (DimModel::Plain(_), ModelKind::Single | ModelKind::Joint) => true,
             (DimModel::Sparse(_), _) => true,
             _ => false,
         };

@@ -1,4 +1,4 @@
-use fwpi::{Agent, Benchmark, Case, TargetType, run};
+use fwpi::{Agent, Benchmark, Case, ModelKind, TargetType, run};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     // The paper's mountain-car fleet under fwpi's stable planner, with only five target samples.
@@ -7,7 +7,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         benchmark: bench,
         level: None,
     };
-    let out = run("my-study", &case, TargetType::Fleet, 7)?;
+    let out = run("my-study", &case, TargetType::Learned(ModelKind::Fleet), 7)?;
     let record = &out.record;
     println!(
         "metric {:.1}, reached the goal: {:?}",

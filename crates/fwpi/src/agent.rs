@@ -16,8 +16,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{FwpiError, Result};
 use crate::model::{
-    DimModel, ModelConfig, SavedModel, StateLayout, TargetType, TrueDynamics, fit_dimension,
-    transition_model,
+    DimModel, ModelConfig, ModelKind, SavedModel, StateLayout, TargetType, TrueDynamics,
+    fit_dimension, transition_model,
 };
 use crate::problem::{DerivedSettings, FleetTransitions, Units, ValidProblem};
 use rand::SeedableRng;
@@ -174,7 +174,7 @@ pub fn learn<R: Rng>(
     problem: &ValidProblem,
     batches: &[Vec<Transition>],
     target: usize,
-    target_type: TargetType,
+    kind: ModelKind,
     support: &SupportSet,
     rng: &mut R,
 ) -> Result<Agent> {
@@ -206,8 +206,8 @@ pub fn learn<R: Rng>(
     // The sizes before the fits: a transition table the planner could not hold is refused
     // now, with its bytes (single models hold the target's rows, the others every member's,
     // a sparse model its inducing inputs).
-    let data_rows = match target_type {
-        TargetType::Single => batches[target].len(),
+    let data_rows = match kind {
+        ModelKind::Single => batches[target].len(),
         _ => batches.iter().map(Vec::len).sum(),
     };
     let kernel_rows = match &problem.learn().model.approximation {
@@ -224,15 +224,12 @@ pub fn learn<R: Rng>(
     let config = problem.learn();
     let start = Instant::now();
     let models = (0..problem.state_dim())
-        .map(|e| {
-            fit_dimension(batches, &layout, e, target, target_type, &config.model, rng)
-                .map(Arc::new)
-        })
+        .map(|e| fit_dimension(batches, &layout, e, target, kind, &config.model, rng).map(Arc::new))
         .collect::<Result<Vec<_>>>()?;
     let fit_seconds = start.elapsed().as_secs_f64();
     let dynamics = Box::new(transition_model(&models, &layout)?);
     let model = PlanningModel {
-        target_type,
+        target_type: kind.into(),
         target,
         layout,
         models,
@@ -250,11 +247,11 @@ pub fn learn_from_data(
     problem: &ValidProblem,
     data: &FleetTransitions,
     target: &str,
-    target_type: TargetType,
+    kind: ModelKind,
     seed: u64,
 ) -> Result<Agent> {
     let target = data.target(target)?;
-    learn_seeded(problem, &data.batches, target, target_type, seed)
+    learn_seeded(problem, &data.batches, target, kind, seed)
 }
 
 /// [`learn`] on `batches` for member `target`, its random draws from one `ChaCha8Rng` seeded
@@ -264,20 +261,13 @@ pub(crate) fn learn_seeded(
     problem: &ValidProblem,
     batches: &[Vec<Transition>],
     target: usize,
-    target_type: TargetType,
+    kind: ModelKind,
     seed: u64,
 ) -> Result<Agent> {
-    if target_type == TargetType::Oracle {
-        return Err(FwpiError::Invalid(
-            "the oracle target type plans with a simulator's true dynamics: it cannot learn \
-             from data"
-                .into(),
-        ));
-    }
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let (problem, derived) = problem.ready_for(batches)?;
     let support = problem.support_set(&mut rng)?;
-    let mut agent = learn(&problem, batches, target, target_type, &support, &mut rng)?;
+    let mut agent = learn(&problem, batches, target, kind, &support, &mut rng)?;
     agent.diagnostics.derived = derived;
     Ok(agent)
 }

@@ -24,7 +24,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::agent::{Agent, learn_from_data, learn_seeded};
 use crate::error::{FwpiError, Result};
-use crate::model::{DimModel, TargetType, fit_dimension};
+use crate::model::{DimModel, ModelKind, fit_dimension};
 use crate::problem::{FleetTransitions, ValidProblem};
 
 /// The sources each member's fleet model borrows from.
@@ -43,14 +43,14 @@ pub enum Sources {
 
 /// One agent per member of `data`, in the members' order, with `sources` as each member's
 /// sources; with [`Sources::All`], member k's agent is
-/// `learn_from_data(problem, data, &data.members[k], target_type, seed)`. Computed on rayon's
+/// `learn_from_data(problem, data, &data.members[k], kind, seed)`. Computed on rayon's
 /// current thread pool; `on_done(k, &result)` is called as each member finishes (in the order
 /// they finish, from worker threads), for progress. A member whose run fails has its error in
 /// its place; the others are still learned.
 ///
 /// ```
 /// # fn main() -> fwpi::Result<()> {
-/// use fwpi::{BenchmarkName, Planner, ProblemSpec, Sources, TargetType};
+/// use fwpi::{BenchmarkName, ModelKind, Planner, ProblemSpec, Sources};
 /// let problem = ProblemSpec::builtin(BenchmarkName::MountainCar, Planner::Stable)?.check()?;
 /// let csv = "member,position,velocity,force,next_position,next_velocity\n\
 ///            a,-0.5,0.0,1.0,-0.4987,0.0189\n\
@@ -58,7 +58,7 @@ pub enum Sources {
 ///            b,-0.5,0.0,1.0,-0.4985,0.0214\n\
 ///            b,0.1,-0.5,0.0,0.0639,-0.5151\n";
 /// let data = fwpi::FleetTransitions::from_reader(csv.as_bytes(), "fleet.csv", &problem)?;
-/// let agents = fwpi::learn_fleet(&problem, &data, TargetType::Fleet, Sources::All, 0, |_, _| {});
+/// let agents = fwpi::learn_fleet(&problem, &data, ModelKind::Fleet, Sources::All, 0, |_, _| {});
 /// assert_eq!(agents.len(), 2);
 /// for agent in agents {
 ///     assert_eq!(agent?.act(&[-0.5, 0.0])?.len(), 1);
@@ -69,7 +69,7 @@ pub enum Sources {
 pub fn learn_fleet(
     problem: &ValidProblem,
     data: &FleetTransitions,
-    target_type: TargetType,
+    kind: ModelKind,
     sources: Sources,
     seed: u64,
     on_done: impl Fn(usize, &Result<Agent>) + Sync,
@@ -84,11 +84,9 @@ pub fn learn_fleet(
         .with_max_len(1)
         .map(|t| {
             let agent = match &chosen {
-                None => learn_from_data(problem, data, &data.members[t], target_type, seed),
+                None => learn_from_data(problem, data, &data.members[t], kind, seed),
                 Some(Err(e)) => Err(FwpiError::Invalid(format!("choosing the sources: {e}"))),
-                Some(Ok(chosen)) => {
-                    learn_with_sources(problem, data, t, &chosen[t], target_type, seed)
-                }
+                Some(Ok(chosen)) => learn_with_sources(problem, data, t, &chosen[t], kind, seed),
             };
             on_done(t, &agent);
             agent
@@ -103,7 +101,7 @@ fn learn_with_sources(
     data: &FleetTransitions,
     t: usize,
     sources: &[usize],
-    target_type: TargetType,
+    kind: ModelKind,
     seed: u64,
 ) -> Result<Agent> {
     // The same checks as learn_from_data's (at least two target transitions).
@@ -112,7 +110,7 @@ fn learn_with_sources(
         .chain(sources.iter().copied())
         .map(|m| data.batches[m].clone())
         .collect();
-    learn_seeded(problem, &batches, 0, target_type, seed)
+    learn_seeded(problem, &batches, 0, kind, seed)
 }
 
 /// For every member of `data`, the `k` other members (indices, best first, ties by member
@@ -141,7 +139,7 @@ pub fn nearest_sources(
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
             (0..dims)
                 .map(|e| {
-                    fit_dimension(batches, layout, e, m, TargetType::Single, config, &mut rng)
+                    fit_dimension(batches, layout, e, m, ModelKind::Single, config, &mut rng)
                         .map(Arc::new)
                 })
                 .collect::<Result<Vec<_>>>()

@@ -23,11 +23,11 @@
 //! ## Example
 //!
 //! ```no_run
-//! use fwpi::{Benchmark, Case, TargetType, run};
+//! use fwpi::{Benchmark, Case, ModelKind, TargetType, run};
 //!
 //! let bench = Benchmark::mountain_car().stable().with_target_samples(5);
 //! let case = Case { benchmark: bench, level: None };
-//! let out = run("my-study", &case, TargetType::Fleet, 0)?;
+//! let out = run("my-study", &case, TargetType::Learned(ModelKind::Fleet), 0)?;
 //! println!("metric {:.1}, reached the goal: {:?}", out.record.metric, out.record.success);
 //! println!("corr(target, A) in Δposition: {:.2}", out.record.correlation.unwrap()[0][0][1]);
 //! # Ok::<(), fwpi::FwpiError>(())
@@ -66,8 +66,9 @@ pub use experiment::{
 };
 pub use fleet_wide::{Sources, learn_fleet, nearest_sources};
 pub use model::{
-    Approximation, DimModel, ModelConfig, ModelKernel, SavedModel, SharedModel, SparseModel,
-    StateLayout, TargetType, TrueDynamics, fit_dimension, initial_noise_variance, transition_model,
+    Approximation, DimModel, ModelConfig, ModelKernel, ModelKind, SavedModel, SharedModel,
+    SparseModel, StateLayout, TargetType, TrueDynamics, fit_dimension, initial_noise_variance,
+    transition_model,
 };
 pub use names::{BenchmarkName, ExperimentName};
 pub use planner::{Planner, ROW_FIT_RESTARTS, StablePlanner, TransitionFits, WAKE_FIT_ITERATIONS};

@@ -16,8 +16,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{FwpiError, Result};
 use crate::model::{
-    DimModel, ModelConfig, ModelKernel, TargetType, fit_model, initial_noise_variance,
-    not_a_regression_model,
+    DimModel, ModelConfig, ModelKernel, ModelKind, fit_model, initial_noise_variance,
 };
 
 /// Hyperparameters of the fleet model.
@@ -107,14 +106,11 @@ impl RegressionParams {
 pub fn regression_at(
     data: FleetData,
     target: usize,
-    model: TargetType,
+    model: ModelKind,
     params: RegressionParams,
     noise_variance: f64,
     solver: SolverKind,
 ) -> Result<DimModel> {
-    if model == TargetType::Oracle {
-        return Err(not_a_regression_model());
-    }
     let kernel = params.kernel(data.members(), target)?;
     DimModel::at(
         model,
@@ -137,13 +133,10 @@ pub fn regression_at(
 pub fn fit_regression<R: Rng>(
     data: FleetData,
     target: usize,
-    model: TargetType,
+    model: ModelKind,
     config: &ModelConfig,
     rng: &mut R,
 ) -> Result<DimModel> {
-    if model == TargetType::Oracle {
-        return Err(not_a_regression_model());
-    }
     if target >= data.members() {
         return Err(FwpiError::Invalid(format!(
             "target {target} out of range for {} members",
@@ -153,7 +146,7 @@ pub fn fit_regression<R: Rng>(
     config.check_inputs(data.dims())?;
     let noise = match (config.learn_noise, model) {
         (false, _) => config.noise_variance,
-        (true, TargetType::Single) => initial_noise_variance(data.y(target)),
+        (true, ModelKind::Single) => initial_noise_variance(data.y(target)),
         (true, _) => initial_noise_variance(&data.pooled().1),
     };
     fit_model(Arc::new(data), target, model, config, noise, rng)

@@ -1,7 +1,7 @@
 //! Agent files are checked when they are read: an edited file that loads can act, and one that
 //! could not act is refused with the reason.
 
-use fwpi::{Agent, Benchmark, Case, SavedAgent, TargetType, run};
+use fwpi::{Agent, Benchmark, Case, ModelKind, SavedAgent, TargetType, run};
 use serde_json::Value;
 
 fn saved_agent() -> Value {
@@ -9,7 +9,13 @@ fn saved_agent() -> Value {
         benchmark: Benchmark::mountain_car().smoke_test(),
         level: None,
     };
-    let out = run("agent-files", &case, TargetType::Single, 0).unwrap();
+    let out = run(
+        "agent-files",
+        &case,
+        TargetType::Learned(ModelKind::Single),
+        0,
+    )
+    .unwrap();
     serde_json::to_value(out.agent.to_saved().unwrap()).unwrap()
 }
 
@@ -87,9 +93,14 @@ fn agent_files_are_byte_identical_across_runs_and_old_files_read() {
         level: None,
     };
     let learn = || {
-        run("agent-files", &case, TargetType::Fleet, 3)
-            .unwrap()
-            .agent
+        run(
+            "agent-files",
+            &case,
+            TargetType::Learned(ModelKind::Fleet),
+            3,
+        )
+        .unwrap()
+        .agent
     };
     let (first, second) = (learn(), learn());
     assert!(

@@ -4,8 +4,8 @@
 mod common;
 
 use fwpi::{
-    ActionDimSpec, ActionSearchSpec, BenchmarkName, FleetTransitions, MAX_DERIVED_GRID, Planner,
-    ProblemSpec, TargetType, learn_from_data,
+    ActionDimSpec, ActionSearchSpec, BenchmarkName, FleetTransitions, MAX_DERIVED_GRID, ModelKind,
+    Planner, ProblemSpec, learn_from_data,
 };
 
 fn continuous_mountain_car() -> ProblemSpec {
@@ -35,7 +35,7 @@ fn a_spec_without_a_grid_acts_anywhere_in_its_box_and_never_worse_than_its_grid(
     assert_eq!(search.rounds, 12);
     assert_eq!(search.bounds, vec![(-1.0, 1.0)]);
     let data = fleet_data(&spec);
-    let agent = learn_from_data(&problem, &data, "target", TargetType::Single, 1).unwrap();
+    let agent = learn_from_data(&problem, &data, "target", ModelKind::Single, 1).unwrap();
     // The same problem acting on its grid only.
     let mut gridded = spec.clone();
     gridded.action.grid = vec![vec![-1.0], vec![0.0], vec![1.0]];
@@ -43,7 +43,7 @@ fn a_spec_without_a_grid_acts_anywhere_in_its_box_and_never_worse_than_its_grid(
         &gridded.check().unwrap(),
         &data,
         "target",
-        TargetType::Single,
+        ModelKind::Single,
         1,
     )
     .unwrap();

@@ -5,8 +5,8 @@ mod common;
 
 use fwpi::envs::Transition;
 use fwpi::{
-    Benchmark, BenchmarkName, DerivationRule, FleetTransitions, MAX_DERIVED_GRID_SUPPORT, Planner,
-    ProblemSpec, RowLength, TargetType, ValidProblem, learn, learn_from_data,
+    Benchmark, BenchmarkName, DerivationRule, FleetTransitions, MAX_DERIVED_GRID_SUPPORT,
+    ModelKind, Planner, ProblemSpec, RowLength, ValidProblem, learn, learn_from_data,
 };
 use gprl::{SupportDesign, SupportSet, ValueHyperparameters};
 use rand::SeedableRng;
@@ -231,7 +231,7 @@ fn refusals_say_what_to_change() {
         &problem,
         &data.batches,
         0,
-        TargetType::Single,
+        ModelKind::Single,
         &support,
         &mut ChaCha8Rng::seed_from_u64(0),
     )
@@ -252,8 +252,8 @@ fn an_agent_learns_from_a_spec_without_planner_settings_and_says_what_it_chose()
     assert_eq!(read, spec);
     let problem = read.check().unwrap();
     let data = fleet_data(&spec, BenchmarkName::MountainCar, vec![20, 100, 100]);
-    let a = learn_from_data(&problem, &data, "target", TargetType::Fleet, 3).unwrap();
-    let b = learn_from_data(&problem, &data, "target", TargetType::Fleet, 3).unwrap();
+    let a = learn_from_data(&problem, &data, "target", ModelKind::Fleet, 3).unwrap();
+    let b = learn_from_data(&problem, &data, "target", ModelKind::Fleet, 3).unwrap();
     let derived = a.diagnostics.derived.as_ref().expect("derived settings");
     assert_eq!(a.diagnostics.derived, b.diagnostics.derived);
     assert_eq!(a.policy.value.support.len(), 400);
@@ -268,7 +268,7 @@ fn an_agent_learns_from_a_spec_without_planner_settings_and_says_what_it_chose()
         &given.check().unwrap(),
         &data,
         "target",
-        TargetType::Single,
+        ModelKind::Single,
         3,
     )
     .unwrap();

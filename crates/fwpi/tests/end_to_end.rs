@@ -1,7 +1,9 @@
 //! Tiny end-to-end runs of every benchmark and target type, agent save/load, metrics.
 
 use fwpi::gprl;
-use fwpi::{Agent, Benchmark, Case, Experiment, Metric, Rollout, Success, TargetType, run};
+use fwpi::{
+    Agent, Benchmark, Case, Experiment, Metric, ModelKind, Rollout, Success, TargetType, run,
+};
 
 fn tiny(b: Benchmark) -> Benchmark {
     b.smoke_test()
@@ -19,10 +21,10 @@ fn every_benchmark_and_target_type_runs_end_to_end() {
             level: None,
         };
         for target in [
-            TargetType::Single,
-            TargetType::Joint,
-            TargetType::Fleet,
-            TargetType::Icm,
+            TargetType::Learned(ModelKind::Single),
+            TargetType::Learned(ModelKind::Joint),
+            TargetType::Learned(ModelKind::Fleet),
+            TargetType::Learned(ModelKind::Icm),
         ] {
             let out = run("tiny", &case, target, 3)
                 .unwrap_or_else(|e| panic!("{} {target}: {e}", case.benchmark.name));
@@ -38,7 +40,10 @@ fn every_benchmark_and_target_type_runs_end_to_end() {
             assert!((1..=2).contains(&r.iterations));
             assert_eq!(
                 r.correlation.is_some(),
-                matches!(target, TargetType::Fleet | TargetType::Icm)
+                matches!(
+                    target,
+                    TargetType::Learned(ModelKind::Fleet) | TargetType::Learned(ModelKind::Icm)
+                )
             );
             if let Some(c) = &r.correlation {
                 let m = case.benchmark.fleet().unwrap().len();
@@ -78,8 +83,12 @@ fn the_same_seed_gives_the_same_run() {
         benchmark: tiny(Benchmark::mountain_car()),
         level: None,
     };
-    let a = run("tiny", &case, TargetType::Fleet, 5).unwrap().record;
-    let b = run("tiny", &case, TargetType::Fleet, 5).unwrap().record;
+    let a = run("tiny", &case, TargetType::Learned(ModelKind::Fleet), 5)
+        .unwrap()
+        .record;
+    let b = run("tiny", &case, TargetType::Learned(ModelKind::Fleet), 5)
+        .unwrap()
+        .record;
     let strip = |mut r: fwpi::study::RunRecord| {
         r.seconds = 0.0;
         r.fit_seconds = 0.0;
@@ -90,14 +99,18 @@ fn the_same_seed_gives_the_same_run() {
     // Every target type sees the same support points and batches: single and fleet runs of one
     // seed start from the same support set (the rollout start comes after the model draws and
     // may differ).
-    let s = run("tiny", &case, TargetType::Single, 5).unwrap();
-    let f = run("tiny", &case, TargetType::Fleet, 5).unwrap();
+    let s = run("tiny", &case, TargetType::Learned(ModelKind::Single), 5).unwrap();
+    let f = run("tiny", &case, TargetType::Learned(ModelKind::Fleet), 5).unwrap();
     assert_eq!(s.agent.policy.value.support, f.agent.policy.value.support);
 }
 
 #[test]
 fn saved_agents_act_identically() {
-    for target in [TargetType::Single, TargetType::Fleet, TargetType::Icm] {
+    for target in [
+        TargetType::Learned(ModelKind::Single),
+        TargetType::Learned(ModelKind::Fleet),
+        TargetType::Learned(ModelKind::Icm),
+    ] {
         let case = Case {
             benchmark: tiny(Benchmark::cart_pole()),
             level: None,
@@ -206,7 +219,11 @@ fn experiments_are_defined_as_in_the_paper() {
     assert_eq!(mc.runs, 50);
     assert_eq!(
         mc.targets,
-        vec![TargetType::Joint, TargetType::Single, TargetType::Fleet]
+        vec![
+            TargetType::Learned(ModelKind::Joint),
+            TargetType::Learned(ModelKind::Single),
+            TargetType::Learned(ModelKind::Fleet)
+        ]
     );
     let b = &mc.cases[0].benchmark;
     assert_eq!(b.fleet().unwrap().samples, vec![20, 100, 100]);
@@ -238,7 +255,13 @@ fn experiments_are_defined_as_in_the_paper() {
     assert_eq!(levels.len(), 11);
     assert!((levels[0] - 5e-4).abs() < 1e-15 && (levels[10] - 1.5e-3).abs() < 1e-15);
     let icm = Experiment::icm();
-    assert_eq!(icm.targets, vec![TargetType::Fleet, TargetType::Icm]);
+    assert_eq!(
+        icm.targets,
+        vec![
+            TargetType::Learned(ModelKind::Fleet),
+            TargetType::Learned(ModelKind::Icm)
+        ]
+    );
     assert_eq!(icm.run_specs().len(), 2 * 2 * 50);
     // Experiments round-trip through JSON (so a variant can be written as a file).
     let json = serde_json::to_string(&Experiment::all()).unwrap();

@@ -3,8 +3,8 @@
 
 use envs::{MountainCar, sample_batch};
 use fwpi::{
-    BenchmarkName, FleetTransitions, Planner, ProblemSpec, Sources, TargetType, ValidProblem,
-    learn, learn_fleet, learn_from_data, nearest_sources,
+    BenchmarkName, FleetTransitions, ModelKind, Planner, ProblemSpec, Sources, ValidProblem, learn,
+    learn_fleet, learn_from_data, nearest_sources,
 };
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -60,7 +60,7 @@ fn agents_are_those_of_their_own_runs() {
     let all = learn_fleet(
         &problem,
         &data,
-        TargetType::Fleet,
+        ModelKind::Fleet,
         Sources::All,
         3,
         |_, _| {},
@@ -68,19 +68,19 @@ fn agents_are_those_of_their_own_runs() {
     let nearest = learn_fleet(
         &problem,
         &data,
-        TargetType::Fleet,
+        ModelKind::Fleet,
         Sources::Nearest { k: 1 },
         3,
         |_, _| {},
     );
     for t in [0, 4] {
         let alone =
-            learn_from_data(&problem, &data, &data.members[t], TargetType::Fleet, 3).unwrap();
+            learn_from_data(&problem, &data, &data.members[t], ModelKind::Fleet, 3).unwrap();
         let source = [3, 1][usize::from(t == 4)];
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         let support = problem.support_set(&mut rng).unwrap();
         let batches = [data.batches[t].clone(), data.batches[source].clone()];
-        let pair = learn(&problem, &batches, 0, TargetType::Fleet, &support, &mut rng).unwrap();
+        let pair = learn(&problem, &batches, 0, ModelKind::Fleet, &support, &mut rng).unwrap();
         let (all_t, nearest_t) = (all[t].as_ref().unwrap(), nearest[t].as_ref().unwrap());
         for s in states {
             assert_eq!(

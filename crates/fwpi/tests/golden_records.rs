@@ -17,7 +17,7 @@
 use std::path::PathBuf;
 
 use fwpi::study::{NUMERICS_VERSION, RunRecord};
-use fwpi::{Benchmark, Case, TargetType, run};
+use fwpi::{Benchmark, Case, ModelKind, TargetType, run};
 use serde_json::Value;
 
 const SEED: u64 = 5;
@@ -43,18 +43,28 @@ fn runs() -> Vec<(Benchmark, TargetType)> {
         Benchmark::wind_farm(),
     ] {
         for b in [paper.clone(), paper.stable()] {
-            for target in [TargetType::Fleet, TargetType::Single] {
+            for target in [
+                TargetType::Learned(ModelKind::Fleet),
+                TargetType::Learned(ModelKind::Single),
+            ] {
                 out.push((short(b.clone()), target));
             }
         }
     }
-    for target in [TargetType::Joint, TargetType::Icm, TargetType::Oracle] {
+    for target in [
+        TargetType::Learned(ModelKind::Joint),
+        TargetType::Learned(ModelKind::Icm),
+        TargetType::Oracle,
+    ] {
         out.push((short(Benchmark::mountain_car()), target));
     }
     out.push((short(Benchmark::cart_pole().stable()), TargetType::Oracle));
     // A yaw row (commanded-yaw inputs, the rows' own fit settings): its fleet target.
     let row = fwpi::RowLength::new(3).expect("3 turbines is a row length");
-    out.push((short(Benchmark::yaw_row(row).stable()), TargetType::Fleet));
+    out.push((
+        short(Benchmark::yaw_row(row).stable()),
+        TargetType::Learned(ModelKind::Fleet),
+    ));
     out
 }
 

@@ -2,7 +2,7 @@
 
 mod common;
 
-use fwpi::{Agent, BenchmarkName, DimModel, Planner, ProblemSpec, TargetType, learn_from_data};
+use fwpi::{Agent, BenchmarkName, DimModel, ModelKind, Planner, ProblemSpec, learn_from_data};
 
 fn spec_with_rank(rank: Option<usize>) -> ProblemSpec {
     let mut spec = ProblemSpec::builtin(BenchmarkName::MountainCar, Planner::Stable).unwrap();
@@ -34,7 +34,7 @@ fn an_icm_agent_of_rank_one_fits_one_shared_latent_and_survives_its_file() {
     assert!(text.contains("\"icm_rank\":1"), "{text}");
     let problem = spec.check().unwrap();
     let data = common::simulated(&spec, BenchmarkName::MountainCar, vec![15, 40, 40], 3);
-    let agent = learn_from_data(&problem, &data, "target", TargetType::Icm, 3).unwrap();
+    let agent = learn_from_data(&problem, &data, "target", ModelKind::Icm, 3).unwrap();
     assert_eq!(icm_ranks(&agent), [1, 1]);
     for m in &agent.models {
         common::assert_rank_one_plus_diagonal(m.g().unwrap().as_ref());
@@ -43,7 +43,7 @@ fn an_icm_agent_of_rank_one_fits_one_shared_latent_and_survives_its_file() {
         &spec_with_rank(None).check().unwrap(),
         &data,
         "target",
-        TargetType::Icm,
+        ModelKind::Icm,
         3,
     )
     .unwrap();
@@ -68,10 +68,10 @@ fn an_impossible_icm_rank_is_refused() {
     let spec = spec_with_rank(Some(4));
     let problem = spec.check().unwrap();
     let data = common::simulated(&spec, BenchmarkName::MountainCar, vec![10, 20, 20], 3);
-    let e = learn_from_data(&problem, &data, "target", TargetType::Icm, 3)
+    let e = learn_from_data(&problem, &data, "target", ModelKind::Icm, 3)
         .unwrap_err()
         .to_string();
     assert!(e.contains("rank"), "{e}");
     // Other target types do not use it.
-    learn_from_data(&problem, &data, "target", TargetType::Single, 3).unwrap();
+    learn_from_data(&problem, &data, "target", ModelKind::Single, 3).unwrap();
 }

@@ -4,7 +4,7 @@
 
 use fwpi::envs::{Env, MountainCar};
 use fwpi::{
-    BenchmarkName, FleetTransitions, LimitSpec, MemberData, Planner, ProblemSpec, TargetType,
+    BenchmarkName, FleetTransitions, LimitSpec, MemberData, ModelKind, Planner, ProblemSpec,
     learn_from_data,
 };
 use gp_core::faer::Mat;
@@ -70,7 +70,7 @@ fn the_wall_is_applied_not_learned() {
     assert_eq!(problem.layout().limits.len(), 1);
     let free = problem.layout().free_transitions(&data.batches);
     assert_eq!(free[0].len(), data.batches[0].len() - at_wall);
-    let agent = learn_from_data(&problem, &data, "target", TargetType::Single, 1).unwrap();
+    let agent = learn_from_data(&problem, &data, "target", ModelKind::Single, 1).unwrap();
     // Pushing into the wall from just beside it: the prediction stops there.
     let s = Mat::from_fn(3, 2, |i, d| {
         [[-1.19, -0.9], [-1.17, -0.8], [-1.18, -1.0]][i][d]
@@ -87,7 +87,7 @@ fn the_wall_is_applied_not_learned() {
         &plain.check().unwrap(),
         &data,
         "target",
-        TargetType::Single,
+        ModelKind::Single,
         1,
     )
     .unwrap();
@@ -136,7 +136,7 @@ fn impossible_limits_are_refused() {
     spec.state[0].limit = Some(limit(Some(10.0), None, &[]));
     let problem = spec.check().unwrap();
     let data = track_data(&spec, 10, 1);
-    let e = learn_from_data(&problem, &data, "target", TargetType::Single, 0)
+    let e = learn_from_data(&problem, &data, "target", ModelKind::Single, 0)
         .unwrap_err()
         .to_string();
     assert!(e.contains("declared limit"), "{e}");

@@ -6,8 +6,8 @@
 use std::sync::OnceLock;
 
 use fwpi::{
-    Agent, Benchmark, BenchmarkName, Case, Experiment, FleetTransitions, Planner, ProblemSpec,
-    SavedAgent, TargetType, learn_from_data, run,
+    Agent, Benchmark, BenchmarkName, Case, Experiment, FleetTransitions, ModelKind, Planner,
+    ProblemSpec, SavedAgent, TargetType, learn_from_data, run,
 };
 use proptest::prelude::*;
 use serde_json::Value;
@@ -97,7 +97,13 @@ fn smoke_case() -> Case {
 fn saved_agent() -> &'static Value {
     static AGENT: OnceLock<Value> = OnceLock::new();
     AGENT.get_or_init(|| {
-        let out = run("no-panic", &smoke_case(), TargetType::Fleet, 0).unwrap();
+        let out = run(
+            "no-panic",
+            &smoke_case(),
+            TargetType::Learned(ModelKind::Fleet),
+            0,
+        )
+        .unwrap();
         serde_json::to_value(out.agent.to_saved().unwrap()).unwrap()
     })
 }
@@ -181,7 +187,7 @@ proptest! {
             name: "no-panic".into(),
             description: "edited".into(),
             cases: vec![smoke_case()],
-            targets: vec![TargetType::Fleet, TargetType::Single],
+            targets: vec![TargetType::Learned(ModelKind::Fleet), TargetType::Learned(ModelKind::Single)],
             runs: 1,
             first_seed: 0,
         };
@@ -343,7 +349,7 @@ proptest! {
             return Ok(());
         };
         if let Ok(data) = FleetTransitions::from_reader(csv.as_slice(), "edited.csv", &problem)
-            && let Ok(agent) = learn_from_data(&problem, &data, "target", TargetType::Fleet, 0)
+            && let Ok(agent) = learn_from_data(&problem, &data, "target", ModelKind::Fleet, 0)
             && let Ok(a) = agent.act_on_observation(&[-0.5, 0.0])
         {
             prop_assert!(finite(&a), "{a:?}");

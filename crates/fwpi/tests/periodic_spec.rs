@@ -5,8 +5,8 @@
 use std::f64::consts::PI;
 
 use fwpi::{
-    BenchmarkName, FleetTransitions, MemberData, Planner, ProblemSpec, RewardTerm, SupportSpec,
-    TargetType, TerminationSpec, learn_from_data,
+    BenchmarkName, FleetTransitions, MemberData, ModelKind, Planner, ProblemSpec, RewardTerm,
+    SupportSpec, TerminationSpec, learn_from_data,
 };
 use gprl::SupportDesign;
 use rand::{RngExt, SeedableRng};
@@ -92,8 +92,8 @@ fn wrapped_and_unwrapped_recordings_give_the_same_agent() {
     let wrapped = transitions(&spec, &pendulum_data(60, 3, true));
     let unwrapped = transitions(&spec, &pendulum_data(60, 3, false));
     assert!(wrapped.warnings().is_empty() && unwrapped.warnings().is_empty());
-    let a = learn_from_data(&problem, &wrapped, "target", TargetType::Single, 5).unwrap();
-    let b = learn_from_data(&problem, &unwrapped, "target", TargetType::Single, 5).unwrap();
+    let a = learn_from_data(&problem, &wrapped, "target", ModelKind::Single, 5).unwrap();
+    let b = learn_from_data(&problem, &unwrapped, "target", ModelKind::Single, 5).unwrap();
     let (la, lb) = (
         &a.diagnostics.model_log_likelihoods,
         &b.diagnostics.model_log_likelihoods,
@@ -159,7 +159,7 @@ fn a_declared_period_models_the_change_across_the_wrap() {
         let spec = pendulum_spec(periodic);
         let problem = spec.check().unwrap();
         let data = transitions(&spec, &rows);
-        let agent = learn_from_data(&problem, &data, "target", TargetType::Single, 5).unwrap();
+        let agent = learn_from_data(&problem, &data, "target", ModelKind::Single, 5).unwrap();
         (data.warnings(), angle_rmse(&agent, &held_out))
     };
     let (declared_warnings, declared) = fit(true);

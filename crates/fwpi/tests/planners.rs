@@ -3,8 +3,8 @@
 
 use fwpi::gprl::{Convergence, SupportDesign, ValueHyperparameters};
 use fwpi::{
-    Benchmark, Case, Experiment, FleetSpec, GoalInPlanning, Planner, StablePlanner, TargetType,
-    WAKE_FIT_ITERATIONS, run,
+    Benchmark, Case, Experiment, FleetSpec, GoalInPlanning, ModelKind, Planner, StablePlanner,
+    TargetType, WAKE_FIT_ITERATIONS, run,
 };
 
 #[test]
@@ -147,7 +147,10 @@ fn the_sample_efficiency_study_has_the_target_sample_count_as_its_level() {
             .iter()
             .all(|c| c.2 == if c.0 == "mountain-car" { 100 } else { 50 })
     );
-    assert!(e.targets.contains(&TargetType::Icm) && !e.targets.contains(&TargetType::Oracle));
+    assert!(
+        e.targets.contains(&TargetType::Learned(ModelKind::Icm))
+            && !e.targets.contains(&TargetType::Oracle)
+    );
 }
 
 #[test]
@@ -169,6 +172,12 @@ fn a_stable_run_with_the_true_dynamics_drives_the_mountain_car_to_the_goal() {
         benchmark: Benchmark::mountain_car().smoke_test(),
         level: None,
     };
-    let out = run("planners", &paper, TargetType::Single, 0).unwrap();
+    let out = run(
+        "planners",
+        &paper,
+        TargetType::Learned(ModelKind::Single),
+        0,
+    )
+    .unwrap();
     assert_eq!(out.record.planner, Planner::Paper);
 }

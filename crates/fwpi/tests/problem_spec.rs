@@ -2,8 +2,8 @@
 //! benchmark's own run from the same data and seed.
 
 use fwpi::{
-    Benchmark, BenchmarkName, Case, FleetTransitions, MemberData, Planner, ProblemSpec, TargetType,
-    learn, run,
+    Benchmark, BenchmarkName, Case, FleetTransitions, MemberData, ModelKind, Planner, ProblemSpec,
+    TargetType, learn, run,
 };
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -30,7 +30,8 @@ fn a_spec_through_json_learns_the_benchmarks_agent() {
                 Planner::Stable => paper.stable(),
             }
             .smoke_test();
-            for target in [TargetType::Fleet, TargetType::Single] {
+            for kind in [ModelKind::Fleet, ModelKind::Single] {
+                let target = TargetType::from(kind);
                 let seed = 11;
                 let case = Case {
                     benchmark: benchmark.clone(),
@@ -47,7 +48,7 @@ fn a_spec_through_json_learns_the_benchmarks_agent() {
                 let mut rng = ChaCha8Rng::seed_from_u64(seed);
                 let support = problem.support_set(&mut rng).unwrap();
                 let batches = benchmark.fleet().unwrap().sample(&mut rng).unwrap();
-                let agent = learn(&problem, &batches, 0, target, &support, &mut rng).unwrap();
+                let agent = learn(&problem, &batches, 0, kind, &support, &mut rng).unwrap();
                 assert_eq!(
                     saved_without_timings(&agent),
                     saved_without_timings(&built_in.agent),
@@ -122,7 +123,7 @@ fn data_units_convert_to_model_units_and_back() {
         &problem,
         &data.batches,
         0,
-        TargetType::Fleet,
+        ModelKind::Fleet,
         &support,
         &mut rng,
     )

@@ -1,7 +1,7 @@
 //! Inputs whose cost comes from their size: a spec check that would take hours, a CSV of many
 //! members, an agent file whose values overflow. Each is refused or handled at once.
 
-use fwpi::{Agent, FleetTransitions, Planner, ProblemSpec, SavedAgent, TargetType};
+use fwpi::{Agent, FleetTransitions, ModelKind, Planner, ProblemSpec, SavedAgent};
 
 fn mountain_car() -> ProblemSpec {
     ProblemSpec::builtin(fwpi::BenchmarkName::MountainCar, Planner::Stable).unwrap()
@@ -52,7 +52,7 @@ fn an_agent_whose_values_would_overflow_is_refused_at_load() {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../../examples/data/mountain-car-fleet.csv");
     let data = FleetTransitions::read_csv(&path, &problem).unwrap();
-    let agent = fwpi::learn_from_data(&problem, &data, "target", TargetType::Fleet, 0).unwrap();
+    let agent = fwpi::learn_from_data(&problem, &data, "target", ModelKind::Fleet, 0).unwrap();
     let mut saved: serde_json::Value = serde_json::to_value(agent.to_saved().unwrap()).unwrap();
     let beta = saved["policy"]["value"]["beta"].as_array_mut().unwrap();
     for b in beta.iter_mut() {

@@ -4,7 +4,7 @@
 //! runs the same small studies on both paths (its own test binary: the switch is process-wide).
 
 use fwpi::study::RunRecord;
-use fwpi::{Benchmark, Case, TargetType, run};
+use fwpi::{Benchmark, Case, ModelKind, TargetType, run};
 
 fn records() -> Vec<RunRecord> {
     let benchmarks = [
@@ -18,7 +18,11 @@ fn records() -> Vec<RunRecord> {
             benchmark,
             level: None,
         };
-        for target in [TargetType::Fleet, TargetType::Single, TargetType::Icm] {
+        for target in [
+            TargetType::Learned(ModelKind::Fleet),
+            TargetType::Learned(ModelKind::Single),
+            TargetType::Learned(ModelKind::Icm),
+        ] {
             let mut record = run("simd", &case, target, 3).expect("run").record;
             record.seconds = 0.0;
             record.fit_seconds = 0.0;

@@ -5,8 +5,8 @@
 mod common;
 
 use fwpi::{
-    Agent, Approximation, BenchmarkName, FleetTransitions, ModelConfig, Planner, ProblemSpec,
-    SavedAgent, TargetType, ValidProblem, fit_dimension, learn_from_data, simulate_fleet,
+    Agent, Approximation, BenchmarkName, FleetTransitions, ModelConfig, ModelKind, Planner,
+    ProblemSpec, SavedAgent, ValidProblem, fit_dimension, learn_from_data, simulate_fleet,
 };
 use gp_core::SparseMethod;
 use rand::SeedableRng;
@@ -51,7 +51,7 @@ fn rmse(
 fn fit_all(
     problem: &ValidProblem,
     data: &FleetTransitions,
-    target_type: TargetType,
+    target_type: ModelKind,
 ) -> Vec<fwpi::DimModel> {
     let config: &ModelConfig = &problem.learn().model;
     let mut rng = ChaCha8Rng::seed_from_u64(2);
@@ -81,7 +81,7 @@ fn sparse_fits_predict_as_well_as_the_exact_ones() {
     }));
     let train = data(&exact, vec![30, 200, 200], 1);
     let held_out = data(&exact, vec![300, 1, 1], 9);
-    for target_type in [TargetType::Fleet, TargetType::Single] {
+    for target_type in [ModelKind::Fleet, ModelKind::Single] {
         let e = rmse(&fit_all(&exact, &train, target_type), &exact, &held_out);
         let models = fit_all(&sparse, &train, target_type);
         assert!(
@@ -96,7 +96,7 @@ fn sparse_fits_predict_as_well_as_the_exact_ones() {
                 "{target_type} dimension {d}: held-out RMSE sparse {y:e}, exact {x:e}"
             );
         }
-        if target_type == TargetType::Single {
+        if target_type == ModelKind::Single {
             // 200 inducing inputs for the target's 30 rows are its rows: the exact GP.
             for (x, y) in e.iter().zip(&s) {
                 assert!(
@@ -105,7 +105,7 @@ fn sparse_fits_predict_as_well_as_the_exact_ones() {
                 );
             }
         }
-        if target_type == TargetType::Fleet {
+        if target_type == ModelKind::Fleet {
             let c = models[0].correlation().unwrap();
             assert_eq!((c.nrows(), c.ncols()), (3, 3));
             assert!((c[(0, 0)] - 1.0).abs() < 1e-12);
@@ -121,7 +121,7 @@ fn a_sparse_agent_keeps_its_posterior_not_its_data() {
         optimise_inducing: false,
     }));
     let train = data(&sparse, vec![20, 200, 200], 3);
-    let agent = learn_from_data(&sparse, &train, "target", TargetType::Fleet, 4).unwrap();
+    let agent = learn_from_data(&sparse, &train, "target", ModelKind::Fleet, 4).unwrap();
     let saved = agent.to_saved().unwrap();
     let text = serde_json::to_string(&saved).unwrap();
     let value: serde_json::Value = serde_json::from_str(&text).unwrap();
@@ -166,7 +166,7 @@ fn settings_a_sparse_fit_cannot_honour_are_refused() {
     // The icm target has a sparse fit too, of the rank icm_rank says.
     spec.learn.model.icm_rank = Some(1);
     let problem = spec.check().unwrap();
-    let agent = learn_from_data(&problem, &train, "target", TargetType::Icm, 0).unwrap();
+    let agent = learn_from_data(&problem, &train, "target", ModelKind::Icm, 0).unwrap();
     for m in &agent.models {
         let fwpi::DimModel::Sparse(sparse) = m.as_ref() else {
             panic!("a sparse icm fit is a sparse model, got {m:?}")

@@ -1,7 +1,7 @@
 //! Experiments are checked once, before any run: every built-in one passes, and each kind of bad
 //! setting is refused with a message that names it.
 
-use fwpi::{Benchmark, Case, Experiment, Metric, TargetType};
+use fwpi::{Benchmark, Case, Experiment, Metric, ModelKind, TargetType};
 
 fn one_case(benchmark: Benchmark) -> Experiment {
     Experiment {
@@ -11,7 +11,7 @@ fn one_case(benchmark: Benchmark) -> Experiment {
             benchmark,
             level: None,
         }],
-        targets: vec![TargetType::Fleet],
+        targets: vec![TargetType::Learned(ModelKind::Fleet)],
         runs: 1,
         first_seed: 0,
     }
@@ -44,7 +44,10 @@ fn bad_settings_are_refused_before_any_run() {
     refused(&e, "at least one case");
 
     let mut e = one_case(Benchmark::mountain_car());
-    e.targets = vec![TargetType::Fleet, TargetType::Fleet];
+    e.targets = vec![
+        TargetType::Learned(ModelKind::Fleet),
+        TargetType::Learned(ModelKind::Fleet),
+    ];
     refused(&e, "listed twice");
 
     let mut b = Benchmark::mountain_car();

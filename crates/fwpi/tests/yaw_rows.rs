@@ -5,8 +5,9 @@
 use envs::{YawRow, YawRowConfig};
 use fwpi::gprl::{LengthScales, SupportDesign, ValueHyperparameters};
 use fwpi::{
-    Benchmark, BenchmarkName, Case, Experiment, ExperimentName, Metric, Planner, ProblemSpec,
-    Rollout, RowLength, StablePlanner, TargetType, run, simulate_fleet, yaw_row_optimum,
+    Benchmark, BenchmarkName, Case, Experiment, ExperimentName, Metric, ModelKind, Planner,
+    ProblemSpec, Rollout, RowLength, StablePlanner, TargetType, run, simulate_fleet,
+    yaw_row_optimum,
 };
 
 fn length(n: usize) -> RowLength {
@@ -206,10 +207,10 @@ fn the_rows_experiment_is_outside_the_default_study() {
     assert_eq!(
         e.targets,
         [
-            TargetType::Joint,
-            TargetType::Single,
-            TargetType::Fleet,
-            TargetType::Icm,
+            TargetType::Learned(ModelKind::Joint),
+            TargetType::Learned(ModelKind::Single),
+            TargetType::Learned(ModelKind::Fleet),
+            TargetType::Learned(ModelKind::Icm),
             TargetType::Oracle
         ]
     );
@@ -239,9 +240,9 @@ fn a_smoke_test_of_three_turbines_runs_through_fwpi_run() {
     let env_fleet = case.benchmark.fleet().unwrap();
     assert_eq!(env_fleet.samples, vec![4, 8, 8, 8, 8, 8, 8, 8]);
     for target in [
-        TargetType::Joint,
-        TargetType::Single,
-        TargetType::Fleet,
+        TargetType::Learned(ModelKind::Joint),
+        TargetType::Learned(ModelKind::Single),
+        TargetType::Learned(ModelKind::Fleet),
         TargetType::Oracle,
     ] {
         let out = run("rows-smoke", &case, target, 5).unwrap();
@@ -261,7 +262,7 @@ fn a_smoke_test_of_three_turbines_runs_through_fwpi_run() {
         assert!(r.metric <= 1.0 + 1e-12, "{target}: {}", r.metric);
         assert_eq!(target_env.state_dim(), 3);
         match target {
-            TargetType::Fleet => {
+            TargetType::Learned(ModelKind::Fleet) => {
                 let c = r.correlation.as_ref().unwrap();
                 assert_eq!((c.len(), c[0].len(), c[0][0][0]), (3, 8, 1.0));
             }

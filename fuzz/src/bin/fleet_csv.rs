@@ -2,7 +2,9 @@
 //! learned from, and the agent acts with finite actions.
 use std::sync::OnceLock;
 
-use fwpi::{BenchmarkName, FleetTransitions, Planner, ProblemSpec, TargetType, ValidProblem};
+use fwpi::{
+    BenchmarkName, FleetTransitions, ModelKind, Planner, ProblemSpec, TargetType, ValidProblem,
+};
 
 fn problem() -> &'static ValidProblem {
     static PROBLEM: OnceLock<ValidProblem> = OnceLock::new();
@@ -27,7 +29,13 @@ fn main() {
         let total: usize = fleet.batches.iter().map(Vec::len).sum();
         if total <= 40
             && let Some(name) = fleet.members.first()
-            && let Ok(agent) = fwpi::learn_from_data(problem, &fleet, name, TargetType::Fleet, 0)
+            && let Ok(agent) = fwpi::learn_from_data(
+                problem,
+                &fleet,
+                name,
+                TargetType::Learned(ModelKind::Fleet),
+                0,
+            )
             && let Ok(a) = agent.act_on_observation(&[-0.5, 0.0])
         {
             fwpi_fuzz::assert_finite("action", &a);

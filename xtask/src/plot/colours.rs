@@ -1,14 +1,15 @@
 //! The colours of the figures: one per target type, and the viridis and diverging scales.
 
 use super::*;
+use fwpi::ModelKind;
 
 /// The colour of a target type, the same in every figure (Okabe–Ito palette).
 pub fn target_colour(target: TargetType) -> RGBColor {
     match target {
-        TargetType::Joint => RGBColor(213, 94, 0),
-        TargetType::Single => RGBColor(0, 114, 178),
-        TargetType::Fleet => RGBColor(0, 158, 115),
-        TargetType::Icm => RGBColor(204, 121, 167),
+        TargetType::Learned(ModelKind::Joint) => RGBColor(213, 94, 0),
+        TargetType::Learned(ModelKind::Single) => RGBColor(0, 114, 178),
+        TargetType::Learned(ModelKind::Fleet) => RGBColor(0, 158, 115),
+        TargetType::Learned(ModelKind::Icm) => RGBColor(204, 121, 167),
         TargetType::Oracle => RGBColor(86, 86, 86),
     }
 }

@@ -8,7 +8,7 @@ use fwpi::study::{
     CaseSummary, ExperimentSummary, Summary, TARGET_ORDER, TargetStats, base_name, dim_name,
     experiment_metric_label, member_labels, num, opt_num, output_dim_names,
 };
-use fwpi::{BenchmarkName, Experiment, ExperimentName, Metric, Planner, TargetType};
+use fwpi::{BenchmarkName, Experiment, ExperimentName, Metric, ModelKind, Planner, TargetType};
 
 use super::ReportOptions;
 use crate::plot::{
@@ -178,7 +178,7 @@ pub fn write_figures(
             let name = base.under(planner);
             let Some(c) = e
                 .flat()
-                .and_then(|c| c.target(TargetType::Fleet))
+                .and_then(|c| c.target(TargetType::Learned(ModelKind::Fleet)))
                 .and_then(|s| s.mean_correlation.clone())
             else {
                 continue;
@@ -195,7 +195,7 @@ pub fn write_figures(
                 .collect();
             let runs = e
                 .flat()
-                .and_then(|c| c.target(TargetType::Fleet))
+                .and_then(|c| c.target(TargetType::Learned(ModelKind::Fleet)))
                 .map_or(0, |s| s.runs);
             let file = format!("figures/{name}_correlation.svg");
             let width = 60 + 400 * maps.len() as u32 + 110;

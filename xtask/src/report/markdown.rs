@@ -13,7 +13,9 @@ use fwpi::study::{
     experiment_metric_label, fixed2, level_label, num, opt_num, output_dim_names, pct, plain,
     stats::quartiles,
 };
-use fwpi::{BenchmarkName, Experiment, ExperimentName, Planner, StablePlanner, TargetType, envs};
+use fwpi::{
+    BenchmarkName, Experiment, ExperimentName, ModelKind, Planner, StablePlanner, TargetType, envs,
+};
 
 use super::figures::{Figure, planner_title};
 use crate::plot;
@@ -452,7 +454,11 @@ pub(super) fn render(
         ),
     ] {
         let name = experiment.name();
-        for t in [TargetType::Joint, TargetType::Single, TargetType::Fleet] {
+        for t in [
+            TargetType::Learned(ModelKind::Joint),
+            TargetType::Learned(ModelKind::Single),
+            TargetType::Learned(ModelKind::Fleet),
+        ] {
             let stable = if experiment == ExperimentName::CartPoleNoTermination {
                 "— (no such variant)".to_string()
             } else {
@@ -488,9 +494,9 @@ pub(super) fn render(
             .map_or("—".into(), |m| format!("{m:.5}"))
     };
     for t in [
-        TargetType::Joint,
-        TargetType::Single,
-        TargetType::Fleet,
+        TargetType::Learned(ModelKind::Joint),
+        TargetType::Learned(ModelKind::Single),
+        TargetType::Learned(ModelKind::Fleet),
         TargetType::Oracle,
     ] {
         let (paper, stable) = if t == TargetType::Oracle {

@@ -160,7 +160,7 @@ pub fn report_with(out: &Path, options: &ReportOptions) -> anyhow::Result<Report
 #[cfg(test)]
 mod tests {
     use fwpi::study::{RunRecord, StudyWriter};
-    use fwpi::{Planner, TargetType};
+    use fwpi::{ModelKind, Planner, TargetType};
 
     use super::*;
 
@@ -212,8 +212,11 @@ mod tests {
             for seed in 0..4 {
                 let s = seed as f64;
                 for (target, metric) in [
-                    (TargetType::Single, 0.5 + 0.1 * s - 0.1 * n as f64),
-                    (TargetType::Fleet, 0.9 + 0.04 * s),
+                    (
+                        TargetType::Learned(ModelKind::Single),
+                        0.5 + 0.1 * s - 0.1 * n as f64,
+                    ),
+                    (TargetType::Learned(ModelKind::Fleet), 0.9 + 0.04 * s),
                     (TargetType::Oracle, 0.99),
                 ] {
                     writer

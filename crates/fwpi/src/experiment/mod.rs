@@ -17,7 +17,7 @@ pub use run::{RunOutput, StageSeconds, run, value_grid};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{FwpiError, Result};
-use crate::model::TargetType;
+use crate::model::{ModelKind, TargetType};
 use crate::names::ExperimentName;
 use crate::planner::Planner;
 use crate::row_length::RowLength;
@@ -53,7 +53,11 @@ pub struct Experiment {
     pub first_seed: u64,
 }
 
-const BASELINES: [TargetType; 3] = [TargetType::Joint, TargetType::Single, TargetType::Fleet];
+const BASELINES: [TargetType; 3] = [
+    TargetType::Learned(ModelKind::Joint),
+    TargetType::Learned(ModelKind::Single),
+    TargetType::Learned(ModelKind::Fleet),
+];
 
 /// The target row's transitions in the `wind-farm-rows` experiment: the most the project's goals
 /// allow (≤ 100). With 50, the fleet target reached 0.90 and 0.79 of the optimal gain at five and
@@ -149,7 +153,10 @@ impl Experiment {
                     level: None,
                 },
             ],
-            targets: vec![TargetType::Fleet, TargetType::Icm],
+            targets: vec![
+                TargetType::Learned(ModelKind::Fleet),
+                TargetType::Learned(ModelKind::Icm),
+            ],
             runs: 50,
             first_seed: 0,
         }
@@ -200,10 +207,10 @@ impl Experiment {
                 .chain(cases(Benchmark::cart_pole, [2, 5, 10, 20, 50]))
                 .collect(),
             targets: vec![
-                TargetType::Joint,
-                TargetType::Single,
-                TargetType::Fleet,
-                TargetType::Icm,
+                TargetType::Learned(ModelKind::Joint),
+                TargetType::Learned(ModelKind::Single),
+                TargetType::Learned(ModelKind::Fleet),
+                TargetType::Learned(ModelKind::Icm),
             ],
             runs: 50,
             first_seed: 0,
@@ -230,10 +237,10 @@ impl Experiment {
                 })
                 .collect(),
             targets: vec![
-                TargetType::Joint,
-                TargetType::Single,
-                TargetType::Fleet,
-                TargetType::Icm,
+                TargetType::Learned(ModelKind::Joint),
+                TargetType::Learned(ModelKind::Single),
+                TargetType::Learned(ModelKind::Fleet),
+                TargetType::Learned(ModelKind::Icm),
                 TargetType::Oracle,
             ],
             runs: 20,

@@ -98,10 +98,11 @@ pub fn run(experiment: &str, case: &Case, target: TargetType, seed: u64) -> Resu
         }
     };
     let sample_seconds = start.elapsed().as_secs_f64();
-    let agent = if target == TargetType::Oracle {
-        learn_with_true_dynamics(fleet.members[0].clone(), &problem, &support, &mut rng)?
-    } else {
-        learn(&problem, &batches, 0, target, &support, &mut rng)?
+    let agent = match target {
+        TargetType::Oracle => {
+            learn_with_true_dynamics(fleet.members[0].clone(), &problem, &support, &mut rng)?
+        }
+        TargetType::Learned(kind) => learn(&problem, &batches, 0, kind, &support, &mut rng)?,
     };
     let start_state = env.reset(&mut rng);
     let rollout_clock = Instant::now();

@@ -18,7 +18,7 @@ use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 use super::layout::StateLayout;
-use super::target::TargetType;
+use super::target::ModelKind;
 use crate::error::{FwpiError, Result};
 
 /// How the transition GPs are fitted.
@@ -340,7 +340,7 @@ impl DimModel {
         &self,
         scale: f64,
         data: Arc<FleetData>,
-        target_type: TargetType,
+        kind: ModelKind,
         target: usize,
         config: &ModelConfig,
     ) -> Result<DimModel> {
@@ -380,7 +380,7 @@ impl DimModel {
             DimModel::Sparse(m) => return Ok(DimModel::Sparse(m.clone())),
         };
         let mut rescaled = DimModel::at(
-            target_type,
+            kind,
             kernel,
             data,
             target,
@@ -400,14 +400,14 @@ impl DimModel {
         Ok(rescaled)
     }
 
-    /// The model of `target_type` with `kernel`, conditioned on `data` (a plain GP on the
+    /// The model of `kind` with `kernel`, conditioned on `data` (a plain GP on the
     /// samples its target type trains on, the target's or all pooled) with `noise_variance` on
     /// the diagonal and `jitter`'s policy (`JitterPolicy::none()`: the noise exactly, a matrix
     /// that does not factorise is an error); the fleet kernel factorised by `solver`, the ICM's
     /// densely. The one place a model is built at given hyperparameters: a rescaled fit, and
     /// `gp eval` / Python's `FleetGP.evaluate` ([`crate::regression_at`]).
     pub fn at(
-        target_type: TargetType,
+        kind: ModelKind,
         kernel: ModelKernel,
         data: Arc<FleetData>,
         target: usize,
@@ -415,9 +415,9 @@ impl DimModel {
         solver: SolverKind,
         jitter: &JitterPolicy,
     ) -> Result<DimModel> {
-        Ok(match (target_type, kernel) {
-            (TargetType::Single | TargetType::Joint, ModelKernel::Plain(kernel)) => {
-                let (x, y) = plain_training_set(&data, target, target_type)?;
+        Ok(match (kind, kernel) {
+            (ModelKind::Single | ModelKind::Joint, ModelKernel::Plain(kernel)) => {
+                let (x, y) = plain_training_set(&data, target, kind)?;
                 DimModel::Plain(ExactGp::fit(
                     x.as_ref(),
                     &y,
@@ -426,7 +426,7 @@ impl DimModel {
                     jitter,
                 )?)
             }
-            (TargetType::Fleet, ModelKernel::Fleet(kernel)) => DimModel::Fleet(FleetGp::new(
+            (ModelKind::Fleet, ModelKernel::Fleet(kernel)) => DimModel::Fleet(FleetGp::new(
                 data,
                 target,
                 kernel,
@@ -434,7 +434,7 @@ impl DimModel {
                 solver,
                 jitter,
             )?),
-            (TargetType::Icm, ModelKernel::Icm(kernel)) => DimModel::Icm(IcmGp::new(
+            (ModelKind::Icm, ModelKernel::Icm(kernel)) => DimModel::Icm(IcmGp::new(
                 data,
                 target,
                 kernel,
@@ -442,10 +442,9 @@ impl DimModel {
                 SolverKind::Dense,
                 jitter,
             )?),
-            (TargetType::Oracle, _) => return Err(not_a_regression_model()),
-            (target_type, _) => {
+            (kind, _) => {
                 return Err(FwpiError::Invalid(format!(
-                    "the parameters given are not those of the {target_type} model"
+                    "the parameters given are not those of the {kind} model"
                 )));
             }
         })
@@ -461,10 +460,6 @@ pub enum ModelKernel {
     Fleet(FleetKernel),
     /// icm.
     Icm(IcmKernel),
-}
-
-pub(crate) fn not_a_regression_model() -> FwpiError {
-    FwpiError::Invalid("the oracle is not a regression model (fleet, icm, single or joint)".into())
 }
 
 /// Where a learned noise variance starts: 10% of the output variance, which says "most of the
@@ -494,7 +489,7 @@ pub(crate) fn output_variance(y: &[f64]) -> f64 {
 pub(crate) fn plain_training_set(
     data: &FleetData,
     target: usize,
-    target_type: TargetType,
+    kind: ModelKind,
 ) -> Result<(Mat<f64>, Vec<f64>)> {
     if target >= data.members() {
         return Err(FwpiError::Invalid(format!(
@@ -502,7 +497,7 @@ pub(crate) fn plain_training_set(
             data.members()
         )));
     }
-    Ok(if target_type == TargetType::Single {
+    Ok(if kind == ModelKind::Single {
         (data.x(target).to_owned(), data.y(target).to_vec())
     } else {
         data.pooled()
@@ -510,13 +505,9 @@ pub(crate) fn plain_training_set(
 }
 
 /// The outputs a target type fits: the target's own for single, all members' pooled otherwise.
-fn fitted_outputs(
-    sets: &[(Mat<f64>, Vec<f64>)],
-    target_type: TargetType,
-    target: usize,
-) -> Vec<f64> {
-    match target_type {
-        TargetType::Single => sets[target].1.clone(),
+fn fitted_outputs(sets: &[(Mat<f64>, Vec<f64>)], kind: ModelKind, target: usize) -> Vec<f64> {
+    match kind {
+        ModelKind::Single => sets[target].1.clone(),
         _ => sets.iter().flat_map(|(_, y)| y.iter().copied()).collect(),
     }
 }
@@ -533,7 +524,7 @@ impl ScalarModel for SharedModel {
     }
 }
 
-/// Fits the model of output dimension `e` for `target_type` from the fleet's batches (member
+/// Fits the model of output dimension `e` for `kind` from the fleet's batches (member
 /// order; `target` indexes them).
 ///
 /// The GP's inputs are the state dimensions `layout` marks as model inputs followed by the
@@ -549,7 +540,7 @@ pub fn fit_dimension<R: Rng>(
     layout: &StateLayout,
     e: usize,
     target: usize,
-    target_type: TargetType,
+    kind: ModelKind,
     config: &ModelConfig,
     rng: &mut R,
 ) -> Result<DimModel> {
@@ -565,7 +556,7 @@ pub fn fit_dimension<R: Rng>(
         .collect::<Result<_>>()?;
     // The scale of the outputs the model is fitted to (1 without standardisation).
     let scale = if config.standardise_outputs {
-        let sd = output_variance(&fitted_outputs(&sets, target_type, target)).sqrt();
+        let sd = output_variance(&fitted_outputs(&sets, kind, target)).sqrt();
         if sd > 0.0 && sd.is_finite() { sd } else { 1.0 }
     } else {
         1.0
@@ -575,7 +566,7 @@ pub fn fit_dimension<R: Rng>(
         .map(|(x, y)| (x.clone(), y.iter().map(|v| v / scale).collect()))
         .collect();
     let noise = if config.learn_noise {
-        initial_noise_variance(&fitted_outputs(&scaled, target_type, target))
+        initial_noise_variance(&fitted_outputs(&scaled, kind, target))
     } else {
         config.noise_variance / (scale * scale)
     };
@@ -583,11 +574,11 @@ pub fn fit_dimension<R: Rng>(
     let scaled = Arc::new(FleetData::new(scaled)?);
     // Fit on the scaled outputs, then condition the same model, amplitudes scaled back, on the
     // original outputs.
-    let fitted = fit_model(scaled, target, target_type, config, noise, rng)?;
-    fitted.rescaled(scale, original, target_type, target, config)
+    let fitted = fit_model(scaled, target, kind, config, noise, rng)?;
+    fitted.rescaled(scale, original, kind, target, config)
 }
 
-/// The one fit of fwpi: `target_type`'s model of one output fitted to `data` by evidence
+/// The one fit of fwpi: `kind`'s model of one output fitted to `data` by evidence
 /// maximisation with `config`'s settings, the noise variance starting at (or held at) `noise`
 /// as `config.learn_noise` says; exact, or under `config.approximation`. [`fit_dimension`]
 /// (learning from transitions) and [`crate::fit_regression`] (`gp fit`, Python's
@@ -595,33 +586,28 @@ pub fn fit_dimension<R: Rng>(
 pub(crate) fn fit_model<R: Rng>(
     data: Arc<FleetData>,
     target: usize,
-    target_type: TargetType,
+    kind: ModelKind,
     config: &ModelConfig,
     noise: f64,
     rng: &mut R,
 ) -> Result<DimModel> {
     if let Some(approximation) = &config.approximation {
-        return fit_sparse(data, target, target_type, config, approximation, noise, rng);
+        return fit_sparse(data, target, kind, config, approximation, noise, rng);
     }
-    Ok(match target_type {
-        TargetType::Single | TargetType::Joint => {
-            let (x, y) = plain_training_set(&data, target, target_type)?;
+    Ok(match kind {
+        ModelKind::Single | ModelKind::Joint => {
+            let (x, y) = plain_training_set(&data, target, kind)?;
             let plain_config = config.plain_fit(noise).check(x.ncols())?;
             DimModel::Plain(gp_core::fit_hyperparameters(x.as_ref(), &y, &plain_config, rng)?.gp)
         }
-        TargetType::Fleet | TargetType::Icm => {
+        ModelKind::Fleet | ModelKind::Icm => {
             let coreg_config = config.coreg_fit(noise).check(data.dims())?;
-            if target_type == TargetType::Fleet {
+            if kind == ModelKind::Fleet {
                 DimModel::Fleet(FleetGp::fit(data, target, &coreg_config, rng)?)
             } else {
                 let rank = config.icm_rank_of(data.members());
                 DimModel::Icm(IcmGp::fit_rank(data, target, rank, &coreg_config, rng)?)
             }
-        }
-        TargetType::Oracle => {
-            return Err(FwpiError::Invalid(
-                "the oracle target type fits no model: use TrueDynamics".into(),
-            ));
         }
     })
 }
@@ -632,7 +618,7 @@ pub(crate) fn fit_model<R: Rng>(
 fn fit_sparse<R: Rng>(
     data: Arc<FleetData>,
     target: usize,
-    target_type: TargetType,
+    kind: ModelKind,
     config: &ModelConfig,
     approximation: &Approximation,
     noise: f64,
@@ -643,9 +629,9 @@ fn fit_sparse<R: Rng>(
         method,
         optimise_inducing,
     } = *approximation;
-    Ok(DimModel::Sparse(match target_type {
-        TargetType::Single | TargetType::Joint => {
-            let (x, y) = plain_training_set(&data, target, target_type)?;
+    Ok(DimModel::Sparse(match kind {
+        ModelKind::Single | ModelKind::Joint => {
+            let (x, y) = plain_training_set(&data, target, kind)?;
             let sparse = SparseFitConfig {
                 gp: config.plain_fit(noise),
                 inducing: inducing.min(x.nrows()),
@@ -661,7 +647,7 @@ fn fit_sparse<R: Rng>(
                 g: None,
             }
         }
-        TargetType::Fleet | TargetType::Icm => {
+        ModelKind::Fleet | ModelKind::Icm => {
             let rows: usize = (0..data.members()).map(|m| data.y(m).len()).sum();
             let sparse = SparseCoregFitConfig {
                 coreg: config.coreg_fit(noise),
@@ -670,17 +656,12 @@ fn fit_sparse<R: Rng>(
                 optimise_inducing,
             }
             .check(data.dims())?;
-            if target_type == TargetType::Fleet {
+            if kind == ModelKind::Fleet {
                 SparseModel::of_coreg(&SparseFleetGp::fit(data, target, &sparse, rng)?)
             } else {
                 let rank = config.icm_rank_of(data.members());
                 SparseModel::of_coreg(&SparseIcmGp::fit_rank(data, target, rank, &sparse, rng)?)
             }
-        }
-        TargetType::Oracle => {
-            return Err(FwpiError::Invalid(
-                "the oracle target type fits no model: use TrueDynamics".into(),
-            ));
         }
     }))
 }
@@ -735,28 +716,23 @@ mod tests {
             .collect();
         let doubled = Arc::new(FleetData::new(doubled).unwrap());
         let inputs = Mat::from_fn(5, 3, |i, j| 0.3 * (i as f64 - 2.0) + 0.1 * j as f64);
-        for target_type in [
-            TargetType::Single,
-            TargetType::Joint,
-            TargetType::Fleet,
-            TargetType::Icm,
+        for kind in [
+            ModelKind::Single,
+            ModelKind::Joint,
+            ModelKind::Fleet,
+            ModelKind::Icm,
         ] {
-            let model =
-                fit_dimension(&batches, &layout, 0, 0, target_type, &config, &mut rng).unwrap();
+            let model = fit_dimension(&batches, &layout, 0, 0, kind, &config, &mut rng).unwrap();
             let rescaled = model
-                .rescaled(2.0, doubled.clone(), target_type, 0, &doubled_config)
+                .rescaled(2.0, doubled.clone(), kind, 0, &doubled_config)
                 .unwrap();
             let (p, q) = (
                 model.predict(inputs.as_ref()).unwrap(),
                 rescaled.predict(inputs.as_ref()).unwrap(),
             );
             for i in 0..inputs.nrows() {
-                assert_eq!(q.mean[i], 2.0 * p.mean[i], "{target_type} mean {i}");
-                assert_eq!(
-                    q.variance[i],
-                    4.0 * p.variance[i],
-                    "{target_type} variance {i}"
-                );
+                assert_eq!(q.mean[i], 2.0 * p.mean[i], "{kind} mean {i}");
+                assert_eq!(q.variance[i], 4.0 * p.variance[i], "{kind} variance {i}");
             }
         }
     }

@@ -20,12 +20,12 @@ mod oracle;
 mod saved;
 mod target;
 
+pub(crate) use fit::fit_model;
 pub use fit::{
     Approximation, DimModel, ModelConfig, ModelKernel, SharedModel, SparseModel, fit_dimension,
     initial_noise_variance, transition_model,
 };
-pub(crate) use fit::{fit_model, not_a_regression_model};
 pub use layout::StateLayout;
 pub use oracle::TrueDynamics;
 pub use saved::SavedModel;
-pub use target::TargetType;
+pub use target::{ModelKind, TargetType};

@@ -11,6 +11,7 @@ use super::labels::output_dim_names;
 use super::paper::{PAPER_FLEET_SUCCESS, wind_reference};
 use super::summary::{CaseSummary, Summary, TargetStats};
 use crate::TargetType;
+use crate::model::ModelKind;
 use crate::{BenchmarkName, ExperimentName, Planner};
 
 /// Claim thresholds: "similar" success rates differ by at most this (fraction of runs) …
@@ -140,11 +141,15 @@ fn relative_difference(a: f64, b: f64) -> f64 {
 
 /// Median and success of the three baselines of a case, or what is missing.
 fn baselines(case: &CaseSummary) -> Result<[(TargetType, f64, Option<f64>); 3], String> {
-    let mut out = [(TargetType::Joint, 0.0, None); 3];
+    let mut out = [(TargetType::Learned(ModelKind::Joint), 0.0, None); 3];
     let mut missing = Vec::new();
-    for (k, t) in [TargetType::Joint, TargetType::Single, TargetType::Fleet]
-        .into_iter()
-        .enumerate()
+    for (k, t) in [
+        TargetType::Learned(ModelKind::Joint),
+        TargetType::Learned(ModelKind::Single),
+        TargetType::Learned(ModelKind::Fleet),
+    ]
+    .into_iter()
+    .enumerate()
     {
         match case
             .target(t)
@@ -227,7 +232,7 @@ fn ranking_part(summary: &Summary, experiment: &str) -> Part {
 }
 
 fn fleet_success_part(summary: &Summary, experiment: &str) -> Part {
-    let stats = summary.flat_target(experiment, TargetType::Fleet);
+    let stats = summary.flat_target(experiment, TargetType::Learned(ModelKind::Fleet));
     match stats.and_then(|s| s.success_rate.map(|r| (r, s))) {
         None => Part::missing(format!(
             "{experiment}: no fleet runs with a success criterion"
@@ -451,8 +456,8 @@ fn icm_parts(summary: &Summary, experiment: &str) -> Vec<Part> {
     for bench in [BenchmarkName::MountainCar, BenchmarkName::CartPole] {
         let case = e.case(bench.name());
         let (Some(f), Some(i)) = (
-            case.and_then(|c| c.target(TargetType::Fleet)),
-            case.and_then(|c| c.target(TargetType::Icm)),
+            case.and_then(|c| c.target(TargetType::Learned(ModelKind::Fleet))),
+            case.and_then(|c| c.target(TargetType::Learned(ModelKind::Icm))),
         ) else {
             parts.push(Part::missing(format!(
                 "{experiment} {bench}: fleet or icm has no runs"
@@ -531,7 +536,7 @@ pub fn evaluate_claims(summary: &Summary, planner: Planner) -> Vec<Claim> {
     let icm_mc = summary
         .experiment(&name(ExperimentName::Icm))
         .and_then(|e| e.case(BenchmarkName::MountainCar.name()))
-        .and_then(|c| c.target(TargetType::Icm));
+        .and_then(|c| c.target(TargetType::Learned(ModelKind::Icm)));
     let icm_context: Vec<String> = correlation_parts(
         icm_mc,
         &format!("icm target ({} experiment)", name(ExperimentName::Icm)),
@@ -584,7 +589,10 @@ pub fn evaluate_claims(summary: &Summary, planner: Planner) -> Vec<Claim> {
             "On mountain car the target's learned correlation with source A is clearly above \
              that with source B (fleet, mean over runs, every output dimension).",
             correlation_parts(
-                summary.flat_target(&name(ExperimentName::MountainCar), TargetType::Fleet),
+                summary.flat_target(
+                    &name(ExperimentName::MountainCar),
+                    TargetType::Learned(ModelKind::Fleet),
+                ),
                 &format!("{} fleet", name(ExperimentName::MountainCar)),
                 &mc_dims,
             ),

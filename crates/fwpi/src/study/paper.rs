@@ -1,6 +1,7 @@
 //! What the paper and its reference code published, and where this reproduction departs from
 //! them.
 
+use crate::model::ModelKind;
 use crate::{BenchmarkName, TargetType};
 
 /// The wind farm's reference powers for the target row (downstream efficiency 1), from the wake
@@ -39,17 +40,17 @@ pub const PAPER_SUCCESS: [(BenchmarkName, [(TargetType, f64); 3]); 2] = [
     (
         BenchmarkName::MountainCar,
         [
-            (TargetType::Joint, 0.64),
-            (TargetType::Single, 0.80),
-            (TargetType::Fleet, 0.86),
+            (TargetType::Learned(ModelKind::Joint), 0.64),
+            (TargetType::Learned(ModelKind::Single), 0.80),
+            (TargetType::Learned(ModelKind::Fleet), 0.86),
         ],
     ),
     (
         BenchmarkName::CartPole,
         [
-            (TargetType::Joint, 0.38),
-            (TargetType::Single, 0.74),
-            (TargetType::Fleet, 0.86),
+            (TargetType::Learned(ModelKind::Joint), 0.38),
+            (TargetType::Learned(ModelKind::Single), 0.74),
+            (TargetType::Learned(ModelKind::Fleet), 0.86),
         ],
     ),
 ];
@@ -57,9 +58,9 @@ pub const PAPER_SUCCESS: [(BenchmarkName, [(TargetType, f64); 3]); 2] = [
 /// The paper's mean predictive variance over the value surface of the best mountain-car runs
 /// (labelled "std" in the paper).
 pub const PAPER_VALUE_VARIANCE: [(TargetType, f64); 3] = [
-    (TargetType::Joint, 590.0),
-    (TargetType::Single, 3906.0),
-    (TargetType::Fleet, 115.0),
+    (TargetType::Learned(ModelKind::Joint), 590.0),
+    (TargetType::Learned(ModelKind::Single), 3906.0),
+    (TargetType::Learned(ModelKind::Fleet), 115.0),
 ];
 
 /// The fleet success rate the paper reports on mountain car and cart-pole.

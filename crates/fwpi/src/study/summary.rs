@@ -10,14 +10,15 @@ use super::record::RunRecord;
 use super::stats::{mean, mean_correlation, quartiles, rate};
 use super::store::Study;
 use crate::TargetType;
+use crate::model::ModelKind;
 use crate::{Benchmark, BenchmarkName, Experiment};
 
 /// Target types in the order of every table and figure.
 pub const TARGET_ORDER: [TargetType; 5] = [
-    TargetType::Joint,
-    TargetType::Single,
-    TargetType::Fleet,
-    TargetType::Icm,
+    TargetType::Learned(ModelKind::Joint),
+    TargetType::Learned(ModelKind::Single),
+    TargetType::Learned(ModelKind::Fleet),
+    TargetType::Learned(ModelKind::Icm),
     TargetType::Oracle,
 ];
 
