@@ -97,7 +97,7 @@ pub fn fleet_wide(out: &Path, opts: &FleetWideOptions) -> Result<()> {
             let start = car.reset(&mut start_rng);
             let episode = rollout(&agent, car.as_ref(), start, benchmark.max_steps)?;
             outcomes.push(Outcome {
-                seconds: agent.timings.fit_seconds + agent.timings.policy_iteration_seconds,
+                seconds: agent.timings().fit_seconds + agent.timings().policy_iteration_seconds,
                 // The mountain car's rule always decides (None is for benchmarks without one).
                 success: benchmark
                     .success

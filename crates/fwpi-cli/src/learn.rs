@@ -48,7 +48,7 @@ pub fn run(
     );
     let clock = Instant::now();
     let agent = learn_from_data(&problem, &data, &input.target, target_type, seed)?;
-    let d = &agent.diagnostics;
+    let d = &agent.diagnostics();
     if let Some(derived) = &d.derived {
         note!("{}", derived.summary());
     }
@@ -58,8 +58,8 @@ pub fn run(
         "done in {:.1} s (fit {:.1} s, policy iteration {:.1} s): {} iteration(s), {}; agent \
          written to {}",
         clock.elapsed().as_secs_f64(),
-        agent.timings.fit_seconds,
-        agent.timings.policy_iteration_seconds,
+        agent.timings().fit_seconds,
+        agent.timings().policy_iteration_seconds,
         d.iterations,
         outcome(&agent),
         out.display()
@@ -68,7 +68,7 @@ pub fn run(
 }
 
 fn outcome(agent: &fwpi::Agent) -> &'static str {
-    let d = &agent.diagnostics;
+    let d = &agent.diagnostics();
     if d.diverged {
         "DIVERGED (the values are not finite: try the stable planner)"
     } else if d.converged {
@@ -145,7 +145,7 @@ fn run_all(
                 "[{n}/{members}] {:?}: {} ({:.1} s)",
                 data.members[k],
                 outcome(agent),
-                agent.timings.fit_seconds + agent.timings.policy_iteration_seconds
+                agent.timings().fit_seconds + agent.timings().policy_iteration_seconds
             ),
             Err(e) => note!(
                 "[{n}/{members}] {:?}: failed: {}",

@@ -675,7 +675,7 @@ impl Agent {
         let actions = match ndim {
             1 => {
                 let state = array1(&given, "state")?.as_array().to_vec();
-                let action = py.detach(|| guarded(|| self.0.act_on_observation(&state)))?;
+                let action = py.detach(|| guarded(|| self.0.act(&state)))?;
                 action.into_pyarray(py).into_any()
             }
             2 => {
@@ -689,11 +689,11 @@ impl Agent {
                 let actions = py.detach(|| {
                     guarded(|| {
                         rows.iter()
-                            .map(|s| self.0.act_on_observation(s))
+                            .map(|s| self.0.act(s))
                             .collect::<fwpi::Result<Vec<_>>>()
                     })
                 })?;
-                let width = self.0.layout.action_dim;
+                let width = self.0.layout().action_dim;
                 let flat: Vec<f64> = actions.concat();
                 flat.into_pyarray(py)
                     .into_any()
@@ -755,33 +755,33 @@ impl Agent {
     /// fleet, single, joint or icm.
     #[getter]
     fn target_type(&self) -> String {
-        self.0.target_type.to_string()
+        self.0.target_type().to_string()
     }
 
     /// Policy iterations run.
     #[getter]
     fn iterations(&self) -> usize {
-        self.0.diagnostics.iterations
+        self.0.diagnostics().iterations
     }
 
     /// Whether policy iteration converged before its cap.
     #[getter]
     fn converged(&self) -> bool {
-        self.0.diagnostics.converged
+        self.0.diagnostics().converged
     }
 
     /// Whether the support values left the finite numbers (the paper's planner can diverge;
     /// the stable planner is the remedy).
     #[getter]
     fn diverged(&self) -> bool {
-        self.0.diagnostics.diverged
+        self.0.diagnostics().diverged
     }
 
     /// Whether ρ(γP) ≥ 1 in some iteration where the spectral radius was computed: the
     /// closed-form evaluation was not a contraction there.
     #[getter]
     fn contraction_violated(&self) -> bool {
-        self.0.diagnostics.contraction_violated
+        self.0.diagnostics().contraction_violated
     }
 
     /// The planner settings derived from the data where the spec gave no `support` (a dict:
@@ -790,7 +790,7 @@ impl Agent {
     #[getter]
     fn derived_settings<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyAny>>> {
         self.0
-            .diagnostics
+            .diagnostics()
             .derived
             .as_ref()
             .map(|d| {
@@ -819,9 +819,9 @@ impl Agent {
     fn __repr__(&self) -> String {
         format!(
             "Agent(target_type={:?}, iterations={}, converged={})",
-            self.0.target_type.to_string(),
-            self.0.diagnostics.iterations,
-            self.0.diagnostics.converged
+            self.0.target_type().to_string(),
+            self.0.diagnostics().iterations,
+            self.0.diagnostics().converged
         )
     }
 }
@@ -959,7 +959,7 @@ fn learn_on(
     let mut warnings = warnings;
     // What the command line says after a learn, as warnings.
     for (member, agent) in &agents {
-        let d = &agent.diagnostics;
+        let d = &agent.diagnostics();
         if d.diverged {
             warnings.push(format!(
                 "{member:?}: policy iteration DIVERGED (the values are not finite: try the \

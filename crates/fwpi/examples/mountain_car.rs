@@ -43,7 +43,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut state = r.start_state.clone();
     println!("  step   position   velocity/0.07   action");
     for t in 0..r.steps {
-        let a = out.agent.act(&state)?;
+        let a = out.agent.act_in_model_units(&state)?;
         if t % 10 == 0 || t + 1 == r.steps {
             println!(
                 "  {t:4}   {:8.4}   {:13.4}   {:6.2}",

@@ -18,7 +18,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     let path = std::env::temp_dir().join("fwpi-readme-agent.json");
     out.agent.save(&path)?; // act later without refitting
-    let action = Agent::load(&path)?.act(&[-0.5, 0.0])?;
+    let action = Agent::load(&path)?.act(&[-0.5, 0.0])?; // gymnasium's units
     println!("action at (−0.5, 0): {action:?}");
     Ok(())
 }

@@ -31,9 +31,7 @@ fn answer(agent: &Agent, number: usize, bytes: &[u8], whole: bool) -> String {
         std::str::from_utf8(bytes)
             .map_err(|e| at(format!("not valid UTF-8 text ({e})")))
             .and_then(|text| serde_json::from_str::<Request>(text).map_err(|e| at(e.to_string())))
-            .and_then(|r| {
-                (agent.act_on_observation(&r.state)).map_err(|e| at(crate::error_chain(&e)))
-            })
+            .and_then(|r| (agent.act(&r.state)).map_err(|e| at(crate::error_chain(&e))))
     };
     match &action {
         // Finite numbers (the agent's actions are grid actions): serialising cannot fail.

@@ -134,23 +134,59 @@ pub struct Diagnostics {
 
 /// A learned agent: the transition model of the target, its value GP and greedy policy.
 pub struct Agent {
-    /// How the target learned.
-    pub target_type: TargetType,
-    /// The target's member index.
-    pub target: usize,
-    /// Which state dimensions feed the models.
-    pub layout: StateLayout,
-    /// The units of the data it learned from ([`Agent::act_on_observation`]).
-    pub units: Units,
-    /// One fitted model per state dimension.
-    pub models: Vec<Arc<DimModel>>,
-    /// The greedy policy (value function, actions, reward, γ).
-    pub policy: Policy,
-    /// Stage timings of the run that learned it (zero for an agent read from a file).
-    pub timings: Timings,
-    /// Policy-iteration diagnostics.
-    pub diagnostics: Diagnostics,
+    target_type: TargetType,
+    target: usize,
+    layout: StateLayout,
+    units: Units,
+    models: Vec<Arc<DimModel>>,
+    policy: Policy,
+    timings: Timings,
+    diagnostics: Diagnostics,
+    /// The models as one transition model: built from `models` when the agent is made, so the
+    /// fields are private and read through accessors (they cannot drift apart).
     dynamics: Box<dyn TransitionModel>,
+}
+
+impl Agent {
+    /// How the target learned.
+    pub fn target_type(&self) -> TargetType {
+        self.target_type
+    }
+
+    /// The target's member index.
+    pub fn target(&self) -> usize {
+        self.target
+    }
+
+    /// Which state dimensions feed the models.
+    pub fn layout(&self) -> &StateLayout {
+        &self.layout
+    }
+
+    /// The units of the data it learned from ([`Agent::act`]).
+    pub fn units(&self) -> &Units {
+        &self.units
+    }
+
+    /// One fitted model per state dimension.
+    pub fn models(&self) -> &[Arc<DimModel>] {
+        &self.models
+    }
+
+    /// The greedy policy (value function, actions, reward, γ).
+    pub fn policy(&self) -> &Policy {
+        &self.policy
+    }
+
+    /// Stage timings of the run that learned it (zero for an agent read from a file).
+    pub fn timings(&self) -> Timings {
+        self.timings
+    }
+
+    /// Policy-iteration diagnostics.
+    pub fn diagnostics(&self) -> &Diagnostics {
+        &self.diagnostics
+    }
 }
 
 impl std::fmt::Debug for Agent {
@@ -419,13 +455,14 @@ pub const AGENT_FORMAT_VERSION: u32 = 2;
 
 impl Agent {
     /// The greedy action's index in the grid at `state`.
-    pub fn act_index(&self, state: &[f64]) -> Result<usize> {
+    pub fn act_index_in_model_units(&self, state: &[f64]) -> Result<usize> {
         let state = self.wrapped(state);
         Ok(self.policy.act_index(self.dynamics.as_ref(), &state)?)
     }
 
-    /// The greedy action at `state`, both in model units (the units the agent plans in).
-    pub fn act(&self, state: &[f64]) -> Result<Vec<f64>> {
+    /// The greedy action at `state`, both in model units (the units the agent plans in, and
+    /// the built-in simulators step in); [`Agent::act`] is the same in the data's units.
+    pub fn act_in_model_units(&self, state: &[f64]) -> Result<Vec<f64>> {
         let state = self.wrapped(state);
         Ok(self.policy.act(self.dynamics.as_ref(), &state)?)
     }
@@ -442,7 +479,7 @@ impl Agent {
     ///
     /// A Q value that is not finite at this state is an error of this request (it would compare
     /// false with every other and silently give the first grid action).
-    pub fn act_on_observation(&self, observation: &[f64]) -> Result<Vec<f64>> {
+    pub fn act(&self, observation: &[f64]) -> Result<Vec<f64>> {
         let state = self.units.state_to_model(observation)?;
         let q = (self.policy).action_values(self.dynamics.as_ref(), &state)?;
         if let Some((a, v)) = q.iter().enumerate().find(|(_, v)| !v.is_finite()) {

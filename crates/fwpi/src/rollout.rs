@@ -31,7 +31,7 @@ pub fn rollout(agent: &Agent, env: &dyn Env, start: Vec<f64>, max_steps: usize) 
     let mut terminated = env.is_terminal(&states[0]);
     while !terminated && actions.len() < max_steps {
         let s = states.last().expect("states start non-empty");
-        let a = agent.act(s)?;
+        let a = agent.act_in_model_units(s)?;
         let next = env.step(s, &a)?;
         terminated = env.is_terminal(&next);
         actions.push(a);

@@ -28,7 +28,7 @@ fn load(v: &Value) -> fwpi::Result<Agent> {
 fn edited_agent_files_are_refused_or_act() {
     let good = saved_agent();
     let agent = load(&good).unwrap();
-    assert_eq!(agent.act(&[-0.5, 0.0]).unwrap().len(), 1);
+    assert_eq!(agent.act_in_model_units(&[-0.5, 0.0]).unwrap().len(), 1);
 
     type Edit = fn(&mut Value);
     let edits: [(&str, Edit, &str); 8] = [
@@ -104,7 +104,7 @@ fn agent_files_are_byte_identical_across_runs_and_old_files_read() {
     };
     let (first, second) = (learn(), learn());
     assert!(
-        first.timings.fit_seconds > 0.0,
+        first.timings().fit_seconds > 0.0,
         "the run's timings are kept in memory"
     );
     let text = |a: &Agent| serde_json::to_string(&a.to_saved().unwrap()).unwrap();
@@ -123,14 +123,17 @@ fn agent_files_are_byte_identical_across_runs_and_old_files_read() {
     // Version 1: the same agent with its timings and per-iteration seconds.
     let mut old = saved.clone();
     old["version"] = 1.into();
-    old["timings"] = serde_json::to_value(first.timings).unwrap();
+    old["timings"] = serde_json::to_value(first.timings()).unwrap();
     for r in old["diagnostics"]["records"].as_array_mut().unwrap() {
         r["seconds"] = serde_json::json!([0.01, 0.02, 0.03]);
     }
     let read = load(&old).unwrap();
-    assert_eq!(read.timings, fwpi::Timings::default());
+    assert_eq!(read.timings(), fwpi::Timings::default());
     for state in [[-0.5, 0.0], [0.2, 0.03], [-1.0, -0.05]] {
-        assert_eq!(read.act(&state).unwrap(), first.act(&state).unwrap());
+        assert_eq!(
+            read.act_in_model_units(&state).unwrap(),
+            first.act_in_model_units(&state).unwrap()
+        );
     }
     assert_eq!(
         text(&read),

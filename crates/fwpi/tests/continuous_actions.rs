@@ -48,20 +48,21 @@ fn a_spec_without_a_grid_acts_anywhere_in_its_box_and_never_worse_than_its_grid(
     )
     .unwrap();
     assert_eq!(
-        agent.diagnostics.support_values, grid_agent.diagnostics.support_values,
+        agent.diagnostics().support_values,
+        grid_agent.diagnostics().support_values,
         "planning is on the grid either way"
     );
     let mut off_grid = 0;
     for i in 0..15 {
         for j in 0..9 {
             let state = [-1.1 + 1.65 * i as f64 / 14.0, -0.07 + 0.14 * j as f64 / 8.0];
-            let a = agent.act_on_observation(&state).unwrap();
+            let a = agent.act(&state).unwrap();
             assert!((-1.0..=1.0).contains(&a[0]), "{a:?}");
             if ![-1.0, 0.0, 1.0].contains(&a[0]) {
                 off_grid += 1;
             }
             // The grid's choice is where the search starts.
-            let g = grid_agent.act_on_observation(&state).unwrap();
+            let g = grid_agent.act(&state).unwrap();
             if a != g {
                 assert!((a[0] - g[0]).abs() < 1.0 + 1e-12, "{a:?} from {g:?}");
             }

@@ -254,10 +254,13 @@ fn an_agent_learns_from_a_spec_without_planner_settings_and_says_what_it_chose()
     let data = fleet_data(&spec, BenchmarkName::MountainCar, vec![20, 100, 100]);
     let a = learn_from_data(&problem, &data, "target", ModelKind::Fleet, 3).unwrap();
     let b = learn_from_data(&problem, &data, "target", ModelKind::Fleet, 3).unwrap();
-    let derived = a.diagnostics.derived.as_ref().expect("derived settings");
-    assert_eq!(a.diagnostics.derived, b.diagnostics.derived);
-    assert_eq!(a.policy.value.support.len(), 400);
-    assert_eq!(a.diagnostics.support_values, b.diagnostics.support_values);
+    let derived = a.diagnostics().derived.as_ref().expect("derived settings");
+    assert_eq!(a.diagnostics().derived, b.diagnostics().derived);
+    assert_eq!(a.policy().value.support.len(), 400);
+    assert_eq!(
+        a.diagnostics().support_values,
+        b.diagnostics().support_values
+    );
     // The saved agent keeps what was derived.
     let saved = serde_json::to_string(&a.to_saved().unwrap()).unwrap();
     let back: fwpi::SavedAgent = serde_json::from_str(&saved).unwrap();
@@ -272,5 +275,5 @@ fn an_agent_learns_from_a_spec_without_planner_settings_and_says_what_it_chose()
         3,
     )
     .unwrap();
-    assert!(c.diagnostics.derived.is_none());
+    assert!(c.diagnostics().derived.is_none());
 }

@@ -47,7 +47,7 @@ fn every_benchmark_and_target_type_runs_end_to_end() {
             );
             if let Some(c) = &r.correlation {
                 let m = case.benchmark.fleet().unwrap().len();
-                assert_eq!(c.len(), out.agent.models.len());
+                assert_eq!(c.len(), out.agent.models().len());
                 for corr in c {
                     assert_eq!(corr.len(), m);
                     assert_eq!(corr[0][0], 1.0);
@@ -59,7 +59,7 @@ fn every_benchmark_and_target_type_runs_end_to_end() {
                 _ => assert!(r.success.is_some()),
             }
             if target == TargetType::Oracle {
-                assert!(out.agent.models.is_empty() && r.fit_seconds == 0.0);
+                assert!(out.agent.models().is_empty() && r.fit_seconds == 0.0);
                 let path =
                     std::env::temp_dir().join(format!("fwpi-oracle-{}.json", std::process::id()));
                 assert!(
@@ -101,7 +101,10 @@ fn the_same_seed_gives_the_same_run() {
     // may differ).
     let s = run("tiny", &case, TargetType::Learned(ModelKind::Single), 5).unwrap();
     let f = run("tiny", &case, TargetType::Learned(ModelKind::Fleet), 5).unwrap();
-    assert_eq!(s.agent.policy.value.support, f.agent.policy.value.support);
+    assert_eq!(
+        s.agent.policy().value.support,
+        f.agent.policy().value.support
+    );
 }
 
 #[test]
@@ -129,16 +132,19 @@ fn saved_agents_act_identically() {
         ];
         for s in states {
             assert_eq!(
-                out.agent.act_index(&s).unwrap(),
-                loaded.act_index(&s).unwrap(),
+                out.agent.act_index_in_model_units(&s).unwrap(),
+                loaded.act_index_in_model_units(&s).unwrap(),
                 "{target} at {s:?}"
             );
             let (qa, qb) = (
                 out.agent
-                    .policy
+                    .policy()
                     .action_values(out.agent.dynamics(), &s)
                     .unwrap(),
-                loaded.policy.action_values(loaded.dynamics(), &s).unwrap(),
+                loaded
+                    .policy()
+                    .action_values(loaded.dynamics(), &s)
+                    .unwrap(),
             );
             for (a, b) in qa.iter().zip(&qb) {
                 assert!(

@@ -83,14 +83,8 @@ fn agents_are_those_of_their_own_runs() {
         let pair = learn(&problem, &batches, 0, ModelKind::Fleet, &support, &mut rng).unwrap();
         let (all_t, nearest_t) = (all[t].as_ref().unwrap(), nearest[t].as_ref().unwrap());
         for s in states {
-            assert_eq!(
-                all_t.act_on_observation(&s).unwrap(),
-                alone.act_on_observation(&s).unwrap()
-            );
-            assert_eq!(
-                nearest_t.act_on_observation(&s).unwrap(),
-                pair.act_on_observation(&s).unwrap()
-            );
+            assert_eq!(all_t.act(&s).unwrap(), alone.act(&s).unwrap());
+            assert_eq!(nearest_t.act(&s).unwrap(), pair.act(&s).unwrap());
         }
         // The nearest-1 model has two members: the target and its source.
         assert!(

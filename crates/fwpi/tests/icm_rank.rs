@@ -12,7 +12,7 @@ fn spec_with_rank(rank: Option<usize>) -> ProblemSpec {
 
 fn icm_ranks(agent: &Agent) -> Vec<usize> {
     agent
-        .models
+        .models()
         .iter()
         .map(|m| match m.as_ref() {
             DimModel::Icm(gp) => gp.kernel().rank(),
@@ -36,7 +36,7 @@ fn an_icm_agent_of_rank_one_fits_one_shared_latent_and_survives_its_file() {
     let data = common::simulated(&spec, BenchmarkName::MountainCar, vec![15, 40, 40], 3);
     let agent = learn_from_data(&problem, &data, "target", ModelKind::Icm, 3).unwrap();
     assert_eq!(icm_ranks(&agent), [1, 1]);
-    for m in &agent.models {
+    for m in agent.models() {
         common::assert_rank_one_plus_diagonal(m.g().unwrap().as_ref());
     }
     let full = learn_from_data(
@@ -53,10 +53,7 @@ fn an_icm_agent_of_rank_one_fits_one_shared_latent_and_survives_its_file() {
     let back = Agent::from_saved(serde_json::from_str(&saved).unwrap()).unwrap();
     assert_eq!(icm_ranks(&back), [1, 1]);
     for state in [[-0.5, 0.0], [0.2, 0.03], [-1.0, -0.05]] {
-        assert_eq!(
-            back.act_on_observation(&state).unwrap(),
-            agent.act_on_observation(&state).unwrap()
-        );
+        assert_eq!(back.act(&state).unwrap(), agent.act(&state).unwrap());
     }
 }
 

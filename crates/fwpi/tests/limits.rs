@@ -102,7 +102,7 @@ fn the_wall_is_applied_not_learned() {
     // An agent file keeps the limit.
     let saved = serde_json::to_string(&agent.to_saved().unwrap()).unwrap();
     let back = fwpi::Agent::from_saved(serde_json::from_str(&saved).unwrap()).unwrap();
-    assert_eq!(back.layout.limits, agent.layout.limits);
+    assert_eq!(back.layout().limits, agent.layout().limits);
     let r = back.dynamics().predict(s.as_ref(), a.as_ref()).unwrap();
     assert_eq!(r.mean, p.mean);
     // The spec round-trips through JSON.

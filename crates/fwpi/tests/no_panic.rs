@@ -172,10 +172,10 @@ proptest! {
             .ok()
             .and_then(|saved| Agent::from_saved(saved).ok());
         if let Some(agent) = agent {
-            if let Ok(a) = agent.act(&state) {
+            if let Ok(a) = agent.act_in_model_units(&state) {
                 prop_assert!(finite(&a), "{a:?}");
             }
-            if let Ok(a) = agent.act(&[-0.5, 0.0]) {
+            if let Ok(a) = agent.act_in_model_units(&[-0.5, 0.0]) {
                 prop_assert!(finite(&a), "{a:?}");
             }
         }
@@ -350,7 +350,7 @@ proptest! {
         };
         if let Ok(data) = FleetTransitions::from_reader(csv.as_slice(), "edited.csv", &problem)
             && let Ok(agent) = learn_from_data(&problem, &data, "target", ModelKind::Fleet, 0)
-            && let Ok(a) = agent.act_on_observation(&[-0.5, 0.0])
+            && let Ok(a) = agent.act(&[-0.5, 0.0])
         {
             prop_assert!(finite(&a), "{a:?}");
         }

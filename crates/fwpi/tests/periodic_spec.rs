@@ -95,8 +95,8 @@ fn wrapped_and_unwrapped_recordings_give_the_same_agent() {
     let a = learn_from_data(&problem, &wrapped, "target", ModelKind::Single, 5).unwrap();
     let b = learn_from_data(&problem, &unwrapped, "target", ModelKind::Single, 5).unwrap();
     let (la, lb) = (
-        &a.diagnostics.model_log_likelihoods,
-        &b.diagnostics.model_log_likelihoods,
+        &a.diagnostics().model_log_likelihoods,
+        &b.diagnostics().model_log_likelihoods,
     );
     for (x, y) in la.iter().zip(lb) {
         assert!(
@@ -104,7 +104,10 @@ fn wrapped_and_unwrapped_recordings_give_the_same_agent() {
             "{la:?} against {lb:?}"
         );
     }
-    let (va, vb) = (&a.diagnostics.support_values, &b.diagnostics.support_values);
+    let (va, vb) = (
+        &a.diagnostics().support_values,
+        &b.diagnostics().support_values,
+    );
     for (x, y) in va.iter().zip(vb) {
         assert!((x - y).abs() <= 1e-6 * x.abs().max(1.0), "{x} against {y}");
     }
@@ -112,7 +115,7 @@ fn wrapped_and_unwrapped_recordings_give_the_same_agent() {
     for k in 0..40 {
         let theta = -PI + 2.0 * PI * (k as f64 + 0.5) / 40.0;
         let omega = -6.0 + 0.3 * k as f64;
-        let act = |agent: &fwpi::Agent, t: f64| agent.act_on_observation(&[t, omega]).unwrap();
+        let act = |agent: &fwpi::Agent, t: f64| agent.act(&[t, omega]).unwrap();
         assert_eq!(act(&a, theta), act(&b, theta));
         assert_eq!(act(&a, theta), act(&a, theta + 2.0 * PI));
         assert_eq!(act(&a, theta), act(&b, theta - 4.0 * PI));

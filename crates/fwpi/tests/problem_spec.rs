@@ -129,10 +129,10 @@ fn data_units_convert_to_model_units_and_back() {
     )
     .unwrap();
     assert_eq!(
-        agent.act_on_observation(&[-0.5, 0.07]).unwrap(),
-        agent.act(&[-0.5, 1.0]).unwrap()
+        agent.act(&[-0.5, 0.07]).unwrap(),
+        agent.act_in_model_units(&[-0.5, 1.0]).unwrap()
     );
-    assert!(agent.act_on_observation(&[-0.5]).is_err());
+    assert!(agent.act(&[-0.5]).is_err());
 }
 
 /// gymnasium's discrete cart-pole action (0 pushes left, 1 right) maps onto the model's ±1 by

@@ -62,5 +62,5 @@ fn an_agent_whose_values_would_overflow_is_refused_at_load() {
     let err = Agent::from_saved(saved).unwrap_err().to_string();
     assert!(err.contains("overflow"), "{err}");
     // The agent as learned acts on a state of the box.
-    assert!(agent.act_on_observation(&[-0.5, 0.0]).is_ok());
+    assert!(agent.act(&[-0.5, 0.0]).is_ok());
 }

@@ -132,10 +132,7 @@ fn a_sparse_agent_keeps_its_posterior_not_its_data() {
     let loaded = Agent::from_saved(serde_json::from_str::<SavedAgent>(&text).unwrap()).unwrap();
     for k in 0..20 {
         let state = [-1.0 + 0.07 * k as f64, -0.06 + 0.006 * k as f64];
-        assert_eq!(
-            agent.act_on_observation(&state).unwrap(),
-            loaded.act_on_observation(&state).unwrap()
-        );
+        assert_eq!(agent.act(&state).unwrap(), loaded.act(&state).unwrap());
     }
 }
 
@@ -167,7 +164,7 @@ fn settings_a_sparse_fit_cannot_honour_are_refused() {
     spec.learn.model.icm_rank = Some(1);
     let problem = spec.check().unwrap();
     let agent = learn_from_data(&problem, &train, "target", ModelKind::Icm, 0).unwrap();
-    for m in &agent.models {
+    for m in agent.models() {
         let fwpi::DimModel::Sparse(sparse) = m.as_ref() else {
             panic!("a sparse icm fit is a sparse model, got {m:?}")
         };

@@ -266,7 +266,7 @@ fn a_smoke_test_of_three_turbines_runs_through_fwpi_run() {
                 let c = r.correlation.as_ref().unwrap();
                 assert_eq!((c.len(), c[0].len(), c[0][0][0]), (3, 8, 1.0));
             }
-            TargetType::Oracle => assert!(out.agent.models.is_empty()),
+            TargetType::Oracle => assert!(out.agent.models().is_empty()),
             _ => assert!(r.correlation.is_none()),
         }
     }

@@ -9,7 +9,7 @@ fn main() {
             return;
         };
         for state in [&[-0.5, 0.0][..], &[0.0], &[1e308, -1e308], &[0.1, 0.2, 0.3]] {
-            if let Ok(a) = agent.act_on_observation(state) {
+            if let Ok(a) = agent.act(state) {
                 fwpi_fuzz::assert_finite("action", &a);
             }
         }

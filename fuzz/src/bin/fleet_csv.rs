@@ -36,7 +36,7 @@ fn main() {
                 TargetType::Learned(ModelKind::Fleet),
                 0,
             )
-            && let Ok(a) = agent.act_on_observation(&[-0.5, 0.0])
+            && let Ok(a) = agent.act(&[-0.5, 0.0])
         {
             fwpi_fuzz::assert_finite("action", &a);
         }

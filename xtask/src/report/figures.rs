@@ -622,7 +622,7 @@ fn value_panel(
         return Err(anyhow::anyhow!("fewer than two state dimensions"));
     }
     let grid = fwpi::value_grid(&bounds, n);
-    let gp = run.agent.policy.value_gp().map_err(anyhow::Error::from)?;
+    let gp = run.agent.policy().value_gp().map_err(anyhow::Error::from)?;
     let prediction = gp.predict(grid.as_ref()).map_err(anyhow::Error::from)?;
     let support = gp.support();
     let episode = fwpi::rollout(

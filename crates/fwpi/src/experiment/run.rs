@@ -109,7 +109,7 @@ pub fn run(experiment: &str, case: &Case, target: TargetType, seed: u64) -> Resu
     let episode = rollout(&agent, env, start_state.clone(), b.max_steps)?;
     let rollout_seconds = rollout_clock.elapsed().as_secs_f64();
     let grid_clock = Instant::now();
-    let value_gp = agent.policy.value_gp()?;
+    let value_gp = agent.policy().value_gp()?;
     let value_mean_variance = match b.planner {
         // The paper planner's records keep the prediction at every grid point.
         Planner::Paper => {
@@ -121,7 +121,7 @@ pub fn run(experiment: &str, case: &Case, target: TargetType, seed: u64) -> Resu
         Planner::Stable => value_gp.mean_variance_on_grid(problem.support_bounds(), VALUE_GRID)?,
     };
     let value_grid_seconds = grid_clock.elapsed().as_secs_f64();
-    let d = &agent.diagnostics;
+    let d = &agent.diagnostics();
     let record = RunRecord {
         experiment: experiment.to_string(),
         // A study sets the case's index in its experiment (`RunSpec::case`); a lone run has one.
@@ -156,8 +156,8 @@ pub fn run(experiment: &str, case: &Case, target: TargetType, seed: u64) -> Resu
             .cloned()
             .fold(f64::NEG_INFINITY, f64::max),
         seconds: start.elapsed().as_secs_f64(),
-        fit_seconds: agent.timings.fit_seconds,
-        policy_iteration_seconds: agent.timings.policy_iteration_seconds,
+        fit_seconds: agent.timings().fit_seconds,
+        policy_iteration_seconds: agent.timings().policy_iteration_seconds,
         correlation: agent.correlations(),
         value_mean_variance,
         model_jitter: d.model_jitter.clone(),
@@ -168,7 +168,7 @@ pub fn run(experiment: &str, case: &Case, target: TargetType, seed: u64) -> Resu
         computation: computation_hash(b),
         computed_by: None,
     };
-    let t = agent.timings;
+    let t = agent.timings();
     let stages = StageSeconds {
         sample: sample_seconds,
         transition_fit: t.fit_seconds,
