@@ -280,13 +280,8 @@ pub fn fit(text: &str, restarts: usize, seed: u64) -> anyhow::Result<Output> {
     let mut rng = ChaCha8Rng::seed_from_u64(input.seed.unwrap_or(seed));
     let solver = solver_of(&input)?;
     let model = model_of(&input)?;
-    let gp = fit_regression(
-        data,
-        input.target,
-        model,
-        &fit_config(&input, restarts, solver),
-        &mut rng,
-    )?;
+    let config = fit_config(&input, restarts, solver).check_inputs(data.dims())?;
+    let gp = fit_regression(data, input.target, model, &config, &mut rng)?;
     output(&input.model, &gp, &x_star, true)
 }
 
@@ -314,7 +309,8 @@ pub fn time_fits(text: &str, reps: usize) -> anyhow::Result<Vec<f64>> {
             let clock = std::time::Instant::now();
             let data = data_of(&input)?;
             let mut rng = ChaCha8Rng::seed_from_u64(input.seed.unwrap_or(0));
-            let config = fit_config(&input, input.restarts.unwrap_or(0), solver);
+            let config = fit_config(&input, input.restarts.unwrap_or(0), solver)
+                .check_inputs(data.dims())?;
             fit_regression(data, input.target, model, &config, &mut rng)?;
             Ok(clock.elapsed().as_secs_f64())
         })

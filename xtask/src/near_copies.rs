@@ -49,10 +49,11 @@ fn score(
     seed: u64,
 ) -> Result<f64> {
     let layout = problem.layout();
+    let config = config.check(layout)?;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut total = 0.0;
     for e in 0..problem.state_dim() {
-        let model = fit_dimension(batches, layout, e, 0, kind, config, &mut rng)?;
+        let model = fit_dimension(batches, layout, e, 0, kind, &config, &mut rng)?;
         let (x, y) = layout.training_set(held_out, e)?;
         let p = model.predict(x.as_ref())?;
         let n = y.len() as f64;

@@ -79,7 +79,7 @@ pub fn run(
         })
         .chain(spec.action.dims.iter().map(|d| d.name.clone()))
         .collect();
-    let config = &problem.learn().model;
+    let config = problem.model_config();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut dims = Vec::new();
     // Exact fits of a thousand rows and more take seconds to minutes here: say what is done.

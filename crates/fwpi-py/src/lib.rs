@@ -412,7 +412,8 @@ impl FleetGp {
                     approximation,
                     ..fwpi::ModelConfig::default()
                 }
-                .with_noise(noise);
+                .with_noise(noise)
+                .check_inputs(data.dims())?;
                 fit_regression(data, target, kind, &config, &mut rng)
             })
         })?;

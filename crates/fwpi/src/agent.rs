@@ -257,10 +257,20 @@ pub fn learn<R: Rng>(
         problem.state_dim(),
     )?;
     let layout = problem.layout().clone();
-    let config = problem.learn();
     let start = Instant::now();
     let models = (0..problem.state_dim())
-        .map(|e| fit_dimension(batches, &layout, e, target, kind, &config.model, rng).map(Arc::new))
+        .map(|e| {
+            fit_dimension(
+                batches,
+                &layout,
+                e,
+                target,
+                kind,
+                problem.model_config(),
+                rng,
+            )
+            .map(Arc::new)
+        })
         .collect::<Result<Vec<_>>>()?;
     let fit_seconds = start.elapsed().as_secs_f64();
     let dynamics = Box::new(transition_model(&models, &layout)?);

@@ -131,7 +131,7 @@ pub fn nearest_sources(
     let batches = &data.batches;
     let layout = problem.layout();
     let dims = problem.state_dim();
-    let config = &problem.learn().model;
+    let config = problem.model_config();
     // One single GP per member and output dimension, each from its own seeded generator.
     let models: Vec<Vec<Arc<DimModel>>> = (0..batches.len())
         .into_par_iter()

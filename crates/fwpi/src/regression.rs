@@ -16,7 +16,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{FwpiError, Result};
 use crate::model::{
-    DimModel, ModelConfig, ModelKernel, ModelKind, fit_model, initial_noise_variance,
+    DimModel, ModelKernel, ModelKind, ValidModelConfig, fit_model, initial_noise_variance,
 };
 
 /// Hyperparameters of the fleet model.
@@ -124,7 +124,7 @@ pub fn regression_at(
 }
 
 /// Evidence maximisation of `model` on `data` with `config`, the settings of a spec's
-/// `learn.model` (start from [`ModelConfig::default`]: the reference initialisation, GPy's
+/// `learn.model` checked for `data`'s inputs (from [`crate::ModelConfig::default`]: the reference initialisation, GPy's
 /// 1,000 L-BFGS iterations, no restarts): the noise held at `config.noise_variance`, or learned
 /// from [`initial_noise_variance`] of the outputs the model fits (every member's for fleet and
 /// icm) under `config.learn_noise`; exact, or under `config.approximation`. The fit `fwpi learn`
@@ -134,7 +134,7 @@ pub fn fit_regression<R: Rng>(
     data: FleetData,
     target: usize,
     model: ModelKind,
-    config: &ModelConfig,
+    config: &ValidModelConfig,
     rng: &mut R,
 ) -> Result<DimModel> {
     if target >= data.members() {
@@ -143,7 +143,6 @@ pub fn fit_regression<R: Rng>(
             data.members()
         )));
     }
-    config.check_inputs(data.dims())?;
     let noise = match (config.learn_noise, model) {
         (false, _) => config.noise_variance,
         (true, ModelKind::Single) => initial_noise_variance(data.y(target)),

@@ -5,8 +5,8 @@
 mod common;
 
 use fwpi::{
-    Agent, Approximation, BenchmarkName, FleetTransitions, ModelConfig, ModelKind, Planner,
-    ProblemSpec, SavedAgent, ValidProblem, fit_dimension, learn_from_data, simulate_fleet,
+    Agent, Approximation, BenchmarkName, FleetTransitions, ModelKind, Planner, ProblemSpec,
+    SavedAgent, ValidProblem, fit_dimension, learn_from_data, simulate_fleet,
 };
 use gp_core::SparseMethod;
 use rand::SeedableRng;
@@ -53,7 +53,7 @@ fn fit_all(
     data: &FleetTransitions,
     target_type: ModelKind,
 ) -> Vec<fwpi::DimModel> {
-    let config: &ModelConfig = &problem.learn().model;
+    let config = problem.model_config();
     let mut rng = ChaCha8Rng::seed_from_u64(2);
     (0..problem.state_dim())
         .map(|e| {

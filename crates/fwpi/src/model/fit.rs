@@ -132,8 +132,9 @@ impl ModelConfig {
 
     /// Checks the settings of every target type's fit for models with `layout`'s inputs, before
     /// any data: the noise, the length-scale bounds, the optimiser and the jitter policy. (A fit
-    /// on standardised outputs checks its rescaled noise again when it has the data.)
-    pub fn check(&self, layout: &StateLayout) -> Result<()> {
+    /// on standardised outputs checks its rescaled noise again when it has the data.) The fits
+    /// take the checked settings, so none of them runs on settings that were not checked.
+    pub fn check(&self, layout: &StateLayout) -> Result<ValidModelConfig> {
         self.check_inputs(layout.input_width())
     }
 
@@ -154,7 +155,7 @@ impl ModelConfig {
     }
 
     /// [`check`](Self::check) for models of `dims` inputs.
-    pub fn check_inputs(&self, dims: usize) -> Result<()> {
+    pub fn check_inputs(&self, dims: usize) -> Result<ValidModelConfig> {
         self.plain_fit(self.noise_variance).check(dims)?;
         self.coreg_fit(self.noise_variance).check(dims)?;
         if self.icm_rank == Some(0) {
@@ -183,7 +184,49 @@ impl ModelConfig {
                 )));
             }
         }
+        Ok(ValidModelConfig {
+            config: self.clone(),
+            inputs: dims,
+        })
+    }
+}
+
+/// A [`ModelConfig`] checked for models of a given number of inputs ([`ModelConfig::check`]):
+/// what the fits take. It reads as the settings it holds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ValidModelConfig {
+    config: ModelConfig,
+    inputs: usize,
+}
+
+impl ValidModelConfig {
+    /// The settings.
+    pub fn config(&self) -> &ModelConfig {
+        &self.config
+    }
+
+    /// The number of model inputs they were checked for.
+    pub fn inputs(&self) -> usize {
+        self.inputs
+    }
+
+    /// An error unless the settings were checked for `dims` inputs.
+    fn check_for(&self, dims: usize) -> Result<()> {
+        if dims != self.inputs {
+            return Err(FwpiError::Invalid(format!(
+                "the model settings were checked for {} inputs, the data have {dims}",
+                self.inputs
+            )));
+        }
         Ok(())
+    }
+}
+
+impl std::ops::Deref for ValidModelConfig {
+    type Target = ModelConfig;
+
+    fn deref(&self) -> &ModelConfig {
+        &self.config
     }
 }
 
@@ -541,9 +584,10 @@ pub fn fit_dimension<R: Rng>(
     e: usize,
     target: usize,
     kind: ModelKind,
-    config: &ModelConfig,
+    config: &ValidModelConfig,
     rng: &mut R,
 ) -> Result<DimModel> {
+    config.check_for(layout.input_width())?;
     if target >= batches.len() {
         return Err(FwpiError::Invalid(format!(
             "target {target} out of range for {} members",
@@ -587,10 +631,11 @@ pub(crate) fn fit_model<R: Rng>(
     data: Arc<FleetData>,
     target: usize,
     kind: ModelKind,
-    config: &ModelConfig,
+    config: &ValidModelConfig,
     noise: f64,
     rng: &mut R,
 ) -> Result<DimModel> {
+    config.check_for(data.dims())?;
     if let Some(approximation) = &config.approximation {
         return fit_sparse(data, target, kind, config, approximation, noise, rng);
     }
@@ -689,6 +734,30 @@ mod tests {
 
     use super::*;
 
+    /// A fit runs only on settings checked for its inputs: settings checked for three inputs
+    /// are refused on data of two, and settings that fail their check never become checked.
+    #[test]
+    fn fits_take_settings_checked_for_their_inputs() {
+        let config = ModelConfig::default().check_inputs(3).unwrap();
+        assert_eq!(config.inputs(), 3);
+        assert_eq!(config.config(), &ModelConfig::default());
+        let two = |n: usize| (Mat::from_fn(n, 2, |i, j| (i + j) as f64), vec![0.5; n]);
+        let data = Arc::new(FleetData::new(vec![two(4), two(5)]).unwrap());
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+        let err = fit_model(data, 0, ModelKind::Fleet, &config, 1e-2, &mut rng)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("checked for 3 inputs, the data have 2"),
+            "{err}"
+        );
+        let zero_rank = ModelConfig {
+            icm_rank: Some(0),
+            ..ModelConfig::default()
+        };
+        assert!(zero_rank.check_inputs(2).is_err());
+    }
+
     /// Scaling by 2 is exact in floating point, so a model rescaled by 2 onto outputs × 2 (and
     /// noise × 4) predicts exactly twice the mean and four times the variance.
     #[test]
@@ -722,7 +791,8 @@ mod tests {
             ModelKind::Fleet,
             ModelKind::Icm,
         ] {
-            let model = fit_dimension(&batches, &layout, 0, 0, kind, &config, &mut rng).unwrap();
+            let checked = config.check(&layout).unwrap();
+            let model = fit_dimension(&batches, &layout, 0, 0, kind, &checked, &mut rng).unwrap();
             let rescaled = model
                 .rescaled(2.0, doubled.clone(), kind, 0, &doubled_config)
                 .unwrap();

@@ -8,7 +8,7 @@ use rand_chacha::ChaCha8Rng;
 use crate::agent::GoalInPlanning;
 use crate::agent::LearnConfig;
 use crate::error::{FwpiError, Result};
-use crate::model::StateLayout;
+use crate::model::{StateLayout, ValidModelConfig};
 use crate::planner::Planner;
 use crate::support::SupportSpec;
 
@@ -33,6 +33,8 @@ pub struct ValidProblem {
     pub(super) pending: Option<DerivationRule>,
     /// The search of the action box when acting (model units), if any.
     search: Option<gprl::ActionSearch>,
+    /// `learn.model`, checked for the layout's model inputs.
+    model: ValidModelConfig,
 }
 
 /// Terminal states in model units: inside or outside a box given on some dimensions.
@@ -109,6 +111,11 @@ impl ValidProblem {
     /// Model fitting and policy iteration.
     pub fn learn(&self) -> &LearnConfig {
         &self.spec.learn
+    }
+
+    /// `learn.model`, checked: what the transition fits take.
+    pub fn model_config(&self) -> &ValidModelConfig {
+        &self.model
     }
 
     /// The state dimension.
@@ -248,7 +255,7 @@ impl ProblemSpec {
         let reward = self.check_reward(&units, &layout)?;
         let (termination, region) = self.check_termination(&units)?;
         let support_bounds = self.check_support_box(support, &units)?;
-        self.check_learning(&layout, actions.len())?;
+        let model = self.check_learning(&layout, actions.len())?;
         let problem = ValidProblem {
             spec: self.clone(),
             units,
@@ -261,6 +268,7 @@ impl ProblemSpec {
             support_bounds,
             pending: None,
             search,
+            model,
         };
         problem.check_planning(support)?;
         Ok(problem)
@@ -635,7 +643,7 @@ impl ProblemSpec {
 
     /// `learn.lookahead`, `learn.continuation` and `learn.model` against the layout and the
     /// number of actions.
-    fn check_learning(&self, layout: &StateLayout, actions: usize) -> Result<()> {
+    fn check_learning(&self, layout: &StateLayout, actions: usize) -> Result<ValidModelConfig> {
         let learn = &self.learn;
         let deepest = learn.continuation.max_depth();
         if !(1..=deepest).contains(&learn.lookahead) {
