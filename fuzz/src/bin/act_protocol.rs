@@ -21,7 +21,11 @@ fn main() {
             .filter(|l| !l.is_empty() && !l.iter().all(u8::is_ascii_whitespace))
             .count();
         let text = String::from_utf8(output).unwrap();
-        assert_eq!(text.lines().count(), requests, "one answer per request line");
+        assert_eq!(
+            text.lines().count(),
+            requests,
+            "one answer per request line"
+        );
         for line in text.lines() {
             let v: serde_json::Value = serde_json::from_str(line).unwrap();
             match v["action"].as_array() {

@@ -17,8 +17,7 @@ fn problem() -> &'static ValidProblem {
 
 fn main() {
     afl::fuzz!(|data: &[u8]| {
-        let mut text =
-            String::from("member,position,velocity,force,next_position,next_velocity\n");
+        let mut text = String::from("member,position,velocity,force,next_position,next_velocity\n");
         let mut names = Vec::new();
         for pair in data.chunks(2) {
             let id = pair.iter().fold(0u32, |a, &b| a * 256 + u32::from(b));
