@@ -37,7 +37,7 @@ def main() -> None:
     ys = [np.array(m["y"]) for m in doc["members"]]
 
     def fit():
-        return fwpi.FleetGP.fit(xs, ys, target=doc["target"], noise=doc["noise_variance"],
+        return fwpi.FleetGP.fit(xs, ys, target=doc["target"], noise_variance=doc["noise_variance"],
                                 restarts=0, seed=0)
 
     for _ in range(2):

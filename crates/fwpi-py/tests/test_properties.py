@@ -63,7 +63,7 @@ def fleet_arrays(draw):
 )
 def test_fleet_gp_fit_returns_or_raises(data, model, target, noise):
     xs, ys = data
-    gp = ordinary(lambda: fwpi.FleetGP.fit(xs, ys, target=target, model=model, noise=noise,
+    gp = ordinary(lambda: fwpi.FleetGP.fit(xs, ys, target=target, model=model, noise_variance=noise,
                                            restarts=0, seed=0))
     if gp is not None:
         # A fitted model has finite numbers where it reports them.

@@ -78,7 +78,14 @@ pub fn check_output(path: &Path) -> Result<()> {
         Ok(m) if m.is_dir() => {}
         Ok(_) => return Err(refused(&dir, "is not a directory".into())),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-            return Err(refused(&dir, "the output directory does not exist".into()));
+            // NotFound, as the operating system said: a caller (Python) can branch on it.
+            return Err(FwpiError::io(
+                &dir,
+                std::io::Error::new(
+                    std::io::ErrorKind::NotFound,
+                    "the output directory does not exist",
+                ),
+            ));
         }
         Err(e) => return Err(FwpiError::io(&dir, e)),
     }
@@ -138,6 +145,10 @@ mod tests {
         let text = err.to_string();
         assert!(text.contains("does not exist"), "{text}");
         assert!(!text.contains(".tmp"), "{text}");
+        assert!(
+            matches!(&err, FwpiError::Io { source, .. } if source.kind() == std::io::ErrorKind::NotFound),
+            "{err:?}"
+        );
         let _ = std::fs::remove_dir_all(&dir);
     }
 
