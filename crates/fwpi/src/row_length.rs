@@ -3,7 +3,7 @@
 
 use crate::error::FwpiError;
 
-/// The number of turbines of a row of the yaw-row family ([`BenchmarkName::YawRow`]), from
+/// The number of turbines of a row of the yaw-row family ([`crate::BenchmarkName::YawRow`]), from
 /// [`envs::YawRow::MIN_TURBINES`] to [`envs::YawRow::MAX_TURBINES`] (2…8): a checked number,
 /// so that every benchmark name has a row to stand for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
