@@ -2,11 +2,12 @@
 //! `evaluate` takes them, the model of another member, the full predictive covariance and a
 //! saved form.
 
-use fwpi::fleet_coreg::{CoregKernel, FleetData, FleetGp, IcmGp, SolverKind};
+use fwpi::fleet_coreg::{CoregKernel, FleetData, SolverKind};
 use fwpi::gp_core::faer::{Mat, MatRef};
 use fwpi::gp_core::{CholeskyFactor, JitterPolicy, SquaredExponential};
 use fwpi::{
-    DimModel, FleetParams, FwpiError, IcmParams, ModelKind, PlainParams, Result, SavedModel,
+    DimModel, FleetParams, FwpiError, IcmParams, ModelKernel, ModelKind, PlainParams, Result,
+    SavedModel,
 };
 use serde::{Deserialize, Serialize};
 
@@ -48,38 +49,44 @@ pub fn params(model: &DimModel) -> Result<Option<serde_json::Value>> {
 /// itself for joint (one function for all members), an error for single and sparse fits, which
 /// keep only what the target needs.
 pub fn member_model(model: &DimModel, kind: ModelKind, member: usize) -> Result<DimModel> {
-    match model {
-        DimModel::Fleet(gp) => check_dense(gp.data(), member)?,
-        DimModel::Icm(gp) => check_dense(gp.data(), member)?,
-        _ => {}
-    }
-    match model {
-        DimModel::Fleet(gp) => Ok(DimModel::Fleet(FleetGp::new(
-            gp.data().clone(),
-            member,
-            gp.kernel().clone(),
+    // The same kernel and noise, conditioned for `member` (DimModel::at, densely factorised).
+    let (data, kernel, noise, jitter) = match model {
+        DimModel::Fleet(gp) => (
+            gp.data(),
+            ModelKernel::Fleet(gp.kernel().clone()),
             gp.noise_variance(),
-            SolverKind::Dense,
             gp.jitter_policy(),
-        )?)),
-        DimModel::Icm(gp) => Ok(DimModel::Icm(IcmGp::new(
-            gp.data().clone(),
-            member,
-            gp.kernel().clone(),
+        ),
+        DimModel::Icm(gp) => (
+            gp.data(),
+            ModelKernel::Icm(gp.kernel().clone()),
             gp.noise_variance(),
-            SolverKind::Dense,
             gp.jitter_policy(),
-        )?)),
-        DimModel::Plain(_) if kind == ModelKind::Joint => Ok(model.clone()),
-        DimModel::Plain(_) => Err(FwpiError::Invalid(format!(
-            "member {member}: a {kind} model is fitted to its target's samples alone and \
-             predicts only its target"
-        ))),
-        DimModel::Sparse(_) => Err(FwpiError::Invalid(format!(
-            "member {member}: a sparse fit keeps the posterior of its target alone and predicts \
-             only its target"
-        ))),
-    }
+        ),
+        DimModel::Plain(_) if kind == ModelKind::Joint => return Ok(model.clone()),
+        DimModel::Plain(_) => {
+            return Err(FwpiError::Invalid(format!(
+                "member {member}: a {kind} model is fitted to its target's samples alone and \
+                 predicts only its target"
+            )));
+        }
+        DimModel::Sparse(_) => {
+            return Err(FwpiError::Invalid(format!(
+                "member {member}: a sparse fit keeps the posterior of its target alone and \
+                 predicts only its target"
+            )));
+        }
+    };
+    check_dense(data, member)?;
+    DimModel::at(
+        kind,
+        kernel,
+        std::sync::Arc::new(data.clone()),
+        member,
+        noise,
+        SolverKind::Dense,
+        jitter,
+    )
 }
 
 /// The latent predictive covariance (n × n) of the model's target (the member it was built
