@@ -84,8 +84,8 @@ enum Command {
         input: common::DataArgs,
         /// The target's model: fleet, single, joint or icm (as `fit --model`; `--target-type`
         /// is the same flag, by its former name).
-        #[arg(long = "model", visible_alias = "target-type", default_value = "fleet")]
-        target_type: ModelKind,
+        #[arg(long, visible_alias = "target-type", default_value = "fleet")]
+        model: ModelKind,
         /// Seed of the support design and the fits' random initialisation.
         #[arg(long, default_value_t = 0)]
         seed: u64,
@@ -139,12 +139,12 @@ fn main() -> ExitCode {
         } => fit::run(&input, model, noise, seed, out.as_deref()),
         Command::Learn {
             input,
-            target_type,
+            model,
             seed,
             noise,
             sources,
             out,
-        } => learn::run(&input, target_type, sources, seed, noise, &out),
+        } => learn::run(&input, model, sources, seed, noise, &out),
         Command::Act { agent } => act::run(&agent),
         Command::Simulate {
             name,
