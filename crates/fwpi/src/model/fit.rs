@@ -587,7 +587,6 @@ pub fn fit_dimension<R: Rng>(
     config: &ValidModelConfig,
     rng: &mut R,
 ) -> Result<DimModel> {
-    config.check_for(layout.input_width())?;
     if target >= batches.len() {
         return Err(FwpiError::Invalid(format!(
             "target {target} out of range for {} members",

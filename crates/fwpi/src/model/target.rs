@@ -92,14 +92,6 @@ impl TargetType {
             TargetType::Oracle => "oracle",
         }
     }
-
-    /// The learned model, None for the oracle.
-    pub fn model(self) -> Option<ModelKind> {
-        match self {
-            TargetType::Learned(kind) => Some(kind),
-            TargetType::Oracle => None,
-        }
-    }
 }
 
 impl From<ModelKind> for TargetType {
@@ -154,9 +146,7 @@ mod tests {
         for &k in ModelKind::ALL {
             assert_eq!(k.name().parse::<ModelKind>().unwrap(), k);
             assert_eq!(TargetType::from(k).name(), k.name());
-            assert_eq!(TargetType::from(k).model(), Some(k));
         }
-        assert_eq!(TargetType::Oracle.model(), None);
         assert!("Fleet".parse::<TargetType>().is_err());
         assert!("".parse::<TargetType>().is_err());
         // The oracle is a target type, not a model: a fit cannot be asked for it.

@@ -189,14 +189,9 @@ fn box_grid(dims: &[super::spec::ActionDimSpec]) -> Vec<Vec<f64>> {
     }
 }
 
-/// A refused field of the spec: its path (`state[1].low`, `learn.lookahead`) and why.
-fn refused(path: impl Into<String>, message: impl Into<String>) -> FwpiError {
-    FwpiError::setting(path, message)
-}
-
 fn check_box(path: &str, kind: &str, name: &str, low: f64, high: f64) -> Result<()> {
     if !(low.is_finite() && high.is_finite() && low < high) {
-        return Err(refused(
+        return Err(FwpiError::setting(
             path,
             format!("{kind} {name:?}: low {low} and high {high} must be finite with low < high"),
         ));
@@ -208,7 +203,7 @@ fn check_name(path: &str, kind: &str, name: &str, taken: &mut Vec<String>) -> Re
     // Names are CSV column names: no separators, quotes or surrounding spaces.
     let plain = |c: char| c.is_alphanumeric() || matches!(c, '_' | '-' | '.');
     if name.is_empty() || !name.chars().all(plain) || name == "member" {
-        return Err(refused(
+        return Err(FwpiError::setting(
             path,
             format!(
                 "{kind} name {name:?} must be a plain column name (letters, digits, '_', '-', \
@@ -217,7 +212,10 @@ fn check_name(path: &str, kind: &str, name: &str, taken: &mut Vec<String>) -> Re
         ));
     }
     if taken.iter().any(|t| t == name) {
-        return Err(refused(path, format!("the name {name:?} is used twice")));
+        return Err(FwpiError::setting(
+            path,
+            format!("the name {name:?} is used twice"),
+        ));
     }
     taken.push(name.to_string());
     taken.push(next_column(name));
@@ -241,7 +239,7 @@ impl ProblemSpec {
     pub fn check(&self) -> Result<ValidProblem> {
         let support = match (&self.support, self.derive) {
             (Some(_), Some(_)) => {
-                return Err(refused(
+                return Err(FwpiError::setting(
                     "derive",
                     "give `support` or `derive`, not both (`derive` sets the support)",
                 ));
@@ -278,55 +276,60 @@ impl ProblemSpec {
     /// positive finite scales. Returns the units.
     fn check_dimensions(&self) -> Result<Units> {
         if self.state.is_empty() {
-            return Err(refused("state", "it needs at least one state dimension"));
+            return Err(FwpiError::setting(
+                "state",
+                "it needs at least one state dimension",
+            ));
         }
         if self.action.dims.is_empty() {
-            return Err(refused(
+            return Err(FwpiError::setting(
                 "action.dims",
                 "it needs at least one action dimension",
             ));
         }
         let mut names = Vec::new();
-        let dims = (self
-            .state
-            .iter()
-            .map(|d| ("state", &d.name, d.low, d.high, d.scale, d.offset)))
-        .chain(
-            (self.action.dims.iter())
-                .map(|d| ("action", &d.name, d.low, d.high, d.scale, d.offset)),
-        );
-        for (k, (kind, name, low, high, scale, offset)) in dims.enumerate() {
-            let path = match kind {
-                "state" => format!("state[{k}]"),
-                _ => format!("action.dims[{}]", k - self.state.len()),
+        // Each dimension's name, box and units, named by its path in the spec.
+        let mut checked =
+            |path: String, kind: &str, name: &str, low: f64, high: f64, scale, offset| {
+                check_name(&format!("{path}.name"), kind, name, &mut names)?;
+                check_box(&path, kind, name, low, high)?;
+                let units = DimUnits {
+                    name: name.to_string(),
+                    scale,
+                    offset,
+                };
+                match units.fault() {
+                    Some(fault) => Err(FwpiError::setting(format!("{path}.scale"), fault)),
+                    None => Ok(units),
+                }
             };
-            check_name(&format!("{path}.name"), kind, name, &mut names)?;
-            check_box(&path, kind, name, low, high)?;
-            if !(scale.is_finite() && scale > 0.0 && offset.is_finite()) {
-                return Err(refused(
-                    format!("{path}.scale"),
-                    format!(
-                        "dimension {name:?}: the scale must be positive and finite and the \
-                         offset finite (scale {scale}, offset {offset})"
-                    ),
-                ));
-            }
-        }
-        let dim_units = |name: &str, scale: f64, offset: f64| DimUnits {
-            name: name.to_string(),
-            scale,
-            offset,
-        };
-        let units = Units {
-            state: (self.state.iter())
-                .map(|d| dim_units(&d.name, d.scale, d.offset))
-                .collect(),
-            action: (self.action.dims.iter())
-                .map(|d| dim_units(&d.name, d.scale, d.offset))
-                .collect(),
-        };
-        units.check()?;
-        Ok(units)
+        let state = (self.state.iter().enumerate())
+            .map(|(k, d)| {
+                checked(
+                    format!("state[{k}]"),
+                    "state",
+                    &d.name,
+                    d.low,
+                    d.high,
+                    d.scale,
+                    d.offset,
+                )
+            })
+            .collect::<Result<_>>()?;
+        let action = (self.action.dims.iter().enumerate())
+            .map(|(k, d)| {
+                checked(
+                    format!("action.dims[{k}]"),
+                    "action",
+                    &d.name,
+                    d.low,
+                    d.high,
+                    d.scale,
+                    d.offset,
+                )
+            })
+            .collect::<Result<_>>()?;
+        Ok(Units { state, action })
     }
 
     /// The index of the state dimension `name`, named by the field at `path`.
@@ -335,7 +338,7 @@ impl ProblemSpec {
             .iter()
             .position(|d| d.name == name)
             .ok_or_else(|| {
-                refused(
+                FwpiError::setting(
                     path,
                     format!("{what} names the state dimension {name:?}, which does not exist"),
                 )
@@ -358,7 +361,7 @@ impl ProblemSpec {
         };
         layout
             .model_inputs()
-            .map_err(|e| refused("action.dims", format!("action increments: {e}")))?;
+            .map_err(|e| FwpiError::setting("action.dims", format!("action increments: {e}")))?;
         Ok(layout)
     }
 
@@ -373,7 +376,7 @@ impl ProblemSpec {
                     .then(|| Period::new(u.to_model(d.low), (d.high - d.low) / u.scale))
                     .transpose()
                     .map_err(|e| {
-                        refused(
+                        FwpiError::setting(
                             format!("state[{k}].periodic"),
                             format!("state {:?}: {e}", d.name),
                         )
@@ -393,7 +396,7 @@ impl ProblemSpec {
                     .iter()
                     .position(|x| &x.name == name)
                     .ok_or_else(|| {
-                        refused(
+                        FwpiError::setting(
                             format!("action.dims[{k}].increments"),
                             format!(
                                 "action {:?} increments {name:?}, which is not a state dimension",
@@ -419,7 +422,7 @@ impl ProblemSpec {
             let Some(limit) = &spec.limit else { continue };
             let path = format!("state[{d}].limit");
             if spec.periodic {
-                return Err(refused(
+                return Err(FwpiError::setting(
                     path,
                     format!("state {:?}: a periodic dimension has no limit", spec.name),
                 ));
@@ -437,7 +440,7 @@ impl ProblemSpec {
             };
             limit
                 .check(self.state.len())
-                .map_err(|e| refused(&path, format!("state {:?}: {e}", spec.name)))?;
+                .map_err(|e| FwpiError::setting(&path, format!("state {:?}: {e}", spec.name)))?;
             limits.push(limit);
         }
         Ok(limits)
@@ -457,7 +460,7 @@ impl ProblemSpec {
         for (k, a) in grid.iter().enumerate() {
             let path = format!("action.grid[{k}]");
             if a.len() != self.action.dims.len() {
-                return Err(refused(
+                return Err(FwpiError::setting(
                     path,
                     format!(
                         "action grid entry {k} has {} values, expected {}",
@@ -468,7 +471,7 @@ impl ProblemSpec {
             }
             for (v, d) in a.iter().zip(&self.action.dims) {
                 if !(v.is_finite() && d.low <= *v && *v <= d.high) {
-                    return Err(refused(
+                    return Err(FwpiError::setting(
                         path,
                         format!(
                             "action grid entry {k}: {:?} = {v} is outside [{}, {}]",
@@ -494,12 +497,12 @@ impl ProblemSpec {
                     .map(|(d, u)| (u.to_model(d.low), u.to_model(d.high)))
                     .collect();
                 gprl::ActionSearch::from_grid(&actions, bounds, rounds)
-                    .map_err(|e| refused("action.search", e.to_string()))
+                    .map_err(|e| FwpiError::setting("action.search", e.to_string()))
             })
             .transpose()?;
         if search.is_some() {
             gprl::ActionSearch::check_lookahead(self.learn.lookahead).map_err(|e| {
-                refused(
+                FwpiError::setting(
                     "learn.lookahead",
                     format!("{e} (set it to 1, or give a grid without `search`)"),
                 )
@@ -512,13 +515,16 @@ impl ProblemSpec {
     /// finite width.
     fn check_reward(&self, units: &Units, layout: &StateLayout) -> Result<Reward> {
         if self.reward.is_empty() {
-            return Err(refused("reward", "the reward needs at least one term"));
+            return Err(FwpiError::setting(
+                "reward",
+                "the reward needs at least one term",
+            ));
         }
         let (mut dims, mut goal, mut sigma) = (Vec::new(), Vec::new(), Vec::new());
         for (k, t) in self.reward.iter().enumerate() {
             let d = self.state_index(&format!("reward[{k}].dim"), "the reward", &t.dim)?;
             if !(t.goal.is_finite() && t.width.is_finite() && t.width > 0.0) {
-                return Err(refused(
+                return Err(FwpiError::setting(
                     format!("reward[{k}]"),
                     format!(
                         "reward term {:?}: the goal must be finite and the width positive and \
@@ -533,7 +539,7 @@ impl ProblemSpec {
         }
         Reward::new(dims, goal, sigma)
             .and_then(|r| r.with_periods(&layout.periods))
-            .map_err(|e| refused("reward", e.to_string()))
+            .map_err(|e| FwpiError::setting("reward", e.to_string()))
     }
 
     /// `termination`, and `learn.goal`, which only a goal region lets take effect.
@@ -544,7 +550,7 @@ impl ProblemSpec {
                 Region::Outside(l) => (false, l),
             };
             if list.is_empty() {
-                return Err(refused(
+                return Err(FwpiError::setting(
                     "termination.region",
                     "a terminal region needs at least one bound",
                 ));
@@ -561,7 +567,7 @@ impl ProblemSpec {
                         || (low.is_none() && high.is_none())
                         || lo > hi
                     {
-                        return Err(refused(
+                        return Err(FwpiError::setting(
                             path,
                             format!(
                                 "terminal bound on {dim:?}: give a finite low, high or both, \
@@ -579,7 +585,7 @@ impl ProblemSpec {
             TerminationSpec::Goal { region } => (Termination::Goal, Some(region_of(region)?)),
             TerminationSpec::Absorbing { value, region } => {
                 if !value.is_finite() {
-                    return Err(refused(
+                    return Err(FwpiError::setting(
                         "termination.value",
                         format!("the absorbing value {value} must be finite"),
                     ));
@@ -594,7 +600,7 @@ impl ProblemSpec {
         if self.learn.goal == GoalInPlanning::Absorbing
             && !matches!(self.termination, TerminationSpec::Goal { .. })
         {
-            return Err(refused(
+            return Err(FwpiError::setting(
                 "learn.goal",
                 "learn.goal \"absorbing\" makes the goal region's states absorbing, and the \
                  spec has no goal region (termination is not \"goal\"): declare the goal \
@@ -615,7 +621,7 @@ impl ProblemSpec {
             return Ok(to_box(self.state.iter().map(|d| (d.low, d.high)).collect()));
         };
         if b.len() != self.state.len() {
-            return Err(refused(
+            return Err(FwpiError::setting(
                 "support.bounds",
                 format!(
                     "the support box has {} dimensions, the state {}",
@@ -628,7 +634,7 @@ impl ProblemSpec {
             let path = format!("support.bounds[{k}]");
             check_box(&path, "support box of", &d.name, lo, hi)?;
             if d.periodic && (lo < d.low || hi > d.high) {
-                return Err(refused(
+                return Err(FwpiError::setting(
                     path,
                     format!(
                         "the support box of the periodic dimension {:?}, [{lo}, {hi}], leaves \
@@ -647,7 +653,7 @@ impl ProblemSpec {
         let learn = &self.learn;
         let deepest = learn.continuation.max_depth();
         if !(1..=deepest).contains(&learn.lookahead) {
-            return Err(refused(
+            return Err(FwpiError::setting(
                 "learn.lookahead",
                 format!(
                     "look-ahead {} (1 to {deepest} with learn.continuation {:?})",
@@ -658,7 +664,7 @@ impl ProblemSpec {
         if let gprl::Continuation::KeepOrRest { rest } = learn.continuation
             && rest >= actions
         {
-            return Err(refused(
+            return Err(FwpiError::setting(
                 "learn.continuation",
                 format!(
                     "learn.continuation's rest action {rest} is not in the grid of {actions} \
@@ -669,7 +675,7 @@ impl ProblemSpec {
         learn
             .model
             .check(layout)
-            .map_err(|e| refused("learn.model", e.to_string()))
+            .map_err(|e| FwpiError::setting("learn.model", e.to_string()))
     }
 
     /// A spec without `support`: checked as the spec with `rule`'s settings written in (a hold
@@ -677,7 +683,7 @@ impl ProblemSpec {
     /// derived when the data are known ([`ValidProblem::ready_for`]).
     fn check_pending(&self, rule: DerivationRule) -> Result<ValidProblem> {
         if self.planner != Planner::Stable {
-            return Err(refused(
+            return Err(FwpiError::setting(
                 "planner",
                 format!(
                     "a spec without `support` has the stable planner's settings derived from \
@@ -709,8 +715,9 @@ impl ValidProblem {
         )?;
         let check_design = match &support.design {
             SupportDesign::MaximinLatinHypercube { points, candidates } => {
-                gprl::check_maximin(*points, *candidates)
-                    .map_err(|e| refused("support.design", format!("the support: {e}")))?;
+                gprl::check_maximin(*points, *candidates).map_err(|e| {
+                    FwpiError::setting("support.design", format!("the support: {e}"))
+                })?;
                 SupportDesign::LatinHypercube { points: *points }
             }
             other => other.clone(),
@@ -721,7 +728,7 @@ impl ValidProblem {
             &mut ChaCha8Rng::seed_from_u64(0),
         )
         .and_then(|s| s.with_periods(self.layout.periods.clone()))
-        .map_err(|e| refused("support.design", format!("the support: {e}")))?;
+        .map_err(|e| FwpiError::setting("support.design", format!("the support: {e}")))?;
         self.spec
             .learn
             .policy_iteration
@@ -732,6 +739,7 @@ impl ValidProblem {
                 &self.actions,
                 &self.reward,
             )
-            .map_err(|e| refused("learn.policy_iteration", e.to_string()))
+            .map(|_| ())
+            .map_err(|e| FwpiError::setting("learn.policy_iteration", e.to_string()))
     }
 }

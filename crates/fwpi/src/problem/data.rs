@@ -43,18 +43,6 @@ pub struct MemberData {
     pub next_states: Vec<Vec<f64>>,
 }
 
-impl MemberData {
-    /// The member's transitions (the number of states).
-    pub fn len(&self) -> usize {
-        self.states.len()
-    }
-
-    /// Whether it has no transitions.
-    pub fn is_empty(&self) -> bool {
-        self.states.is_empty()
-    }
-}
-
 fn data_error(
     source: &str,
     line: Option<u64>,
@@ -239,7 +227,6 @@ impl FleetTransitions {
             .map(|n| column(n))
             .collect::<Result<Vec<_>>>()?;
         let (ns, na) = (spec.state.len(), spec.action.dims.len());
-        let mut members: Vec<String> = Vec::new();
         // Member name → index: one lookup per row, whatever the number of members.
         let mut index: std::collections::HashMap<String, usize> = Default::default();
         let mut rows: Vec<MemberData> = Vec::new();
@@ -292,20 +279,19 @@ impl FleetTransitions {
             let m = match index.get(member) {
                 Some(&m) => m,
                 None => {
-                    members.push(member.to_string());
                     rows.push(MemberData {
                         name: member.to_string(),
                         ..MemberData::default()
                     });
-                    index.insert(member.to_string(), members.len() - 1);
-                    members.len() - 1
+                    index.insert(member.to_string(), rows.len() - 1);
+                    rows.len() - 1
                 }
             };
             rows[m].states.push(state);
             rows[m].actions.push(action);
             rows[m].next_states.push(next);
         }
-        if members.is_empty() {
+        if rows.is_empty() {
             return Err(data_error(source, None, None, "there are no transitions"));
         }
         Self::from_rows(source, &rows, problem)

@@ -17,6 +17,19 @@ pub struct DimUnits {
 }
 
 impl DimUnits {
+    /// What is wrong with the units, if anything: the scale must be positive and finite and the
+    /// offset finite.
+    pub(crate) fn fault(&self) -> Option<String> {
+        let ok = self.scale.is_finite() && self.scale > 0.0 && self.offset.is_finite();
+        (!ok).then(|| {
+            format!(
+                "dimension {:?}: the scale must be positive and finite and the offset finite \
+                 (scale {}, offset {})",
+                self.name, self.scale, self.offset
+            )
+        })
+    }
+
     /// `value` in model units.
     pub fn to_model(&self, value: f64) -> f64 {
         (value - self.offset) / self.scale
@@ -108,16 +121,15 @@ impl Units {
 
     /// Checks that every scale is positive and finite and every offset finite.
     pub fn check(&self) -> Result<()> {
-        for d in self.state.iter().chain(&self.action) {
-            if !(d.scale.is_finite() && d.scale > 0.0 && d.offset.is_finite()) {
-                return Err(FwpiError::Invalid(format!(
-                    "dimension {:?}: the scale must be positive and finite and the offset finite \
-                     (scale {}, offset {})",
-                    d.name, d.scale, d.offset
-                )));
-            }
+        match self
+            .state
+            .iter()
+            .chain(&self.action)
+            .find_map(DimUnits::fault)
+        {
+            Some(fault) => Err(FwpiError::Invalid(fault)),
+            None => Ok(()),
         }
-        Ok(())
     }
 }
 

@@ -181,7 +181,7 @@ impl PolicyIterationConfig {
     /// non-empty action grid of finite actions of the model's action dimension, support states
     /// of the model's state dimension, a valid reward on those dimensions).
     pub fn check<'p>(&self, problem: &'p Problem<'p>) -> Result<ValidPolicyIteration<'p>> {
-        let value_gp = self.checked_value_gp(
+        let value_gp = self.check_against(
             problem.model.state_dim(),
             problem.model.action_dim(),
             problem.support,
@@ -196,20 +196,9 @@ impl PolicyIterationConfig {
     }
 
     /// The checks of [`check`](Self::check) against a problem's dimensions instead of its
-    /// model: what a problem spec can check before any model is fitted.
-    pub fn check_against(
-        &self,
-        state_dim: usize,
-        action_dim: usize,
-        support: &SupportSet,
-        actions: &[Vec<f64>],
-        reward: &Reward,
-    ) -> Result<()> {
-        self.checked_value_gp(state_dim, action_dim, support, actions, reward)
-            .map(|_| ())
-    }
-
-    fn checked_value_gp<'s>(
+    /// model: what a problem spec can check before any model is fitted. Returns the value GP's
+    /// settings checked for `support`.
+    pub fn check_against<'s>(
         &self,
         state_dim: usize,
         action_dim: usize,
