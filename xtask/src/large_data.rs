@@ -47,6 +47,8 @@ pub struct LargeDataOptions {
     pub exact_max: usize,
     /// Which models: "single", "fleet" or "both".
     pub kinds: String,
+    /// The sizes to measure (empty: 10³, 3·10³, 10⁴, … up to `max`, and `max`).
+    pub sizes: Vec<usize>,
 }
 
 const POWERS: [f64; 3] = [MountainCar::TARGET_POWER, 1e-3, 1e-4];
@@ -312,6 +314,9 @@ pub fn large_data(out: &Path, opts: &LargeDataOptions) -> Result<()> {
         .collect();
     if sizes.last() != Some(&opts.max) && opts.max >= 1_000 {
         sizes.push(opts.max);
+    }
+    if !opts.sizes.is_empty() {
+        sizes = opts.sizes.clone();
     }
     let test = transitions(POWERS[0], HELD_OUT, &mut ChaCha8Rng::seed_from_u64(999))?;
     let dir = out.join("bench");

@@ -238,6 +238,9 @@ enum BenchCommand {
         /// single, fleet or both.
         #[arg(long, default_value = "both")]
         kinds: String,
+        /// The sizes N to measure, comma-separated (default: 10³, 3·10³, 10⁴, … up to --max).
+        #[arg(long, value_delimiter = ',')]
+        sizes: Vec<usize>,
     },
 }
 
@@ -465,6 +468,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     fit_iters,
                     exact_max,
                     kinds,
+                    sizes,
                 },
         } => large_data::large_data(
             &out,
@@ -474,6 +478,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 fit_iters,
                 exact_max,
                 kinds,
+                sizes,
             },
         ),
         Command::Bench {

@@ -22,9 +22,14 @@ pub struct DataArgs {
     pub target: String,
     /// Fit sparse GPs with M inducing inputs (shared by the members, chosen by seeded
     /// k-means++), for long logs: O(N·M²) instead of O(N³) (the spec's
-    /// learn.model.approximation; default: the spec's, exact GPs in the built-in specs).
-    #[arg(long, value_name = "M")]
+    /// learn.model.approximation; default: the spec's, which in the built-in specs is exact
+    /// GPs up to 2,000 rows in one factorisation and 500 inducing inputs above).
+    #[arg(long, value_name = "M", conflicts_with = "exact")]
     pub inducing: Option<usize>,
+    /// Exact GPs at every size (the spec's learn.model.sparse_above set to null): a fit above
+    /// 2,000 rows in one factorisation is otherwise sparse.
+    #[arg(long)]
+    pub exact: bool,
     /// The sparse approximation with --inducing: vfe (a lower bound on the evidence, the
     /// default) or fitc.
     #[arg(
@@ -46,8 +51,12 @@ pub enum SparseMethodArg {
 }
 
 impl DataArgs {
-    /// The command line's change to the spec's model settings: `--inducing`.
+    /// The command line's change to the spec's model settings: `--inducing`, `--exact`.
     fn apply_sparse(&self, spec: &mut ProblemSpec) {
+        if self.exact {
+            spec.learn.model.approximation = None;
+            spec.learn.model.sparse_above = None;
+        }
         if let Some(inducing) = self.inducing {
             spec.learn.model.approximation = Some(fwpi::Approximation {
                 inducing,

@@ -10,6 +10,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use crate::common::{DataArgs, Inputs, NoiseArg, write_file};
+use crate::progress::FitDisplay;
 
 /// Fleets of at least this many rows get a progress line per output dimension.
 const LONG_FIT_ROWS: usize = 1000;
@@ -57,7 +58,11 @@ pub fn run(
     if let Some(path) = out {
         fwpi::check_output(path)?;
     }
-    let inputs = input.load(|spec| noise.apply(&mut spec.learn.model))?;
+    let display = FitDisplay::new();
+    let inputs = input.load(|spec| {
+        noise.apply(&mut spec.learn.model);
+        spec.learn.model.optimiser.progress = display.hook();
+    })?;
     let counts = inputs.member_counts();
     let Inputs {
         problem,
@@ -91,12 +96,17 @@ pub fn run(
             OutputKind::Absolute => state.name.clone(),
         };
         let clock = std::time::Instant::now();
+        let label = format!("fitting {output} ({} of {})", e + 1, spec.state.len());
         if long {
-            note!("fitting {output} ({} of {}) …", e + 1, spec.state.len());
+            display.println(format!("{label} …"));
         }
+        display.begin(label);
         let fitted = fit_dimension(&data.batches, layout, e, target, model, config, &mut rng)?;
         if long {
-            note!("fitted {output} in {:.1} s", clock.elapsed().as_secs_f64());
+            display.println(format!(
+                "fitted {output} in {:.1} s",
+                clock.elapsed().as_secs_f64()
+            ));
         }
         dims.push(DimFit {
             output,
@@ -112,6 +122,7 @@ pub fn run(
             model: SavedModel::of(&fitted),
         });
     }
+    display.finish();
     say!(
         "{model} model of {:?} from {} (transitions: {counts})",
         data.members[target],

@@ -9,6 +9,7 @@ use anyhow::{Result, bail};
 use fwpi::{ModelKind, Sources, learn_fleet, learn_from_data};
 
 use crate::common::{ALL_MEMBERS, DataArgs, Inputs, NoiseArg, write_file};
+use crate::progress::FitDisplay;
 
 /// Random draws as [`fwpi::learn_from_data`] makes them.
 pub fn run(
@@ -34,7 +35,11 @@ pub fn run(
     }
     // Before the work: an --out that cannot be written fails now, not after policy iteration.
     fwpi::check_output(out)?;
-    let inputs = input.load(|spec| noise.apply(&mut spec.learn.model))?;
+    let display = FitDisplay::new();
+    let inputs = input.load(|spec| {
+        noise.apply(&mut spec.learn.model);
+        spec.learn.model.optimiser.progress = display.hook();
+    })?;
     let counts = inputs.member_counts();
     let Inputs {
         problem,
@@ -47,7 +52,10 @@ pub fn run(
         problem.planner(),
     );
     let clock = Instant::now();
-    let agent = learn_from_data(&problem, &data, &input.target, target_type, seed)?;
+    display.begin("fitting the transition models");
+    let agent = learn_from_data(&problem, &data, &input.target, target_type, seed);
+    display.finish();
+    let agent = agent?;
     let d = &agent.diagnostics();
     if let Some(derived) = &d.derived {
         note!("{}", derived.summary());

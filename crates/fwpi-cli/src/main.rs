@@ -24,6 +24,7 @@ mod act;
 mod common;
 mod fit;
 mod learn;
+mod progress;
 mod simulate;
 
 use std::path::PathBuf;

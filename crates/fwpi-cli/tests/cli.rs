@@ -531,3 +531,96 @@ fn model_and_target_type_are_one_flag() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The fits report the optimiser's progress on standard error (one line per interval without
+/// a terminal; `FWPI_PROGRESS_SECONDS=0` prints every evaluation), and never on standard
+/// output, whose report is unchanged.
+#[test]
+fn fits_print_the_optimisers_progress_on_standard_error() {
+    let dir = scratch("progress");
+    let spec = write_spec(&dir, "mountain-car");
+    let data = repo_file("examples/data/mountain-car-fleet.csv");
+    let fit = |seconds: &str| {
+        let out = fwpi()
+            .env("FWPI_PROGRESS_SECONDS", seconds)
+            .args(["fit", "--target", "target", "--data"])
+            .arg(&data)
+            .arg("--spec")
+            .arg(&spec)
+            .output()
+            .unwrap();
+        assert!(out.status.success());
+        (
+            String::from_utf8(out.stdout).unwrap(),
+            String::from_utf8(out.stderr).unwrap(),
+        )
+    };
+    let (every_out, every) = fit("0");
+    let (quiet_out, quiet) = fit("3600");
+    assert_eq!(every_out, quiet_out);
+    assert!(!quiet.contains("evaluation"), "{quiet}");
+    for dim in ["fitting Δposition (1 of 2)", "fitting Δvelocity (2 of 2)"] {
+        assert!(
+            every.contains(&format!("{dim}: evaluation 1 of start 1/1, objective ")),
+            "{every}"
+        );
+    }
+    let lines = every
+        .lines()
+        .filter(|l| l.contains(": evaluation "))
+        .count();
+    assert!(lines > 20, "{lines} progress lines:\n{every}");
+    // `learn` reports its fits the same way.
+    let agent = dir.join("agent.json");
+    let out = fwpi()
+        .env("FWPI_PROGRESS_SECONDS", "0")
+        .args(["learn", "--target", "target", "--out"])
+        .arg(&agent)
+        .arg("--data")
+        .arg(&data)
+        .arg("--spec")
+        .arg(&spec)
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert!(
+        err.contains("fitting the transition models: evaluation 1 of start 1/1"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `--exact` keeps every fit exact and cannot be combined with `--inducing`.
+#[test]
+fn exact_and_inducing_exclude_each_other() {
+    let dir = scratch("exact-flag");
+    let spec = write_spec(&dir, "mountain-car");
+    let data = repo_file("examples/data/mountain-car-fleet.csv");
+    let out = fwpi()
+        .args(["fit", "--target", "target", "--exact", "--inducing", "5"])
+        .arg("--data")
+        .arg(&data)
+        .arg("--spec")
+        .arg(&spec)
+        .output()
+        .unwrap();
+    // A usage error (clap's status 2), before any work.
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert!(err.contains("cannot be used with"), "{err}");
+    let model = dir.join("model.json");
+    run_ok(
+        fwpi()
+            .args(["fit", "--target", "target", "--exact", "--out"])
+            .arg(&model)
+            .arg("--data")
+            .arg(&data)
+            .arg("--spec")
+            .arg(&spec),
+    );
+    let fit: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&model).unwrap()).unwrap();
+    assert_eq!(fit["dims"][0]["model"]["kind"], "fleet");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -326,9 +326,12 @@ impl FleetGp {
     /// otherwise (`noise`, its former name, is a deprecated alias). With `inducing=m`, a sparse
     /// GP (fleet, icm, single, joint) with m inducing inputs shared by the members:
     /// `sparse_method` "vfe" (a lower bound on the evidence) or "fitc", the inducing inputs
-    /// chosen by seeded k-means++ and optimised when `optimise_inducing`.
+    /// chosen by seeded k-means++ and optimised when `optimise_inducing`. With `inducing=None`
+    /// the fit is exact up to 2,000 rows in one factorisation (the target's for single, each
+    /// member's for the fleet's block solver, all rows otherwise) and sparse with 500 inducing
+    /// inputs above; `exact=True` keeps it exact at every size.
     #[staticmethod]
-    #[pyo3(signature = (xs, ys, target=None, model="fleet", noise_variance=None, restarts=None, seed=None, solver="block", inducing=None, sparse_method="vfe", optimise_inducing=false, *, noise=None))]
+    #[pyo3(signature = (xs, ys, target=None, model="fleet", noise_variance=None, restarts=None, seed=None, solver="block", inducing=None, sparse_method="vfe", optimise_inducing=false, *, noise=None, exact=false))]
     #[allow(clippy::too_many_arguments)]
     fn fit(
         py: Python<'_>,
@@ -344,6 +347,7 @@ impl FleetGp {
         sparse_method: &str,
         optimise_inducing: bool,
         noise: Option<f64>,
+        exact: bool,
     ) -> PyResult<Self> {
         let noise = match (noise_variance, noise) {
             (Some(_), Some(_)) => {
@@ -368,6 +372,11 @@ impl FleetGp {
         let target = usize_arg("target", target.as_ref(), 0)?;
         let restarts = usize_arg("restarts", restarts.as_ref(), 0)?;
         let seed = seed_arg("seed", seed.as_ref())?;
+        if exact && inducing.is_some() {
+            return Err(fwpi_error(
+                "exact=True with inducing: an exact GP has no inducing inputs",
+            ));
+        }
         let approximation = match inducing {
             None => None,
             Some(m) => Some(fwpi::Approximation {
@@ -410,6 +419,11 @@ impl FleetGp {
                     restarts,
                     solver,
                     approximation,
+                    sparse_above: if exact {
+                        None
+                    } else {
+                        fwpi::ModelConfig::default().sparse_above
+                    },
                     ..fwpi::ModelConfig::default()
                 }
                 .with_noise(noise)

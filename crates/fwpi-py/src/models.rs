@@ -73,7 +73,8 @@ pub fn member_model(model: &DimModel, kind: ModelKind, member: usize) -> Result<
         DimModel::Sparse(_) => {
             return Err(FwpiError::Invalid(format!(
                 "member {member}: a sparse fit keeps the posterior of its target alone and \
-                 predicts only its target"
+                 predicts only its target (fits above 2,000 rows in one factorisation are \
+                 sparse unless exact=True)"
             )));
         }
     };
@@ -129,7 +130,7 @@ pub fn covariance(model: &DimModel, x: MatRef<'_, f64>) -> Result<Mat<f64>> {
         ),
         DimModel::Sparse(_) => Err(FwpiError::Invalid(
             "full_cov: a sparse fit keeps no covariance between test inputs (predict the \
-             variances, or fit an exact GP)"
+             variances, or fit an exact GP: exact=True)"
                 .into(),
         )),
     }

@@ -122,3 +122,23 @@ def test_sparse_fits_predict_like_the_exact_fit_and_say_so():
         fwpi.FleetGP.fit(xs, ys, inducing=0)
     with pytest.raises(ValueError, match="^sparse_method"):
         fwpi.FleetGP.fit(xs, ys, inducing=10, sparse_method="dtc")
+
+
+def test_long_logs_are_fitted_sparse_unless_exact_is_asked_for():
+    # Joint pools every row: 2,210 rows in one factorisation is past the limit, so the fit is
+    # sparse with 500 inducing inputs; exact=True keeps it exact.
+    rng = np.random.default_rng(5)
+    xs = [rng.uniform(0, 5, (n, 1)) for n in (10, 1100, 1100)]
+    ys = [np.sin(x[:, 0]) for x in xs]
+    auto = fwpi.FleetGP.fit(xs, ys, model="joint", noise_variance=1e-4, seed=0)
+    assert auto.inducing == 500
+    exact = fwpi.FleetGP.fit(xs, ys, model="joint", noise_variance=1e-4, seed=0, exact=True)
+    assert exact.inducing is None
+    x = np.linspace(0.2, 4.8, 25)[:, None]
+    assert np.max(np.abs(auto.predict(x)[0] - exact.predict(x)[0])) < 1e-3
+    # The target's own 10 rows stay exact.
+    assert fwpi.FleetGP.fit(xs, ys, model="single", noise_variance=1e-4).inducing is None
+    with pytest.raises(ValueError, match="^exact=True with inducing"):
+        fwpi.FleetGP.fit(xs, ys, inducing=10, exact=True)
+    with pytest.raises(ValueError, match="exact=True"):
+        auto.predict(x, member=1)

@@ -246,7 +246,8 @@ pub fn learn<R: Rng>(
         ModelKind::Single => batches[target].len(),
         _ => batches.iter().map(Vec::len).sum(),
     };
-    let kernel_rows = match &problem.learn().model.approximation {
+    let rows: Vec<usize> = batches.iter().map(Vec::len).collect();
+    let kernel_rows = match problem.learn().model.approximation_for(kind, &rows, target) {
         Some(a) => a.inducing.min(data_rows),
         None => data_rows,
     };

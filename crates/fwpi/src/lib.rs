@@ -61,8 +61,8 @@ pub use agent::{
 pub use bounded::{MAX_DATA_BYTES, MAX_LINE_BYTES};
 pub use error::{FwpiError, Result, error_chain};
 pub use experiment::{
-    Benchmark, Case, Experiment, FleetSpec, ROW_TARGET_SAMPLES, RunOutput, StageSeconds,
-    ValidExperiment, run, value_grid, yaw_row_optimum,
+    Benchmark, Case, Experiment, FleetSpec, LONG_LOG_SOURCES, ROW_TARGET_SAMPLES, RunOutput,
+    StageSeconds, ValidExperiment, run, value_grid, yaw_row_optimum,
 };
 pub use fleet_wide::{Sources, learn_fleet, nearest_sources};
 pub use model::{

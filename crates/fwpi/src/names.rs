@@ -159,6 +159,9 @@ pub enum ExperimentName {
     SampleEfficiency,
     /// Rows of 2…6 turbines with N − 1 controlled yaws (not in the default study).
     WindFarmRows,
+    /// Sources with long logs: success against the sources' sample count (not in the default
+    /// study).
+    LongLogs,
 }
 
 impl ExperimentName {

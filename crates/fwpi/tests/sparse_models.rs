@@ -172,3 +172,99 @@ fn settings_a_sparse_fit_cannot_honour_are_refused() {
         common::assert_rank_one_plus_diagonal(m.g().unwrap().as_ref());
     }
 }
+
+/// The rule that makes a fit sparse without an approximation in the settings: above
+/// `sparse_above` rows in the exact fit's largest factorisation (the target's for single, each
+/// member's for the fleet's block solver, all rows for joint, icm and the dense solver), and
+/// only where a sparse fit can honour the settings.
+#[test]
+fn fits_above_the_row_limit_are_sparse_unless_the_settings_say_exact() {
+    use fwpi::ModelConfig;
+    use fwpi::fleet_coreg::SolverKind;
+    let auto = ModelConfig::default();
+    assert_eq!(auto.sparse_above, Some(ModelConfig::SPARSE_ABOVE));
+    let l = ModelConfig::SPARSE_ABOVE;
+    let rows = [100, l, l + 1];
+    let halves = [100, l / 2, l / 2];
+    let long = Some(Approximation::LONG_LOGS);
+    let rule = |kind, rows: &[usize], target| auto.approximation_for(kind, rows, target);
+    assert_eq!(rule(ModelKind::Single, &rows, 0), None);
+    assert_eq!(rule(ModelKind::Single, &rows, 2), long);
+    assert_eq!(rule(ModelKind::Fleet, &[100, l, l], 0), None);
+    assert_eq!(rule(ModelKind::Fleet, &rows, 0), long);
+    assert_eq!(rule(ModelKind::Fleet, &halves, 0), None);
+    assert_eq!(rule(ModelKind::Joint, &halves, 0), long);
+    assert_eq!(rule(ModelKind::Icm, &halves, 0), long);
+    let dense = ModelConfig {
+        solver: SolverKind::Dense,
+        ..ModelConfig::default()
+    };
+    assert_eq!(dense.approximation_for(ModelKind::Fleet, &halves, 0), long);
+    // Exact at every size; a zero noise or standardised outputs cannot be sparse.
+    for exact in [
+        ModelConfig {
+            sparse_above: None,
+            ..ModelConfig::default()
+        },
+        ModelConfig {
+            noise_variance: 0.0,
+            ..ModelConfig::default()
+        },
+        ModelConfig {
+            standardise_outputs: true,
+            ..ModelConfig::default()
+        },
+    ] {
+        assert_eq!(exact.approximation_for(ModelKind::Fleet, &rows, 0), None);
+    }
+    // A given approximation is used at every size.
+    let given = Approximation {
+        inducing: 7,
+        ..Approximation::LONG_LOGS
+    };
+    let with = ModelConfig {
+        approximation: Some(given),
+        ..ModelConfig::default()
+    };
+    assert_eq!(
+        with.approximation_for(ModelKind::Single, &[3], 0),
+        Some(given)
+    );
+    // The default is not written, so specs and run keys read as before; null means exact.
+    let json = serde_json::to_value(&auto).unwrap();
+    assert!(json.get("sparse_above").is_none(), "{json}");
+    let exact: ModelConfig = serde_json::from_value({
+        let mut j = json.clone();
+        j["sparse_above"] = serde_json::Value::Null;
+        j
+    })
+    .unwrap();
+    assert_eq!(exact.sparse_above, None);
+    assert_eq!(
+        serde_json::to_value(&exact).unwrap()["sparse_above"],
+        serde_json::Value::Null
+    );
+    let back: ModelConfig = serde_json::from_value(json).unwrap();
+    assert_eq!(back, auto);
+}
+
+/// A fit whose data pass the limit is sparse (its model keeps 500 inducing inputs at most),
+/// and the same fit with `sparse_above: null` is exact.
+#[test]
+fn a_fit_past_the_limit_becomes_sparse() {
+    let mut spec = ProblemSpec::builtin(BenchmarkName::MountainCar, Planner::Stable).unwrap();
+    spec.learn.model.learn_noise = true;
+    spec.learn.model.sparse_above = Some(40);
+    let past = spec.check().unwrap();
+    spec.learn.model.sparse_above = None;
+    let exact = spec.check().unwrap();
+    let data = data(&past, vec![10, 45, 30], 4);
+    for (problem, sparse) in [(&past, true), (&exact, false)] {
+        for kind in [ModelKind::Fleet, ModelKind::Single] {
+            let models = fit_all(problem, &data, kind);
+            let is_sparse = matches!(models[0], fwpi::DimModel::Sparse(_));
+            // Single fits the target's 10 rows: never past the limit.
+            assert_eq!(is_sparse, sparse && kind == ModelKind::Fleet, "{kind}");
+        }
+    }
+}

@@ -97,6 +97,7 @@ mod fit;
 mod from_nalgebra;
 mod kernel;
 mod optimise;
+mod progress;
 mod reduce;
 mod regression;
 mod simd;
@@ -113,6 +114,7 @@ pub use optimise::{
     Objective, OptimisationResult, OptimiserConfig, StartOutcome, log_uniform, maximise,
     standard_normal,
 };
+pub use progress::{FitProgress, FitStep};
 pub use regression::{ExactGp, LmlGradient, Prediction, log_marginal_likelihood_and_gradient};
 pub use simd::set_enabled as set_simd_enabled;
 pub use sparse::{

@@ -16,6 +16,7 @@ use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{GpError, Result};
+use crate::progress::{FitProgress, FitStep};
 use crate::transform::ParameterSpace;
 
 /// A function of natural parameters to maximise, with its gradient.
@@ -43,6 +44,9 @@ pub struct OptimiserConfig {
     pub grad_tol: f64,
     /// Stop when the objective changes by less than this (absolute) between iterations.
     pub cost_tol: f64,
+    /// Called after every evaluation (for a display; never part of a file or a hash).
+    #[serde(skip)]
+    pub progress: FitProgress,
 }
 
 impl Default for OptimiserConfig {
@@ -52,6 +56,7 @@ impl Default for OptimiserConfig {
             memory: 10,
             grad_tol: 1e-5,
             cost_tol: 1e-7,
+            progress: FitProgress::none(),
         }
     }
 }
@@ -114,6 +119,9 @@ struct Problem<'a, O: Objective> {
     last: RefCell<Option<Evaluation>>,
     best: RefCell<Option<(f64, Vec<f64>)>>,
     evaluations: RefCell<usize>,
+    progress: &'a FitProgress,
+    start: usize,
+    starts: usize,
 }
 
 impl<O: Objective> Problem<'_, O> {
@@ -153,12 +161,20 @@ impl<O: Objective> Problem<'_, O> {
             .into_iter()
             .map(|g| -g)
             .collect();
-        {
+        let best_value = {
             let mut best = self.best.borrow_mut();
             if best.as_ref().is_none_or(|(b, _)| value > *b) {
                 *best = Some((value, x));
             }
-        }
+            best.as_ref().map_or(value, |(b, _)| *b)
+        };
+        self.progress.report(&FitStep {
+            start: self.start,
+            starts: self.starts,
+            evaluation: *self.evaluations.borrow(),
+            value,
+            best: best_value,
+        });
         let scaled = (scale * -value, grad_u.iter().map(|g| scale * g).collect());
         *self.last.borrow_mut() = Some(Evaluation {
             u: u.to_vec(),
@@ -172,7 +188,7 @@ impl<O: Objective> Problem<'_, O> {
 fn run_start<O: Objective>(
     objective: &O,
     space: &ParameterSpace,
-    index: usize,
+    (index, starts): (usize, usize),
     start: &[f64],
     config: &OptimiserConfig,
 ) -> StartOutcome {
@@ -196,6 +212,9 @@ fn run_start<O: Objective>(
         last: RefCell::new(None),
         best: RefCell::new(None),
         evaluations: RefCell::new(0),
+        progress: &config.progress,
+        start: index,
+        starts,
     };
     let initial = match problem.eval(&u0) {
         Ok((c, g)) => {
@@ -294,7 +313,10 @@ pub fn maximise<O: Objective>(
     let outcomes: Vec<StartOutcome> = starts
         .iter()
         .enumerate()
-        .map(|(i, s)| run_start(objective, space, i, &space.with_fixed_checked(s), config))
+        .map(|(i, s)| {
+            let start = &space.with_fixed_checked(s);
+            run_start(objective, space, (i, starts.len()), start, config)
+        })
         .collect();
     let best = outcomes
         .iter()

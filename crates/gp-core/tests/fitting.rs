@@ -351,3 +351,61 @@ fn per_dimension_bounds_hold_the_fitted_lengthscales() {
     let got = fitted.gp.kernel().lengthscales();
     assert!(got[0] > 0.35 && got[1] > 0.6, "{got:?}");
 }
+
+/// The progress hook sees every evaluation of every start, in order, with the best value so
+/// far; it changes neither the fit nor the settings' JSON or equality.
+#[test]
+fn the_progress_hook_sees_every_evaluation_and_changes_nothing() {
+    use std::sync::{Arc, Mutex};
+    let mut r = rng(5);
+    let x = random_inputs(&mut r, 40, 2, 1.0);
+    let y: Vec<f64> = (0..40)
+        .map(|i| (x[(i, 0)] * 3.0).sin() + x[(i, 1)])
+        .collect();
+    let steps = Arc::new(Mutex::new(Vec::<gp_core::FitStep>::new()));
+    let seen = steps.clone();
+    let plain = GpFitConfig {
+        restarts: 2,
+        ..Default::default()
+    };
+    let hooked = GpFitConfig {
+        optimiser: OptimiserConfig {
+            progress: gp_core::FitProgress::new(move |s| seen.lock().unwrap().push(*s)),
+            ..plain.optimiser.clone()
+        },
+        ..plain.clone()
+    };
+    assert!(hooked.optimiser.progress.is_set());
+    assert_eq!(plain, hooked);
+    assert_eq!(
+        serde_json::to_string(&plain).unwrap(),
+        serde_json::to_string(&hooked).unwrap()
+    );
+    let fit = |c: &GpFitConfig| {
+        fit_hyperparameters(x.as_ref(), &y, &c.check(2).unwrap(), &mut rng(3)).unwrap()
+    };
+    let (a, b) = (fit(&plain), fit(&hooked));
+    assert_eq!(
+        a.gp.log_marginal_likelihood().to_bits(),
+        b.gp.log_marginal_likelihood().to_bits()
+    );
+    let steps = steps.lock().unwrap();
+    let starts = &b.optimisation.starts;
+    assert_eq!(starts.len(), 3);
+    assert_eq!(
+        steps.len(),
+        starts.iter().map(|s| s.evaluations).sum::<usize>()
+    );
+    for (k, outcome) in starts.iter().enumerate() {
+        let mine: Vec<_> = steps.iter().filter(|s| s.start == k).collect();
+        assert_eq!(mine.len(), outcome.evaluations);
+        for (i, s) in mine.iter().enumerate() {
+            assert_eq!((s.evaluation, s.starts), (i + 1, 3));
+            assert!(s.best >= s.value);
+            if i > 0 {
+                assert!(s.best >= mine[i - 1].best);
+            }
+        }
+        assert_eq!(mine.last().unwrap().best, outcome.value.unwrap());
+    }
+}

@@ -94,6 +94,7 @@ class FleetGP:
         optimise_inducing: bool = False,
         *,
         noise: Optional[float] = None,
+        exact: bool = False,
     ) -> FleetGP: ...
     @staticmethod
     def evaluate(

@@ -315,6 +315,21 @@ impl Benchmark {
         self
     }
 
+    /// The same benchmark with `source` samples for every source (members 1…), the target's
+    /// count unchanged.
+    pub fn with_source_samples(mut self, source: usize) -> Self {
+        let mut samples = self
+            .samples
+            .clone()
+            .or_else(|| self.fleet.build().ok().map(|f| f.samples))
+            .unwrap_or_default();
+        for s in samples.iter_mut().skip(1) {
+            *s = source;
+        }
+        self.samples = Some(samples);
+        self
+    }
+
     /// The fleet with this benchmark's sample counts.
     pub fn fleet(&self) -> Result<Fleet> {
         let mut fleet = self.fleet.build()?;

@@ -64,6 +64,10 @@ const BASELINES: [TargetType; 3] = [
 /// six turbines (seeds 100–111), with 100 0.93 and 0.88 (docs/results.md, "Rows of N turbines").
 pub const ROW_TARGET_SAMPLES: usize = 100;
 
+/// Transitions per source in the `long-logs` experiment: the paper's mountain-car count, then
+/// three decades of longer logs.
+pub const LONG_LOG_SOURCES: [usize; 4] = [100, 1_000, 10_000, 100_000];
+
 impl Experiment {
     fn single_case(name: ExperimentName, description: &str, benchmark: Benchmark) -> Self {
         Self {
@@ -248,6 +252,39 @@ impl Experiment {
         }
     }
 
+    /// Sources with long logs (docs/experiments.md §18): mountain car and cart-pole with the
+    /// target at 5 and 20 transitions and each source at 10², 10³, 10⁴ and 10⁵ (the level),
+    /// single and fleet, 10 runs. Fits above [`crate::ModelConfig::SPARSE_ABOVE`] rows are
+    /// sparse. Run under the stable planner only (`long-logs-stable`) and outside the default
+    /// study: a fleet run at 10⁵ transitions per source fits for tens of minutes.
+    pub fn long_logs() -> Self {
+        let cases = |benchmark: fn() -> Benchmark| {
+            [5, 20].into_iter().flat_map(move |target| {
+                LONG_LOG_SOURCES.into_iter().map(move |source| Case {
+                    benchmark: benchmark()
+                        .with_target_samples(target)
+                        .with_source_samples(source),
+                    level: Some(source as f64),
+                })
+            })
+        };
+        Self {
+            name: ExperimentName::LongLogs.name().into(),
+            description: "sources with long logs: success against the sources' sample count \
+                          (mountain car, cart-pole; target 5 and 20)"
+                .into(),
+            cases: cases(Benchmark::mountain_car)
+                .chain(cases(Benchmark::cart_pole))
+                .collect(),
+            targets: vec![
+                TargetType::Learned(ModelKind::Single),
+                TargetType::Learned(ModelKind::Fleet),
+            ],
+            runs: 10,
+            first_seed: 0,
+        }
+    }
+
     /// The same experiment under `planner`: under the stable planner its name gets the suffix
     /// `-stable` and every benchmark the stable planner's settings ([`Benchmark::stable`]).
     pub fn under(mut self, planner: Planner) -> Self {
@@ -301,9 +338,13 @@ impl Experiment {
     }
 
     /// The built-in experiments outside the default study, run only when named
-    /// (`cargo xtask reproduce --experiment wind-farm-rows`): `wind-farm-rows-stable`.
+    /// (`cargo xtask reproduce --experiment wind-farm-rows`): `wind-farm-rows-stable` and
+    /// `long-logs-stable`.
     pub fn optional() -> Vec<Self> {
-        vec![Self::wind_farm_rows().under(Planner::Stable)]
+        vec![
+            Self::wind_farm_rows().under(Planner::Stable),
+            Self::long_logs().under(Planner::Stable),
+        ]
     }
 
     /// Every built-in experiment: the default study ([`Experiment::all`]), then the optional

@@ -64,6 +64,25 @@ pub struct ModelConfig {
     /// the target at once. Unused by the other target types.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub icm_rank: Option<usize>,
+    /// Without `approximation`: the rows of the exact fit's largest dense factorisation above
+    /// which a fit is sparse anyway, with [`Approximation::LONG_LOGS`] ([`Self::SPARSE_ABOVE`]
+    /// when absent; `null`: exact at every size). The factorised rows are the target's for
+    /// single, each member's for the fleet's block solver, all members' for joint, icm and the
+    /// dense solver. Sparse fits need a positive or learned noise variance and unstandardised
+    /// outputs; settings without them stay exact.
+    #[serde(
+        default = "default_sparse_above",
+        skip_serializing_if = "is_default_sparse_above"
+    )]
+    pub sparse_above: Option<usize>,
+}
+
+fn default_sparse_above() -> Option<usize> {
+    Some(ModelConfig::SPARSE_ABOVE)
+}
+
+fn is_default_sparse_above(v: &Option<usize>) -> bool {
+    *v == default_sparse_above()
 }
 
 /// A sparse approximation of the transition fits: m inducing inputs shared by the members
@@ -83,11 +102,52 @@ pub struct Approximation {
     pub optimise_inducing: bool,
 }
 
+impl Approximation {
+    /// What a fit above [`ModelConfig::sparse_above`] uses: 500 inducing inputs, VFE, the
+    /// inducing inputs held where k-means++ put them (docs/results.md, "Sparse GPs").
+    pub const LONG_LOGS: Approximation = Approximation {
+        inducing: 500,
+        method: SparseMethod::Vfe,
+        optimise_inducing: false,
+    };
+}
+
 fn is_false(b: &bool) -> bool {
     !*b
 }
 
 impl ModelConfig {
+    /// The default of [`Self::sparse_above`]: rows of one dense factorisation above which a
+    /// fit is sparse unless the settings say otherwise (measured in docs/results.md,
+    /// "Sparse GPs: when a fit becomes sparse").
+    pub const SPARSE_ABOVE: usize = 2000;
+
+    /// The approximation a fit of `kind` for `target` uses on members of `rows` rows each:
+    /// `approximation` when given, else [`Approximation::LONG_LOGS`] when the exact fit would
+    /// factorise more than `sparse_above` rows at once (and the settings allow a sparse fit),
+    /// else none.
+    pub fn approximation_for(
+        &self,
+        kind: ModelKind,
+        rows: &[usize],
+        target: usize,
+    ) -> Option<Approximation> {
+        if self.approximation.is_some() {
+            return self.approximation;
+        }
+        let limit = self.sparse_above?;
+        let sparse_allowed =
+            !self.standardise_outputs && (self.learn_noise || self.noise_variance > 0.0);
+        let dense_rows = match kind {
+            ModelKind::Single => rows.get(target).copied().unwrap_or(0),
+            ModelKind::Fleet if self.solver == SolverKind::Block => {
+                rows.iter().copied().max().unwrap_or(0)
+            }
+            _ => rows.iter().sum(),
+        };
+        (sparse_allowed && dense_rows > limit).then_some(Approximation::LONG_LOGS)
+    }
+
     /// The noise setting of a fit: `noise` fixed, or learned from `noise` on.
     fn noise(&self, noise: f64) -> ParamSetting {
         if self.learn_noise {
@@ -247,6 +307,7 @@ impl Default for ModelConfig {
             standardise_outputs: false,
             approximation: None,
             icm_rank: None,
+            sparse_above: default_sparse_above(),
         }
     }
 }
@@ -635,7 +696,8 @@ pub(crate) fn fit_model<R: Rng>(
     rng: &mut R,
 ) -> Result<DimModel> {
     config.check_for(data.dims())?;
-    if let Some(approximation) = &config.approximation {
+    let rows: Vec<usize> = (0..data.members()).map(|m| data.y(m).len()).collect();
+    if let Some(approximation) = &config.approximation_for(kind, &rows, target) {
         return fit_sparse(data, target, kind, config, approximation, noise, rng);
     }
     Ok(match kind {
