@@ -40,7 +40,7 @@ enum Command {
         /// Run only this experiment (repeatable): mountain-car, cart-pole,
         /// cart-pole-no-termination, wind-farm, sensitivity, icm, oracle, sample-efficiency;
         /// under the stable planner each is NAME-stable. Outside the default study, run only
-        /// when named: wind-farm-rows (stable planner only).
+        /// when named: wind-farm-rows and long-logs (stable planner only).
         #[arg(long = "experiment")]
         experiments: Vec<String>,
         /// The planners to run the experiments under: paper (GP policy iteration as the paper

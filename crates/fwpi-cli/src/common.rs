@@ -23,11 +23,11 @@ pub struct DataArgs {
     /// Fit sparse GPs with M inducing inputs (shared by the members, chosen by seeded
     /// k-means++), for long logs: O(N·M²) instead of O(N³) (the spec's
     /// learn.model.approximation; default: the spec's, which in the built-in specs is exact
-    /// GPs up to 2,000 rows in one factorisation and 500 inducing inputs above).
+    /// GPs up to 1,000 rows in one factorisation and 500 inducing inputs above).
     #[arg(long, value_name = "M", conflicts_with = "exact")]
     pub inducing: Option<usize>,
     /// Exact GPs at every size (the spec's learn.model.sparse_above set to null): a fit above
-    /// 2,000 rows in one factorisation is otherwise sparse.
+    /// 1,000 rows in one factorisation is otherwise sparse.
     #[arg(long)]
     pub exact: bool,
     /// The sparse approximation with --inducing: vfe (a lower bound on the evidence, the

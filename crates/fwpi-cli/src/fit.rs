@@ -4,7 +4,7 @@ use std::path::Path;
 
 use anyhow::Result;
 use fwpi::gprl::OutputKind;
-use fwpi::{ModelKind, SavedModel, fit_dimension};
+use fwpi::{DimModel, ModelKind, SavedModel, fit_dimension};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
@@ -116,7 +116,9 @@ pub fn run(
                 .map(|c| (0..c.ncols()).map(|j| c[(target, j)]).collect()),
             lengthscales: fitted.lengthscales(),
             noise_variance: fitted.noise_variance(),
-            noise_learned: config.learn_noise,
+            // A fit made sparse for its length learns its noise whatever the spec holds.
+            noise_learned: config.learn_noise
+                || (config.approximation.is_none() && matches!(fitted, DimModel::Sparse(_))),
             log_likelihood: fitted.log_marginal_likelihood(),
             jitter: fitted.jitter(),
             model: SavedModel::of(&fitted),

@@ -327,7 +327,7 @@ impl FleetGp {
     /// GP (fleet, icm, single, joint) with m inducing inputs shared by the members:
     /// `sparse_method` "vfe" (a lower bound on the evidence) or "fitc", the inducing inputs
     /// chosen by seeded k-means++ and optimised when `optimise_inducing`. With `inducing=None`
-    /// the fit is exact up to 2,000 rows in one factorisation (the target's for single, each
+    /// the fit is exact up to 1,000 rows in one factorisation (the target's for single, each
     /// member's for the fleet's block solver, all rows otherwise) and sparse with 500 inducing
     /// inputs above; `exact=True` keeps it exact at every size.
     #[staticmethod]

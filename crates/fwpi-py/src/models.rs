@@ -73,7 +73,7 @@ pub fn member_model(model: &DimModel, kind: ModelKind, member: usize) -> Result<
         DimModel::Sparse(_) => {
             return Err(FwpiError::Invalid(format!(
                 "member {member}: a sparse fit keeps the posterior of its target alone and \
-                 predicts only its target (fits above 2,000 rows in one factorisation are \
+                 predicts only its target (fits above 1,000 rows in one factorisation are \
                  sparse unless exact=True)"
             )));
         }

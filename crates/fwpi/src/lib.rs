@@ -66,9 +66,9 @@ pub use experiment::{
 };
 pub use fleet_wide::{Sources, learn_fleet, nearest_sources};
 pub use model::{
-    Approximation, DimModel, ModelConfig, ModelKernel, ModelKind, SavedModel, SharedModel,
-    SparseModel, StateLayout, TargetType, TrueDynamics, ValidModelConfig, fit_dimension,
-    initial_noise_variance, transition_model,
+    Approximation, DimModel, LONG_LOG_WARM_ROWS, ModelConfig, ModelKernel, ModelKind, SavedModel,
+    SharedModel, SparseModel, StateLayout, TargetType, TrueDynamics, ValidModelConfig,
+    fit_dimension, initial_noise_variance, transition_model,
 };
 pub use names::{BenchmarkName, ExperimentName};
 pub use planner::{Planner, ROW_FIT_RESTARTS, StablePlanner, TransitionFits, WAKE_FIT_ITERATIONS};

@@ -268,3 +268,26 @@ fn a_fit_past_the_limit_becomes_sparse() {
         }
     }
 }
+
+/// A fit made sparse for its length learns its noise variance even where the spec holds it
+/// (VFE's noise takes up what the inducing inputs do not carry), and a fit asked to be sparse
+/// keeps the spec's settings.
+#[test]
+fn a_fit_made_sparse_for_its_length_learns_its_noise() {
+    let mut spec = ProblemSpec::builtin(BenchmarkName::MountainCar, Planner::Stable).unwrap();
+    assert!(!spec.learn.model.learn_noise);
+    let held = spec.learn.model.noise_variance;
+    spec.learn.model.sparse_above = Some(40);
+    let past = spec.check().unwrap();
+    spec.learn.model.approximation = Some(Approximation::LONG_LOGS);
+    let asked = spec.check().unwrap();
+    let data = data(&past, vec![10, 45, 30], 4);
+    let auto = fit_all(&past, &data, ModelKind::Fleet);
+    let given = fit_all(&asked, &data, ModelKind::Fleet);
+    for (a, g) in auto.iter().zip(&given) {
+        assert!(matches!(a, fwpi::DimModel::Sparse(_)));
+        assert!(matches!(g, fwpi::DimModel::Sparse(_)));
+        assert_ne!(a.noise_variance(), held);
+        assert_eq!(g.noise_variance(), held);
+    }
+}

@@ -223,7 +223,7 @@ fn the_rows_experiment_is_outside_the_default_study() {
             .flat_map(|x| &x.cases)
             .all(|c| !matches!(c.benchmark.name, BenchmarkName::YawRow(_)))
     );
-    assert_eq!(Experiment::optional(), vec![e.clone()]);
+    assert_eq!(Experiment::optional()[0], e);
     assert_eq!(Experiment::by_name("wind-farm-rows-stable").unwrap(), e);
     assert_eq!(
         Experiment::catalogue().len(),

@@ -44,9 +44,27 @@ pub struct OptimiserConfig {
     pub grad_tol: f64,
     /// Stop when the objective changes by less than this (absolute) between iterations.
     pub cost_tol: f64,
+    /// Stop a start whose best objective has stalled (None: run to the tolerances or the cap,
+    /// as GPy does).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stall: Option<Stall>,
     /// Called after every evaluation (for a display; never part of a file or a hash).
     #[serde(skip)]
     pub progress: FitProgress,
+}
+
+/// When a start has stalled: its best objective rose by less than `relative` · max(|best|, 1)
+/// over its last `evaluations` evaluations. A relative rule, as scipy's L-BFGS-B stops (GPy's
+/// optimiser, `factr`), where [`OptimiserConfig::cost_tol`] is absolute: on a bound of 10⁵
+/// from 10⁴ rows an absolute 10⁻⁷ is never reached, and the last hundreds of iterations move
+/// the objective in its tenth digit.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Stall {
+    /// The window, in objective evaluations (≥ 1).
+    pub evaluations: usize,
+    /// The least relative rise of the best objective over the window that goes on (> 0).
+    pub relative: f64,
 }
 
 impl Default for OptimiserConfig {
@@ -56,6 +74,7 @@ impl Default for OptimiserConfig {
             memory: 10,
             grad_tol: 1e-5,
             cost_tol: 1e-7,
+            stall: None,
             progress: FitProgress::none(),
         }
     }
@@ -64,7 +83,10 @@ impl Default for OptimiserConfig {
 impl OptimiserConfig {
     pub(crate) fn validate(&self) -> Result<()> {
         let tolerances_ok = self.grad_tol >= 0.0 && self.cost_tol >= 0.0;
-        if self.memory == 0 || !tolerances_ok {
+        let stall_ok = self
+            .stall
+            .is_none_or(|s| s.evaluations >= 1 && s.relative.is_finite() && s.relative > 0.0);
+        if self.memory == 0 || !tolerances_ok || !stall_ok {
             return Err(GpError::InvalidConfig(format!(
                 "optimiser needs memory ≥ 1 and non-negative tolerances: {self:?}"
             )));
@@ -122,6 +144,11 @@ struct Problem<'a, O: Objective> {
     progress: &'a FitProgress,
     start: usize,
     starts: usize,
+    stall: Option<Stall>,
+    /// The best objective after each evaluation (for the stall rule).
+    best_history: RefCell<Vec<f64>>,
+    /// Set when the stall rule ended the start.
+    stalled: std::cell::Cell<bool>,
 }
 
 impl<O: Objective> Problem<'_, O> {
@@ -175,6 +202,17 @@ impl<O: Objective> Problem<'_, O> {
             value,
             best: best_value,
         });
+        if let Some(stall) = self.stall {
+            let mut history = self.best_history.borrow_mut();
+            history.push(best_value);
+            if history.len() > stall.evaluations {
+                let before = history[history.len() - 1 - stall.evaluations];
+                if best_value - before < stall.relative * best_value.abs().max(1.0) {
+                    self.stalled.set(true);
+                    return Err(argmin::core::Error::msg("stalled"));
+                }
+            }
+        }
         let scaled = (scale * -value, grad_u.iter().map(|g| scale * g).collect());
         *self.last.borrow_mut() = Some(Evaluation {
             u: u.to_vec(),
@@ -215,6 +253,9 @@ fn run_start<O: Objective>(
         progress: &config.progress,
         start: index,
         starts,
+        stall: config.stall,
+        best_history: RefCell::new(Vec::new()),
+        stalled: std::cell::Cell::new(false),
     };
     let initial = match problem.eval(&u0) {
         Ok((c, g)) => {
@@ -261,6 +302,16 @@ fn run_start<O: Objective>(
                 }
             }
         }
+    };
+    // The stall rule ends a start by failing an evaluation, which argmin reports as the line
+    // search's end (or as an error): say why it ended.
+    let termination = match config.stall {
+        Some(stall) if problem.stalled.get() => format!(
+            "stalled: the best objective rose by less than {:e} (relative) over the last {} \
+             evaluations",
+            stall.relative, stall.evaluations
+        ),
+        _ => termination,
     };
     let evaluations = *problem.evaluations.borrow();
     let (value, params) = problem

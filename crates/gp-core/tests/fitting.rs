@@ -409,3 +409,69 @@ fn the_progress_hook_sees_every_evaluation_and_changes_nothing() {
         assert_eq!(mine.last().unwrap().best, outcome.value.unwrap());
     }
 }
+
+/// The stall rule ends a start whose best objective has stopped rising (relative to its size)
+/// and keeps that best point; invalid rules are refused.
+#[test]
+fn a_stalled_start_stops_and_keeps_its_best_point() {
+    use std::sync::{Arc, Mutex};
+    let mut r = rng(9);
+    let x = random_inputs(&mut r, 80, 2, 1.0);
+    let y: Vec<f64> = (0..80).map(|i| (x[(i, 0)] * 2.0).sin() * x[(i, 1)]).collect();
+    let full = GpFitConfig {
+        noise_variance: ParamSetting::Fixed(1e-6),
+        restarts: 0,
+        optimiser: OptimiserConfig {
+            max_iters: 1000,
+            ..OptimiserConfig::default()
+        },
+        ..Default::default()
+    };
+    let bests = Arc::new(Mutex::new(Vec::new()));
+    let seen = bests.clone();
+    let stall = gp_core::Stall {
+        evaluations: 5,
+        relative: 1e-4,
+    };
+    let stalling = GpFitConfig {
+        optimiser: OptimiserConfig {
+            stall: Some(stall),
+            progress: gp_core::FitProgress::new(move |s| seen.lock().unwrap().push(s.best)),
+            ..full.optimiser.clone()
+        },
+        ..full.clone()
+    };
+    let fit = |c: &GpFitConfig| {
+        fit_hyperparameters(x.as_ref(), &y, &c.check(2).unwrap(), &mut rng(1)).unwrap()
+    };
+    let (a, b) = (fit(&full), fit(&stalling));
+    let (sa, sb) = (&a.optimisation.starts[0], &b.optimisation.starts[0]);
+    assert!(sb.termination.starts_with("stalled"), "{}", sb.termination);
+    assert!(sb.evaluations < sa.evaluations, "{} against {}", sb.evaluations, sa.evaluations);
+    let bests = bests.lock().unwrap();
+    let n = bests.len();
+    assert_eq!(n, sb.evaluations);
+    let last = bests[n - 1];
+    assert!(last - bests[n - 1 - stall.evaluations] < stall.relative * last.abs().max(1.0));
+    // No earlier window had stalled.
+    for k in stall.evaluations..n - 1 {
+        assert!(bests[k] - bests[k - stall.evaluations] >= stall.relative * bests[k].abs().max(1.0));
+    }
+    // The model is the best point reached, and it is close to the full fit's.
+    assert_eq!(b.gp.log_marginal_likelihood(), sb.value.unwrap());
+    assert!(sb.value.unwrap() <= sa.value.unwrap() + 1e-9 * sa.value.unwrap().abs());
+    for bad in [
+        gp_core::Stall {
+            evaluations: 0,
+            relative: 1e-4,
+        },
+        gp_core::Stall {
+            evaluations: 3,
+            relative: 0.0,
+        },
+    ] {
+        let mut c = full.clone();
+        c.optimiser.stall = Some(bad);
+        assert!(c.check(2).is_err());
+    }
+}

@@ -11,7 +11,7 @@ use fleet_coreg::{
 };
 use gp_core::{
     ExactGp, GpFitConfig, JitterPolicy, OptimiserConfig, ParamSetting, Prediction, SparseFitConfig,
-    SparseMethod, SparsePosterior, SquaredExponential,
+    SparseMethod, SparsePosterior, SquaredExponential, Stall,
 };
 use gprl::{IndependentDims, ScalarModel};
 use rand::Rng;
@@ -68,8 +68,8 @@ pub struct ModelConfig {
     /// which a fit is sparse anyway, with [`Approximation::LONG_LOGS`] ([`Self::SPARSE_ABOVE`]
     /// when absent; `null`: exact at every size). The factorised rows are the target's for
     /// single, each member's for the fleet's block solver, all members' for joint, icm and the
-    /// dense solver. Sparse fits need a positive or learned noise variance and unstandardised
-    /// outputs; settings without them stay exact.
+    /// dense solver. Settings that hold the noise at zero or standardise the outputs stay
+    /// exact.
     #[serde(
         default = "default_sparse_above",
         skip_serializing_if = "is_default_sparse_above"
@@ -104,11 +104,21 @@ pub struct Approximation {
 
 impl Approximation {
     /// What a fit above [`ModelConfig::sparse_above`] uses: 500 inducing inputs, VFE, the
-    /// inducing inputs held where k-means++ put them (docs/results.md, "Sparse GPs").
+    /// inducing inputs held where k-means++ put them, with its noise variance learned and the
+    /// stall rule [`Self::LONG_LOG_STALL`] (docs/results.md, "Sparse GPs: when a fit becomes
+    /// sparse").
     pub const LONG_LOGS: Approximation = Approximation {
         inducing: 500,
         method: SparseMethod::Vfe,
         optimise_inducing: false,
+    };
+
+    /// The stall rule of a fit made sparse for its length: the bound rose by less than 10⁻⁷ of
+    /// itself over 20 evaluations (scipy's L-BFGS-B, GPy's optimiser, stops at a relative
+    /// 2.2·10⁻⁹ per iteration).
+    pub const LONG_LOG_STALL: Stall = Stall {
+        evaluations: 20,
+        relative: 1e-7,
     };
 }
 
@@ -120,7 +130,7 @@ impl ModelConfig {
     /// The default of [`Self::sparse_above`]: rows of one dense factorisation above which a
     /// fit is sparse unless the settings say otherwise (measured in docs/results.md,
     /// "Sparse GPs: when a fit becomes sparse").
-    pub const SPARSE_ABOVE: usize = 2000;
+    pub const SPARSE_ABOVE: usize = 1000;
 
     /// The approximation a fit of `kind` for `target` uses on members of `rows` rows each:
     /// `approximation` when given, else [`Approximation::LONG_LOGS`] when the exact fit would
@@ -146,6 +156,20 @@ impl ModelConfig {
             _ => rows.iter().sum(),
         };
         (sparse_allowed && dense_rows > limit).then_some(Approximation::LONG_LOGS)
+    }
+
+    /// The settings of a fit made sparse for its length ([`Self::approximation_for`] without
+    /// `approximation`): the noise variance learned (from 10⁻⁴ of the outputs' variance), since
+    /// VFE needs a noise that takes up what the inducing inputs do not carry (with mountain car's
+    /// 10⁻⁸ held, the fleet fit of Δvelocity lost its correlation with the near source), and a
+    /// start ends when its bound has stalled ([`Approximation::LONG_LOG_STALL`]) unless the
+    /// optimiser has a stall rule.
+    fn for_long_logs(mut self) -> Self {
+        self.learn_noise = true;
+        if self.optimiser.stall.is_none() {
+            self.optimiser.stall = Some(Approximation::LONG_LOG_STALL);
+        }
+        self
     }
 
     /// The noise setting of a fit: `noise` fixed, or learned from `noise` on.
@@ -697,8 +721,25 @@ pub(crate) fn fit_model<R: Rng>(
 ) -> Result<DimModel> {
     config.check_for(data.dims())?;
     let rows: Vec<usize> = (0..data.members()).map(|m| data.y(m).len()).collect();
-    if let Some(approximation) = &config.approximation_for(kind, &rows, target) {
+    if let Some(approximation) = &config.approximation {
         return fit_sparse(data, target, kind, config, approximation, noise, rng);
+    }
+    if let Some(approximation) = &config.approximation_for(kind, &rows, target) {
+        // Chosen for the data's length, not asked for: the fit is the long logs' (see
+        // `Approximation::LONG_LOGS`).
+        let long = config.config().clone().for_long_logs();
+        let outputs: Vec<f64> = match kind {
+            ModelKind::Single => data.y(target).to_vec(),
+            _ => (0..data.members()).flat_map(|m| data.y(m).to_vec()).collect(),
+        };
+        // 10⁻⁴ of the outputs' variance: from 10% (the exact fits' start for learned noise) the
+        // sparse fleet fit ended with the noise taking up the target's variation (docs/results.md,
+        // "Sources with long logs").
+        let start = 1e-3 * initial_noise_variance(&outputs);
+        if kind == ModelKind::Fleet {
+            return fit_long_fleet(data, target, config, &long, approximation, noise, start, rng);
+        }
+        return fit_sparse(data, target, kind, &long, approximation, start, rng);
     }
     Ok(match kind {
         ModelKind::Single | ModelKind::Joint => {
@@ -772,6 +813,76 @@ fn fit_sparse<R: Rng>(
     }))
 }
 
+/// Rows kept per member by the exact fit that starts a long log's sparse fleet fit.
+pub const LONG_LOG_WARM_ROWS: usize = 500;
+
+/// Every member's rows thinned to at most `rows`, evenly spaced through its log (row i·n/rows
+/// for i < rows): a deterministic subsample that spans a log recorded in time order.
+fn thinned(data: &FleetData, rows: usize) -> Result<FleetData> {
+    let members = (0..data.members())
+        .map(|a| {
+            let n = data.y(a).len();
+            let keep: Vec<usize> = if n <= rows {
+                (0..n).collect()
+            } else {
+                (0..rows).map(|i| i * n / rows).collect()
+            };
+            let x = data.x(a);
+            (
+                Mat::from_fn(keep.len(), x.ncols(), |i, d| x[(keep[i], d)]),
+                keep.iter().map(|&i| data.y(a)[i]).collect(),
+            )
+        })
+        .collect();
+    Ok(FleetData::new(members)?)
+}
+
+/// The fleet's fit made sparse for its length, started where the exact fleet fit of a thinned
+/// log ends ([`LONG_LOG_WARM_ROWS`] rows per member, the spec's settings and noise `noise`):
+/// the target's few rows hardly weigh in a bound over tens of thousands of source rows, and
+/// from the reference start the sparse fit stopped with the target barely correlated with its
+/// near source (0.3 against the exact fits' 0.99; docs/results.md, "Sources with long logs").
+/// The sparse fit then learns its noise from `start` or the warm fit's noise, the larger.
+/// (Measured on one mountain-car fleet of 5 / 10⁴ / 10⁴ transitions: the reference start gave
+/// correlations with the near source of 0.06 and 0.02 for Δposition and Δvelocity, the warm start
+/// with the noise from 10% of the outputs' variance −0.11 and 0.82, from 10⁻⁴ of it 0.999 and
+/// 0.98 and the highest bounds.)
+#[allow(clippy::too_many_arguments)]
+fn fit_long_fleet<R: Rng>(
+    data: Arc<FleetData>,
+    target: usize,
+    exact: &ValidModelConfig,
+    long: &ModelConfig,
+    approximation: &Approximation,
+    noise: f64,
+    start: f64,
+    rng: &mut R,
+) -> Result<DimModel> {
+    let warm_data = Arc::new(thinned(&data, LONG_LOG_WARM_ROWS)?);
+    let coreg = exact.coreg_fit(noise).check(data.dims())?;
+    let warm = FleetGp::fit(warm_data, target, &coreg, rng)?;
+    let rows: usize = (0..data.members()).map(|m| data.y(m).len()).sum();
+    let sparse = SparseCoregFitConfig {
+        coreg: long.coreg_fit(start.max(warm.noise_variance())),
+        inducing: approximation.inducing.min(rows),
+        method: approximation.method,
+        optimise_inducing: approximation.optimise_inducing,
+    }
+    .check(data.dims())?;
+    // The exact fit may end on Σρ² = 1 (docs/derivations.md §3.3), where G is singular and the
+    // sparse bound, which factorises G, cannot start: each κ_a is lifted to 10⁻⁶ G_aa at least.
+    let kernel = warm.kernel();
+    let g = kernel.g();
+    let mut params = kernel.g_params();
+    let first_kappa = params.len() - data.members();
+    for (a, kappa) in params[first_kappa..].iter_mut().enumerate() {
+        *kappa = kappa.max(1e-6 * g[(a, a)]);
+    }
+    let start_kernel = kernel.with_params(&params, kernel.lengthscales().to_vec())?;
+    let fitted = SparseFleetGp::fit_from(data, target, start_kernel, &sparse, rng)?;
+    Ok(DimModel::Sparse(SparseModel::of_coreg(&fitted)))
+}
+
 /// The per-dimension models as one gprl transition model.
 pub fn transition_model(models: &[Arc<DimModel>], layout: &StateLayout) -> Result<IndependentDims> {
     let boxed: Vec<Box<dyn ScalarModel>> = models
@@ -817,6 +928,29 @@ mod tests {
             ..ModelConfig::default()
         };
         assert!(zero_rank.check_inputs(2).is_err());
+    }
+
+    /// A thinned log keeps at most the given rows per member, evenly spaced from the first,
+    /// and members already short enough whole.
+    #[test]
+    fn thinning_keeps_evenly_spaced_rows() {
+        let member = |n: usize| {
+            (
+                Mat::from_fn(n, 2, |i, d| (10 * i + d) as f64),
+                (0..n).map(|i| i as f64).collect::<Vec<f64>>(),
+            )
+        };
+        let data = FleetData::new(vec![member(3), member(10), member(7)]).unwrap();
+        let thin = thinned(&data, 4).unwrap();
+        assert_eq!(thin.y(0), &[0.0, 1.0, 2.0]);
+        assert_eq!(thin.y(1), &[0.0, 2.0, 5.0, 7.0]);
+        assert_eq!(thin.y(2), &[0.0, 1.0, 3.0, 5.0]);
+        for a in 0..3 {
+            for (i, &y) in thin.y(a).iter().enumerate() {
+                assert_eq!(thin.x(a)[(i, 0)], 10.0 * y);
+                assert_eq!(thin.x(a)[(i, 1)], 10.0 * y + 1.0);
+            }
+        }
     }
 
     /// Scaling by 2 is exact in floating point, so a model rescaled by 2 onto outputs × 2 (and

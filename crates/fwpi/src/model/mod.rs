@@ -22,8 +22,8 @@ mod target;
 
 pub(crate) use fit::fit_model;
 pub use fit::{
-    Approximation, DimModel, ModelConfig, ModelKernel, SharedModel, SparseModel, ValidModelConfig,
-    fit_dimension, initial_noise_variance, transition_model,
+    Approximation, DimModel, LONG_LOG_WARM_ROWS, ModelConfig, ModelKernel, SharedModel,
+    SparseModel, ValidModelConfig, fit_dimension, initial_noise_variance, transition_model,
 };
 pub use layout::StateLayout;
 pub use oracle::TrueDynamics;

@@ -494,6 +494,27 @@ fn bound_gradient(
             d_noise[a] += 0.5 * g_diag[a] * trace[a] / (mem.noise * mem.noise);
         }
         let n = mem.x.nrows();
+        if p.method == SparseMethod::Vfe {
+            vfe_data_pass(
+                &mut VfePass {
+                    kernel,
+                    z: p.z,
+                    l,
+                    z_cols: &z_cols,
+                    g_l: &mut g_l,
+                    g_z: &mut g_z,
+                    k_buf: &mut chunk.k,
+                    y_buf: &mut y_buf,
+                },
+                mem,
+                mu_a,
+                pinv_aa,
+                &a_blocks[a],
+                g_diag[a],
+                &mut d_noise[a],
+            );
+            continue;
+        }
         let mut fitc_part = Mat::<f64>::zeros(m, m);
         let mut r0 = 0;
         while r0 < n {
@@ -615,6 +636,98 @@ fn bound_gradient(
         noise: d_noise,
         inducing: g_z,
     })
+}
+
+/// The buffers and accumulators of the gradient's pass over one member's data.
+struct VfePass<'a> {
+    kernel: &'a SquaredExponential,
+    z: MatRef<'a, f64>,
+    l: &'a Mat<f64>,
+    z_cols: &'a [Vec<f64>],
+    g_l: &'a mut [f64],
+    g_z: &'a mut Mat<f64>,
+    k_buf: &'a mut Mat<f64>,
+    y_buf: &'a mut Mat<f64>,
+}
+
+/// VFE's pass over member `mem`'s rows for the gradient. Its λ = σ_a² and the coefficient of
+/// V in ∂F/∂V are the same for every row, so ∂F/∂K = L⁻ᵀ ∂F/∂V = w αᵀ + Q K with
+/// w = L⁻ᵀ μ_a and Q = L⁻ᵀ ((G_aa/σ²) I − P/σ²) L⁻¹ (P the posterior covariance block of the
+/// member's whitened inducing variables): one product with K per chunk, where forming V = L⁻¹K,
+/// P V and L⁻ᵀ(·) took three. The rows' Σ vᵢᵀ P vᵢ is σ² tr(P A_a), with no pass at all.
+#[allow(clippy::too_many_arguments)]
+fn vfe_data_pass(
+    pass: &mut VfePass<'_>,
+    mem: &SparseMember<'_>,
+    mu_a: &[f64],
+    pinv_aa: &Mat<f64>,
+    a_block: &Mat<f64>,
+    g_aa: f64,
+    d_noise: &mut f64,
+) {
+    let m = pass.z.nrows();
+    let lam = mem.noise;
+    let mut w = Mat::from_fn(m, 1, |k, _| mu_a[k]);
+    solve_upper_triangular_in_place(pass.l.as_ref().transpose(), w.as_mut(), Par::Seq);
+    let w: Vec<f64> = (0..m).map(|k| w[(k, 0)]).collect();
+    let inner = Mat::from_fn(m, m, |i, j| {
+        let diag = if i == j { g_aa / lam } else { 0.0 };
+        diag - pinv_aa[(i, j)] / lam
+    });
+    let q = sandwich(pass.l, &inner);
+    let mut tr_pa = 0.0;
+    for j in 0..m {
+        for i in 0..m {
+            tr_pa += pinv_aa[(i, j)] * a_block[(i, j)];
+        }
+    }
+    let n = mem.x.nrows();
+    *d_noise += 0.5 * (tr_pa - n as f64) / lam;
+    let dims = pass.z_cols.len();
+    let mut alpha = Vec::with_capacity(CHUNK);
+    let mut r0 = 0;
+    while r0 < n {
+        let c = CHUNK.min(n - r0);
+        let xc = mem.x.subrows(r0, c);
+        pass.kernel.cross_into(pass.z, xc, pass.k_buf);
+        alpha.clear();
+        alpha.extend((0..c).map(|i| {
+            let pred: f64 = pass.k_buf.col_as_slice(i).iter().zip(&w).map(|(k, w)| k * w).sum();
+            (mem.y[r0 + i] - pred) / lam
+        }));
+        *d_noise += 0.5 * alpha.iter().map(|a| a * a).sum::<f64>();
+        if pass.y_buf.nrows() != m || pass.y_buf.ncols() != c {
+            *pass.y_buf = Mat::zeros(m, c);
+        }
+        matmul(
+            pass.y_buf.as_mut(),
+            Accum::Replace,
+            q.as_ref(),
+            pass.k_buf.as_ref(),
+            1.0,
+            Par::Seq,
+        );
+        for (i, &al) in alpha.iter().enumerate() {
+            let (dk, kk) = (pass.y_buf.col_as_slice_mut(i), pass.k_buf.col_as_slice(i));
+            for (d, wk) in dk.iter_mut().zip(&w) {
+                *d += wk * al;
+            }
+            for d in 0..dims {
+                let xd = xc[(i, d)];
+                let zd = &pass.z_cols[d];
+                let gz = pass.g_z.col_as_slice_mut(d);
+                let mut s2 = 0.0;
+                for k in 0..m {
+                    let gk = dk[k] * kk[k];
+                    let r = xd - zd[k];
+                    s2 += gk * r * r;
+                    gz[k] += gk * r;
+                }
+                pass.g_l[d] += s2;
+            }
+        }
+        r0 += c;
+    }
 }
 
 impl CoregSparseBound {
