@@ -75,7 +75,19 @@ fn a_run_past_the_row_limit_goes_through_every_stage() {
     // The same run with exact fits ends elsewhere: the limit changed the fleet fit.
     let mut exact = case.clone();
     exact.benchmark.learn.model.sparse_above = None;
-    let a = run("long-logs-smoke", &case, TargetType::Learned(ModelKind::Fleet), 3).unwrap();
-    let b = run("long-logs-smoke", &exact, TargetType::Learned(ModelKind::Fleet), 3).unwrap();
+    let a = run(
+        "long-logs-smoke",
+        &case,
+        TargetType::Learned(ModelKind::Fleet),
+        3,
+    )
+    .unwrap();
+    let b = run(
+        "long-logs-smoke",
+        &exact,
+        TargetType::Learned(ModelKind::Fleet),
+        3,
+    )
+    .unwrap();
     assert_ne!(a.record.correlation, b.record.correlation);
 }

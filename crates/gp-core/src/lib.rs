@@ -111,7 +111,7 @@ pub use fit::{FittedGp, GpFitConfig, ParamSetting, ValidGpFit, fit_hyperparamete
 pub use from_nalgebra::{mat_from_nalgebra, mat_ref_from_nalgebra, vec_from_nalgebra};
 pub use kernel::{SquaredExponential, matrix_from_rows};
 pub use optimise::{
-    Objective, OptimisationResult, OptimiserConfig, StartOutcome, Stall, log_uniform, maximise,
+    Objective, OptimisationResult, OptimiserConfig, Stall, StartOutcome, log_uniform, maximise,
     standard_normal,
 };
 pub use progress::{FitProgress, FitStep};

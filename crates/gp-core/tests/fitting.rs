@@ -417,7 +417,9 @@ fn a_stalled_start_stops_and_keeps_its_best_point() {
     use std::sync::{Arc, Mutex};
     let mut r = rng(9);
     let x = random_inputs(&mut r, 80, 2, 1.0);
-    let y: Vec<f64> = (0..80).map(|i| (x[(i, 0)] * 2.0).sin() * x[(i, 1)]).collect();
+    let y: Vec<f64> = (0..80)
+        .map(|i| (x[(i, 0)] * 2.0).sin() * x[(i, 1)])
+        .collect();
     let full = GpFitConfig {
         noise_variance: ParamSetting::Fixed(1e-6),
         restarts: 0,
@@ -447,7 +449,12 @@ fn a_stalled_start_stops_and_keeps_its_best_point() {
     let (a, b) = (fit(&full), fit(&stalling));
     let (sa, sb) = (&a.optimisation.starts[0], &b.optimisation.starts[0]);
     assert!(sb.termination.starts_with("stalled"), "{}", sb.termination);
-    assert!(sb.evaluations < sa.evaluations, "{} against {}", sb.evaluations, sa.evaluations);
+    assert!(
+        sb.evaluations < sa.evaluations,
+        "{} against {}",
+        sb.evaluations,
+        sa.evaluations
+    );
     let bests = bests.lock().unwrap();
     let n = bests.len();
     assert_eq!(n, sb.evaluations);
@@ -455,7 +462,9 @@ fn a_stalled_start_stops_and_keeps_its_best_point() {
     assert!(last - bests[n - 1 - stall.evaluations] < stall.relative * last.abs().max(1.0));
     // No earlier window had stalled.
     for k in stall.evaluations..n - 1 {
-        assert!(bests[k] - bests[k - stall.evaluations] >= stall.relative * bests[k].abs().max(1.0));
+        assert!(
+            bests[k] - bests[k - stall.evaluations] >= stall.relative * bests[k].abs().max(1.0)
+        );
     }
     // The model is the best point reached, and it is close to the full fit's.
     assert_eq!(b.gp.log_marginal_likelihood(), sb.value.unwrap());

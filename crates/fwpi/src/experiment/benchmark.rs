@@ -303,11 +303,7 @@ impl Benchmark {
     /// The same benchmark with `target` samples for the target (member 0), the sources' counts
     /// unchanged.
     pub fn with_target_samples(mut self, target: usize) -> Self {
-        let mut samples = self
-            .samples
-            .clone()
-            .or_else(|| self.fleet.build().ok().map(|f| f.samples))
-            .unwrap_or_default();
+        let mut samples = self.sample_counts();
         if let Some(first) = samples.first_mut() {
             *first = target;
         }
@@ -318,16 +314,20 @@ impl Benchmark {
     /// The same benchmark with `source` samples for every source (members 1…), the target's
     /// count unchanged.
     pub fn with_source_samples(mut self, source: usize) -> Self {
-        let mut samples = self
-            .samples
-            .clone()
-            .or_else(|| self.fleet.build().ok().map(|f| f.samples))
-            .unwrap_or_default();
+        let mut samples = self.sample_counts();
         for s in samples.iter_mut().skip(1) {
             *s = source;
         }
         self.samples = Some(samples);
         self
+    }
+
+    /// The sample counts per member: the benchmark's, or its fleet's defaults.
+    fn sample_counts(&self) -> Vec<usize> {
+        self.samples
+            .clone()
+            .or_else(|| self.fleet.build().ok().map(|f| f.samples))
+            .unwrap_or_default()
     }
 
     /// The fleet with this benchmark's sample counts.

@@ -730,14 +730,25 @@ pub(crate) fn fit_model<R: Rng>(
         let long = config.config().clone().for_long_logs();
         let outputs: Vec<f64> = match kind {
             ModelKind::Single => data.y(target).to_vec(),
-            _ => (0..data.members()).flat_map(|m| data.y(m).to_vec()).collect(),
+            _ => (0..data.members())
+                .flat_map(|m| data.y(m).to_vec())
+                .collect(),
         };
         // 10⁻⁴ of the outputs' variance: from 10% (the exact fits' start for learned noise) the
         // sparse fleet fit ended with the noise taking up the target's variation (docs/results.md,
         // "Sources with long logs").
         let start = 1e-3 * initial_noise_variance(&outputs);
         if kind == ModelKind::Fleet {
-            return fit_long_fleet(data, target, config, &long, approximation, noise, start, rng);
+            return fit_long_fleet(
+                data,
+                target,
+                config,
+                &long,
+                approximation,
+                noise,
+                start,
+                rng,
+            );
         }
         return fit_sparse(data, target, kind, &long, approximation, start, rng);
     }

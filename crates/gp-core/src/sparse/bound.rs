@@ -582,19 +582,7 @@ fn bound_gradient(
             solve_upper_triangular_in_place(l.as_ref().transpose(), y_buf.as_mut(), Par::Seq);
             for i in 0..c {
                 let (dk, kk) = (y_buf.col_as_slice(i), chunk.k.col_as_slice(i));
-                for d in 0..dims {
-                    let xd = xc[(i, d)];
-                    let zd = &z_cols[d];
-                    let gz = g_z.col_as_slice_mut(d);
-                    let mut s2 = 0.0;
-                    for k in 0..m {
-                        let gk = dk[k] * kk[k];
-                        let r = xd - zd[k];
-                        s2 += gk * r * r;
-                        gz[k] += gk * r;
-                    }
-                    g_l[d] += s2;
-                }
+                contract_cross_derivative(dk, kk, xc.row(i), &z_cols, &mut g_l, &mut g_z);
             }
             r0 += c;
         }
@@ -636,6 +624,32 @@ fn bound_gradient(
         noise: d_noise,
         inducing: g_z,
     })
+}
+
+/// ∂F/∂K_{Z,x} (`dk`) contracted with the kernel's derivatives at one input `x` (`kk` the
+/// kernel's column k(Z, x)): the length scales' sums Σ_k ∂F/∂K_k K_k (x_d − z_kd)² into `g_l`
+/// (divided by l_d³ at the end) and the inducing inputs' Σ ∂F/∂K_k K_k (x_d − z_kd) into `g_z`
+/// (divided by l_d²).
+fn contract_cross_derivative(
+    dk: &[f64],
+    kk: &[f64],
+    x: faer::RowRef<'_, f64>,
+    z_cols: &[Vec<f64>],
+    g_l: &mut [f64],
+    g_z: &mut Mat<f64>,
+) {
+    for (d, zd) in z_cols.iter().enumerate() {
+        let xd = x[d];
+        let gz = g_z.col_as_slice_mut(d);
+        let mut s2 = 0.0;
+        for k in 0..zd.len() {
+            let gk = dk[k] * kk[k];
+            let r = xd - zd[k];
+            s2 += gk * r * r;
+            gz[k] += gk * r;
+        }
+        g_l[d] += s2;
+    }
 }
 
 /// The buffers and accumulators of the gradient's pass over one member's data.
@@ -683,7 +697,6 @@ fn vfe_data_pass(
     }
     let n = mem.x.nrows();
     *d_noise += 0.5 * (tr_pa - n as f64) / lam;
-    let dims = pass.z_cols.len();
     let mut alpha = Vec::with_capacity(CHUNK);
     let mut r0 = 0;
     while r0 < n {
@@ -692,7 +705,13 @@ fn vfe_data_pass(
         pass.kernel.cross_into(pass.z, xc, pass.k_buf);
         alpha.clear();
         alpha.extend((0..c).map(|i| {
-            let pred: f64 = pass.k_buf.col_as_slice(i).iter().zip(&w).map(|(k, w)| k * w).sum();
+            let pred: f64 = pass
+                .k_buf
+                .col_as_slice(i)
+                .iter()
+                .zip(&w)
+                .map(|(k, w)| k * w)
+                .sum();
             (mem.y[r0 + i] - pred) / lam
         }));
         *d_noise += 0.5 * alpha.iter().map(|a| a * a).sum::<f64>();
@@ -712,19 +731,7 @@ fn vfe_data_pass(
             for (d, wk) in dk.iter_mut().zip(&w) {
                 *d += wk * al;
             }
-            for d in 0..dims {
-                let xd = xc[(i, d)];
-                let zd = &pass.z_cols[d];
-                let gz = pass.g_z.col_as_slice_mut(d);
-                let mut s2 = 0.0;
-                for k in 0..m {
-                    let gk = dk[k] * kk[k];
-                    let r = xd - zd[k];
-                    s2 += gk * r * r;
-                    gz[k] += gk * r;
-                }
-                pass.g_l[d] += s2;
-            }
+            contract_cross_derivative(dk, kk, xc.row(i), pass.z_cols, pass.g_l, pass.g_z);
         }
         r0 += c;
     }
