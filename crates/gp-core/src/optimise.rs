@@ -88,7 +88,8 @@ impl OptimiserConfig {
             .is_none_or(|s| s.evaluations >= 1 && s.relative.is_finite() && s.relative > 0.0);
         if self.memory == 0 || !tolerances_ok || !stall_ok {
             return Err(GpError::InvalidConfig(format!(
-                "optimiser needs memory ≥ 1 and non-negative tolerances: {self:?}"
+                "optimiser needs memory ≥ 1, non-negative tolerances and a stall rule (if any) \
+                 of ≥ 1 evaluations and a finite relative rise > 0: {self:?}"
             )));
         }
         Ok(())
