@@ -7,7 +7,8 @@ use envs::Transition;
 use faer::{Mat, MatRef};
 use fleet_coreg::{
     CoregFitConfig, CoregKernel, FleetData, FleetGp, FleetKernel, IcmGp, IcmKernel, SolverKind,
-    SparseCoregFitConfig, SparseCoregGp, SparseFleetGp, SparseIcmGp, correlation,
+    SparseCoregFitConfig, SparseCoregGp, SparseFleetGp, SparseIcmGp, ValidSparseCoregFit,
+    correlation,
 };
 use gp_core::{
     ExactGp, GpFitConfig, JitterPolicy, OptimiserConfig, ParamSetting, Prediction, SparseFitConfig,
@@ -806,14 +807,7 @@ fn fit_sparse<R: Rng>(
             }
         }
         ModelKind::Fleet | ModelKind::Icm => {
-            let rows: usize = (0..data.members()).map(|m| data.y(m).len()).sum();
-            let sparse = SparseCoregFitConfig {
-                coreg: config.coreg_fit(noise),
-                inducing: inducing.min(rows),
-                method,
-                optimise_inducing,
-            }
-            .check(data.dims())?;
+            let sparse = sparse_coreg_fit(config, noise, approximation, &data)?;
             if kind == ModelKind::Fleet {
                 SparseModel::of_coreg(&SparseFleetGp::fit(data, target, &sparse, rng)?)
             } else {
@@ -822,6 +816,24 @@ fn fit_sparse<R: Rng>(
             }
         }
     }))
+}
+
+/// The checked sparse fleet or icm fit of `config` at noise `noise` (held or the start) under
+/// `approximation`, its inducing inputs at most the data's rows.
+fn sparse_coreg_fit(
+    config: &ModelConfig,
+    noise: f64,
+    approximation: &Approximation,
+    data: &FleetData,
+) -> Result<ValidSparseCoregFit> {
+    let rows: usize = (0..data.members()).map(|m| data.y(m).len()).sum();
+    Ok(SparseCoregFitConfig {
+        coreg: config.coreg_fit(noise),
+        inducing: approximation.inducing.min(rows),
+        method: approximation.method,
+        optimise_inducing: approximation.optimise_inducing,
+    }
+    .check(data.dims())?)
 }
 
 /// Rows kept per member by the exact fit that starts a long log's sparse fleet fit.
@@ -872,14 +884,7 @@ fn fit_long_fleet<R: Rng>(
     let warm_data = Arc::new(thinned(&data, LONG_LOG_WARM_ROWS)?);
     let coreg = exact.coreg_fit(noise).check(data.dims())?;
     let warm = FleetGp::fit(warm_data, target, &coreg, rng)?;
-    let rows: usize = (0..data.members()).map(|m| data.y(m).len()).sum();
-    let sparse = SparseCoregFitConfig {
-        coreg: long.coreg_fit(start.max(warm.noise_variance())),
-        inducing: approximation.inducing.min(rows),
-        method: approximation.method,
-        optimise_inducing: approximation.optimise_inducing,
-    }
-    .check(data.dims())?;
+    let sparse = sparse_coreg_fit(long, start.max(warm.noise_variance()), approximation, &data)?;
     // The exact fit may end on Σρ² = 1 (docs/derivations.md §3.3), where G is singular and the
     // sparse bound, which factorises G, cannot start: each κ_a is lifted to 10⁻⁶ G_aa at least.
     let kernel = warm.kernel();
