@@ -8,7 +8,8 @@
 //!
 //! For each N from 10³ up to `--max`: seconds of one bound + gradient at the initial
 //! parameters (best of two), seconds and evaluations of a fit (one start, at most
-//! `--fit-iters` L-BFGS iterations; noise variances free), the peak resident memory of that
+//! `--fit-iters` L-BFGS iterations; noise variances free; `--fit-iters 0` times the bound
+//! alone), the peak resident memory of that
 //! row (VmHWM of /proc/self/status, reset before each row through /proc/self/clear_refs),
 //! the held-out RMSE of the target's predictive mean on 2,000 fresh target transitions, and,
 //! where N ≤ `--exact-max`, the exact GP fitted the same way: its RMSE, its log likelihood at
@@ -109,6 +110,20 @@ impl Row {
     }
 }
 
+/// A row of the bound's timing alone (`--fit-iters 0`).
+fn eval_only(kind: &'static str, n: usize, m: usize, eval_seconds: f64) -> Row {
+    Row {
+        kind,
+        n,
+        m,
+        eval_seconds,
+        peak_mb: peak_mb(),
+        bound_fitted: f64::NAN,
+        rmse_sparse: f64::NAN,
+        ..Row::default()
+    }
+}
+
 fn optimiser(iters: u64) -> OptimiserConfig {
     OptimiserConfig {
         max_iters: iters,
@@ -145,6 +160,9 @@ fn single_row(n: usize, opts: &LargeDataOptions, test: &(Mat<f64>, Vec<f64>)) ->
         )?;
         Ok(())
     })?;
+    if opts.fit_iters == 0 {
+        return Ok(eval_only("single", n, z.nrows(), eval_seconds));
+    }
     let gp_config = GpFitConfig {
         noise_variance: ParamSetting::Free { initial: NOISE0 },
         restarts: 0,
@@ -244,6 +262,9 @@ fn fleet_row(n: usize, opts: &LargeDataOptions, test: &(Mat<f64>, Vec<f64>)) -> 
         )?;
         Ok(())
     })?;
+    if opts.fit_iters == 0 {
+        return Ok(eval_only("fleet", n, z.nrows(), eval_seconds));
+    }
     let coreg = CoregFitConfig {
         noise_variance: ParamSetting::Free { initial: NOISE0 },
         restarts: 0,

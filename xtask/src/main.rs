@@ -229,7 +229,7 @@ enum BenchCommand {
         /// Inducing inputs.
         #[arg(long, default_value_t = 500)]
         inducing: usize,
-        /// L-BFGS iterations per fit (one start).
+        /// L-BFGS iterations per fit (one start); 0 times the bound alone, with no fits.
         #[arg(long, default_value_t = 100)]
         fit_iters: u64,
         /// Largest N at which the exact GP is fitted for comparison.

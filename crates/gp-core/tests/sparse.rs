@@ -353,3 +353,52 @@ fn fitting_raises_the_bound_and_optimising_inducing_inputs_raises_it_further() {
     assert!(moved.gp.bound() >= fixed.gp.bound() - 1e-6 * fixed.gp.bound().abs());
     assert_ne!(moved.gp.inducing(), fixed.gp.inducing());
 }
+
+/// Data of several chunks (the passes visit 1,024 rows at a time, in parallel): the gradient
+/// still matches finite differences, and the bound and gradient are bit for bit the same on
+/// one thread and on three.
+#[test]
+fn chunked_passes_are_exact_and_independent_of_the_thread_count() {
+    let (x, y) = problem(21, 2600, 2);
+    let z = select_inducing(x.as_ref(), 10, &mut rng(22)).unwrap();
+    let jitter = JitterPolicy::default();
+    for method in METHODS {
+        let eval = |p: &[f64]| {
+            let kernel = SquaredExponential::new(p[0], vec![p[1], p[2]]).unwrap();
+            let zp = Mat::from_fn(z.nrows(), 2, |k, d| p[4 + 2 * k + d]);
+            sparse_bound_and_gradient(x.as_ref(), &y, &kernel, p[3], zp.as_ref(), method, &jitter)
+                .unwrap()
+        };
+        let mut p0 = vec![1.2, 0.7, 1.1, 0.05];
+        for k in 0..z.nrows() {
+            p0.extend([z[(k, 0)], z[(k, 1)]]);
+        }
+        let on = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| eval(&p0))
+        };
+        let ((v1, g1), (v3, g3)) = (on(1), on(3));
+        assert_eq!(v1.to_bits(), v3.to_bits(), "{method:?}");
+        let (g1, g3) = (flat(&g1), flat(&g3));
+        assert!(
+            g1.iter().zip(&g3).all(|(a, b)| a.to_bits() == b.to_bits()),
+            "{method:?}: the gradient depends on the thread count"
+        );
+        // Every hyperparameter and two inducing coordinates.
+        for i in [0, 1, 2, 3, 4, 9] {
+            let h = 1e-5 * p0[i].abs().max(0.1);
+            let (mut up, mut dn) = (p0.clone(), p0.clone());
+            up[i] += h;
+            dn[i] -= h;
+            let fd = (eval(&up).0 - eval(&dn).0) / (2.0 * h);
+            assert!(
+                (fd - g1[i]).abs() <= 1e-5 * (1.0 + fd.abs()),
+                "{method:?} parameter {i}: analytic {} vs finite difference {fd}",
+                g1[i]
+            );
+        }
+    }
+}

@@ -23,10 +23,12 @@
 //! (bound, then gradient); memory is O(M²m² + m·chunk).
 
 use faer::linalg::matmul::matmul;
+use faer::linalg::matmul::triangular::{self, BlockStructure};
 use faer::linalg::triangular_solve::{
     solve_lower_triangular_in_place, solve_upper_triangular_in_place,
 };
 use faer::{Accum, Mat, MatRef, Par};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::cholesky::{CholeskyFactor, JitterPolicy};
@@ -175,6 +177,8 @@ struct Chunk {
     k: Mat<f64>,
     v: Mat<f64>,
     q: Vec<f64>,
+    /// The gradient pass's product with K or V.
+    y: Mat<f64>,
 }
 
 impl Chunk {
@@ -183,6 +187,7 @@ impl Chunk {
             k: Mat::new(),
             v: Mat::new(),
             q: Vec::new(),
+            y: Mat::new(),
         }
     }
 
@@ -194,7 +199,11 @@ impl Chunk {
         l: &Mat<f64>,
     ) {
         kernel.cross_into(z, x, &mut self.k);
-        self.v = self.k.clone();
+        if self.v.nrows() == self.k.nrows() && self.v.ncols() == self.k.ncols() {
+            self.v.copy_from(&self.k);
+        } else {
+            self.v = self.k.clone();
+        }
         solve_lower_triangular_in_place(l.as_ref(), self.v.as_mut(), Par::Seq);
         self.q.clear();
         self.q.extend((0..x.nrows()).map(|i| {
@@ -232,6 +241,113 @@ fn symmetrise(x: &mut Mat<f64>) {
     }
 }
 
+/// Copies the lower triangle of a square matrix into its upper one.
+fn fill_upper(x: &mut Mat<f64>) {
+    for j in 0..x.ncols() {
+        for i in 0..j {
+            x[(i, j)] = x[(j, i)];
+        }
+    }
+}
+
+/// Chunks computed at once by [`over_chunks`]: bounds the partial results held in memory.
+const WAVE: usize = 16;
+
+/// Runs `part` on every chunk of `n` rows (`part(buffers, first row, rows)`), in parallel, and
+/// hands the results to `fold` in chunk order: the sums are the same whatever the thread count.
+fn over_chunks<P: Send>(
+    n: usize,
+    part: impl Fn(&mut Chunk, usize, usize) -> Result<P> + Sync,
+    mut fold: impl FnMut(P),
+) -> Result<()> {
+    let starts: Vec<usize> = (0..n).step_by(CHUNK).collect();
+    for wave in starts.chunks(WAVE) {
+        let parts: Vec<Result<P>> = wave
+            .par_iter()
+            .map_init(Chunk::new, |chunk, &r0| part(chunk, r0, CHUNK.min(n - r0)))
+            .collect();
+        for part in parts {
+            fold(part?);
+        }
+    }
+    Ok(())
+}
+
+/// One chunk's share of pass 1: the lower triangle of its A_a, its β_a and scalars.
+struct DataPart {
+    a: Mat<f64>,
+    beta: Vec<f64>,
+    yy: f64,
+    log_lambda: f64,
+    trace: f64,
+}
+
+/// Rows `r0..r0 + c` of member `a`'s share of pass 1.
+#[allow(clippy::too_many_arguments)]
+fn data_part(
+    p: &SparseProblem<'_>,
+    kernel: &SquaredExponential,
+    l: &Mat<f64>,
+    a: usize,
+    g_aa: f64,
+    chunk: &mut Chunk,
+    r0: usize,
+    c: usize,
+) -> Result<DataPart> {
+    let mem = &p.members[a];
+    let m = p.z.nrows();
+    chunk.load(kernel, p.z, mem.x.subrows(r0, c), l);
+    let mut part = DataPart {
+        a: Mat::zeros(m, m),
+        beta: vec![0.0; m],
+        yy: 0.0,
+        log_lambda: 0.0,
+        trace: 0.0,
+    };
+    // VFE's λ is the member's noise for every row: A = V Vᵀ/σ² straight from V. FITC's λ
+    // varies by row, so its columns are scaled by λ^(−1/2) first.
+    let mut scaled = (p.method == SparseMethod::Fitc).then(|| chunk.v.clone());
+    for i in 0..c {
+        let lam = lambda(p.method, mem.noise, g_aa, chunk.q[i]);
+        if !(lam.is_finite() && lam > 0.0) {
+            return Err(GpError::InvalidHyperparameter {
+                name: format!("FITC variance of sample {} of member {a}", r0 + i),
+                value: lam,
+                reason: "must be finite and positive".into(),
+            });
+        }
+        let yi = mem.y[r0 + i];
+        part.yy += yi * yi / lam;
+        part.log_lambda += lam.ln();
+        part.trace += 1.0 - chunk.q[i];
+        for (b, &vk) in part.beta.iter_mut().zip(chunk.v.col_as_slice(i)) {
+            *b += vk * yi / lam;
+        }
+        if let Some(sc) = scaled.as_mut() {
+            let s = 1.0 / lam.sqrt();
+            for v in sc.col_as_slice_mut(i) {
+                *v *= s;
+            }
+        }
+    }
+    let (v, alpha) = match &scaled {
+        Some(sc) => (sc.as_ref(), 1.0),
+        None => (chunk.v.as_ref(), 1.0 / mem.noise),
+    };
+    triangular::matmul(
+        part.a.as_mut(),
+        BlockStructure::TriangularLower,
+        Accum::Replace,
+        v,
+        BlockStructure::Rectangular,
+        v.transpose(),
+        BlockStructure::Rectangular,
+        alpha,
+        Par::Seq,
+    );
+    Ok(part)
+}
+
 /// Evaluates the sparse bound of `p`, with its gradient when `gradient`.
 pub fn coreg_sparse_bound(p: &SparseProblem<'_>, gradient: bool) -> Result<CoregSparseBound> {
     check(p)?;
@@ -248,55 +364,33 @@ pub fn coreg_sparse_bound(p: &SparseProblem<'_>, gradient: bool) -> Result<Coreg
         .to_owned();
     let g_diag: Vec<f64> = (0..mm).map(|a| p.g[(a, a)]).collect();
 
-    // Pass 1: A_a, β_a and the scalars.
+    // Pass 1: A_a, β_a and the scalars, chunk by chunk in parallel, summed in chunk order.
     let mut a_blocks: Vec<Mat<f64>> = Vec::with_capacity(mm);
     let mut beta = vec![0.0; mm * m];
     let (mut yy, mut log_lambda, mut n_total) = (0.0, 0.0, 0usize);
     let mut trace = vec![0.0; mm];
-    let mut chunk = Chunk::new();
     for (a, mem) in p.members.iter().enumerate() {
         let mut aa = Mat::<f64>::zeros(m, m);
-        let n = mem.x.nrows();
-        n_total += n;
-        let mut r0 = 0;
-        while r0 < n {
-            let c = CHUNK.min(n - r0);
-            let xc = mem.x.subrows(r0, c);
-            chunk.load(&kernel, p.z, xc, &l);
-            let mut scaled = chunk.v.clone();
-            for i in 0..c {
-                let lam = lambda(p.method, mem.noise, g_diag[a], chunk.q[i]);
-                if !(lam.is_finite() && lam > 0.0) {
-                    return Err(GpError::InvalidHyperparameter {
-                        name: format!("FITC variance of sample {} of member {a}", r0 + i),
-                        value: lam,
-                        reason: "must be finite and positive".into(),
-                    });
+        n_total += mem.x.nrows();
+        let beta_a = &mut beta[a * m..(a + 1) * m];
+        over_chunks(
+            mem.x.nrows(),
+            |chunk, r0, c| data_part(p, &kernel, &l, a, g_diag[a], chunk, r0, c),
+            |part| {
+                for j in 0..m {
+                    for i in j..m {
+                        aa[(i, j)] += part.a[(i, j)];
+                    }
                 }
-                let yi = mem.y[r0 + i];
-                yy += yi * yi / lam;
-                log_lambda += lam.ln();
-                trace[a] += 1.0 - chunk.q[i];
-                let s = 1.0 / lam.sqrt();
-                let col = chunk.v.col_as_slice(i);
-                for (k, &vk) in col.iter().enumerate() {
-                    beta[a * m + k] += vk * yi / lam;
+                for (b, v) in beta_a.iter_mut().zip(&part.beta) {
+                    *b += v;
                 }
-                for v in scaled.col_as_slice_mut(i) {
-                    *v *= s;
-                }
-            }
-            matmul(
-                aa.as_mut(),
-                Accum::Add,
-                scaled.as_ref(),
-                scaled.transpose(),
-                1.0,
-                Par::Seq,
-            );
-            r0 += c;
-        }
-        symmetrise(&mut aa);
+                yy += part.yy;
+                log_lambda += part.log_lambda;
+                trace[a] += part.trace;
+            },
+        )?;
+        fill_upper(&mut aa);
         a_blocks.push(aa);
     }
 
@@ -461,8 +555,6 @@ fn bound_gradient(
     let z_cols: Vec<Vec<f64>> = (0..dims)
         .map(|d| (0..m).map(|k| p.z[(k, d)]).collect())
         .collect();
-    let mut chunk = Chunk::new();
-    let mut y_buf = Mat::<f64>::new();
     for (a, mem) in p.members.iter().enumerate() {
         let mu_a = &mu[a * m..(a + 1) * m];
         let nu_a = &nu[a * m..(a + 1) * m];
@@ -493,104 +585,58 @@ fn bound_gradient(
             d_g[(a, a)] -= 0.5 * trace[a] / mem.noise;
             d_noise[a] += 0.5 * g_diag[a] * trace[a] / (mem.noise * mem.noise);
         }
-        let n = mem.x.nrows();
-        if p.method == SparseMethod::Vfe {
-            vfe_data_pass(
-                &mut VfePass {
+        let fold = |part: GradientPart| {
+            d_noise[a] += part.noise;
+            d_g[(a, a)] += part.g_aa;
+            for (g, v) in g_l.iter_mut().zip(&part.lengthscales) {
+                *g += v;
+            }
+            for d in 0..dims {
+                for (g, v) in g_z
+                    .col_as_slice_mut(d)
+                    .iter_mut()
+                    .zip(part.inducing.col_as_slice(d))
+                {
+                    *g += v;
+                }
+            }
+            if let Some(f) = &part.fitc {
+                for j in 0..m {
+                    for i in 0..m {
+                        x_mat[(i, j)] += f[(i, j)];
+                    }
+                }
+            }
+        };
+        let rows_noise = match p.method {
+            SparseMethod::Vfe => vfe_data_pass(
+                &VfePass {
                     kernel,
                     z: p.z,
                     l,
                     z_cols: &z_cols,
-                    g_l: &mut g_l,
-                    g_z: &mut g_z,
-                    k_buf: &mut chunk.k,
-                    y_buf: &mut y_buf,
                 },
                 mem,
                 mu_a,
                 pinv_aa,
                 &a_blocks[a],
                 g_diag[a],
-                &mut d_noise[a],
-            );
-            continue;
-        }
-        let mut fitc_part = Mat::<f64>::zeros(m, m);
-        let mut r0 = 0;
-        while r0 < n {
-            let c = CHUNK.min(n - r0);
-            let xc = mem.x.subrows(r0, c);
-            chunk.load(kernel, p.z, xc, l);
-            if y_buf.nrows() != m || y_buf.ncols() != c {
-                y_buf = Mat::zeros(m, c);
+                fold,
+            )?,
+            SparseMethod::Fitc => {
+                over_chunks(
+                    mem.x.nrows(),
+                    |chunk, r0, c| {
+                        Ok(fitc_gradient_part(
+                            p, kernel, l, &z_cols, a, g_diag[a], mu_a, pinv_aa, chunk, r0, c,
+                        ))
+                    },
+                    fold,
+                )?;
+                0.0
             }
-            matmul(
-                y_buf.as_mut(),
-                Accum::Replace,
-                pinv_aa.as_ref(),
-                chunk.v.as_ref(),
-                1.0,
-                Par::Seq,
-            );
-            // ∂F/∂V_a for these columns, built in y_buf.
-            let mut scaled_v = if p.method == SparseMethod::Fitc {
-                Some(chunk.v.clone())
-            } else {
-                None
-            };
-            for i in 0..c {
-                let q = chunk.q[i];
-                let lam = lambda(p.method, mem.noise, g_diag[a], q);
-                let vcol = chunk.v.col_as_slice(i);
-                let pred: f64 = vcol.iter().zip(mu_a).map(|(v, u)| v * u).sum();
-                let alpha = (mem.y[r0 + i] - pred) / lam;
-                let s: f64 = vcol
-                    .iter()
-                    .zip(y_buf.col_as_slice(i))
-                    .map(|(v, y)| v * y)
-                    .sum();
-                let w = 0.5 * (alpha * alpha - 1.0 / lam + s / (lam * lam));
-                d_noise[a] += w;
-                let extra = match p.method {
-                    SparseMethod::Vfe => g_diag[a] / mem.noise,
-                    SparseMethod::Fitc => {
-                        d_g[(a, a)] += w * (1.0 - q);
-                        -2.0 * g_diag[a] * w
-                    }
-                };
-                if let Some(sv) = scaled_v.as_mut() {
-                    for v in sv.col_as_slice_mut(i) {
-                        *v *= extra;
-                    }
-                }
-                let ycol = y_buf.col_as_slice_mut(i);
-                for k in 0..m {
-                    ycol[k] = mu_a[k] * alpha - ycol[k] / lam + extra * vcol[k];
-                }
-            }
-            if let Some(sv) = scaled_v {
-                matmul(
-                    fitc_part.as_mut(),
-                    Accum::Add,
-                    sv.as_ref(),
-                    chunk.v.transpose(),
-                    1.0,
-                    Par::Seq,
-                );
-            }
-            // ∂F/∂K_{Z,X_c} = L⁻ᵀ ∂F/∂V, contracted with the kernel's derivatives.
-            solve_upper_triangular_in_place(l.as_ref().transpose(), y_buf.as_mut(), Par::Seq);
-            for i in 0..c {
-                let (dk, kk) = (y_buf.col_as_slice(i), chunk.k.col_as_slice(i));
-                contract_cross_derivative(dk, kk, xc.row(i), &z_cols, &mut g_l, &mut g_z);
-            }
-            r0 += c;
-        }
-        for j in 0..m {
-            for i in 0..m {
-                x_mat[(i, j)] += fitc_part[(i, j)];
-            }
-        }
+        };
+        d_noise[a] += rows_noise;
     }
     symmetrise(&mut x_mat);
     // ∂F/∂K_ZZ = −½ L⁻ᵀ X L⁻¹ (jitter is a constant).
@@ -652,33 +698,140 @@ fn contract_cross_derivative(
     }
 }
 
-/// The buffers and accumulators of the gradient's pass over one member's data.
+/// One chunk's share of the gradient's pass over a member's data.
+struct GradientPart {
+    /// Its share of ∂F/∂σ_a².
+    noise: f64,
+    /// Its share of ∂F/∂G_aa (FITC's λ depends on G_aa).
+    g_aa: f64,
+    /// The length scales' sums (divided by l_d³ at the end).
+    lengthscales: Vec<f64>,
+    /// The inducing inputs' sums (m × D, divided by l_d² at the end).
+    inducing: Mat<f64>,
+    /// FITC's share of X = Σ_a ∂F/∂V_a V_aᵀ.
+    fitc: Option<Mat<f64>>,
+}
+
+impl GradientPart {
+    fn zeros(m: usize, dims: usize) -> Self {
+        Self {
+            noise: 0.0,
+            g_aa: 0.0,
+            lengthscales: vec![0.0; dims],
+            inducing: Mat::zeros(m, dims),
+            fitc: None,
+        }
+    }
+}
+
+/// FITC's gradient share of rows `r0..r0 + c` of member `a`: its λ varies by row, so ∂F/∂V is
+/// built column by column from V = L⁻¹K.
+#[allow(clippy::too_many_arguments)]
+fn fitc_gradient_part(
+    p: &SparseProblem<'_>,
+    kernel: &SquaredExponential,
+    l: &Mat<f64>,
+    z_cols: &[Vec<f64>],
+    a: usize,
+    g_aa: f64,
+    mu_a: &[f64],
+    pinv_aa: &Mat<f64>,
+    chunk: &mut Chunk,
+    r0: usize,
+    c: usize,
+) -> GradientPart {
+    let (mem, m) = (&p.members[a], p.z.nrows());
+    let xc = mem.x.subrows(r0, c);
+    chunk.load(kernel, p.z, xc, l);
+    let mut part = GradientPart::zeros(m, z_cols.len());
+    let y_buf = &mut chunk.y;
+    if y_buf.nrows() != m || y_buf.ncols() != c {
+        *y_buf = Mat::zeros(m, c);
+    }
+    matmul(
+        y_buf.as_mut(),
+        Accum::Replace,
+        pinv_aa.as_ref(),
+        chunk.v.as_ref(),
+        1.0,
+        Par::Seq,
+    );
+    // ∂F/∂V_a for these columns, built in y_buf.
+    let mut scaled_v = chunk.v.clone();
+    for i in 0..c {
+        let q = chunk.q[i];
+        let lam = lambda(p.method, mem.noise, g_aa, q);
+        let vcol = chunk.v.col_as_slice(i);
+        let pred: f64 = vcol.iter().zip(mu_a).map(|(v, u)| v * u).sum();
+        let alpha = (mem.y[r0 + i] - pred) / lam;
+        let s: f64 = vcol
+            .iter()
+            .zip(y_buf.col_as_slice(i))
+            .map(|(v, y)| v * y)
+            .sum();
+        let w = 0.5 * (alpha * alpha - 1.0 / lam + s / (lam * lam));
+        part.noise += w;
+        part.g_aa += w * (1.0 - q);
+        let extra = -2.0 * g_aa * w;
+        for v in scaled_v.col_as_slice_mut(i) {
+            *v *= extra;
+        }
+        let ycol = y_buf.col_as_slice_mut(i);
+        for k in 0..m {
+            ycol[k] = mu_a[k] * alpha - ycol[k] / lam + extra * vcol[k];
+        }
+    }
+    let mut fitc = Mat::<f64>::zeros(m, m);
+    matmul(
+        fitc.as_mut(),
+        Accum::Replace,
+        scaled_v.as_ref(),
+        chunk.v.transpose(),
+        1.0,
+        Par::Seq,
+    );
+    part.fitc = Some(fitc);
+    // ∂F/∂K_{Z,X_c} = L⁻ᵀ ∂F/∂V, contracted with the kernel's derivatives.
+    solve_upper_triangular_in_place(l.as_ref().transpose(), y_buf.as_mut(), Par::Seq);
+    for i in 0..c {
+        let (dk, kk) = (y_buf.col_as_slice(i), chunk.k.col_as_slice(i));
+        contract_cross_derivative(
+            dk,
+            kk,
+            xc.row(i),
+            z_cols,
+            &mut part.lengthscales,
+            &mut part.inducing,
+        );
+    }
+    part
+}
+
+/// What the gradient's pass over one member's data reads.
 struct VfePass<'a> {
     kernel: &'a SquaredExponential,
     z: MatRef<'a, f64>,
     l: &'a Mat<f64>,
     z_cols: &'a [Vec<f64>],
-    g_l: &'a mut [f64],
-    g_z: &'a mut Mat<f64>,
-    k_buf: &'a mut Mat<f64>,
-    y_buf: &'a mut Mat<f64>,
 }
 
-/// VFE's pass over member `mem`'s rows for the gradient. Its λ = σ_a² and the coefficient of
-/// V in ∂F/∂V are the same for every row, so ∂F/∂K = L⁻ᵀ ∂F/∂V = w αᵀ + Q K with
-/// w = L⁻ᵀ μ_a and Q = L⁻ᵀ ((G_aa/σ²) I − P/σ²) L⁻¹ (P the posterior covariance block of the
-/// member's whitened inducing variables): one product with K per chunk, where forming V = L⁻¹K,
-/// P V and L⁻ᵀ(·) took three. The rows' Σ vᵢᵀ P vᵢ is σ² tr(P A_a), with no pass at all.
+/// VFE's pass over member `mem`'s rows for the gradient, its chunks' shares handed to `fold`.
+/// Its λ = σ_a² and the coefficient of V in ∂F/∂V are the same for every row, so
+/// ∂F/∂K = L⁻ᵀ ∂F/∂V = w αᵀ + Q K with w = L⁻ᵀ μ_a and Q = L⁻ᵀ ((G_aa/σ²) I − P/σ²) L⁻¹ (P the
+/// posterior covariance block of the member's whitened inducing variables): one product with
+/// K per chunk, where forming V = L⁻¹K, P V and L⁻ᵀ(·) took three. The rows' Σ vᵢᵀ P vᵢ is
+/// σ² tr(P A_a), with no pass at all: returned, ½ (tr(P A_a) − n)/σ², the share of ∂F/∂σ_a²
+/// that needs no rows.
 #[allow(clippy::too_many_arguments)]
 fn vfe_data_pass(
-    pass: &mut VfePass<'_>,
+    pass: &VfePass<'_>,
     mem: &SparseMember<'_>,
     mu_a: &[f64],
     pinv_aa: &Mat<f64>,
     a_block: &Mat<f64>,
     g_aa: f64,
-    d_noise: &mut f64,
-) {
+    fold: impl FnMut(GradientPart),
+) -> Result<f64> {
     let m = pass.z.nrows();
     let lam = mem.noise;
     let mut w = Mat::from_fn(m, 1, |k, _| mu_a[k]);
@@ -696,45 +849,55 @@ fn vfe_data_pass(
         }
     }
     let n = mem.x.nrows();
-    *d_noise += 0.5 * (tr_pa - n as f64) / lam;
-    let mut alpha = Vec::with_capacity(CHUNK);
-    let mut r0 = 0;
-    while r0 < n {
-        let c = CHUNK.min(n - r0);
-        let xc = mem.x.subrows(r0, c);
-        pass.kernel.cross_into(pass.z, xc, pass.k_buf);
-        alpha.clear();
-        alpha.extend((0..c).map(|i| {
-            let pred: f64 = pass
-                .k_buf
-                .col_as_slice(i)
-                .iter()
-                .zip(&w)
-                .map(|(k, w)| k * w)
-                .sum();
-            (mem.y[r0 + i] - pred) / lam
-        }));
-        *d_noise += 0.5 * alpha.iter().map(|a| a * a).sum::<f64>();
-        if pass.y_buf.nrows() != m || pass.y_buf.ncols() != c {
-            *pass.y_buf = Mat::zeros(m, c);
-        }
-        matmul(
-            pass.y_buf.as_mut(),
-            Accum::Replace,
-            q.as_ref(),
-            pass.k_buf.as_ref(),
-            1.0,
-            Par::Seq,
-        );
-        for (i, &al) in alpha.iter().enumerate() {
-            let (dk, kk) = (pass.y_buf.col_as_slice_mut(i), pass.k_buf.col_as_slice(i));
-            for (d, wk) in dk.iter_mut().zip(&w) {
-                *d += wk * al;
+    over_chunks(
+        n,
+        |chunk, r0, c| {
+            let xc = mem.x.subrows(r0, c);
+            pass.kernel.cross_into(pass.z, xc, &mut chunk.k);
+            let mut part = GradientPart::zeros(m, pass.z_cols.len());
+            let alpha: Vec<f64> = (0..c)
+                .map(|i| {
+                    let pred: f64 = chunk
+                        .k
+                        .col_as_slice(i)
+                        .iter()
+                        .zip(&w)
+                        .map(|(k, w)| k * w)
+                        .sum();
+                    (mem.y[r0 + i] - pred) / lam
+                })
+                .collect();
+            part.noise = 0.5 * alpha.iter().map(|a| a * a).sum::<f64>();
+            if chunk.y.nrows() != m || chunk.y.ncols() != c {
+                chunk.y = Mat::zeros(m, c);
             }
-            contract_cross_derivative(dk, kk, xc.row(i), pass.z_cols, pass.g_l, pass.g_z);
-        }
-        r0 += c;
-    }
+            matmul(
+                chunk.y.as_mut(),
+                Accum::Replace,
+                q.as_ref(),
+                chunk.k.as_ref(),
+                1.0,
+                Par::Seq,
+            );
+            for (i, &al) in alpha.iter().enumerate() {
+                let (dk, kk) = (chunk.y.col_as_slice_mut(i), chunk.k.col_as_slice(i));
+                for (d, wk) in dk.iter_mut().zip(&w) {
+                    *d += wk * al;
+                }
+                contract_cross_derivative(
+                    dk,
+                    kk,
+                    xc.row(i),
+                    pass.z_cols,
+                    &mut part.lengthscales,
+                    &mut part.inducing,
+                );
+            }
+            Ok(part)
+        },
+        fold,
+    )?;
+    Ok(0.5 * (tr_pa - n as f64) / lam)
 }
 
 impl CoregSparseBound {
