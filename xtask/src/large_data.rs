@@ -14,7 +14,11 @@
 //! the held-out RMSE of the target's predictive mean on 2,000 fresh target transitions, and,
 //! where N ≤ `--exact-max`, the exact GP fitted the same way: its RMSE, its log likelihood at
 //! its optimum, and the VFE bound at the exact optimum's parameters (the gap the approximation
-//! leaves at equal parameters). Prints a table and writes OUT/bench/large_data.csv.
+//! leaves at equal parameters); for the fleet there, also the fit `fwpi fit` and `fwpi learn`
+//! make of such data by themselves (`fwpi::fit_regression` with the default model settings:
+//! exact up to 1,000 rows per member, above that sparse with its noise learned, the stall rule
+//! and a warm start): its seconds, held-out RMSE and bound (the CSV's `auto_` columns, printed
+//! after the table's row). Prints a table and writes OUT/bench/large_data.csv.
 
 use std::fmt::Write;
 use std::path::Path;
@@ -32,6 +36,7 @@ use gp_core::{
     SparseMethod, SquaredExponential, fit_hyperparameters, fit_sparse, select_inducing,
     sparse_bound_and_gradient,
 };
+use fwpi::{ModelConfig, ModelKind};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -102,11 +107,19 @@ struct Row {
     rmse_exact: Option<f64>,
     exact_lml: Option<f64>,
     bound_at_exact: Option<f64>,
+    auto_fit_seconds: Option<f64>,
+    rmse_auto: Option<f64>,
+    bound_auto: Option<f64>,
 }
 
 impl Row {
     fn gap(&self) -> Option<f64> {
         Some((self.exact_lml? - self.bound_at_exact?) / self.exact_lml?.abs())
+    }
+
+    /// The automatic fit's bound below the exact fit's log likelihood, relative.
+    fn auto_gap(&self) -> Option<f64> {
+        Some((self.exact_lml? - self.bound_auto?) / self.exact_lml?.abs())
     }
 }
 
@@ -319,6 +332,20 @@ fn fleet_row(n: usize, opts: &LargeDataOptions, test: &(Mat<f64>, Vec<f64>)) -> 
             &jitter,
         )?;
         row.bound_at_exact = Some(at.bound());
+        // What `fwpi fit` and `fwpi learn` do with these rows by themselves: the fit made
+        // sparse for its length (noise learned, stall rule, warm start from the thinned exact fit).
+        let config = ModelConfig::default().check_inputs(3)?;
+        let t = Instant::now();
+        let auto = fwpi::fit_regression(
+            (*data).clone(),
+            0,
+            ModelKind::Fleet,
+            &config,
+            &mut ChaCha8Rng::seed_from_u64(1),
+        )?;
+        row.auto_fit_seconds = Some(t.elapsed().as_secs_f64());
+        row.rmse_auto = Some(rmse(&auto.predict(test.0.as_ref())?.mean, &test.1));
+        row.bound_auto = Some(auto.log_marginal_likelihood());
     }
     Ok(row)
 }
@@ -348,7 +375,7 @@ pub fn large_data(out: &Path, opts: &LargeDataOptions) -> Result<()> {
     let mut csv = String::new();
     writeln!(
         csv,
-        "kind,n,m,eval_seconds,fit_seconds,fit_evaluations,peak_mb,bound_fitted,rmse_sparse,exact_fit_seconds,rmse_exact,exact_lml,bound_at_exact,gap_relative"
+        "kind,n,m,eval_seconds,fit_seconds,fit_evaluations,peak_mb,bound_fitted,rmse_sparse,exact_fit_seconds,rmse_exact,exact_lml,bound_at_exact,gap_relative,auto_fit_seconds,rmse_auto,bound_auto,auto_gap_relative"
     )?;
     fwpi::write_atomic(&path, csv.as_bytes())?;
     println!(
@@ -395,10 +422,18 @@ pub fn large_data(out: &Path, opts: &LargeDataOptions) -> Result<()> {
                 opt(row.bound_at_exact, 2),
                 row.gap().map_or("—".into(), |v| format!("{v:.2e}")),
             );
+            if let (Some(s), Some(r), Some(b)) = (row.auto_fit_seconds, row.rmse_auto, row.bound_auto)
+            {
+                println!(
+                    "        fwpi's own fit of these rows: {s:.2} s, RMSE {r:.3e} ({:+.1}% of the exact GP's), bound {b:.2} ({:.2e} below the exact log likelihood)",
+                    100.0 * (r / row.rmse_exact.unwrap_or(f64::NAN) - 1.0),
+                    row.auto_gap().unwrap_or(f64::NAN),
+                );
+            }
             let o = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v}"));
             writeln!(
                 csv,
-                "{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
                 row.kind,
                 row.n,
                 row.m,
@@ -413,6 +448,10 @@ pub fn large_data(out: &Path, opts: &LargeDataOptions) -> Result<()> {
                 o(row.exact_lml),
                 o(row.bound_at_exact),
                 o(row.gap()),
+                o(row.auto_fit_seconds),
+                o(row.rmse_auto),
+                o(row.bound_auto),
+                o(row.auto_gap()),
             )?;
             fwpi::write_atomic(&path, csv.as_bytes())?;
         }

@@ -76,7 +76,9 @@
 //!   [`ValidGpFit`]), which the fitting functions take.
 //! - Inputs are `faer` matrices with one sample per row and one input dimension per column.
 //! - Every random draw comes from a generator the caller passes in (`rand_chacha` in fwpi).
-//! - faer is built without its rayon feature: results never depend on the thread count.
+//! - faer is built without its rayon feature: results never depend on the thread count. The
+//!   sparse bound's passes over the data run their chunks in parallel (rayon) and add the
+//!   chunks' shares in chunk order, so they do not depend on it either.
 //! - Memory: an exact GP holds one N × N matrix (its Cholesky factor, 800 MB at N = 10,000); the
 //!   gradient adds an N × 256 block. A matrix that cannot be allocated is refused with
 //!   [`GpError::Allocation`], naming its shape and size, never an abort.

@@ -19,8 +19,11 @@
 //! with τ_cd = tr [𝒫⁻¹]_cd, and ∂F₀/∂λ_ai = ½ W_ii. V reaches K through V = L⁻¹K:
 //! ∂F/∂K_{Z,X_a} = L⁻ᵀ ∂F/∂V_a, ∂F/∂K_ZZ = −½ L⁻ᵀ (Σ_a ∂F/∂V_a V_aᵀ) L⁻¹.
 //!
-//! Nothing of size N × N is formed: each member's data is visited in chunks of columns, twice
-//! (bound, then gradient); memory is O(M²m² + m·chunk).
+//! Nothing of size N × N is formed: each member's data is visited in chunks of 1,024 columns,
+//! twice (bound, then gradient). The chunks of a pass run in parallel (rayon) and their shares
+//! are summed in chunk order, so the numbers are the same on any number of threads; memory is
+//! O(M²m² + w·m·(m + chunk)) with w = 16 chunks in flight. Per row a pass costs m² (V = L⁻¹K)
+//! + m² (the lower half of V Vᵀ) multiply-adds for the bound and 2m² (Q K) for the gradient.
 
 use faer::linalg::matmul::matmul;
 use faer::linalg::matmul::triangular::{self, BlockStructure};
