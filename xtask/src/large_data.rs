@@ -30,13 +30,13 @@ use envs::{Env, MountainCar, sample_batch};
 use fleet_coreg::{
     CoregFitConfig, FleetData, FleetGp, FleetKernel, SparseCoregFitConfig, SparseFleetGp,
 };
+use fwpi::{ModelConfig, ModelKind};
 use gp_core::faer::Mat;
 use gp_core::{
     GpFitConfig, JitterPolicy, OptimiserConfig, ParamSetting, SparseFitConfig, SparseGp,
     SparseMethod, SquaredExponential, fit_hyperparameters, fit_sparse, select_inducing,
     sparse_bound_and_gradient,
 };
-use fwpi::{ModelConfig, ModelKind};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -422,7 +422,8 @@ pub fn large_data(out: &Path, opts: &LargeDataOptions) -> Result<()> {
                 opt(row.bound_at_exact, 2),
                 row.gap().map_or("—".into(), |v| format!("{v:.2e}")),
             );
-            if let (Some(s), Some(r), Some(b)) = (row.auto_fit_seconds, row.rmse_auto, row.bound_auto)
+            if let (Some(s), Some(r), Some(b)) =
+                (row.auto_fit_seconds, row.rmse_auto, row.bound_auto)
             {
                 println!(
                     "        fwpi's own fit of these rows: {s:.2} s, RMSE {r:.3e} ({:+.1}% of the exact GP's), bound {b:.2} ({:.2e} below the exact log likelihood)",
