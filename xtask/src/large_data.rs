@@ -426,7 +426,7 @@ pub fn large_data(out: &Path, opts: &LargeDataOptions) -> Result<()> {
                 (row.auto_fit_seconds, row.rmse_auto, row.bound_auto)
             {
                 println!(
-                    "        fwpi's own fit of these rows: {s:.2} s, RMSE {r:.3e} ({:+.1}% of the exact GP's), bound {b:.2} ({:.2e} below the exact log likelihood)",
+                    "        fwpi's own fit of these rows: {s:.2} s, RMSE {r:.3e} ({:+.1}% against the exact GP's), bound {b:.2} ({:.2e} below the exact log likelihood)",
                     100.0 * (r / row.rmse_exact.unwrap_or(f64::NAN) - 1.0),
                     row.auto_gap().unwrap_or(f64::NAN),
                 );
