@@ -329,9 +329,12 @@ impl FleetGp {
     /// chosen by seeded k-means++ and optimised when `optimise_inducing`. With `inducing=None`
     /// the fit is exact up to 1,000 rows in one factorisation (the target's for single, each
     /// member's for the fleet's block solver, all rows otherwise) and sparse with 500 inducing
-    /// inputs above; `exact=True` keeps it exact at every size.
+    /// inputs above; `exact=True` keeps it exact at every size. `progress`, a callable, is
+    /// called after every evaluation of the objective with a dict `{"start", "starts",
+    /// "evaluation", "value", "best"}` (for long fits; it changes nothing of the fit, and an
+    /// exception it raises is raised when the fit ends).
     #[staticmethod]
-    #[pyo3(signature = (xs, ys, target=None, model="fleet", noise_variance=None, restarts=None, seed=None, solver="block", inducing=None, sparse_method="vfe", optimise_inducing=false, *, noise=None, exact=false))]
+    #[pyo3(signature = (xs, ys, target=None, model="fleet", noise_variance=None, restarts=None, seed=None, solver="block", inducing=None, sparse_method="vfe", optimise_inducing=false, *, noise=None, exact=false, progress=None))]
     #[allow(clippy::too_many_arguments)]
     fn fit(
         py: Python<'_>,
@@ -348,7 +351,9 @@ impl FleetGp {
         optimise_inducing: bool,
         noise: Option<f64>,
         exact: bool,
+        progress: Option<Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
+        let progress = PyProgress::new(progress)?;
         let noise = match (noise_variance, noise) {
             (Some(_), Some(_)) => {
                 return Err(fwpi_error(
@@ -424,14 +429,19 @@ impl FleetGp {
                     } else {
                         fwpi::ModelConfig::default().sparse_above
                     },
+                    optimiser: fwpi::gp_core::OptimiserConfig {
+                        progress: progress.hook(),
+                        ..fwpi::ModelConfig::default().optimiser
+                    },
                     ..fwpi::ModelConfig::default()
                 }
                 .with_noise(noise)
                 .check_inputs(data.dims())?;
                 fit_regression(data, target, kind, &config, &mut rng)
             })
-        })?;
-        Ok(Self::new(fitted, kind, target, members))
+        });
+        progress.raise()?;
+        Ok(Self::new(fitted?, kind, target, members))
     }
 
     /// The model at the given hyperparameters (a dict as in `gp eval`, and as the `params` of
@@ -855,10 +865,74 @@ fn spec_json(name: &str, planner: &str) -> PyResult<String> {
 
 /// A spec from its JSON text, checked. `file` is the spec file the text was read from, None for
 /// a spec given as a dict: an error then names the field by its path
-/// (`learn.policy_iteration.gama`), not a line and column of JSON the user never wrote.
-fn problem(spec: &str, file: Option<&str>) -> PyResult<fwpi::ValidProblem> {
-    let spec = parse_spec(spec, file)?;
+/// (`learn.policy_iteration.gama`), not a line and column of JSON the user never wrote. The
+/// fits report their progress to `progress`.
+fn problem(spec: &str, file: Option<&str>, progress: &PyProgress) -> PyResult<fwpi::ValidProblem> {
+    let mut spec = parse_spec(spec, file)?;
+    spec.learn.model.optimiser.progress = progress.hook();
     caught(|| spec.check())?.map_err(|e| errors::check_error(&e, file))
+}
+
+/// A Python callable as the fits' progress hook ([`fwpi::gp_core::FitProgress`]): called,
+/// with the GIL, after every evaluation of a fit's objective with a dict `{"start", "starts",
+/// "evaluation", "value", "best"}`. The first exception it raises is kept, the later calls are
+/// skipped, and the exception is raised once the work returns (a hook cannot stop a fit).
+struct PyProgress {
+    callback: Option<Py<PyAny>>,
+    error: std::sync::Arc<std::sync::Mutex<Option<PyErr>>>,
+}
+
+impl PyProgress {
+    fn new(callback: Option<Bound<'_, PyAny>>) -> PyResult<Self> {
+        if let Some(c) = &callback
+            && !c.is_callable()
+        {
+            return Err(PyTypeError::new_err(
+                "progress: expected a callable taking one dict (or None)",
+            ));
+        }
+        Ok(Self {
+            callback: callback.map(Bound::unbind),
+            error: Default::default(),
+        })
+    }
+
+    fn hook(&self) -> fwpi::gp_core::FitProgress {
+        let Some(callback) = &self.callback else {
+            return fwpi::gp_core::FitProgress::none();
+        };
+        let (callback, error) = (Python::attach(|py| callback.clone_ref(py)), self.error.clone());
+        fwpi::gp_core::FitProgress::new(move |step| {
+            let mut error = error.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+            if error.is_some() {
+                return;
+            }
+            Python::attach(|py| {
+                let call = || -> PyResult<()> {
+                    let d = pyo3::types::PyDict::new(py);
+                    d.set_item("start", step.start)?;
+                    d.set_item("starts", step.starts)?;
+                    d.set_item("evaluation", step.evaluation)?;
+                    d.set_item("value", step.value)?;
+                    d.set_item("best", step.best)?;
+                    callback.bind(py).call1((d,))?;
+                    Ok(())
+                };
+                if let Err(e) = call() {
+                    *error = Some(e);
+                }
+            });
+        })
+    }
+
+    /// The callback's first exception, if it raised one.
+    fn raise(&self) -> PyResult<()> {
+        let mut error = self
+            .error
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        error.take().map_or(Ok(()), Err)
+    }
 }
 
 /// [`problem`]'s parse: serde with the path of every field it enters.
@@ -912,7 +986,7 @@ fn parse_spec(text: &str, file: Option<&str>) -> PyResult<ProblemSpec> {
 
 /// Algorithm 1 on a CSV file in the command line's format, for `target` or (None) every member.
 #[pyfunction]
-#[pyo3(signature = (path, spec, target, target_type="fleet", seed=None, sources="all", spec_file=None))]
+#[pyo3(signature = (path, spec, target, target_type="fleet", seed=None, sources="all", spec_file=None, progress=None))]
 #[allow(clippy::too_many_arguments)]
 fn learn_csv(
     py: Python<'_>,
@@ -923,12 +997,14 @@ fn learn_csv(
     seed: Option<Bound<'_, PyAny>>,
     sources: &str,
     spec_file: Option<&str>,
+    progress: Option<Bound<'_, PyAny>>,
 ) -> PyResult<Vec<(String, Agent)>> {
     let seed = seed_arg("seed", seed.as_ref())?;
     let target_type = parse::<ModelKind>("target_type", target_type)?;
     let sources = parse::<fwpi::Sources>("sources", sources)?;
-    let problem = problem(spec, spec_file)?;
-    learn_on(
+    let progress = PyProgress::new(progress)?;
+    let problem = problem(spec, spec_file, &progress)?;
+    let agents = learn_on(
         py,
         &problem,
         target,
@@ -936,7 +1012,9 @@ fn learn_csv(
         sources,
         seed,
         |problem| FleetTransitions::read_csv(&path, problem),
-    )
+    );
+    progress.raise()?;
+    agents
 }
 
 /// Algorithm 1 on the data `read` gives: for the member `target`, or with `None` for every
@@ -1007,7 +1085,7 @@ fn warn_all(py: Python<'_>, warnings: &[String]) -> PyResult<()> {
 /// Algorithm 1 on arrays, for `target` or (None) every member: per member a name and (states,
 /// actions, next states) in data units.
 #[pyfunction]
-#[pyo3(signature = (names, states, actions, next_states, spec, target, target_type="fleet", seed=None, sources="all", spec_file=None))]
+#[pyo3(signature = (names, states, actions, next_states, spec, target, target_type="fleet", seed=None, sources="all", spec_file=None, progress=None))]
 #[allow(clippy::too_many_arguments)]
 fn learn_arrays(
     py: Python<'_>,
@@ -1021,11 +1099,13 @@ fn learn_arrays(
     seed: Option<Bound<'_, PyAny>>,
     sources: &str,
     spec_file: Option<&str>,
+    progress: Option<Bound<'_, PyAny>>,
 ) -> PyResult<Vec<(String, Agent)>> {
     let seed = seed_arg("seed", seed.as_ref())?;
     let target_type = parse::<ModelKind>("target_type", target_type)?;
     let sources = parse::<fwpi::Sources>("sources", sources)?;
-    let problem = problem(spec, spec_file)?;
+    let progress = PyProgress::new(progress)?;
+    let problem = problem(spec, spec_file, &progress)?;
     if states.len() != names.len()
         || actions.len() != names.len()
         || next_states.len() != names.len()
@@ -1043,7 +1123,7 @@ fn learn_arrays(
             next_states: rows(&format!("{name}: next states"), &next_states[k])?,
         });
     }
-    learn_on(
+    let agents = learn_on(
         py,
         &problem,
         target,
@@ -1051,7 +1131,9 @@ fn learn_arrays(
         sources,
         seed,
         |problem| FleetTransitions::from_rows("data", &members, problem),
-    )
+    );
+    progress.raise()?;
+    agents
 }
 
 /// Transitions of a built-in fleet's simulators in data units: per member (name, states,

@@ -142,3 +142,20 @@ def test_long_logs_are_fitted_sparse_unless_exact_is_asked_for():
         fwpi.FleetGP.fit(xs, ys, inducing=10, exact=True)
     with pytest.raises(ValueError, match="exact=True"):
         auto.predict(x, member=1)
+
+
+def test_a_fit_reports_its_progress_and_is_unchanged_by_it():
+    rng = np.random.default_rng(8)
+    xs = [rng.uniform(0, 5, (n, 1)) for n in (8, 40, 40)]
+    ys = [np.sin(x[:, 0]) + 0.1 * k for k, x in enumerate(xs)]
+    steps = []
+    gp = fwpi.FleetGP.fit(xs, ys, seed=1, restarts=1, progress=steps.append)
+    plain = fwpi.FleetGP.fit(xs, ys, seed=1, restarts=1)
+    x = np.linspace(0.2, 4.8, 9)[:, None]
+    assert np.array_equal(gp.predict(x)[0], plain.predict(x)[0])
+    assert {s["start"] for s in steps} == {0, 1} and all(s["starts"] == 2 for s in steps)
+    for start in (0, 1):
+        fit = [s for s in steps if s["start"] == start]
+        assert [s["evaluation"] for s in fit] == list(range(1, len(fit) + 1))
+    with pytest.raises(ZeroDivisionError):
+        fwpi.FleetGP.fit(xs, ys, progress=lambda step: 1 / 0)

@@ -244,3 +244,39 @@ def test_an_icm_of_rank_one_from_python_trusts_every_near_copy():
     spec["learn"]["model"]["icm_rank"] = 0
     with pytest.raises(ValueError, match="icm_rank"):
         fwpi.learn(data, spec, "target", target_type="icm")
+
+
+def test_learn_reports_the_fits_progress_and_the_agent_is_the_same(shipped_csv):
+    spec = fwpi.spec("mountain-car")
+    data = fwpi.simulate("mountain-car", samples=[12, 30, 30], seed=4)
+    states = [[-0.5, 0.0], [-1.0, 0.03], [0.3, -0.05]]
+    for source in (data, shipped_csv):
+        steps = []
+        agent = fwpi.learn(source, spec, "target", seed=2, progress=steps.append)
+        plain = fwpi.learn(source, spec, "target", seed=2)
+        for s in states:
+            assert np.array_equal(agent.act(s), plain.act(s))
+        # One fit per output dimension (Δposition, Δvelocity), each counting from 1, its best
+        # never falling.
+        firsts = [k for k, step in enumerate(steps) if step["evaluation"] == 1]
+        assert len(firsts) == 2 and firsts[0] == 0
+        for a, b in zip(firsts, firsts[1:] + [len(steps)]):
+            fit = steps[a:b]
+            assert [s["evaluation"] for s in fit] == list(range(1, len(fit) + 1))
+            assert all(x["best"] <= y["best"] for x, y in zip(fit, fit[1:]))
+            assert all(s["best"] >= s["value"] and s["starts"] == 1 for s in fit)
+
+
+def test_an_exception_in_the_progress_hook_is_raised_when_learning_ends():
+    calls = []
+
+    def stop(step):
+        calls.append(step)
+        raise KeyboardInterrupt("enough")
+
+    data = fwpi.simulate("mountain-car", samples=[10, 20, 20])
+    with pytest.raises(KeyboardInterrupt, match="enough"):
+        fwpi.learn(data, fwpi.spec("mountain-car"), "target", progress=stop)
+    assert len(calls) == 1
+    with pytest.raises(TypeError, match="^progress"):
+        fwpi.learn(data, fwpi.spec("mountain-car"), "target", progress=3)

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import json
 import os
-from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
+from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -69,6 +69,8 @@ Spec = Union[Mapping[str, Any], str, "os.PathLike[str]"]
 Transitions = Tuple[ArrayLike, ArrayLike, ArrayLike]
 #: A fleet's data: each member's transitions by name, or a CSV file's path.
 Data = Union[str, "os.PathLike[str]", Mapping[str, Transitions]]
+#: A fit's progress hook: called with ``{"start", "starts", "evaluation", "value", "best"}``.
+Progress = Callable[[Dict[str, float]], object]
 
 
 def spec(name: str, planner: str = "stable") -> Dict[str, Any]:
@@ -127,17 +129,29 @@ def _float_matrix(what: str, a: ArrayLike) -> NDArray[np.float64]:
 
 
 def learn(data: Data, spec: Spec, target: str, target_type: str = "fleet",
-          seed: int = 0) -> Agent:
+          seed: int = 0, *, progress: Optional[Progress] = None) -> Agent:
     """Algorithm 1: fit the target's transition GPs from the fleet's data and find a policy.
 
     ``data`` maps each member's name to ``(states, actions, next_states)`` arrays (one row per
     transition, in the spec's data units), or is the path of a CSV file in the command line's
     format. ``spec`` is a dict (``fwpi.spec(...)``, edited) or a spec file's path. Random draws
     come from ``seed`` as in ``fwpi learn``, so both give the same agent on the same data.
+
+    ``progress``, for long logs, is called after every evaluation of a fit's objective with a
+    dict ``{"start", "starts", "evaluation", "value", "best"}`` (the output dimensions are fitted
+    one after another, each from evaluation 1); it does not change the agent, and an exception
+    it raises is raised when the learning ends.
+
+    >>> import fwpi
+    >>> steps = []
+    >>> agent = fwpi.learn(fwpi.simulate("mountain-car", samples=[10, 20, 20]),
+    ...                    fwpi.spec("mountain-car"), "target", progress=steps.append)
+    >>> steps[0]["evaluation"], sorted(steps[0])
+    (1, ['best', 'evaluation', 'start', 'starts', 'value'])
     """
     if not isinstance(target, str):
         raise TypeError("target: expected a member's name (a str)")
-    return _learn(data, spec, target, target_type, seed)[0][1]
+    return _learn(data, spec, target, target_type, seed, progress=progress)[0][1]
 
 
 def learn_fleet(data: Data, spec: Spec, target_type: str = "fleet", seed: int = 0,
@@ -158,11 +172,11 @@ def learn_fleet(data: Data, spec: Spec, target_type: str = "fleet", seed: int = 
 
 
 def _learn(data: Data, spec: Spec, target: Optional[str], target_type: str, seed: int,
-           sources: str = "all") -> List[Tuple[str, Agent]]:
+           sources: str = "all", progress: Optional[Progress] = None) -> List[Tuple[str, Agent]]:
     text, spec_file = _spec_text(spec)
     if isinstance(data, (str, os.PathLike)):
         return _fwpi.learn_csv(os.fspath(data), text, target, target_type, seed, sources,
-                               spec_file)
+                               spec_file, progress)
     if not isinstance(data, Mapping):
         raise TypeError("data must map member names to (states, actions, next_states), or be a CSV path")
     names: List[str] = []
@@ -179,7 +193,7 @@ def _learn(data: Data, spec: Spec, target: Optional[str], target_type: str, seed
         actions.append(_float_matrix(f"{name}: actions", a))
         nexts.append(_float_matrix(f"{name}: next states", n))
     return _fwpi.learn_arrays(names, states, actions, nexts, text, target, target_type, seed,
-                              sources, spec_file)
+                              sources, spec_file, progress)
 
 
 def simulate(name: str, samples: Optional[Sequence[int]] = None,

@@ -95,6 +95,7 @@ class FleetGP:
         *,
         noise: Optional[float] = None,
         exact: bool = False,
+        progress: Optional[Callable[[dict[str, float]], object]] = None,
     ) -> FleetGP: ...
     @staticmethod
     def evaluate(
@@ -180,6 +181,7 @@ def learn_csv(
     seed: Optional[int] = None,
     sources: str = "all",
     spec_file: Optional[str] = None,
+    progress: Optional[Callable[[dict[str, float]], object]] = None,
 ) -> list[Tuple[str, Agent]]: ...
 def learn_arrays(
     names: Sequence[str],
@@ -192,6 +194,7 @@ def learn_arrays(
     seed: Optional[int] = None,
     sources: str = "all",
     spec_file: Optional[str] = None,
+    progress: Optional[Callable[[dict[str, float]], object]] = None,
 ) -> list[Tuple[str, Agent]]: ...
 def simulate(
     name: str,
