@@ -901,9 +901,14 @@ impl PyProgress {
         let Some(callback) = &self.callback else {
             return fwpi::gp_core::FitProgress::none();
         };
-        let (callback, error) = (Python::attach(|py| callback.clone_ref(py)), self.error.clone());
+        let (callback, error) = (
+            Python::attach(|py| callback.clone_ref(py)),
+            self.error.clone(),
+        );
         fwpi::gp_core::FitProgress::new(move |step| {
-            let mut error = error.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+            let mut error = error
+                .lock()
+                .unwrap_or_else(std::sync::PoisonError::into_inner);
             if error.is_some() {
                 return;
             }
