@@ -22,8 +22,9 @@
 //! Nothing of size N × N is formed: each member's data is visited in chunks of 1,024 columns,
 //! twice (bound, then gradient). The chunks of a pass run in parallel (rayon) and their shares
 //! are summed in chunk order, so the numbers are the same on any number of threads; memory is
-//! O(M²m² + w·m·(m + chunk)) with w = 16 chunks in flight. Per row a pass costs m² (V = L⁻¹K)
-//! + m² (the lower half of V Vᵀ) multiply-adds for the bound and 2m² (Q K) for the gradient.
+//! O(M²m² + w·m·(m + chunk)) with w = 16 chunks in flight. Per row, VFE's passes cost m²
+//! multiply-adds for V = L⁻¹K and m² for the lower half of V Vᵀ (the bound), and 2m² for Q K
+//! (the gradient); FITC's cost 8m².
 
 use faer::linalg::matmul::matmul;
 use faer::linalg::matmul::triangular::{self, BlockStructure};
