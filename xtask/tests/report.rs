@@ -781,7 +781,7 @@ fn the_sample_efficiency_study_nests_by_benchmark_and_sample_count() {
 }
 
 /// The whole report, value-function recomputation included, of a real study:
-/// `FWPI_REPORT_DIR=results cargo test -p xtask --test report -- --ignored`.
+/// `FWPI_REPORT_DIR=results cargo test -p xtask --test integration report -- --ignored`.
 #[test]
 #[ignore = "needs a study directory in FWPI_REPORT_DIR"]
 fn report_of_a_real_study() {

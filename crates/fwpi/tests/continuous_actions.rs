@@ -1,7 +1,7 @@
 //! Continuous actions: a spec without an action grid gets one derived from the action box and
 //! acts by a search of the box from the greedy grid action.
 
-mod common;
+use crate::common;
 
 use fwpi::{
     ActionDimSpec, ActionSearchSpec, BenchmarkName, FleetTransitions, MAX_DERIVED_GRID, ModelKind,

@@ -1,7 +1,7 @@
 //! Planner settings derived from the problem and its data (a spec without `support`): what the
 //! rule chooses, checked against the rule recomputed from the data, and the refusals.
 
-mod common;
+use crate::common;
 
 use fwpi::envs::Transition;
 use fwpi::{

@@ -9,7 +9,7 @@
 //!
 //! 1. raises `fwpi::study::NUMERICS_VERSION` (so a results directory of the older code is not
 //!    resumed by the newer one),
-//! 2. rewrites the file: `FWPI_BLESS_GOLDEN=1 cargo test -p fwpi --test golden_records`
+//! 2. rewrites the file: `FWPI_BLESS_GOLDEN=1 cargo test -p fwpi --test integration golden_records`
 //!    (refused while the version is the one the file was written under), and
 //! 3. says in docs/results.md what moved, under a heading of its own that names the version
 //!    ("Numerics version N"; checked here).

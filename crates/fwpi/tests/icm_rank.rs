@@ -1,6 +1,6 @@
 //! The icm target's W of a chosen rank (`learn.model.icm_rank`): fitted, saved and refused.
 
-mod common;
+use crate::common;
 
 use fwpi::{Agent, BenchmarkName, DimModel, ModelKind, Planner, ProblemSpec, learn_from_data};
 

@@ -2,7 +2,7 @@
 //! agents that keep the posterior over the inducing inputs instead of the data, and settings
 //! refused where a sparse fit cannot honour them.
 
-mod common;
+use crate::common;
 
 use fwpi::{
     Agent, Approximation, BenchmarkName, FleetTransitions, ModelKind, Planner, ProblemSpec,

@@ -1,4 +1,5 @@
-#![allow(dead_code)]
+//! Helpers shared by the integration tests.
+
 use faer::Mat;
 use gp_core::standard_normal;
 use rand::{RngExt, SeedableRng};

@@ -1,7 +1,7 @@
 //! The sparse approximations against the exact GP (inducing inputs = training inputs), against a
 //! direct dense evaluation of their formulas, and their gradients against finite differences.
 
-mod common;
+use crate::common;
 
 use common::{random_inputs, rng};
 use faer::{Mat, MatRef};

@@ -2,7 +2,7 @@
 //! optimum between grid points, never does worse than the grid, and is refused where it cannot
 //! rank actions.
 
-mod common;
+use crate::common;
 
 use common::*;
 use gprl::{

@@ -1,4 +1,5 @@
-#![allow(dead_code)]
+//! Helpers shared by the integration tests.
+
 use gp_core::Prediction;
 use gp_core::faer::MatRef;
 use gprl::{IndependentDims, OutputKind, ScalarModel};

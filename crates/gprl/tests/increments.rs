@@ -1,7 +1,7 @@
 //! Actions that increment a state dimension: the models see the commanded value s + f·a + o in
 //! place of s and a, and a Δ output is what the system adds to the command.
 
-mod common;
+use crate::common;
 
 use common::Linear;
 use gp_core::faer::Mat;

@@ -1,7 +1,7 @@
 //! Periodic state dimensions: an angle's model, reward, value GP and policy go the short way
 //! round, and states recorded a period apart are the same state.
 
-mod common;
+use crate::common;
 
 use common::Linear;
 use gp_core::faer::Mat;

@@ -1,7 +1,7 @@
 //! The pieces of the stable planner: support designs, held value-GP hyperparameters, the
 //! held form's kernel rows, convergence by an unchanged policy, held actions.
 
-mod common;
+use crate::common;
 
 use common::*;
 use gp_core::faer::Mat;

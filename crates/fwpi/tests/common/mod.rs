@@ -1,8 +1,5 @@
 //! Helpers shared by the integration tests.
 
-// Each test binary that includes this module uses some of its helpers, not all.
-#![allow(dead_code)]
-
 use fwpi::{BenchmarkName, FleetTransitions, ProblemSpec, simulate_fleet};
 
 /// The built-in fleet `name`'s simulated transitions (`samples` per member, drawn with `seed`)

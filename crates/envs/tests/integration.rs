@@ -1,0 +1,7 @@
+//! The integration tests of this crate, compiled as one test binary (one link and one copy
+//! of the generic code they instantiate, instead of one per file); each file is a module.
+
+mod classic;
+mod sampling;
+mod wind;
+mod yaw_row;

@@ -1,0 +1,9 @@
+//! The integration tests of this crate, compiled as one test binary (one link and one copy
+//! of the generic code they instantiate, instead of one per file); each file is a module.
+
+mod allocation;
+mod gpy_conformance;
+mod properties;
+mod refactor;
+mod sparse;
+mod transfer;

@@ -1,0 +1,8 @@
+//! The integration tests of this crate, compiled as one test binary (one link and one copy
+//! of the generic code they instantiate, instead of one per file); each file is a module.
+
+mod commands;
+mod module_graph;
+mod report;
+mod reproduce;
+mod tidy;
