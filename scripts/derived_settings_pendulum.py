@@ -81,8 +81,17 @@ def continuous_spec():
     return spec
 
 
+def planned_spec():
+    """Continuous torques, searched in planning too (`action.search.planning`): every
+    improvement searches the box from each support state's greedy grid torque."""
+    spec = continuous_spec()
+    spec["action"]["search"] = {"rounds": 12, "planning": True}
+    return spec
+
+
 def variants():
     out = [("derived", derived_spec()), ("derived, continuous torque", continuous_spec()),
+           ("derived, continuous torque, planned", planned_spec()),
            ("mountain-car settings", mountain_car_copied())]
     for points, spacings, hold in itertools.product((12, 16, 20), (1, 2, 3), (1, 2, 3)):
         out.append((f"grid {points}², λ = {spacings} spacings, hold {hold}",

@@ -138,6 +138,12 @@ pub trait Env: Send + Sync + std::fmt::Debug {
     /// The discrete action grid, each entry of length [`Env::action_dim`].
     fn actions(&self) -> Vec<Vec<f64>>;
 
+    /// Whether [`Env::step`] takes any action in the grid's box, not only the grid's (false
+    /// unless the environment says so).
+    fn continuous_actions(&self) -> bool {
+        false
+    }
+
     /// Where transition samples are drawn (uniformly).
     fn sampling_bounds(&self) -> Bounds;
 

@@ -84,6 +84,10 @@ impl Env for MountainCar {
 
     /// `linspace(−1, 1, 21)` computed as numpy does: `i·0.1 + (−1)` for i = 0..20, the last
     /// entry exactly 1 (so the middle entry is exactly 0).
+    fn continuous_actions(&self) -> bool {
+        true
+    }
+
     fn actions(&self) -> Vec<Vec<f64>> {
         (0..=20)
             .map(|i| vec![if i == 20 { 1.0 } else { i as f64 * 0.1 + -1.0 }])

@@ -130,6 +130,14 @@ pub struct Diagnostics {
     /// ([`ValidProblem::ready_for`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub derived: Option<DerivedSettings>,
+    /// Support states whose last improvement took a searched action over the greedy grid
+    /// action (planning with `action.search.planning`; 0 otherwise).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub searched_support_points: usize,
+}
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
 }
 
 /// A learned agent: the transition model of the target, its value GP and greedy policy.
@@ -387,7 +395,7 @@ fn plan<R: Rng>(
         reward: &reward,
         absorbing,
     };
-    let result = policy_iteration(&planning, &config.policy_iteration, rng)?;
+    let result = policy_iteration(&planning, &problem.policy_iteration(), rng)?;
     let policy_iteration_seconds = start.elapsed().as_secs_f64();
     let policy = Policy::new(
         &result.value_gp,
@@ -423,6 +431,7 @@ fn plan<R: Rng>(
         model_log_likelihoods: models.iter().map(|m| m.log_marginal_likelihood()).collect(),
         model_jitter: models.iter().map(|m| m.jitter()).collect(),
         derived: None,
+        searched_support_points: result.support_search.iter().flatten().count(),
     };
     Ok(Agent {
         target_type,

@@ -107,10 +107,56 @@ fn many_action_dimensions_get_a_star_and_a_search_needs_a_one_decision_look_ahea
     assert!(e.contains("look-ahead") || e.contains("lookahead"), "{e}");
     // A grid with a search asks for it.
     let mut searched = ProblemSpec::builtin(BenchmarkName::MountainCar, Planner::Stable).unwrap();
-    searched.action.search = Some(ActionSearchSpec { rounds: 3 });
+    searched.action.search = Some(ActionSearchSpec {
+        rounds: 3,
+        planning: false,
+    });
     assert_eq!(searched.check().unwrap().action_search().unwrap().rounds, 3);
-    searched.action.search = Some(ActionSearchSpec { rounds: 0 });
+    searched.action.search = Some(ActionSearchSpec {
+        rounds: 0,
+        planning: false,
+    });
     assert!(searched.check().is_err());
     let plain = ProblemSpec::builtin(BenchmarkName::MountainCar, Planner::Stable).unwrap();
     assert!(plain.check().unwrap().action_search().is_none());
+}
+
+#[test]
+fn planning_with_the_search_takes_searched_actions_at_support_states() {
+    let mut spec = continuous_mountain_car();
+    spec.action.search = Some(ActionSearchSpec {
+        rounds: 12,
+        planning: true,
+    });
+    let json = serde_json::to_value(&spec).unwrap();
+    assert_eq!(json["action"]["search"]["planning"], true);
+    assert_eq!(serde_json::from_value::<ProblemSpec>(json).unwrap(), spec);
+    let planned = spec.check().unwrap();
+    assert!(planned.policy_iteration().search.is_some());
+    let acting = continuous_mountain_car().check().unwrap();
+    assert!(acting.policy_iteration().search.is_none());
+    let data = fleet_data(&spec);
+    let with = learn_from_data(&planned, &data, "target", ModelKind::Single, 1).unwrap();
+    let without = learn_from_data(&acting, &data, "target", ModelKind::Single, 1).unwrap();
+    let d = with.diagnostics();
+    assert!(d.searched_support_points > 0, "no support state searched");
+    assert_eq!(without.diagnostics().searched_support_points, 0);
+    assert_ne!(d.support_values, without.diagnostics().support_values);
+    // Planning over more actions than the grid's: the support values are at least the grid's
+    // on average (each improvement takes a searched action only where its Q is higher).
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    assert!(
+        mean(&d.support_values) >= mean(&without.diagnostics().support_values),
+        "{} against {}",
+        mean(&d.support_values),
+        mean(&without.diagnostics().support_values)
+    );
+    // The paper's planner refits the value GP by evidence every iteration: no search there.
+    let mut paper = ProblemSpec::builtin(BenchmarkName::MountainCar, Planner::Paper).unwrap();
+    paper.action.search = Some(ActionSearchSpec {
+        rounds: 4,
+        planning: true,
+    });
+    let e = paper.check().unwrap_err().to_string();
+    assert!(e.contains("held value-GP hyperparameters"), "{e}");
 }

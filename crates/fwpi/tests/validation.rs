@@ -79,3 +79,21 @@ fn bad_settings_are_refused_before_any_run() {
     b.max_steps = 0;
     refused(&one_case(b), "episode cap");
 }
+
+#[test]
+fn an_action_search_needs_an_environment_that_takes_any_action() {
+    let search = Some(fwpi::ActionSearchSpec {
+        rounds: 4,
+        planning: true,
+    });
+    let mut cart_pole = Benchmark::cart_pole().stable();
+    cart_pole.action_search = search;
+    refused(&one_case(cart_pole), "takes its grid's actions only");
+    let mut mountain_car = Benchmark::mountain_car().stable();
+    mountain_car.action_search = search;
+    one_case(mountain_car).check().unwrap();
+    // The paper's planner refits the value GP every iteration: it cannot plan with the search.
+    let mut paper = Benchmark::mountain_car();
+    paper.action_search = search;
+    refused(&one_case(paper), "held value-GP hyperparameters");
+}

@@ -18,11 +18,13 @@ use improvement::greedy_by;
 pub use transition_table::TransitionTable;
 pub(crate) use transition_table::{predict_held, predict_held_pairs};
 
-use faer::Mat;
+use faer::{Mat, MatRef};
+use gp_core::internal::dot;
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::error::Result;
+use crate::search::ActionSearch;
 use crate::value::ValueGp;
 
 /// Diagnostics of one iteration.
@@ -75,6 +77,10 @@ pub struct PolicyIterationResult {
     pub values: Vec<f64>,
     /// Greedy action index per support state (last improvement).
     pub support_actions: Vec<usize>,
+    /// Per support state, the action the planning search ([`PolicyIterationConfig::search`])
+    /// found better than its greedy grid action at the last improvement (the evaluation
+    /// followed it), or None (no search, no better action, or an absorbing state).
+    pub support_search: Vec<Option<Vec<f64>>>,
     /// Which support states are absorbing.
     pub absorbing: Vec<bool>,
     /// The final value GP.
@@ -130,6 +136,17 @@ pub struct PolicyIterationResult {
 /// discounted sum Σ_{t=1..k} γ^{t−1} r(μ_t, σ²_t) of the steps' expected rewards, and the
 /// continuation is discounted by γ^k. A state's absorbing region is checked at the support
 /// states only, not along a held action's steps.
+///
+/// ## Actions beyond the grid
+///
+/// With [`PolicyIterationConfig::search`] (held form only), every improvement refines each
+/// support state's greedy grid action a₀ by a compass search of the action box on
+/// Q_i(a) = r(s_i, a) + γ^k W(μ_ia, σ²_ia)ᵀ β ([`crate::ActionSearch`]; all states' trials of a
+/// round are predicted as one batch), and where the searched action's Q beats a₀'s, the
+/// evaluation takes its row: W_sel,i = W(μ_ia, σ²_ia) and r_i its held reward, predicted for
+/// that action. The policy counts as unchanged when every grid action and every searched action
+/// is the previous iteration's, which gives the same values exactly. Each improvement costs
+/// 2·(action dimensions)·rounds held predictions and kernel rows per support state at most.
 pub fn policy_iteration<R: Rng + ?Sized>(
     problem: &Problem<'_>,
     config: &PolicyIterationConfig,
@@ -141,6 +158,10 @@ pub fn policy_iteration<R: Rng + ?Sized>(
 /// What one improvement + evaluation produced, before the convergence test.
 struct Step {
     actions: Vec<usize>,
+    /// The searched action per support state where it beat the grid's.
+    searched: Vec<Option<Vec<f64>>>,
+    /// The held form's W_sel (the explicit form's P is `p`).
+    w_sel: Option<Mat<f64>>,
     /// The new support values (non-finite where the evaluation diverged).
     values: Vec<f64>,
     /// P of the greedy actions where it was formed (the explicit form forms it every
@@ -225,6 +246,7 @@ impl ValidPolicyIteration<'_> {
         let held_form = config.operator == Operator::ClosedForm;
         let mut held: Option<HeldBasis> = None;
         let mut actions = vec![usize::MAX; n];
+        let mut searched: Vec<Option<Vec<f64>>> = vec![None; n];
         let mut records = Vec::new();
         let (mut converged, mut diverged, mut violated) = (false, false, false);
 
@@ -249,13 +271,11 @@ impl ValidPolicyIteration<'_> {
                     self.explicit_step(&table, &value_gp, &absorbing, absorbing_value, clock)?
                 }
             };
-            let changed = step
-                .actions
-                .iter()
-                .zip(&actions)
-                .filter(|(a, b)| a != b)
+            let changed = (0..n)
+                .filter(|&i| step.actions[i] != actions[i] || step.searched[i] != searched[i])
                 .count();
             actions = step.actions;
+            searched = step.searched;
             let new_values = step.values;
             let finite = new_values.iter().all(|v| v.is_finite());
             let mse = new_values
@@ -286,9 +306,7 @@ impl ValidPolicyIteration<'_> {
                     || last
                     || config.spectral_radius == SpectralRadius::EveryIteration =>
                 {
-                    let h = held.as_ref().expect("only the held form defers P");
-                    let rows = selected_rows(&table, &actions, &absorbing);
-                    let w_sel = h.rows.selected(&table, &h.gp, &rows);
+                    let w_sel = step.w_sel.as_ref().expect("only the held form defers P");
                     Some(explicit_operator(w_sel.as_ref(), value_gp.k_inv()?))
                 }
                 None => None,
@@ -360,6 +378,7 @@ impl ValidPolicyIteration<'_> {
             records,
             values,
             support_actions: actions,
+            support_search: searched,
             absorbing,
             value_gp,
             setup_seconds,
@@ -398,15 +417,17 @@ impl ValidPolicyIteration<'_> {
         }
         let values = solve_evaluation(p.as_ref(), &r_sel, gamma);
         Ok(Step {
+            searched: vec![None; actions.len()],
             actions,
             values,
             p: Some(p),
+            w_sel: None,
             t_improve,
         })
     }
 
     /// The held form (module `held`): Q = r + γ W β over the kept or recomputed kernel rows,
-    /// then (C − γ W_sel) β = r.
+    /// refined by the planning search where there is one, then (C − γ W_sel) β = r.
     fn held_step(
         &self,
         table: &TransitionTable,
@@ -419,19 +440,49 @@ impl ValidPolicyIteration<'_> {
         let gamma = self.config().decision_discount();
         let wb = basis.rows.times(table, &basis.gp, value_gp.beta());
         let actions = greedy_by(table, absorbing, |r| gamma * wb[r])?;
-        let t_improve = clock.elapsed().as_secs_f64();
         let rows = selected_rows(table, &actions, absorbing);
-        let w_sel = basis.rows.selected(table, &basis.gp, &rows);
-        let r_sel: Vec<f64> = rows
+        let mut w_sel = basis.rows.selected(table, &basis.gp, &rows);
+        let mut r_sel: Vec<f64> = rows
             .iter()
             .map(|r| r.map_or(absorbing_value, |r| table.reward[r]))
             .collect();
+        let searched = match &self.config().search {
+            Some(search) => {
+                let starts: Vec<(usize, f64)> = rows
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(i, r)| r.map(|r| (i, table.reward[r] + gamma * wb[r])))
+                    .collect();
+                let found = search_support(
+                    self.problem(),
+                    self.config(),
+                    search,
+                    &basis.gp,
+                    value_gp.beta(),
+                    &actions,
+                    &starts,
+                )?;
+                let mut searched = vec![None; actions.len()];
+                for (i, better) in found {
+                    for (j, &w) in better.kernel_row.iter().enumerate() {
+                        w_sel[(i, j)] = w;
+                    }
+                    r_sel[i] = better.reward;
+                    searched[i] = Some(better.action);
+                }
+                searched
+            }
+            None => vec![None; actions.len()],
+        };
+        let t_improve = clock.elapsed().as_secs_f64();
         let (values, _beta) =
             evaluate_held(basis.covariance.as_ref(), w_sel.as_ref(), &r_sel, gamma);
         Ok(Step {
             actions,
+            searched,
             values,
             p: None,
+            w_sel: Some(w_sel),
             t_improve,
         })
     }
@@ -449,4 +500,93 @@ fn selected_rows(
         .enumerate()
         .map(|(i, (&a, &abs))| (!abs).then(|| table.row(i, a)))
         .collect()
+}
+
+/// What the evaluation needs of a searched action: its expected kernel row W(μ, σ²) and its
+/// held reward.
+struct Better {
+    action: Vec<f64>,
+    kernel_row: Vec<f64>,
+    reward: f64,
+}
+
+/// The planning search (module doc of [`crate::search`]): from each start (support state i,
+/// Q of its greedy grid action `actions[i]`), a compass search of the action box on
+/// Q_i(a) = r(s_i, a) + γ^k W(μ_ia, σ²_ia)ᵀ β, all states' trials of a round predicted as one
+/// batch. Returns the states whose search beat the grid, with what their evaluation needs.
+fn search_support(
+    problem: &Problem<'_>,
+    config: &PolicyIterationConfig,
+    search: &ActionSearch,
+    basis: &ValueGp,
+    beta: &[f64],
+    actions: &[usize],
+    starts: &[(usize, f64)],
+) -> Result<Vec<(usize, Better)>> {
+    let support = problem.support.matrix();
+    let (n, dims) = (support.nrows(), support.ncols());
+    let gamma = config.decision_discount();
+    let predict = |states: &[usize], batch: MatRef<'_, f64>| {
+        let s = Mat::from_fn(batch.nrows(), dims, |r, d| support[(states[r], d)]);
+        predict_held_pairs(
+            problem.model,
+            s.as_ref(),
+            batch,
+            problem.reward,
+            config.action_repeat,
+            config.gamma,
+        )
+    };
+    let mut row = vec![0.0; n];
+    let kernel_row = |pred: &crate::model::GaussianStates, r: usize, out: &mut [f64]| {
+        let mean: Vec<f64> = (0..dims).map(|d| pred.mean[(r, d)]).collect();
+        let var: Vec<f64> = (0..dims).map(|d| pred.variance[(r, d)]).collect();
+        basis.expected_kernel_row(&mean, &var, out);
+    };
+    let found = search.run_batch(
+        starts
+            .iter()
+            .map(|&(i, q)| (problem.actions[actions[i]].clone(), q))
+            .collect(),
+        |items, batch| {
+            let states: Vec<usize> = items.iter().map(|&k| starts[k].0).collect();
+            let (pred, rewards) = predict(&states, batch.as_ref())?;
+            Ok((0..batch.nrows())
+                .map(|r| {
+                    kernel_row(&pred, r, &mut row);
+                    rewards[r] + gamma * dot(&row, beta)
+                })
+                .collect())
+        },
+    )?;
+    let better: Vec<(usize, Vec<f64>)> = found
+        .into_iter()
+        .zip(starts)
+        .filter(|((_, q), (_, q0))| q > q0)
+        .map(|((a, _), &(i, _))| (i, a))
+        .collect();
+    if better.is_empty() {
+        return Ok(Vec::new());
+    }
+    let states: Vec<usize> = better.iter().map(|(i, _)| *i).collect();
+    let batch = Mat::from_fn(better.len(), problem.model.action_dim(), |r, d| {
+        better[r].1[d]
+    });
+    let (pred, rewards) = predict(&states, batch.as_ref())?;
+    Ok(better
+        .into_iter()
+        .enumerate()
+        .map(|(r, (i, action))| {
+            let mut w = vec![0.0; n];
+            kernel_row(&pred, r, &mut w);
+            (
+                i,
+                Better {
+                    action,
+                    kernel_row: w,
+                    reward: rewards[r],
+                },
+            )
+        })
+        .collect())
 }

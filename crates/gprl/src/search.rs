@@ -111,42 +111,111 @@ impl ActionSearch {
         start_value: f64,
         mut value: impl FnMut(&Mat<f64>) -> Result<Vec<f64>>,
     ) -> Result<(Vec<f64>, f64)> {
-        let dims = start.len();
-        let mut best = (start.to_vec(), start_value);
-        let mut steps = self.steps.clone();
+        let mut walk = Walk::new(self, start.to_vec(), start_value);
         for _ in 0..self.rounds {
-            let mut trials = Vec::with_capacity(2 * dims);
-            for d in 0..dims {
-                for sign in [-1.0, 1.0] {
-                    let (lo, hi) = self.bounds[d];
-                    let moved = (best.0[d] + sign * steps[d]).clamp(lo, hi);
-                    if moved != best.0[d] {
-                        let mut a = best.0.clone();
-                        a[d] = moved;
-                        trials.push(a);
-                    }
-                }
-            }
+            let trials = walk.trials(self);
             if trials.is_empty() {
                 break;
             }
-            let batch = Mat::from_fn(trials.len(), dims, |r, d| trials[r][d]);
+            let batch = Mat::from_fn(trials.len(), start.len(), |r, d| trials[r][d]);
             let values = value(&batch)?;
-            let (k, &v) = values
-                .iter()
-                .enumerate()
-                .fold(
-                    (0, &f64::NEG_INFINITY),
-                    |m, (k, v)| if *v > *m.1 { (k, v) } else { m },
-                );
-            if v > best.1 {
-                best = (trials.swap_remove(k), v);
-            } else {
-                for h in &mut steps {
-                    *h *= 0.5;
+            walk.update(trials, &values);
+        }
+        Ok(walk.best)
+    }
+
+    /// [`run`](Self::run) from many starts at once (one per item, each with its value): every
+    /// round's trials of all unfinished items go to `value` as one batch, with the item of each
+    /// row. Each item takes the steps `run` would take on its own.
+    pub(crate) fn run_batch(
+        &self,
+        starts: Vec<(Vec<f64>, f64)>,
+        mut value: impl FnMut(&[usize], &Mat<f64>) -> Result<Vec<f64>>,
+    ) -> Result<Vec<(Vec<f64>, f64)>> {
+        let dims = self.bounds.len();
+        let mut walks: Vec<Walk> = starts
+            .into_iter()
+            .map(|(a, v)| Walk::new(self, a, v))
+            .collect();
+        let mut live: Vec<usize> = (0..walks.len()).collect();
+        for _ in 0..self.rounds {
+            let mut items = Vec::new();
+            let mut trials: Vec<Vec<Vec<f64>>> = Vec::with_capacity(live.len());
+            live.retain(|&k| {
+                let t = walks[k].trials(self);
+                if t.is_empty() {
+                    return false;
+                }
+                items.extend(std::iter::repeat_n(k, t.len()));
+                trials.push(t);
+                true
+            });
+            if live.is_empty() {
+                break;
+            }
+            let batch = {
+                let rows: Vec<&Vec<f64>> = trials.iter().flatten().collect();
+                Mat::from_fn(rows.len(), dims, |r, d| rows[r][d])
+            };
+            let values = value(&items, &batch)?;
+            let mut offset = 0;
+            for (&k, t) in live.iter().zip(trials) {
+                let n = t.len();
+                walks[k].update(t, &values[offset..offset + n]);
+                offset += n;
+            }
+        }
+        Ok(walks.into_iter().map(|w| w.best).collect())
+    }
+}
+
+/// One compass search's state: the best action so far with its value, and the steps.
+struct Walk {
+    best: (Vec<f64>, f64),
+    steps: Vec<f64>,
+}
+
+impl Walk {
+    fn new(search: &ActionSearch, start: Vec<f64>, value: f64) -> Self {
+        Self {
+            best: (start, value),
+            steps: search.steps.clone(),
+        }
+    }
+
+    /// The best action moved by ± its step along each dimension (clipped to the box; moves
+    /// the box stops are left out).
+    fn trials(&self, search: &ActionSearch) -> Vec<Vec<f64>> {
+        let mut trials = Vec::with_capacity(2 * self.steps.len());
+        for d in 0..self.steps.len() {
+            for sign in [-1.0, 1.0] {
+                let (lo, hi) = search.bounds[d];
+                let moved = (self.best.0[d] + sign * self.steps[d]).clamp(lo, hi);
+                if moved != self.best.0[d] {
+                    let mut a = self.best.0.clone();
+                    a[d] = moved;
+                    trials.push(a);
                 }
             }
         }
-        Ok(best)
+        trials
+    }
+
+    /// Moves to the best trial if it beats the best action, else halves every step.
+    fn update(&mut self, mut trials: Vec<Vec<f64>>, values: &[f64]) {
+        let (k, &v) = values
+            .iter()
+            .enumerate()
+            .fold(
+                (0, &f64::NEG_INFINITY),
+                |m, (k, v)| if *v > *m.1 { (k, v) } else { m },
+            );
+        if v > self.best.1 {
+            self.best = (trials.swap_remove(k), v);
+        } else {
+            for h in &mut self.steps {
+                *h *= 0.5;
+            }
+        }
     }
 }

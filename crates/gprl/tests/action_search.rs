@@ -109,3 +109,105 @@ fn searches_that_cannot_rank_actions_are_refused() {
     let searched = policy.with_search(search).unwrap();
     assert!(searched.with_lookahead(2).is_err());
 }
+
+/// Policy iteration on the integrator s' = s + 0.1·a (variance 10⁻⁴) with a value GP of one
+/// spacing, the grid {−1, 1} (no way to stay), the reward peaked at 0.037: grid-only planning,
+/// then planning with the search.
+fn planned(search: bool) -> (gprl::IndependentDims, gprl::PolicyIterationResult) {
+    let model = integrator(0.1, 1e-4);
+    let support = SupportSet::grid(&[21], &[(-1.0, 1.0)]).unwrap();
+    let actions: Vec<Vec<f64>> = vec![vec![-1.0], vec![1.0]];
+    let reward = Reward::new(vec![0], vec![0.037], vec![0.05]).unwrap();
+    let problem = Problem {
+        model: &model,
+        support: &support,
+        actions: &actions,
+        reward: &reward,
+        absorbing: None,
+    };
+    let config = PolicyIterationConfig {
+        gamma: 0.9,
+        convergence: Convergence::PolicyUnchanged {
+            relative_tolerance: 1e-9,
+        },
+        max_iterations: 30,
+        value_gp: ValueGpConfig {
+            hyperparameters: ValueHyperparameters::Fixed {
+                signal_variance: 1.0,
+                lengthscales: LengthScales::Absolute(vec![0.1]),
+            },
+            noise_variance: 0.01,
+            ..ValueGpConfig::default()
+        },
+        search: search.then(|| ActionSearch::from_grid(&actions, vec![(-1.0, 1.0)], 16).unwrap()),
+        ..Default::default()
+    };
+    let result = policy_iteration(&problem, &config, &mut ChaCha8Rng::seed_from_u64(0)).unwrap();
+    (model, result)
+}
+
+#[test]
+fn planning_with_the_search_evaluates_the_searched_actions() {
+    use gprl::TransitionModel;
+    let (_, grid) = planned(false);
+    assert!(grid.support_search.iter().all(Option::is_none));
+    let (model, searched) = planned(true);
+    let reward = Reward::new(vec![0], vec![0.037], vec![0.05]).unwrap();
+    let support = SupportSet::grid(&[21], &[(-1.0, 1.0)]).unwrap();
+    let beta = searched.value_gp.beta();
+    let scale = searched.values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let mut off_grid = 0;
+    for (i, a) in searched.support_search.iter().enumerate() {
+        let Some(a) = a else { continue };
+        assert!((-1.0..=1.0).contains(&a[0]), "{a:?}");
+        assert_ne!(a[0], [-1.0, 1.0][searched.support_actions[i]]);
+        off_grid += 1;
+        // The evaluation followed the searched action: v_i = r(s_i, a) + γ W(μ, σ²)ᵀ β.
+        let s = &support.points()[i];
+        let x = gp_core::faer::Mat::from_fn(1, 1, |_, _| s[0]);
+        let u = gp_core::faer::Mat::from_fn(1, 1, |_, _| a[0]);
+        let p = model.predict(x.as_ref(), u.as_ref()).unwrap();
+        let (m, v) = ([p.mean[(0, 0)]], [p.variance[(0, 0)]]);
+        let mut w = vec![0.0; support.len()];
+        searched.value_gp.expected_kernel_row(&m, &v, &mut w);
+        let bellman =
+            reward.expected(&m, &v) + 0.9 * w.iter().zip(beta).map(|(w, b)| w * b).sum::<f64>();
+        assert!(
+            (searched.values[i] - bellman).abs() <= 1e-8 * scale,
+            "state {i}: {} against {bellman}",
+            searched.values[i]
+        );
+    }
+    // Beside the goal (the support states 0 and 0.1) the grid can only overshoot; the search
+    // stops nearer.
+    assert!(off_grid >= 2, "{off_grid} searched states");
+    assert!(searched.support_search[10].is_some() && searched.support_search[11].is_some());
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    assert!(
+        mean(&searched.values) > mean(&grid.values),
+        "{} against {}",
+        mean(&searched.values),
+        mean(&grid.values)
+    );
+}
+
+#[test]
+fn planning_with_the_search_needs_held_hyperparameters() {
+    let model = integrator(0.1, 0.0);
+    let support = SupportSet::grid(&[5], &[(-1.0, 1.0)]).unwrap();
+    let actions: Vec<Vec<f64>> = vec![vec![-1.0], vec![1.0]];
+    let reward = Reward::new(vec![0], vec![0.0], vec![0.05]).unwrap();
+    let problem = Problem {
+        model: &model,
+        support: &support,
+        actions: &actions,
+        reward: &reward,
+        absorbing: None,
+    };
+    let config = PolicyIterationConfig {
+        search: Some(ActionSearch::from_grid(&actions, vec![(-1.0, 1.0)], 4).unwrap()),
+        ..Default::default()
+    };
+    let err = config.check(&problem).unwrap_err().to_string();
+    assert!(err.contains("held value-GP hyperparameters"), "{err}");
+}

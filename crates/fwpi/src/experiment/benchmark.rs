@@ -10,7 +10,7 @@ use crate::agent::LearnConfig;
 use crate::error::{FwpiError, Result};
 use crate::names::BenchmarkName;
 use crate::planner::{Planner, StablePlanner};
-use crate::problem::DerivationRule;
+use crate::problem::{ActionSearchSpec, DerivationRule};
 use crate::rollout::{Metric, Success};
 use crate::row_length::RowLength;
 use crate::support::SupportSpec;
@@ -95,6 +95,11 @@ pub struct Benchmark {
     /// `learn` (None: the settings as given).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub derived: Option<DerivationRule>,
+    /// A search of the action box from the greedy grid action, when acting and, if it says so,
+    /// in planning (the problem spec's `action.search`, [`crate::ActionSearchSpec`]; None: the
+    /// grid's actions only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub action_search: Option<ActionSearchSpec>,
 }
 
 fn pi_config(max_iterations: usize, tolerance: f64) -> PolicyIterationConfig {
@@ -140,6 +145,7 @@ impl Benchmark {
             },
             success: Success::ReachedGoal,
             derived: None,
+            action_search: None,
         }
     }
 
@@ -175,6 +181,7 @@ impl Benchmark {
             },
             success: Success::Survived,
             derived: None,
+            action_search: None,
         }
     }
 
@@ -205,6 +212,7 @@ impl Benchmark {
             },
             success: Success::None,
             derived: None,
+            action_search: None,
         }
     }
 
@@ -237,6 +245,7 @@ impl Benchmark {
             },
             success: Success::None,
             derived: None,
+            action_search: None,
         }
     }
 

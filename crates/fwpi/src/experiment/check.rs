@@ -73,6 +73,12 @@ impl Case {
         if b.max_steps == 0 {
             return Err(FwpiError::Invalid("the episode cap must be ≥ 1".into()));
         }
+        if b.action_search.is_some() && !fleet.target().continuous_actions() {
+            return Err(FwpiError::Invalid(format!(
+                "`action_search`: the {} environment takes its grid's actions only",
+                b.name
+            )));
+        }
         // Everything learning uses: the problem as its runs see it.
         ProblemSpec::of(b)?.check()?;
         Ok(())

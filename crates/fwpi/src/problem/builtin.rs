@@ -198,7 +198,7 @@ impl ProblemSpec {
             .collect();
         let increments = env.increments();
         let action = ActionSpec {
-            search: None,
+            search: benchmark.action_search,
             dims: table
                 .action
                 .iter()

@@ -113,6 +113,16 @@ impl ValidProblem {
         &self.spec.learn
     }
 
+    /// The settings policy iteration runs with: `learn.policy_iteration`, with the action search
+    /// where `action.search.planning` asks for it.
+    pub fn policy_iteration(&self) -> gprl::PolicyIterationConfig {
+        let mut config = self.spec.learn.policy_iteration.clone();
+        if self.spec.action.search.is_some_and(|s| s.planning) {
+            config.search = self.search.clone();
+        }
+        config
+    }
+
     /// `learn.model`, checked: what the transition fits take.
     pub fn model_config(&self) -> &ValidModelConfig {
         &self.model
@@ -729,9 +739,7 @@ impl ValidProblem {
         )
         .and_then(|s| s.with_periods(self.layout.periods.clone()))
         .map_err(|e| FwpiError::setting("support.design", format!("the support: {e}")))?;
-        self.spec
-            .learn
-            .policy_iteration
+        self.policy_iteration()
             .check_against(
                 self.state_dim(),
                 self.action_dim(),

@@ -138,6 +138,12 @@ pub struct ActionSearchSpec {
     /// Rounds of the compass search (1 to [`gprl::MAX_SEARCH_ROUNDS`]); each predicts two held
     /// transitions per action dimension.
     pub rounds: usize,
+    /// Plan with it too: policy iteration refines each support state's greedy grid action by
+    /// the same search and evaluates the policy at the searched actions
+    /// ([`gprl::PolicyIterationConfig::search`]; needs held value-GP hyperparameters, as the
+    /// stable planner's). Absent: false (the search is used when acting only).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub planning: bool,
 }
 
 /// One action dimension.

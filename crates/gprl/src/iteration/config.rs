@@ -5,8 +5,9 @@ use serde::{Deserialize, Serialize};
 use crate::error::{GprlError, Result, check_finite};
 use crate::model::TransitionModel;
 use crate::reward::Reward;
+use crate::search::ActionSearch;
 use crate::support::SupportSet;
-use crate::value::{ValidValueGp, ValueGpConfig};
+use crate::value::{ValidValueGp, ValueGpConfig, ValueHyperparameters};
 
 /// When policy iteration stops before its iteration cap.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -84,6 +85,15 @@ pub struct PolicyIterationConfig {
     /// Steps each decision holds its action for (1: the paper; see [`policy_iteration`](crate::policy_iteration)).
     #[serde(default = "one")]
     pub action_repeat: usize,
+    /// Planning beyond the grid: in every iteration of the held form, each support state's
+    /// greedy grid action is refined by this compass search of the action box on
+    /// Q_i(a) = r(s_i, a) + γ^k W(μ_ia, σ²_ia)ᵀ β, and the evaluation follows the searched
+    /// action ([`policy_iteration`](crate::policy_iteration), "Actions beyond the grid"). Needs
+    /// the closed-form operator and value-GP hyperparameters that are held (not refitted by
+    /// evidence every iteration). None: the grid's actions only.
+    /// Not serialised: a problem spec asks for it as `action.search.planning`, in its own units.
+    #[serde(skip)]
+    pub search: Option<ActionSearch>,
 }
 
 pub(crate) fn one() -> usize {
@@ -100,6 +110,7 @@ impl Default for PolicyIterationConfig {
             spectral_radius: SpectralRadius::Final,
             operator: Operator::ClosedForm,
             action_repeat: 1,
+            search: None,
         }
     }
 }
@@ -216,6 +227,18 @@ impl PolicyIterationConfig {
             ));
         }
         check_repeat(self.action_repeat)?;
+        if let Some(search) = &self.search {
+            search.check(action_dim)?;
+            if self.operator != Operator::ClosedForm
+                || self.value_gp.hyperparameters == ValueHyperparameters::Evidence
+            {
+                return Err(GprlError::InvalidConfig(
+                    "a search of the action box in planning needs the closed-form operator and \
+                     held value-GP hyperparameters (fixed, or frozen after some fits)"
+                        .into(),
+                ));
+            }
+        }
         let value_gp = self.value_gp.check(support)?;
         check_shape(state_dim, action_dim, support, actions, reward)?;
         Ok(value_gp)
