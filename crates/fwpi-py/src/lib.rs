@@ -875,8 +875,10 @@ fn problem(spec: &str, file: Option<&str>, progress: &PyProgress) -> PyResult<fw
 
 /// A Python callable as the fits' progress hook ([`fwpi::gp_core::FitProgress`]): called,
 /// with the GIL, after every evaluation of a fit's objective with a dict `{"start", "starts",
-/// "evaluation", "value", "best"}`. The first exception it raises is kept, the later calls are
-/// skipped, and the exception is raised once the work returns (a hook cannot stop a fit).
+/// "evaluation", "value", "best"}` (or, learning every member, after each member's agent with
+/// `{"member", "done", "members", "ok"}`). The first exception it raises is kept, the later
+/// calls are skipped, and the exception is raised once the work returns (a hook cannot stop a
+/// fit).
 struct PyProgress {
     callback: Option<Py<PyAny>>,
     error: std::sync::Arc<std::sync::Mutex<Option<PyErr>>>,
@@ -897,37 +899,52 @@ impl PyProgress {
         })
     }
 
+    /// No callback.
+    fn none() -> Self {
+        Self {
+            callback: None,
+            error: Default::default(),
+        }
+    }
+
     fn hook(&self) -> fwpi::gp_core::FitProgress {
         let Some(callback) = &self.callback else {
             return fwpi::gp_core::FitProgress::none();
         };
-        let (callback, error) = (
-            Python::attach(|py| callback.clone_ref(py)),
-            self.error.clone(),
-        );
+        let this = Self {
+            callback: Some(Python::attach(|py| callback.clone_ref(py))),
+            error: self.error.clone(),
+        };
         fwpi::gp_core::FitProgress::new(move |step| {
-            let mut error = error
-                .lock()
-                .unwrap_or_else(std::sync::PoisonError::into_inner);
-            if error.is_some() {
-                return;
-            }
-            Python::attach(|py| {
-                let call = || -> PyResult<()> {
-                    let d = pyo3::types::PyDict::new(py);
-                    d.set_item("start", step.start)?;
-                    d.set_item("starts", step.starts)?;
-                    d.set_item("evaluation", step.evaluation)?;
-                    d.set_item("value", step.value)?;
-                    d.set_item("best", step.best)?;
-                    callback.bind(py).call1((d,))?;
-                    Ok(())
-                };
-                if let Err(e) = call() {
-                    *error = Some(e);
-                }
+            this.call(|d| {
+                d.set_item("start", step.start)?;
+                d.set_item("starts", step.starts)?;
+                d.set_item("evaluation", step.evaluation)?;
+                d.set_item("value", step.value)?;
+                d.set_item("best", step.best)
             });
         })
+    }
+
+    /// Calls the callback, with the GIL, with the dict `fill` makes, unless it raised before
+    /// (then its first exception is kept for [`PyProgress::raise`]).
+    fn call(&self, fill: impl FnOnce(&Bound<'_, pyo3::types::PyDict>) -> PyResult<()>) {
+        let Some(callback) = &self.callback else {
+            return;
+        };
+        let mut error = self
+            .error
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        if error.is_some() {
+            return;
+        }
+        Python::attach(|py| {
+            let d = pyo3::types::PyDict::new(py);
+            if let Err(e) = fill(&d).and_then(|()| callback.bind(py).call1((d,)).map(drop)) {
+                *error = Some(e);
+            }
+        });
     }
 
     /// The callback's first exception, if it raised one.
@@ -1008,7 +1025,13 @@ fn learn_csv(
     let target_type = parse::<ModelKind>("target_type", target_type)?;
     let sources = parse::<fwpi::Sources>("sources", sources)?;
     let progress = PyProgress::new(progress)?;
-    let problem = problem(spec, spec_file, &progress)?;
+    // One target: the progress of its fits; every member: one call per agent learned.
+    let fits = if target.is_some() {
+        &progress
+    } else {
+        &PyProgress::none()
+    };
+    let problem = problem(spec, spec_file, fits)?;
     let agents = learn_on(
         py,
         &problem,
@@ -1016,6 +1039,7 @@ fn learn_csv(
         target_type,
         sources,
         seed,
+        &progress,
         |problem| FleetTransitions::read_csv(&path, problem),
     );
     progress.raise()?;
@@ -1032,6 +1056,7 @@ fn learn_on(
     target_type: ModelKind,
     sources: fwpi::Sources,
     seed: u64,
+    members_done: &PyProgress,
     read: impl FnOnce(&fwpi::ValidProblem) -> fwpi::Result<FleetTransitions> + Send,
 ) -> PyResult<Vec<(String, Agent)>> {
     let (agents, warnings) = py.detach(|| {
@@ -1043,8 +1068,24 @@ fn learn_on(
                     learn_from_data(problem, &data, target, target_type, seed)?,
                 )],
                 None => {
-                    let learned =
-                        fwpi::learn_fleet(problem, &data, target_type, sources, seed, |_, _| {});
+                    let done = std::sync::atomic::AtomicUsize::new(0);
+                    let members = data.members.len();
+                    let learned = fwpi::learn_fleet(
+                        problem,
+                        &data,
+                        target_type,
+                        sources,
+                        seed,
+                        |t, agent| {
+                            let k = 1 + done.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                            members_done.call(|d| {
+                                d.set_item("member", &data.members[t])?;
+                                d.set_item("done", k)?;
+                                d.set_item("members", members)?;
+                                d.set_item("ok", agent.is_ok())
+                            });
+                        },
+                    );
                     (data.members.iter().cloned())
                         .zip(learned)
                         .map(|(m, agent)| agent.map(|a| (m, a)))
@@ -1110,7 +1151,13 @@ fn learn_arrays(
     let target_type = parse::<ModelKind>("target_type", target_type)?;
     let sources = parse::<fwpi::Sources>("sources", sources)?;
     let progress = PyProgress::new(progress)?;
-    let problem = problem(spec, spec_file, &progress)?;
+    // One target: the progress of its fits; every member: one call per agent learned.
+    let fits = if target.is_some() {
+        &progress
+    } else {
+        &PyProgress::none()
+    };
+    let problem = problem(spec, spec_file, fits)?;
     if states.len() != names.len()
         || actions.len() != names.len()
         || next_states.len() != names.len()
@@ -1135,6 +1182,7 @@ fn learn_arrays(
         target_type,
         sources,
         seed,
+        &progress,
         |problem| FleetTransitions::from_rows("data", &members, problem),
     );
     progress.raise()?;

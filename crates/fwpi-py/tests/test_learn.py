@@ -133,6 +133,30 @@ def test_learn_fleet_gives_every_member_the_agent_of_its_own_learn():
         fwpi.learn(data, spec, None)
 
 
+def test_learn_fleet_reports_each_member_once_and_the_agents_are_the_same(shipped_csv):
+    spec = fwpi.spec("mountain-car")
+    states = [[-0.5, 0.0], [-1.0, 0.03], [0.3, -0.05]]
+    for source in (fwpi.simulate("mountain-car", samples=[12, 12, 12], seed=3), shipped_csv):
+        done = []
+        agents = fwpi.learn_fleet(source, spec, seed=1, progress=done.append)
+        plain = fwpi.learn_fleet(source, spec, seed=1)
+        # One call per member, after its agent: counted 1 … M in the order they finished.
+        assert sorted(d["member"] for d in done) == sorted(agents)
+        assert [d["done"] for d in done] == list(range(1, len(agents) + 1))
+        assert all(d["members"] == len(agents) and d["ok"] is True for d in done)
+        for member, agent in agents.items():
+            for s in states:
+                assert np.array_equal(agent.act(s), plain[member].act(s))
+
+    def stop(step):
+        raise KeyboardInterrupt("enough")
+
+    with pytest.raises(KeyboardInterrupt, match="enough"):
+        fwpi.learn_fleet(fwpi.simulate("mountain-car", samples=[8, 8, 8]), spec, progress=stop)
+    with pytest.raises(TypeError, match="^progress"):
+        fwpi.learn_fleet(fwpi.simulate("mountain-car", samples=[8, 8, 8]), spec, progress=3)
+
+
 def test_learn_fleet_with_nearest_sources():
     data = fwpi.simulate("mountain-car", samples=[12, 12, 12], seed=3)
     agents = fwpi.learn_fleet(data, fwpi.spec("mountain-car"), sources="nearest-1")

@@ -71,6 +71,8 @@ Transitions = Tuple[ArrayLike, ArrayLike, ArrayLike]
 Data = Union[str, "os.PathLike[str]", Mapping[str, Transitions]]
 #: A fit's progress hook: called with ``{"start", "starts", "evaluation", "value", "best"}``.
 Progress = Callable[[Dict[str, float]], object]
+#: Learning every member's agent: called with ``{"member", "done", "members", "ok"}``.
+MemberProgress = Callable[[Dict[str, Any]], object]
 
 
 def spec(name: str, planner: str = "stable") -> Dict[str, Any]:
@@ -155,12 +157,16 @@ def learn(data: Data, spec: Spec, target: str, target_type: str = "fleet",
 
 
 def learn_fleet(data: Data, spec: Spec, target_type: str = "fleet", seed: int = 0,
-                sources: str = "all") -> Dict[str, Agent]:
+                sources: str = "all", *, progress: Optional[MemberProgress] = None) -> Dict[str, Agent]:
     """Every member its own target: ``{member: Agent}``, one agent per member of ``data``, in
     parallel over the members (as ``fwpi learn --target all``). With ``sources="all"`` each agent
     is the one ``learn(data, spec, member, target_type, seed)`` learns; with
     ``sources="nearest-K"`` each member borrows only from the K members whose own GPs predict
-    its transitions best (for large fleets of similar members, docs/python.md).
+    its transitions best (for large fleets of similar members, docs/python.md). ``progress``, a
+    callable, is called after each member's agent with ``{"member", "done", "members", "ok"}``
+    (the member's name, agents finished so far, members, whether its learning succeeded), from
+    the order in which the members finish; the first exception it raises is raised when the
+    work ends.
 
     >>> import fwpi
     >>> data = fwpi.simulate("mountain-car", samples=[10, 10, 10])
@@ -168,11 +174,12 @@ def learn_fleet(data: Data, spec: Spec, target_type: str = "fleet", seed: int = 
     >>> sorted(agents) == sorted(data)
     True
     """
-    return dict(_learn(data, spec, None, target_type, seed, sources))
+    return dict(_learn(data, spec, None, target_type, seed, sources, progress=progress))
 
 
 def _learn(data: Data, spec: Spec, target: Optional[str], target_type: str, seed: int,
-           sources: str = "all", progress: Optional[Progress] = None) -> List[Tuple[str, Agent]]:
+           sources: str = "all",
+           progress: Optional[Callable[[Dict[str, Any]], object]] = None) -> List[Tuple[str, Agent]]:
     text, spec_file = _spec_text(spec)
     if isinstance(data, (str, os.PathLike)):
         return _fwpi.learn_csv(os.fspath(data), text, target, target_type, seed, sources,

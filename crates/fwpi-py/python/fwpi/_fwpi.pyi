@@ -181,7 +181,7 @@ def learn_csv(
     seed: Optional[int] = None,
     sources: str = "all",
     spec_file: Optional[str] = None,
-    progress: Optional[Callable[[dict[str, float]], object]] = None,
+    progress: Optional[Callable[[dict[str, Any]], object]] = None,
 ) -> list[Tuple[str, Agent]]: ...
 def learn_arrays(
     names: Sequence[str],
@@ -194,7 +194,7 @@ def learn_arrays(
     seed: Optional[int] = None,
     sources: str = "all",
     spec_file: Optional[str] = None,
-    progress: Optional[Callable[[dict[str, float]], object]] = None,
+    progress: Optional[Callable[[dict[str, Any]], object]] = None,
 ) -> list[Tuple[str, Agent]]: ...
 def simulate(
     name: str,
