@@ -1049,6 +1049,7 @@ fn learn_csv(
 /// Algorithm 1 on the data `read` gives: for the member `target`, or with `None` for every
 /// member, each its own target ([`fwpi::learn_fleet`], in parallel). The agents with their
 /// members' names, in the data's order; the data's warnings become Python warnings.
+#[allow(clippy::too_many_arguments)]
 fn learn_on(
     py: Python<'_>,
     problem: &fwpi::ValidProblem,
