@@ -269,3 +269,15 @@ pub fn pretty_json(indented: &str) -> String {
     }
     out.join("\n")
 }
+
+/// The transition model's outputs by name: Δname for a state dimension that
+/// is predicted as its change, name for one predicted as it is.
+pub fn output_names(problem: &fwpi::ValidProblem) -> Vec<String> {
+    let spec = problem.spec();
+    (spec.state.iter().zip(&problem.layout().kinds))
+        .map(|(d, kind)| match kind {
+            fwpi::gprl::OutputKind::Delta => format!("Δ{}", d.name),
+            fwpi::gprl::OutputKind::Absolute => d.name.clone(),
+        })
+        .collect()
+}

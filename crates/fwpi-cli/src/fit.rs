@@ -3,7 +3,6 @@
 use std::path::Path;
 
 use anyhow::Result;
-use fwpi::gprl::OutputKind;
 use fwpi::{DimModel, ModelKind, SavedModel, fit_dimension};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -90,11 +89,8 @@ pub fn run(
     // Exact fits of a thousand rows and more take seconds to minutes here: say what is done.
     let rows: usize = data.batches.iter().map(Vec::len).sum();
     let long = rows >= LONG_FIT_ROWS;
-    for (e, state) in spec.state.iter().enumerate() {
-        let output = match layout.kinds[e] {
-            OutputKind::Delta => format!("Δ{}", state.name),
-            OutputKind::Absolute => state.name.clone(),
-        };
+    let outputs = crate::common::output_names(&problem);
+    for (e, output) in outputs.into_iter().enumerate() {
         let clock = std::time::Instant::now();
         let label = format!("fitting {output} ({} of {})", e + 1, spec.state.len());
         if long {

@@ -53,6 +53,7 @@ pub fn run(
     );
     let clock = Instant::now();
     display.begin("fitting the transition models");
+    display.outputs(crate::common::output_names(&problem));
     let agent = learn_from_data(&problem, &data, &input.target, target_type, seed);
     display.finish();
     let agent = agent?;

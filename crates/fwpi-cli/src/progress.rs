@@ -21,6 +21,10 @@ struct State {
     label: String,
     began: Instant,
     last_line: Option<Instant>,
+    /// The outputs' names, where one call fits several ([`FitDisplay::outputs`]).
+    outputs: Vec<String>,
+    /// The output of the last step seen.
+    current: Option<usize>,
 }
 
 struct Inner {
@@ -57,6 +61,8 @@ impl FitDisplay {
                 label: "fitting".into(),
                 began: Instant::now(),
                 last_line: None,
+                outputs: Vec::new(),
+                current: None,
             }),
         }))
     }
@@ -79,6 +85,15 @@ impl FitDisplay {
         }
     }
 
+    /// Names the outputs of fits that run inside one call (`fwpi learn`): a step of output k
+    /// then starts the label "fitting NAME (k + 1 of n)" and its clock, as [`FitDisplay::begin`]
+    /// would.
+    pub fn outputs(&self, names: Vec<String>) {
+        let mut state = self.0.state.lock().unwrap_or_else(PoisonError::into_inner);
+        state.outputs = names;
+        state.current = None;
+    }
+
     /// A line on standard error above the spinner (or alone without one).
     pub fn println(&self, line: impl AsRef<str>) {
         match &self.0.bar {
@@ -96,6 +111,18 @@ impl FitDisplay {
 
     fn step(&self, step: &FitStep) {
         let mut state = self.0.state.lock().unwrap_or_else(PoisonError::into_inner);
+        if step.output != state.current {
+            state.current = step.output;
+            if let Some(name) = step.output.and_then(|k| state.outputs.get(k)) {
+                let k = step.output.unwrap_or(0);
+                state.label = format!("fitting {name} ({} of {})", k + 1, state.outputs.len());
+                state.began = Instant::now();
+                state.last_line = None;
+                if let Some(bar) = &self.0.bar {
+                    bar.reset_elapsed();
+                }
+            }
+        }
         let message = line(&state.label, step);
         if let Some(bar) = &self.0.bar {
             bar.set_message(message);

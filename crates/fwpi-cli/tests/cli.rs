@@ -570,7 +570,7 @@ fn fits_print_the_optimisers_progress_on_standard_error() {
         .filter(|l| l.contains(": evaluation "))
         .count();
     assert!(lines > 20, "{lines} progress lines:\n{every}");
-    // `learn` reports its fits the same way.
+    // `learn` reports its fits the same way, naming each output as it starts.
     let agent = dir.join("agent.json");
     let out = fwpi()
         .env("FWPI_PROGRESS_SECONDS", "0")
@@ -584,8 +584,14 @@ fn fits_print_the_optimisers_progress_on_standard_error() {
         .unwrap();
     assert!(out.status.success());
     let err = String::from_utf8(out.stderr).unwrap();
+    for output in ["Δposition (1 of 2)", "Δvelocity (2 of 2)"] {
+        assert!(
+            err.contains(&format!("fitting {output}: evaluation 1 of start 1/1")),
+            "{err}"
+        );
+    }
     assert!(
-        err.contains("fitting the transition models: evaluation 1 of start 1/1"),
+        err.find("fitting Δposition") < err.find("fitting Δvelocity"),
         "{err}"
     );
     let _ = std::fs::remove_dir_all(&dir);

@@ -331,8 +331,8 @@ impl FleetGp {
     /// member's for the fleet's block solver, all rows otherwise) and sparse with 500 inducing
     /// inputs above; `exact=True` keeps it exact at every size. `progress`, a callable, is
     /// called after every evaluation of the objective with a dict `{"start", "starts",
-    /// "evaluation", "value", "best"}` (for long fits; it changes nothing of the fit, and an
-    /// exception it raises is raised when the fit ends).
+    /// "evaluation", "value", "best", "output"}` (`output` None here; for long fits; it changes
+    /// nothing of the fit, and an exception it raises is raised when the fit ends).
     #[staticmethod]
     #[pyo3(signature = (xs, ys, target=None, model="fleet", noise_variance=None, restarts=None, seed=None, solver="block", inducing=None, sparse_method="vfe", optimise_inducing=false, *, noise=None, exact=false, progress=None))]
     #[allow(clippy::too_many_arguments)]
@@ -875,7 +875,8 @@ fn problem(spec: &str, file: Option<&str>, progress: &PyProgress) -> PyResult<fw
 
 /// A Python callable as the fits' progress hook ([`fwpi::gp_core::FitProgress`]): called,
 /// with the GIL, after every evaluation of a fit's objective with a dict `{"start", "starts",
-/// "evaluation", "value", "best"}` (or, learning every member, after each member's agent with
+/// "evaluation", "value", "best", "output"}` (`output` the output dimension's index where
+/// several are fitted, else None; or, learning every member, after each member's agent with
 /// `{"member", "done", "members", "ok"}`). The first exception it raises is kept, the later
 /// calls are skipped, and the exception is raised once the work returns (a hook cannot stop a
 /// fit).
@@ -921,7 +922,8 @@ impl PyProgress {
                 d.set_item("starts", step.starts)?;
                 d.set_item("evaluation", step.evaluation)?;
                 d.set_item("value", step.value)?;
-                d.set_item("best", step.best)
+                d.set_item("best", step.best)?;
+                d.set_item("output", step.output)
             });
         })
     }

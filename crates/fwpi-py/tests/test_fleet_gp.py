@@ -154,6 +154,7 @@ def test_a_fit_reports_its_progress_and_is_unchanged_by_it():
     x = np.linspace(0.2, 4.8, 9)[:, None]
     assert np.array_equal(gp.predict(x)[0], plain.predict(x)[0])
     assert {s["start"] for s in steps} == {0, 1} and all(s["starts"] == 2 for s in steps)
+    assert all(s["output"] is None for s in steps)
     for start in (0, 1):
         fit = [s for s in steps if s["start"] == start]
         assert [s["evaluation"] for s in fit] == list(range(1, len(fit) + 1))

@@ -284,8 +284,9 @@ def test_learn_reports_the_fits_progress_and_the_agent_is_the_same(shipped_csv):
         # never falling.
         firsts = [k for k, step in enumerate(steps) if step["evaluation"] == 1]
         assert len(firsts) == 2 and firsts[0] == 0
-        for a, b in zip(firsts, firsts[1:] + [len(steps)]):
+        for output, (a, b) in enumerate(zip(firsts, firsts[1:] + [len(steps)])):
             fit = steps[a:b]
+            assert all(s["output"] == output for s in fit)
             assert [s["evaluation"] for s in fit] == list(range(1, len(fit) + 1))
             assert all(x["best"] <= y["best"] for x, y in zip(fit, fit[1:]))
             assert all(s["best"] >= s["value"] and s["starts"] == 1 for s in fit)

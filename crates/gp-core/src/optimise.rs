@@ -202,6 +202,7 @@ impl<O: Objective> Problem<'_, O> {
             evaluation: *self.evaluations.borrow(),
             value,
             best: best_value,
+            output: None,
         });
         if let Some(stall) = self.stall {
             let mut history = self.best_history.borrow_mut();

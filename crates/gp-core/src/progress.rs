@@ -22,6 +22,9 @@ pub struct FitStep {
     pub value: f64,
     /// The best objective of this start so far.
     pub best: f64,
+    /// Which of several fits made from one configuration this is, where the caller says
+    /// ([`FitProgress::for_output`]: fwpi's output dimension); None otherwise.
+    pub output: Option<usize>,
 }
 
 type Hook = Arc<dyn Fn(&FitStep) + Send + Sync>;
@@ -44,6 +47,23 @@ impl FitProgress {
     /// Whether a hook is set.
     pub fn is_set(&self) -> bool {
         self.0.is_some()
+    }
+
+    /// The same hook, seeing every step with `output` set to `k` (the fits of one output of
+    /// several); no hook stays no hook.
+    pub fn for_output(&self, k: usize) -> Self {
+        match &self.0 {
+            None => Self(None),
+            Some(hook) => {
+                let hook = hook.clone();
+                Self::new(move |step| {
+                    hook(&FitStep {
+                        output: Some(k),
+                        ..*step
+                    })
+                })
+            }
+        }
     }
 
     pub(crate) fn report(&self, step: &FitStep) {

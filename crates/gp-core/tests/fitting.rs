@@ -408,6 +408,29 @@ fn the_progress_hook_sees_every_evaluation_and_changes_nothing() {
         }
         assert_eq!(mine.last().unwrap().best, outcome.value.unwrap());
     }
+    assert!(steps.iter().all(|s| s.output.is_none()));
+    // `for_output` tags every step it passes on, and leaves no hook as none.
+    let tagged = Arc::new(Mutex::new(Vec::<gp_core::FitStep>::new()));
+    let into = tagged.clone();
+    let hook = gp_core::FitProgress::new(move |s| into.lock().unwrap().push(*s)).for_output(4);
+    let tagged_config = GpFitConfig {
+        optimiser: OptimiserConfig {
+            progress: hook,
+            ..plain.optimiser.clone()
+        },
+        ..plain.clone()
+    };
+    fit(&tagged_config);
+    let tagged = tagged.lock().unwrap();
+    assert_eq!(tagged.len(), steps.len());
+    for (t, s) in tagged.iter().zip(steps.iter()) {
+        assert_eq!(t.output, Some(4));
+        assert_eq!(
+            (t.start, t.evaluation, t.value.to_bits()),
+            (s.start, s.evaluation, s.value.to_bits())
+        );
+    }
+    assert!(!gp_core::FitProgress::none().for_output(1).is_set());
 }
 
 /// The stall rule ends a start whose best objective has stopped rising (relative to its size)

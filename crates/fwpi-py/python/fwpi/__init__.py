@@ -69,8 +69,9 @@ Spec = Union[Mapping[str, Any], str, "os.PathLike[str]"]
 Transitions = Tuple[ArrayLike, ArrayLike, ArrayLike]
 #: A fleet's data: each member's transitions by name, or a CSV file's path.
 Data = Union[str, "os.PathLike[str]", Mapping[str, Transitions]]
-#: A fit's progress hook: called with ``{"start", "starts", "evaluation", "value", "best"}``.
-Progress = Callable[[Dict[str, float]], object]
+#: A fit's progress hook: called with ``{"start", "starts", "evaluation", "value", "best",
+#: "output"}``.
+Progress = Callable[[Dict[str, Any]], object]
 #: Learning every member's agent: called with ``{"member", "done", "members", "ok"}``.
 MemberProgress = Callable[[Dict[str, Any]], object]
 
@@ -140,16 +141,16 @@ def learn(data: Data, spec: Spec, target: str, target_type: str = "fleet",
     come from ``seed`` as in ``fwpi learn``, so both give the same agent on the same data.
 
     ``progress``, for long logs, is called after every evaluation of a fit's objective with a
-    dict ``{"start", "starts", "evaluation", "value", "best"}`` (the output dimensions are fitted
-    one after another, each from evaluation 1); it does not change the agent, and an exception
-    it raises is raised when the learning ends.
+    dict ``{"start", "starts", "evaluation", "value", "best", "output"}`` (the output dimensions
+    are fitted one after another, each from evaluation 1, ``output`` its index); it does not
+    change the agent, and an exception it raises is raised when the learning ends.
 
     >>> import fwpi
     >>> steps = []
     >>> agent = fwpi.learn(fwpi.simulate("mountain-car", samples=[10, 20, 20]),
     ...                    fwpi.spec("mountain-car"), "target", progress=steps.append)
     >>> steps[0]["evaluation"], sorted(steps[0])
-    (1, ['best', 'evaluation', 'start', 'starts', 'value'])
+    (1, ['best', 'evaluation', 'output', 'start', 'starts', 'value'])
     """
     if not isinstance(target, str):
         raise TypeError("target: expected a member's name (a str)")

@@ -95,7 +95,7 @@ class FleetGP:
         *,
         noise: Optional[float] = None,
         exact: bool = False,
-        progress: Optional[Callable[[dict[str, float]], object]] = None,
+        progress: Optional[Callable[[dict[str, Any]], object]] = None,
     ) -> FleetGP: ...
     @staticmethod
     def evaluate(

@@ -295,6 +295,14 @@ impl ValidModelConfig {
         self.inputs
     }
 
+    /// The same settings with the progress hook tagged as output `e`'s
+    /// ([`gp_core::FitProgress::for_output`]).
+    fn for_output(&self, e: usize) -> Self {
+        let mut tagged = self.clone();
+        tagged.config.optimiser.progress = self.config.optimiser.progress.for_output(e);
+        tagged
+    }
+
     /// An error unless the settings were checked for `dims` inputs.
     fn check_for(&self, dims: usize) -> Result<()> {
         if dims != self.inputs {
@@ -679,6 +687,8 @@ pub fn fit_dimension<R: Rng>(
             batches.len()
         )));
     }
+    // The fits' progress says which output they are.
+    let config = &config.for_output(e);
     let sets: Vec<(Mat<f64>, Vec<f64>)> = batches
         .iter()
         .map(|b| layout.training_set(b, e))
