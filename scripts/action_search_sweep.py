@@ -3,7 +3,7 @@
 built-in benchmarks, beside the grid alone, on seeds other than the reported ones.
 
     python3 scripts/action_search_sweep.py config OUT.json [--seeds 100 --runs 20]
-        [--benchmarks mountain-car,cart-pole] [--targets single,fleet] [--rounds 12]
+        [--benchmarks mountain-car] [--targets single,fleet] [--rounds 12]
     cargo xtask reproduce --config OUT.json --out DIR --jobs 2
     python3 scripts/action_search_sweep.py summary DIR
 
@@ -11,25 +11,19 @@ Variants per benchmark (experiment names): `-grid` (the stable planner as it is)
 compass search of `--rounds` rounds from the greedy grid action when acting), `-plan` (the same
 search in every policy-iteration improvement too, the evaluation following the searched actions).
 The benchmarks' configs come from `cargo xtask reproduce --print-config` (built first with
-`cargo build --release -p xtask`).
+`cargo build --release -p xtask`). Only benchmarks whose environment takes any action in its box
+can search it (the mountain car; cart-pole and the wind farms take their grids' actions only).
 """
 import argparse
 import collections
 import json
 import pathlib
 import statistics
-import subprocess
 import sys
 
-ROOT = pathlib.Path(__file__).resolve().parent.parent
-
-
-def stable_benchmarks(names):
-    args = [str(ROOT / "target/release/xtask"), "reproduce", "--planner", "stable", "--print-config"]
-    for n in names:
-        args += ["--experiment", f"{n}-stable"]
-    out = subprocess.run(args, check=True, capture_output=True, text=True).stdout
-    return {e["name"].removesuffix("-stable"): e for e in json.loads(out)}
+# The benchmarks' configs as the derived-settings sweep reads them (the same directory).
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+from derived_settings_sweep import stable_benchmarks  # noqa: E402
 
 
 VARIANTS = {"grid": None, "act": False, "plan": True}
@@ -80,7 +74,7 @@ def main():
     c.add_argument("--seeds", type=int, default=100)
     c.add_argument("--runs", type=int, default=20)
     c.add_argument("--rounds", type=int, default=12)
-    c.add_argument("--benchmarks", default="mountain-car,cart-pole")
+    c.add_argument("--benchmarks", default="mountain-car")
     c.add_argument("--targets", default="single,fleet")
     s = sub.add_parser("summary")
     s.add_argument("dir")
