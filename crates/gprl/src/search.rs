@@ -1,6 +1,8 @@
 //! Actions beyond the grid: a compass search of the action box from the best grid action.
 //!
-//! Planning chooses among the grid's actions at the support states; acting need not. The paper
+//! Acting need not choose among the grid's actions, and planning need not either
+//! ([`crate::PolicyIterationConfig::search`] runs the same search at every support state in
+//! each improvement, all states' trials of a round in one batch: `run_batch`). The paper
 //! notes that the values of arbitrary actions "can be maximized using standard stochastic
 //! optimizers for continuous action spaces". [`ActionSearch`] does it deterministically: from
 //! the greedy grid action a₀ at the state, a compass (pattern) search over the action box on
