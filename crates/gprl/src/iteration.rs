@@ -441,19 +441,14 @@ impl ValidPolicyIteration<'_> {
         let wb = basis.rows.times(table, &basis.gp, value_gp.beta());
         let actions = greedy_by(table, absorbing, |r| gamma * wb[r])?;
         let rows = selected_rows(table, &actions, absorbing);
-        let mut w_sel = basis.rows.selected(table, &basis.gp, &rows);
-        let mut r_sel: Vec<f64> = rows
-            .iter()
-            .map(|r| r.map_or(absorbing_value, |r| table.reward[r]))
-            .collect();
-        let searched = match &self.config().search {
+        let found = match &self.config().search {
             Some(search) => {
                 let starts: Vec<(usize, f64)> = rows
                     .iter()
                     .enumerate()
                     .filter_map(|(i, r)| r.map(|r| (i, table.reward[r] + gamma * wb[r])))
                     .collect();
-                let found = search_support(
+                search_support(
                     self.problem(),
                     self.config(),
                     search,
@@ -461,20 +456,24 @@ impl ValidPolicyIteration<'_> {
                     value_gp.beta(),
                     &actions,
                     &starts,
-                )?;
-                let mut searched = vec![None; actions.len()];
-                for (i, better) in found {
-                    for (j, &w) in better.kernel_row.iter().enumerate() {
-                        w_sel[(i, j)] = w;
-                    }
-                    r_sel[i] = better.reward;
-                    searched[i] = Some(better.action);
-                }
-                searched
+                )?
             }
-            None => vec![None; actions.len()],
+            None => Vec::new(),
         };
         let t_improve = clock.elapsed().as_secs_f64();
+        let mut w_sel = basis.rows.selected(table, &basis.gp, &rows);
+        let mut r_sel: Vec<f64> = rows
+            .iter()
+            .map(|r| r.map_or(absorbing_value, |r| table.reward[r]))
+            .collect();
+        let mut searched = vec![None; actions.len()];
+        for (i, better) in found {
+            for (j, &w) in better.kernel_row.iter().enumerate() {
+                w_sel[(i, j)] = w;
+            }
+            r_sel[i] = better.reward;
+            searched[i] = Some(better.action);
+        }
         let (values, _beta) =
             evaluate_held(basis.covariance.as_ref(), w_sel.as_ref(), &r_sel, gamma);
         Ok(Step {
