@@ -82,12 +82,13 @@ impl Env for MountainCar {
         1
     }
 
-    /// `linspace(−1, 1, 21)` computed as numpy does: `i·0.1 + (−1)` for i = 0..20, the last
-    /// entry exactly 1 (so the middle entry is exactly 0).
+    /// Any force: [`Env::step`] clips it to [−1, 1].
     fn continuous_actions(&self) -> bool {
         true
     }
 
+    /// `linspace(−1, 1, 21)` computed as numpy does: `i·0.1 + (−1)` for i = 0..20, the last
+    /// entry exactly 1 (so the middle entry is exactly 0).
     fn actions(&self) -> Vec<Vec<f64>> {
         (0..=20)
             .map(|i| vec![if i == 20 { 1.0 } else { i as f64 * 0.1 + -1.0 }])

@@ -113,8 +113,9 @@ impl FitDisplay {
         let mut state = self.0.state.lock().unwrap_or_else(PoisonError::into_inner);
         if step.output != state.current {
             state.current = step.output;
-            if let Some(name) = step.output.and_then(|k| state.outputs.get(k)) {
-                let k = step.output.unwrap_or(0);
+            if let Some(k) = step.output
+                && let Some(name) = state.outputs.get(k)
+            {
                 state.label = format!("fitting {name} ({} of {})", k + 1, state.outputs.len());
                 state.began = Instant::now();
                 state.last_line = None;

@@ -873,6 +873,21 @@ fn problem(spec: &str, file: Option<&str>, progress: &PyProgress) -> PyResult<fw
     caught(|| spec.check())?.map_err(|e| errors::check_error(&e, file))
 }
 
+/// [`problem`] for learning: for one target, `progress` sees its fits; for every member
+/// (`target` None) the fits report nothing and `progress` sees one call per agent learned
+/// ([`learn_on`]).
+fn learning_problem(
+    spec: &str,
+    file: Option<&str>,
+    target: Option<&str>,
+    progress: &PyProgress,
+) -> PyResult<fwpi::ValidProblem> {
+    match target {
+        Some(_) => problem(spec, file, progress),
+        None => problem(spec, file, &PyProgress::none()),
+    }
+}
+
 /// A Python callable as the fits' progress hook ([`fwpi::gp_core::FitProgress`]): called,
 /// with the GIL, after every evaluation of a fit's objective with a dict `{"start", "starts",
 /// "evaluation", "value", "best", "output"}` (`output` the output dimension's index where
@@ -1027,13 +1042,7 @@ fn learn_csv(
     let target_type = parse::<ModelKind>("target_type", target_type)?;
     let sources = parse::<fwpi::Sources>("sources", sources)?;
     let progress = PyProgress::new(progress)?;
-    // One target: the progress of its fits; every member: one call per agent learned.
-    let fits = if target.is_some() {
-        &progress
-    } else {
-        &PyProgress::none()
-    };
-    let problem = problem(spec, spec_file, fits)?;
+    let problem = learning_problem(spec, spec_file, target, &progress)?;
     let agents = learn_on(
         py,
         &problem,
@@ -1154,13 +1163,7 @@ fn learn_arrays(
     let target_type = parse::<ModelKind>("target_type", target_type)?;
     let sources = parse::<fwpi::Sources>("sources", sources)?;
     let progress = PyProgress::new(progress)?;
-    // One target: the progress of its fits; every member: one call per agent learned.
-    let fits = if target.is_some() {
-        &progress
-    } else {
-        &PyProgress::none()
-    };
-    let problem = problem(spec, spec_file, fits)?;
+    let problem = learning_problem(spec, spec_file, target, &progress)?;
     if states.len() != names.len()
         || actions.len() != names.len()
         || next_states.len() != names.len()
